@@ -165,7 +165,7 @@ def _parse_hierarchy(tokens: _Tokens, end_line: int, max_joints: int) -> _Hierar
             return h
         tok, line = item
         key = tok.upper()
-        if not stack and seen_root:
+        if not stack and seen_root and tok != "}":
             raise BVHError(f"unexpected {_show(tok)} after the end of the hierarchy", line)
 
         if key in ("ROOT", "JOINT"):
@@ -319,11 +319,7 @@ def _parse_frames(data: str, first_line: int, frames_line: int, frames: int, wid
     """(frames, width) float array of the MOTION values, or BVHError naming the bad line."""
     if data.isascii() and data.strip():
         try:
-            # Read one row more than promised, so too many rows shows as a wrong shape.
-            values = np.loadtxt(
-                io.StringIO(data), dtype=np.float64, comments=None, ndmin=2,
-                max_rows=frames + 1,
-            )
+            values = np.loadtxt(io.StringIO(data), dtype=np.float64, comments=None, ndmin=2)
         except (ValueError, OverflowError):
             values = None
         if values is not None and values.shape == (frames, width) and np.isfinite(values).all():
