@@ -42,7 +42,8 @@ def _open(path: Path) -> cv2.VideoCapture:
         raise VideoError(f"no such file: {path}")
     if path.is_dir():
         raise VideoError(f"is a folder, not a video: {path}")
-    cv2.setLogLevel(2)  # errors only: a failed open is reported as a VideoError, not a warning
+    # A failed open becomes a VideoError; OpenCV need not also print a warning.
+    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
     capture = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
     if not capture.isOpened():
         raise VideoError(f"not a video, or unreadable or truncated: {path.name}")
