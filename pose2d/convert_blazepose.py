@@ -1,4 +1,4 @@
-"""Build-time script: convert MediaPipe BlazePose landmark models (TFLite) to the bundled ONNX files.
+"""Build-time script: convert MediaPipe BlazePose landmark models (TFLite) to bundled ONNX.
 
 Not imported by the package; tensorflow is not a dependency. Reproduce the committed models with::
 

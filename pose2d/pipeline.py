@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 from pose2d.detector import DEFAULT_VARIANT, BlazePose, KeypointModel, Prediction

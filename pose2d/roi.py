@@ -46,7 +46,7 @@ class Roi:
         )
 
     def crop(self, frame: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-        """The region resampled to size x size (black outside the frame) and its crop->source map."""
+        """The region resampled to size x size (black outside the frame), and crop->source map."""
         to_source = self.crop_to_source(size)
         pixels = cv2.warpAffine(
             frame, to_source, (size, size),

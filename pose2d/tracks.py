@@ -81,7 +81,8 @@ class Tracks:
         weight = np.clip((times - self.times[left]) / span, 0.0, 1.0)[:, None, None]
         a, b = self.keypoints[left], self.keypoints[left + 1]
         # Where the weight is 0 or 1 take the frame itself, so a missing neighbour is not needed.
-        keypoints = np.where(weight == 0, a, np.where(weight == 1, b, (1 - weight) * a + weight * b))
+        blend = (1 - weight) * a + weight * b
+        keypoints = np.where(weight == 0, a, np.where(weight == 1, b, blend))
         exact_left = weight[:, 0, 0] == 0
         exact_right = weight[:, 0, 0] == 1
 

@@ -72,7 +72,9 @@ def probe(path: str | Path, max_seconds: float = DEFAULT_MAX_SECONDS,
         raise VideoError(f"resolution {width}x{height} is over the limit of {max_side} pixels")
     info = VideoInfo(path, float(fps), width, height, count, rotation % 360)
     if info.duration > max_seconds + 1e-6:
-        raise VideoError(f"video is {info.duration:.1f} s long, over the limit of {max_seconds:g} s")
+        raise VideoError(
+            f"video is {info.duration:.1f} s long, over the limit of {max_seconds:g} s"
+        )
     if count == 0:
         raise VideoError(f"video has no frames: {path.name}")
     return info
