@@ -1,0 +1,862 @@
+// The Stylize web page: plain JavaScript, no libraries.
+// Talks to the service's REST API (relative URLs, or ?api=URL for a service on another origin),
+// parses BVH itself and draws skeletons and 2D keypoints with the canvas API.
+"use strict";
+
+(() => {
+  const $ = (id) => document.getElementById(id);
+  const params = new URLSearchParams(location.search);
+  const API_BASE = new URL(params.get("api") || ".", location.href);
+  const POLL_MS = 300;
+  const DONE_STATES = new Set(["done", "succeeded", "finished", "completed"]);
+  const FAILED_STATES = new Set(["failed", "error", "cancelled", "expired"]);
+
+  // ---------------------------------------------------------------- API calls and errors
+
+  class ApiError extends Error {
+    constructor(problem, status) {
+      let detail = problem.detail;
+      let field = problem.field || null;
+      if (Array.isArray(detail)) {
+        // FastAPI's default validation body: [{loc: [..., "name"], msg}, ...]
+        field = field || lastOf(detail[0] && detail[0].loc);
+        detail = detail.map((d) => d.msg || JSON.stringify(d)).join("; ");
+      }
+      super(detail || problem.title || `The service answered HTTP ${status}.`);
+      this.field = typeof field === "string" ? field : null;
+      this.status = status;
+    }
+  }
+
+  function lastOf(list) {
+    return Array.isArray(list) && list.length ? list[list.length - 1] : null;
+  }
+
+  function apiUrl(path) {
+    return new URL(path, API_BASE).toString();
+  }
+
+  function authHeaders() {
+    const key = $("api-key").value.trim();
+    return key ? { "X-API-Key": key } : {};
+  }
+
+  async function request(path, options = {}) {
+    let response;
+    try {
+      response = await fetch(apiUrl(path), {
+        ...options,
+        headers: { ...authHeaders(), ...(options.headers || {}) },
+      });
+    } catch (err) {
+      throw new ApiError({ detail: `Cannot reach the service (${err.message}).` }, 0);
+    }
+    if (!response.ok) throw await apiErrorOf(response);
+    return response;
+  }
+
+  async function apiErrorOf(response) {
+    const text = await response.text().catch(() => "");
+    let problem;
+    try {
+      problem = JSON.parse(text);
+    } catch {
+      problem = { detail: text.trim().slice(0, 300) };
+    }
+    if (!problem || typeof problem !== "object") problem = {};
+    return new ApiError(problem, response.status);
+  }
+
+  // Fields the service may name that are shown next to another control of the page.
+  const FIELD_ALIASES = { style_code_id: "style", mix: "style", style_bvh: "video", file: "" };
+
+  // Shows a message next to the control for `field` (or above the Start button); returns false.
+  function showError(field, message) {
+    let name = field in FIELD_ALIASES ? FIELD_ALIASES[field] : field || "";
+    let slot = document.querySelector(`.error[data-error-for="${CSS.escape(name)}"]`);
+    // A field that is hidden (the other choice is selected) cannot show its message.
+    if (!slot || slot.closest("[hidden]")) slot = $("general-error");
+    slot.textContent = message;
+    const wrapper = slot.closest(".field");
+    if (wrapper) wrapper.classList.add("has-error");
+    return false;
+  }
+
+  function clearError(field) {
+    const slot = document.querySelector(`.error[data-error-for="${CSS.escape(field)}"]`);
+    if (!slot) return;
+    slot.textContent = "";
+    const wrapper = slot.closest(".field");
+    if (wrapper) wrapper.classList.remove("has-error");
+  }
+
+  function clearAllErrors() {
+    document.querySelectorAll(".error").forEach((slot) => (slot.textContent = ""));
+    document.querySelectorAll(".has-error").forEach((el) => el.classList.remove("has-error"));
+  }
+
+  function showApiError(err, defaultField = "") {
+    showError(err.field || defaultField, err.message);
+  }
+
+  function setStatus(stateName, text) {
+    const status = $("status");
+    status.dataset.state = stateName;
+    status.textContent = text;
+  }
+
+  const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
+
+  // ---------------------------------------------------------------- BVH parsing and FK
+
+  // Parses BVH text into {joints: [{name, parent, offset, channels, endSite}], frames,
+  // frameTime, data (Float64Array, frames x channels)}. Throws Error with a readable message.
+  function parseBVH(text) {
+    const tokens = text.replace(/[{}]/g, " $& ").split(/\s+/).filter(Boolean);
+    let pos = 0;
+    const next = () => {
+      if (pos >= tokens.length) throw new Error("the file ends too early");
+      return tokens[pos++];
+    };
+    const expect = (word) => {
+      const token = next();
+      if (token !== word) throw new Error(`expected "${word}" but found "${token}"`);
+    };
+    const number = () => {
+      const token = next();
+      const value = Number(token);
+      if (!Number.isFinite(value)) throw new Error(`"${token}" is not a finite number`);
+      return value;
+    };
+
+    const joints = [];
+    const parseJoint = (parent) => {
+      const joint = { name: next(), parent, offset: [0, 0, 0], channels: [], endSite: null };
+      const index = joints.push(joint) - 1;
+      expect("{");
+      for (;;) {
+        const token = next();
+        if (token === "}") break;
+        if (token === "OFFSET") {
+          joint.offset = [number(), number(), number()];
+        } else if (token === "CHANNELS") {
+          const count = number();
+          for (let c = 0; c < count; c++) {
+            const channel = next();
+            if (!/^[XYZ](position|rotation)$/.test(channel)) {
+              throw new Error(`unknown channel "${channel}" in joint ${joint.name}`);
+            }
+            joint.channels.push(channel);
+          }
+        } else if (token === "JOINT") {
+          parseJoint(index);
+        } else if (token === "End") {
+          expect("Site");
+          expect("{");
+          expect("OFFSET");
+          joint.endSite = [number(), number(), number()];
+          expect("}");
+        } else {
+          throw new Error(`unexpected "${token}" in joint ${joint.name}`);
+        }
+      }
+    };
+
+    expect("HIERARCHY");
+    expect("ROOT");
+    parseJoint(-1);
+    expect("MOTION");
+    expect("Frames:");
+    const frames = number();
+    expect("Frame");
+    expect("Time:");
+    const frameTime = number();
+    if (!Number.isInteger(frames) || frames < 1) throw new Error("the file has no frames");
+    if (!(frameTime > 0)) throw new Error("Frame Time must be positive");
+
+    const channelCount = joints.reduce((sum, j) => sum + j.channels.length, 0);
+    const total = frames * channelCount;
+    if (total > 50e6) throw new Error("the file is too large to preview");
+    if (tokens.length - pos < total) {
+      throw new Error(`${frames} frames of ${channelCount} channels need ${total} values, ` +
+        `the file has ${tokens.length - pos}`);
+    }
+    const data = new Float64Array(total);
+    for (let k = 0; k < total; k++) data[k] = number();
+    return { joints, frames, frameTime, channelCount, data };
+  }
+
+  // 3x3 row-major rotation matrices.
+  function axisRotation(axis, degrees) {
+    const a = (degrees * Math.PI) / 180;
+    const c = Math.cos(a);
+    const s = Math.sin(a);
+    if (axis === "X") return [1, 0, 0, 0, c, -s, 0, s, c];
+    if (axis === "Y") return [c, 0, s, 0, 1, 0, -s, 0, c];
+    return [c, -s, 0, s, c, 0, 0, 0, 1];
+  }
+
+  function matMul(a, b) {
+    const out = new Array(9);
+    for (let r = 0; r < 3; r++) {
+      for (let c = 0; c < 3; c++) {
+        out[r * 3 + c] = a[r * 3] * b[c] + a[r * 3 + 1] * b[3 + c] + a[r * 3 + 2] * b[6 + c];
+      }
+    }
+    return out;
+  }
+
+  function matVec(m, v) {
+    return [
+      m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
+      m[3] * v[0] + m[4] * v[1] + m[5] * v[2],
+      m[6] * v[0] + m[7] * v[1] + m[8] * v[2],
+    ];
+  }
+
+  // World positions of every joint and End Site at every frame, the bones between them, and
+  // the bounding box over the whole clip. Rotation channels compose in file order
+  // (R = R_first * R_second * R_third); position channels replace the joint's OFFSET.
+  function forwardKinematics(bvh) {
+    const J = bvh.joints.length;
+    const endSites = [];
+    bvh.joints.forEach((joint, j) => joint.endSite && endSites.push(j));
+    const P = J + endSites.length;
+    const points = new Float32Array(bvh.frames * P * 3);
+    const bones = [];
+    bvh.joints.forEach((joint, j) => joint.parent >= 0 && bones.push([joint.parent, j]));
+    endSites.forEach((j, e) => bones.push([j, J + e]));
+
+    const min = [Infinity, Infinity, Infinity];
+    const max = [-Infinity, -Infinity, -Infinity];
+    const globalR = new Array(J);
+    const globalP = new Array(J);
+    for (let f = 0; f < bvh.frames; f++) {
+      let k = f * bvh.channelCount;
+      const out = f * P * 3;
+      for (let j = 0; j < J; j++) {
+        const joint = bvh.joints[j];
+        const translation = joint.offset.slice();
+        let rotation = [1, 0, 0, 0, 1, 0, 0, 0, 1];
+        for (const channel of joint.channels) {
+          const value = bvh.data[k++];
+          const axis = channel[0];
+          if (channel.endsWith("position")) translation["XYZ".indexOf(axis)] = value;
+          else rotation = matMul(rotation, axisRotation(axis, value));
+        }
+        if (joint.parent < 0) {
+          globalR[j] = rotation;
+          globalP[j] = translation;
+        } else {
+          const p = joint.parent;
+          const moved = matVec(globalR[p], translation);
+          globalP[j] = [globalP[p][0] + moved[0], globalP[p][1] + moved[1], globalP[p][2] + moved[2]];
+          globalR[j] = matMul(globalR[p], rotation);
+        }
+        points.set(globalP[j], out + j * 3);
+      }
+      endSites.forEach((j, e) => {
+        const moved = matVec(globalR[j], bvh.joints[j].endSite);
+        const g = globalP[j];
+        points.set([g[0] + moved[0], g[1] + moved[1], g[2] + moved[2]], out + (J + e) * 3);
+      });
+      for (let q = 0; q < P; q++) {
+        for (let a = 0; a < 3; a++) {
+          const v = points[out + q * 3 + a];
+          if (v < min[a]) min[a] = v;
+          if (v > max[a]) max[a] = v;
+        }
+      }
+    }
+    return { points, P, bones, frames: bvh.frames, frameTime: bvh.frameTime, min, max };
+  }
+
+  function describe(bvh) {
+    const fps = 1 / bvh.frameTime;
+    const seconds = bvh.frames * bvh.frameTime;
+    return `(${bvh.joints.length} joints, ${bvh.frames} frames, ${fps.toFixed(fps % 1 ? 2 : 0)} fps, ` +
+      `${seconds.toFixed(2)} s)`;
+  }
+
+  // ---------------------------------------------------------------- skeleton views
+
+  const view = {
+    content: null, // {bvh, fk, name}
+    result: null, // {bvh, fk, text}
+    yaw: 0.6,
+    pitch: 0.25,
+    playing: true,
+    time: 0,
+    lastTick: null,
+  };
+
+  // The shared camera: fits the bounding box of everything shown, over the whole clip.
+  function camera() {
+    const shown = [view.content, view.result].filter(Boolean).map((m) => m.fk);
+    const min = [0, 1, 2].map((a) => Math.min(...shown.map((fk) => fk.min[a])));
+    const max = [0, 1, 2].map((a) => Math.max(...shown.map((fk) => fk.max[a])));
+    const center = [0, 1, 2].map((a) => (min[a] + max[a]) / 2);
+    const radius = Math.max(1e-6, Math.hypot(max[0] - min[0], max[1] - min[1], max[2] - min[2]) / 2);
+    return { min, max, center, radius, yaw: view.yaw, pitch: view.pitch };
+  }
+
+  // Orthographic projection: turn around Y (yaw), tilt around X (pitch); Y is up.
+  function projector(cam, width, height) {
+    const scale = (Math.min(width, height) * 0.46) / cam.radius;
+    const cy = Math.cos(cam.yaw), sy = Math.sin(cam.yaw);
+    const cp = Math.cos(cam.pitch), sp = Math.sin(cam.pitch);
+    return (x, y, z) => {
+      x -= cam.center[0];
+      y -= cam.center[1];
+      z -= cam.center[2];
+      const x1 = cy * x + sy * z;
+      const z1 = -sy * x + cy * z;
+      const y2 = cp * y - sp * z1;
+      return [width / 2 + scale * x1, height / 2 - scale * y2];
+    };
+  }
+
+  function fitCanvas(canvas) {
+    const ratio = window.devicePixelRatio || 1;
+    const width = Math.max(1, Math.round(canvas.clientWidth * ratio));
+    const height = Math.max(1, Math.round(canvas.clientHeight * ratio));
+    if (canvas.width !== width || canvas.height !== height) {
+      canvas.width = width;
+      canvas.height = height;
+    }
+    return [width, height, ratio];
+  }
+
+  function drawSkeleton(canvas, motion, frame, color) {
+    const [width, height, ratio] = fitCanvas(canvas);
+    const ctx = canvas.getContext("2d");
+    ctx.clearRect(0, 0, width, height);
+    if (!motion) {
+      ctx.fillStyle = "#8a90a2";
+      ctx.font = `${14 * ratio}px system-ui, sans-serif`;
+      ctx.textAlign = "center";
+      ctx.fillText("no motion yet", width / 2, height / 2);
+      return;
+    }
+    const cam = camera();
+    const project = projector(cam, width, height);
+
+    // Ground grid at the lowest point of the clip.
+    ctx.strokeStyle = "#e1e4ec";
+    ctx.lineWidth = ratio;
+    const pad = cam.radius * 0.2;
+    const [x0, x1] = [cam.min[0] - pad, cam.max[0] + pad];
+    const [z0, z1] = [cam.min[2] - pad, cam.max[2] + pad];
+    const ground = cam.min[1];
+    const lines = 8;
+    ctx.beginPath();
+    for (let i = 0; i <= lines; i++) {
+      const x = x0 + ((x1 - x0) * i) / lines;
+      const z = z0 + ((z1 - z0) * i) / lines;
+      ctx.moveTo(...project(x, ground, z0));
+      ctx.lineTo(...project(x, ground, z1));
+      ctx.moveTo(...project(x0, ground, z));
+      ctx.lineTo(...project(x1, ground, z));
+    }
+    ctx.stroke();
+
+    const fk = motion.fk;
+    const f = Math.min(frame, fk.frames - 1);
+    const base = f * fk.P * 3;
+    const screen = [];
+    for (let q = 0; q < fk.P; q++) {
+      const i = base + q * 3;
+      screen.push(project(fk.points[i], fk.points[i + 1], fk.points[i + 2]));
+    }
+    ctx.strokeStyle = color;
+    ctx.lineWidth = 3 * ratio;
+    ctx.lineCap = "round";
+    ctx.beginPath();
+    for (const [a, b] of fk.bones) {
+      ctx.moveTo(...screen[a]);
+      ctx.lineTo(...screen[b]);
+    }
+    ctx.stroke();
+    ctx.fillStyle = "#1d2230";
+    for (const [sx, sy] of screen) {
+      ctx.beginPath();
+      ctx.arc(sx, sy, 2.5 * ratio, 0, 2 * Math.PI);
+      ctx.fill();
+    }
+    ctx.fillStyle = "#5b6275";
+    ctx.font = `${12 * ratio}px system-ui, sans-serif`;
+    ctx.textAlign = "left";
+    ctx.fillText(`frame ${f + 1} / ${fk.frames}`, 8 * ratio, 18 * ratio);
+  }
+
+  // The clip that sets the timeline: the longer of the two.
+  function master() {
+    const shown = [view.content, view.result].filter(Boolean);
+    if (!shown.length) return null;
+    return shown.reduce((a, b) => (b.fk.frames * b.fk.frameTime > a.fk.frames * a.fk.frameTime ? b : a));
+  }
+
+  function frameAt(motion, time) {
+    return motion ? Math.min(motion.fk.frames - 1, Math.floor(time / motion.fk.frameTime + 1e-6)) : 0;
+  }
+
+  function renderSkeletons() {
+    drawSkeleton($("content-canvas"), view.content, frameAt(view.content, view.time), "#2f6fdf");
+    drawSkeleton($("result-canvas"), view.result, frameAt(view.result, view.time), "#e0722b");
+    const m = master();
+    if (m) {
+      const scrub = $("scrub");
+      scrub.max = String(m.fk.frames - 1);
+      if (document.activeElement !== scrub || view.playing) scrub.value = String(frameAt(m, view.time));
+      $("time").textContent = `${view.time.toFixed(2)} s`;
+    }
+  }
+
+  function setPlaying(playing) {
+    view.playing = playing;
+    $("play").textContent = playing ? "Pause" : "Play";
+  }
+
+  function showMotion(slot, text, name) {
+    const bvh = parseBVH(text);
+    view[slot] = { bvh, fk: forwardKinematics(bvh), name, text };
+    $(`${slot}-info`).textContent = describe(bvh);
+    $("preview-section").hidden = false;
+  }
+
+  function clearResult() {
+    view.result = null;
+    $("result-info").textContent = "";
+    const link = $("download");
+    if (link.href) URL.revokeObjectURL(link.href);
+    link.removeAttribute("href");
+    link.hidden = true;
+  }
+
+  function setupSkeletonViews() {
+    $("play").addEventListener("click", () => setPlaying(!view.playing));
+    $("scrub").addEventListener("input", (event) => {
+      setPlaying(false);
+      const m = master();
+      if (m) view.time = Number(event.target.value) * m.fk.frameTime;
+    });
+    // Drag either view to turn the shared camera.
+    for (const canvas of [$("content-canvas"), $("result-canvas")]) {
+      let last = null;
+      canvas.addEventListener("pointerdown", (event) => {
+        last = [event.clientX, event.clientY];
+        canvas.setPointerCapture(event.pointerId);
+      });
+      canvas.addEventListener("pointermove", (event) => {
+        if (!last) return;
+        view.yaw += (event.clientX - last[0]) * 0.01;
+        view.pitch = Math.max(-1.4, Math.min(1.4, view.pitch + (event.clientY - last[1]) * 0.01));
+        last = [event.clientX, event.clientY];
+      });
+      const stop = () => (last = null);
+      canvas.addEventListener("pointerup", stop);
+      canvas.addEventListener("pointercancel", stop);
+    }
+  }
+
+  // ---------------------------------------------------------------- video and 2D keypoints
+
+  const COCO_BONES = [
+    ["left_shoulder", "right_shoulder"], ["left_hip", "right_hip"],
+    ["left_shoulder", "left_hip"], ["right_shoulder", "right_hip"],
+    ["left_shoulder", "left_elbow"], ["left_elbow", "left_wrist"],
+    ["right_shoulder", "right_elbow"], ["right_elbow", "right_wrist"],
+    ["left_hip", "left_knee"], ["left_knee", "left_ankle"],
+    ["right_hip", "right_knee"], ["right_knee", "right_ankle"],
+    ["nose", "left_eye"], ["nose", "right_eye"], ["left_eye", "left_ear"], ["right_eye", "right_ear"],
+    ["left_ankle", "left_heel"], ["left_heel", "left_foot_index"], ["left_ankle", "left_foot_index"],
+    ["right_ankle", "right_heel"], ["right_heel", "right_foot_index"], ["right_ankle", "right_foot_index"],
+  ];
+  const MIN_CONFIDENCE = 0.3;
+
+  const video = { tracks: null, bones: [], request: 0, url: null, fallbackStart: null };
+
+  function setKeypointStatus(stateName, text) {
+    const el = $("keypoint-status");
+    el.dataset.state = stateName;
+    el.textContent = text;
+  }
+
+  function useTracks(tracks) {
+    const index = new Map((tracks.joints || []).map((name, i) => [name, i]));
+    video.tracks = tracks;
+    video.bones = COCO_BONES.filter(([a, b]) => index.has(a) && index.has(b))
+      .map(([a, b]) => [index.get(a), index.get(b)]);
+    const found = (tracks.person_found || tracks.frames.map(Boolean)).filter(Boolean).length;
+    setKeypointStatus("done", `${tracks.joints.length} keypoints tracked in ${found} of ` +
+      `${tracks.frames.length} frames (${tracks.model || "pose model"}).`);
+  }
+
+  function currentVideoFrame() {
+    const t = video.tracks;
+    const player = $("video-player");
+    let seconds = player.currentTime;
+    if (video.fallbackStart !== null) {
+      // The browser cannot decode this video: animate the keypoints on their own clock.
+      seconds = ((performance.now() - video.fallbackStart) / 1000) % (t.frames.length / t.fps);
+    }
+    return Math.min(t.frames.length - 1, Math.floor(seconds * t.fps + 1e-3));
+  }
+
+  function drawKeypoints() {
+    const canvas = $("keypoints");
+    const [width, height, ratio] = fitCanvas(canvas);
+    const ctx = canvas.getContext("2d");
+    ctx.clearRect(0, 0, width, height);
+    const t = video.tracks;
+    if (!t || !t.frames.length) return;
+    const keypoints = t.frames[currentVideoFrame()];
+    if (!keypoints) return;
+    // The video is drawn "contain" in its box: fit the source frame the same way.
+    const scale = Math.min(width / t.width, height / t.height);
+    const ox = (width - t.width * scale) / 2;
+    const oy = (height - t.height * scale) / 2;
+    const at = (k) => [ox + keypoints[k][0] * scale, oy + keypoints[k][1] * scale];
+    const seen = (k) => keypoints[k] && keypoints[k][2] >= MIN_CONFIDENCE;
+    ctx.lineWidth = 3 * ratio;
+    ctx.strokeStyle = "rgba(80, 230, 120, 0.9)";
+    ctx.beginPath();
+    for (const [a, b] of video.bones) {
+      if (!seen(a) || !seen(b)) continue;
+      ctx.moveTo(...at(a));
+      ctx.lineTo(...at(b));
+    }
+    ctx.stroke();
+    ctx.fillStyle = "rgba(255, 60, 60, 0.95)";
+    keypoints.forEach((_, k) => {
+      if (!seen(k)) return;
+      const [x, y] = at(k);
+      ctx.beginPath();
+      ctx.arc(x, y, 3.5 * ratio, 0, 2 * Math.PI);
+      ctx.fill();
+    });
+  }
+
+  async function fetchTracks(file) {
+    const form = () => {
+      const fd = new FormData();
+      fd.append("video", file, file.name);
+      return fd;
+    };
+    try {
+      return await (await request("pose2d", { method: "POST", body: form() })).json();
+    } catch (err) {
+      if (err.status !== 404 && err.status !== 405) throw err;
+    }
+    // Older services: the keypoints may come with the style code.
+    const code = await (await request("style-code", { method: "POST", body: form() })).json();
+    if (!code.pose2d) throw new ApiError({ detail: "This service does not return 2D keypoints." }, 0);
+    return code.pose2d;
+  }
+
+  async function onVideoChosen(file) {
+    clearError("video");
+    const section = $("video-section");
+    const player = $("video-player");
+    if (video.url) URL.revokeObjectURL(video.url);
+    video.url = URL.createObjectURL(file);
+    video.tracks = null;
+    video.fallbackStart = null;
+    player.src = video.url;
+    player.play().catch(() => {});
+    section.hidden = false;
+    setKeypointStatus("running", "Detecting 2D keypoints...");
+    const ticket = ++video.request;
+    try {
+      const tracks = await fetchTracks(file);
+      if (ticket !== video.request) return; // another video was chosen meanwhile
+      if (!tracks.fps && player.duration) tracks.fps = tracks.frames.length / player.duration;
+      if (!tracks.width) [tracks.width, tracks.height] = [player.videoWidth, player.videoHeight];
+      useTracks(tracks);
+    } catch (err) {
+      if (ticket !== video.request) return;
+      setKeypointStatus("error", "No keypoints.");
+      showApiError(err, "video");
+    }
+  }
+
+  function setupVideo() {
+    const player = $("video-player");
+    player.addEventListener("error", () => {
+      video.fallbackStart = performance.now();
+      player.removeAttribute("src");
+      player.style.aspectRatio = video.tracks ? `${video.tracks.width} / ${video.tracks.height}` : "1 / 1";
+      setKeypointStatus($("keypoint-status").dataset.state,
+        `${$("keypoint-status").textContent} This browser cannot play the video itself; ` +
+        "the keypoints are shown on their own.");
+    });
+  }
+
+  // ---------------------------------------------------------------- inputs and pickers
+
+  function chosenKind(name) {
+    return document.querySelector(`input[name="${name}"]:checked`).value;
+  }
+
+  function setupChoice(name, onChange) {
+    const update = () => {
+      const kind = chosenKind(name);
+      const fieldset = document.querySelector(`input[name="${name}"]`).closest("fieldset");
+      fieldset.querySelectorAll(".field[data-kind]").forEach((el) => (el.hidden = el.dataset.kind !== kind));
+      return kind;
+    };
+    document.querySelectorAll(`input[name="${name}"]`).forEach((radio) =>
+      radio.addEventListener("change", () => onChange && onChange(update())));
+    update();
+  }
+
+  // Switching between an uploaded BVH and a stored motion previews the one now chosen.
+  function onContentKindChanged(kind) {
+    if (kind === "upload") {
+      const file = $("bvh").files[0];
+      if (file) onBvhChosen(file);
+      else clearContent();
+    } else {
+      const select = $("motion_id");
+      if (select.value) onStoredMotionChosen(select.value, motionNames.get(select.value));
+      else clearContent();
+    }
+  }
+
+  function clearContent() {
+    clearResult();
+    view.content = null;
+    $("content-info").textContent = "";
+  }
+
+  function setupDrop(zoneId, input) {
+    const zone = $(zoneId);
+    zone.addEventListener("dragover", (event) => {
+      event.preventDefault();
+      zone.classList.add("over");
+    });
+    zone.addEventListener("dragleave", () => zone.classList.remove("over"));
+    zone.addEventListener("drop", (event) => {
+      event.preventDefault();
+      zone.classList.remove("over");
+      if (!event.dataTransfer.files.length) return;
+      input.files = event.dataTransfer.files;
+      input.dispatchEvent(new Event("change"));
+    });
+  }
+
+  function showFileName(input) {
+    const text = input.closest(".drop").querySelector(".drop-text");
+    text.textContent = input.files.length ? input.files[0].name : text.dataset.empty;
+  }
+
+  async function onBvhChosen(file) {
+    clearError("bvh");
+    clearResult();
+    try {
+      showMotion("content", await file.text(), file.name);
+      view.time = 0;
+    } catch (err) {
+      view.content = null;
+      showError("bvh", `This is not a BVH file the page can read: ${err.message}.`);
+    }
+  }
+
+  async function onStoredMotionChosen(id, name) {
+    clearError("motion_id");
+    clearResult();
+    if (!id) return clearContent();
+    try {
+      const text = await (await request(`motions/${encodeURIComponent(id)}`)).text();
+      showMotion("content", text, name);
+      view.time = 0;
+    } catch (err) {
+      showApiError(err, "motion_id");
+    }
+  }
+
+  const motionNames = new Map(); // stored motion id -> its name, for the download's file name
+
+  function listOf(body, key) {
+    return Array.isArray(body) ? body : (body && body[key]) || [];
+  }
+
+  function fillSelect(select, items, emptyText) {
+    select.textContent = "";
+    const placeholder = new Option(items.length ? "Choose..." : emptyText, "");
+    select.add(placeholder);
+    for (const [value, label] of items) select.add(new Option(label, value));
+  }
+
+  async function loadPickers() {
+    try {
+      const motions = listOf(await (await request("motions")).json(), "motions");
+      motions.forEach((m) => motionNames.set(String(m.id), m.name || String(m.id)));
+      fillSelect($("motion_id"), motions.map((m) => [m.id, motionLabel(m)]), "(no stored motions)");
+    } catch (err) {
+      fillSelect($("motion_id"), [], "(not available)");
+      showError("motion_id", `Cannot list the stored motions: ${err.message}`);
+    }
+    try {
+      const styles = listOf(await (await request("styles")).json(), "styles");
+      const names = styles.map((s) => (typeof s === "string" ? s : s.name || s.style));
+      fillSelect($("style"), names.map((n) => [n, n]), "(no library styles)");
+    } catch (err) {
+      fillSelect($("style"), [], "(not available)");
+      showError("style", `Cannot list the library styles: ${err.message}`);
+    }
+  }
+
+  function motionLabel(m) {
+    const parts = [m.name || m.id];
+    if (m.frames) parts.push(`${m.frames} frames`);
+    if (m.duration) parts.push(`${Number(m.duration).toFixed(1)} s`);
+    return parts.join(" · ");
+  }
+
+  // ---------------------------------------------------------------- the transfer job
+
+  function buildForm() {
+    const fd = new FormData();
+    let ok = true;
+    if (chosenKind("content-kind") === "upload") {
+      const file = $("bvh").files[0];
+      if (file) fd.append("bvh", file, file.name);
+      else ok = showError("bvh", "Choose a BVH file, or pick a stored motion.");
+    } else {
+      const id = $("motion_id").value;
+      if (id) fd.append("motion_id", id);
+      else ok = showError("motion_id", "Pick a stored motion, or upload a BVH file.");
+    }
+    if (chosenKind("style-kind") === "video") {
+      const file = $("video").files[0];
+      if (file) fd.append("video", file, file.name);
+      else ok = showError("video", "Choose a video, or pick a library style.") && ok;
+    } else {
+      const style = $("style").value;
+      if (style) fd.append("style", style);
+      else ok = showError("style", "Pick a library style, or upload a video.") && ok;
+    }
+    fd.append("strength", $("strength").value);
+    fd.append("foot_fix", String($("foot_fix").checked));
+    fd.append("velocity_warp", String($("velocity_warp").checked));
+    return ok ? fd : null;
+  }
+
+  function showProgress(job) {
+    const progress = $("progress");
+    progress.hidden = false;
+    const fraction = Math.max(0, Math.min(1, Number(job.progress) || 0));
+    progress.value = fraction;
+    const stage = job.stage || job.state || "working";
+    setStatus("running", `${stage}... ${Math.round(fraction * 100)}%`);
+  }
+
+  function resultLink(job) {
+    const result = job.result_url || job.result;
+    if (typeof result === "string") return result;
+    if (result && typeof result === "object") return result.url || result.href;
+    return `jobs/${encodeURIComponent(job.id)}/result`;
+  }
+
+  function jobError(job) {
+    const error = job.error;
+    if (error && typeof error === "object") return new ApiError(error, error.status || 0);
+    return new ApiError({ detail: error || `The job ${job.state}.` }, 0);
+  }
+
+  async function runJob(form) {
+    setStatus("running", "Uploading...");
+    const accepted = await (await request("jobs/transfer", { method: "POST", body: form })).json();
+    let job = accepted;
+    for (;;) {
+      if (DONE_STATES.has(job.state)) break;
+      if (FAILED_STATES.has(job.state)) throw jobError(job);
+      showProgress(job);
+      await sleep(POLL_MS);
+      job = await (await request(`jobs/${encodeURIComponent(accepted.id)}`)).json();
+    }
+    showProgress({ ...job, progress: 1, stage: "downloading result" });
+    return await (await request(resultLink(job))).text();
+  }
+
+  function offerDownload(text) {
+    const link = $("download");
+    if (link.href) URL.revokeObjectURL(link.href);
+    link.href = URL.createObjectURL(new Blob([text], { type: "text/plain" }));
+    const base = (view.content && view.content.name ? view.content.name : "motion").replace(/\.bvh$/i, "");
+    link.download = `${base}_stylized.bvh`;
+    link.hidden = false;
+  }
+
+  async function onSubmit(event) {
+    event.preventDefault();
+    clearAllErrors();
+    const form = buildForm();
+    if (!form) return;
+    const button = $("start");
+    button.disabled = true;
+    clearResult();
+    try {
+      const text = await runJob(form);
+      try {
+        showMotion("result", text, "result");
+      } catch (err) {
+        throw new ApiError({ detail: `The service answered a BVH the page cannot read: ${err.message}.` }, 0);
+      }
+      offerDownload(text);
+      view.time = 0;
+      setPlaying(true);
+      setStatus("done", "Done: the stylized motion is on the right.");
+    } catch (err) {
+      setStatus("error", "The transfer did not finish.");
+      showApiError(err);
+    } finally {
+      $("progress").hidden = true;
+      button.disabled = false;
+    }
+  }
+
+  // ---------------------------------------------------------------- start
+
+  function tick(now) {
+    if (view.lastTick !== null && view.playing) {
+      const m = master();
+      if (m) view.time = (view.time + (now - view.lastTick) / 1000) % (m.fk.frames * m.fk.frameTime);
+    }
+    view.lastTick = now;
+    if (!$("preview-section").hidden) renderSkeletons();
+    if (!$("video-section").hidden) drawKeypoints();
+    requestAnimationFrame(tick);
+  }
+
+  function start() {
+    document.querySelectorAll(".drop-text").forEach((el) => (el.dataset.empty = el.textContent));
+    setupChoice("content-kind", onContentKindChanged);
+    setupChoice("style-kind");
+    setupDrop("bvh-drop", $("bvh"));
+    setupDrop("video-drop", $("video"));
+    setupSkeletonViews();
+    setupVideo();
+    $("bvh").addEventListener("change", (e) => {
+      showFileName(e.target);
+      if (e.target.files[0]) onBvhChosen(e.target.files[0]);
+    });
+    $("video").addEventListener("change", (e) => {
+      showFileName(e.target);
+      if (e.target.files[0]) onVideoChosen(e.target.files[0]);
+    });
+    $("motion_id").addEventListener("change", (e) => {
+      onStoredMotionChosen(e.target.value, motionNames.get(e.target.value));
+    });
+    $("style").addEventListener("change", () => clearError("style"));
+    $("strength").addEventListener("input", (e) => {
+      $("strength-value").textContent = Number(e.target.value).toFixed(2);
+    });
+    $("transfer-form").addEventListener("submit", onSubmit);
+    loadPickers();
+    requestAnimationFrame(tick);
+  }
+
+  start();
+})();
