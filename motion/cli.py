@@ -1,0 +1,153 @@
+"""`stylize bvh ...`: inspect, convert and retarget BVH files.
+
+Heavy or optional modules (rigs, contacts) are imported inside the handlers, so that
+`stylize --help` stays quick and a part still being built cannot break the others.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from motion.errors import InputError
+
+# Plausible standing body heights per unit, tried in this order (first match wins).
+_UNIT_RANGES = (
+    ("metres", 0.8, 2.5),
+    ("centimetres", 80.0, 250.0),
+    ("inches", 30.0, 80.0),
+    ("CMU units (about 5.6 cm)", 10.0, 30.0),
+    ("millimetres", 800.0, 2500.0),
+)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("bvh", help="inspect, convert and retarget BVH files")
+    actions = parser.add_subparsers(dest="bvh_command", metavar="ACTION", required=True)
+
+    info = actions.add_parser("info", help="rig, joints, frames, fps, units, foot contacts")
+    info.add_argument("file", type=Path, metavar="FILE")
+    info.add_argument("--name-map", type=Path, metavar="JSON",
+                      help="JSON {canonical joint: your joint} for a rig not recognised by name")
+    info.set_defaults(func=_info)
+
+    convert = actions.add_parser("convert", help="read and write again, optionally resampled")
+    convert.add_argument("input", type=Path, metavar="IN")
+    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
+    convert.add_argument("--fps", type=float, metavar="F", help="resample to F frames per second")
+    convert.set_defaults(func=_convert)
+
+    retarget = actions.add_parser(
+        "retarget", help="move the motion onto the canonical rig or onto another BVH's rig"
+    )
+    retarget.add_argument("input", type=Path, metavar="IN")
+    retarget.add_argument("--to", required=True, metavar="canonical|RIG.bvh",
+                          help="'canonical', or a BVH file whose rig the motion goes onto")
+    retarget.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
+    retarget.add_argument("--name-map", type=Path, metavar="JSON",
+                          help="JSON {canonical joint: rig joint} for a rig not recognised")
+    retarget.set_defaults(func=_retarget)
+
+
+def _name_map(args):
+    if args.name_map is None:
+        return None
+    from motion import rigs
+
+    return rigs.load_name_map(args.name_map)
+
+
+def _check_output(path: Path) -> None:
+    if not path.parent.is_dir():
+        raise InputError(f"output folder does not exist: {path.parent}")
+
+
+def guess_units(height: float) -> str:
+    for name, low, high in _UNIT_RANGES:
+        if low <= height < high:
+            return name
+    return "unknown"
+
+
+def _standing_height(motion) -> float:
+    """Body height for the units guess: the rest pose's, or the posed body's median vertical
+    extent when larger (some rigs, Bandai's among them, lie flat in their rest pose)."""
+    import numpy as np
+
+    from motion.kinematics import body_height, forward_kinematics
+
+    positions, _ = forward_kinematics(motion)
+    posed = np.median(positions[..., 1].max(axis=1) - positions[..., 1].min(axis=1))
+    return max(body_height(motion.skeleton), float(posed))
+
+
+def _info(args) -> int:
+    from motion import bvh
+
+    motion = bvh.load(args.file)
+    name_map = _name_map(args)
+    try:
+        from motion import rigs
+
+        rig = rigs.recognise(motion.skeleton, name_map)
+    except InputError as exc:
+        rig = f"not recognised ({exc})"
+    height = _standing_height(motion)
+    print(f"file:          {args.file}")
+    print(f"rig:           {rig}")
+    print(f"joints:        {motion.skeleton.num_joints}")
+    print(f"frames:        {motion.num_frames}")
+    print(f"fps:           {motion.fps:.6g}")
+    print(f"duration:      {motion.duration:.3f} s")
+    print(f"units (guess): {guess_units(height)} (body height {height:.4g})")
+    print(f"contact ratio: {_contact_ratio(motion)}")
+    return 0
+
+
+def _contact_ratio(motion) -> str:
+    """Fraction of frames each foot is in contact, or why it cannot be said."""
+    try:
+        contacts = importlib.import_module("motion.contacts")
+    except ModuleNotFoundError as exc:
+        if exc.name != "motion.contacts":
+            raise
+        return "n/a (foot contact detection is not available)"
+    try:
+        labels = contacts.foot_contacts(motion)
+    except InputError as exc:
+        return f"n/a ({exc})"
+    ratios = labels.mean(axis=0)
+    return " ".join(f"{r:.2f}" for r in ratios) + f"  (per foot column, {labels.shape[1]} columns)"
+
+
+def _convert(args) -> int:
+    from motion import bvh
+
+    _check_output(args.output)
+    motion = bvh.load(args.input)
+    if args.fps is not None:
+        from motion.resample import resample
+
+        motion = resample(motion, args.fps)
+    bvh.save(motion, args.output)
+    print(f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:.6g} fps)")
+    return 0
+
+
+def _retarget(args) -> int:
+    from motion import bvh, rigs
+
+    _check_output(args.output)
+    motion = bvh.load(args.input)
+    name_map = _name_map(args)
+    if args.to == "canonical":
+        result = rigs.to_canonical(motion, name_map)
+    else:
+        target = Path(args.to)
+        if target.suffix.lower() != ".bvh":
+            raise InputError(f"--to takes 'canonical' or a .bvh file, got {args.to!r}")
+        result = rigs.retarget(motion, bvh.load(target).skeleton, name_map)
+    bvh.save(result, args.output)
+    print(f"wrote {args.output} ({result.skeleton.num_joints} joints, {result.num_frames} frames)")
+    return 0
+
