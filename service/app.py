@@ -1,0 +1,183 @@
+"""The app factory: `create_app(settings)` builds the whole service from one settings object."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from fastapi import Depends, FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from service import __version__, problems
+from service.dependencies import AppState, require_api_key
+from service.engine import Engine
+from service.jobs import JobManager, WorkerPool
+from service.limits import BodyLimitMiddleware
+from service.metrics import Metrics, MetricsMiddleware
+from service.routers import motions, pose2d, style_codes, system, transfer
+from service.settings import Settings
+from service.storage import Store, open_store
+
+log = logging.getLogger("stylize.service")
+
+STATIC_DIR = Path(__file__).resolve().parent / "static"
+PURGE_INTERVAL_S = 60.0
+
+EngineLoader = Callable[[Settings, Store], Engine]
+
+DESCRIPTION = """\
+Motion style transfer from video to animation (Aberman et al. 2020, "Unpaired Motion Style
+Transfer from Video to Animation"): send a 3D animation (BVH) and a short video of a person
+moving in some style, get the animation back performed in that style.
+
+Errors are RFC 9457 `application/problem+json` documents; `field` names the form field
+concerned. When the server sets `STYLIZE_API_KEY`, send it in the `X-API-Key` header.
+The bundled model was trained on the Bandai Namco Research Motion datasets (CC BY-NC 4.0):
+non-commercial use, with attribution.
+"""
+
+
+def load_engine(settings: Settings, store: Store) -> Engine:
+    """The real models: the style transfer network and the bundled 2D keypoint model."""
+    from model.inference import Stylizer
+
+    from pose2d.detector import BlazePose
+
+    stylizer = Stylizer.load(settings.model_dir)
+    keypoints = BlazePose()
+    return Engine(settings, store, stylizer, keypoints)
+
+
+def create_app(settings: Settings | None = None, *, engine_loader: EngineLoader | None = None
+               ) -> FastAPI:
+    settings = settings or Settings()
+    engine_loader = engine_loader or load_engine
+    metrics = Metrics()
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        started = time.perf_counter()
+        store = open_store(settings.data_dir)
+        settings.tmp_dir.mkdir(parents=True, exist_ok=True)
+        pool = WorkerPool(settings.workers, settings.queue_length)
+        state = AppState(settings, store, pool, JobManager(pool, store,
+                                                           settings.job_result_ttl_seconds),
+                         metrics, started=started)
+        app.state.stylize = state
+
+        def load() -> None:
+            try:
+                state.engine = engine_loader(settings, store)
+                state.ready_seconds = round(time.perf_counter() - started, 3)
+                log.info("models loaded in %.2f s", state.ready_seconds)
+            except Exception as exc:  # readyz reports it; the process stays up for /healthz
+                log.exception("loading the models failed")
+                state.load_error = f"{type(exc).__name__}: {exc}"
+            finally:
+                state.loaded.set()
+
+        if settings.load_in_background:
+            threading.Thread(target=load, name="stylize-load", daemon=True).start()
+        else:
+            load()
+        purger = asyncio.create_task(_purge_forever(state))
+        try:
+            yield
+        finally:
+            purger.cancel()
+            pool.shutdown()
+            state.loaded.wait(timeout=30)  # do not close the store under a loading thread
+            store.close()
+
+    app = FastAPI(
+        title="stylize: motion style transfer from video to animation",
+        version=__version__,
+        description=DESCRIPTION,
+        lifespan=lifespan,
+        docs_url=None,  # served below, from local files when they are installed
+        redoc_url=None,
+    )
+    problems.install(app)
+    secured = [Depends(require_api_key)]
+    app.include_router(system.router)
+    for router in (transfer.router, style_codes.router, motions.router, pose2d.router):
+        app.include_router(router, dependencies=secured)
+    _install_docs(app)
+    _install_static(app)
+
+    # Outermost last: CORS wraps everything (so errors carry CORS headers too).
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(MetricsMiddleware, metrics=metrics)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "DELETE"],
+            allow_headers=["Content-Type", "X-API-Key"],
+            expose_headers=["Content-Disposition", "Server-Timing", "X-Style-Code-Id",
+                            "X-Style-Source", "X-Style", "X-Content-Rig", "Location",
+                            "Retry-After"],
+        )
+    _add_problem_schema(app)
+    return app
+
+
+async def _purge_forever(state: AppState) -> None:
+    while True:
+        try:
+            await asyncio.to_thread(state.jobs.purge)
+        except Exception:
+            log.exception("purging expired results failed")
+        await asyncio.sleep(PURGE_INTERVAL_S)
+
+
+def _add_problem_schema(app: FastAPI) -> None:
+    """Every error response refers to one Problem schema in components."""
+    original = app.openapi
+
+    def openapi():
+        if app.openapi_schema is None:
+            schema = original()
+            schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = (
+                problems.PROBLEM_SCHEMA
+            )
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi
+
+
+def _install_docs(app: FastAPI) -> None:
+    from fastapi.openapi.docs import get_swagger_ui_html
+
+    try:  # Swagger UI's files from a package, so /docs works without internet
+        from swagger_ui_bundle import swagger_ui_path
+
+        app.mount("/docs-assets", StaticFiles(directory=swagger_ui_path), name="docs-assets")
+        assets = {"swagger_js_url": "docs-assets/swagger-ui-bundle.js",
+                  "swagger_css_url": "docs-assets/swagger-ui.css"}
+    except ImportError:
+        assets = {}
+
+    @app.get("/docs", include_in_schema=False)
+    def docs():
+        return get_swagger_ui_html(openapi_url="openapi.json", title=app.title, **assets)
+
+
+def _install_static(app: FastAPI) -> None:
+    index = STATIC_DIR / "index.html"
+    if index.is_file():
+        app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
+
+    @app.get("/", include_in_schema=False)
+    def root():
+        if index.is_file():
+            return FileResponse(index, media_type="text/html")
+        return JSONResponse({"service": app.title, "docs": "/docs", "openapi": "/openapi.json"})

@@ -1,0 +1,77 @@
+"""What the endpoints depend on: the app's state, the loaded engine, the API key check."""
+
+from __future__ import annotations
+
+import hmac
+import threading
+from dataclasses import dataclass, field
+from typing import Annotated
+
+from fastapi import Depends, Request
+from fastapi.security import APIKeyHeader
+
+from service.engine import Engine
+from service.jobs import JobManager, WorkerPool
+from service.metrics import Metrics
+from service.problems import Problem
+from service.settings import Settings
+from service.storage import Store
+
+
+@dataclass
+class AppState:
+    settings: Settings
+    store: Store
+    pool: WorkerPool
+    jobs: JobManager
+    metrics: Metrics
+    engine: Engine | None = None
+    load_error: str | None = None
+    started: float = 0.0
+    ready_seconds: float | None = None
+    loaded: threading.Event = field(default_factory=threading.Event)
+
+
+def get_state(request: Request) -> AppState:
+    return request.app.state.stylize
+
+
+StateDep = Annotated[AppState, Depends(get_state)]
+
+
+def get_engine(state: StateDep) -> Engine:
+    if state.engine is not None:
+        return state.engine
+    if state.load_error:
+        raise Problem(503, f"the models failed to load: {state.load_error}", kind="not-ready")
+    raise Problem(503, "the models are still loading; retry in a moment", kind="not-ready",
+                  headers={"Retry-After": "2"})
+
+
+EngineDep = Annotated[Engine, Depends(get_engine)]
+
+API_KEY_HEADER = "X-API-Key"
+_api_key_scheme = APIKeyHeader(name=API_KEY_HEADER, auto_error=False,
+                               description="Required when the server sets STYLIZE_API_KEY.")
+
+
+def require_api_key(key: Annotated[str | None, Depends(_api_key_scheme)], state: StateDep
+                    ) -> None:
+    expected = state.settings.api_key
+    if not expected:
+        return
+    if key is None:
+        raise Problem(401, f"this server needs an API key in the {API_KEY_HEADER} header",
+                      kind="unauthorized", headers={"WWW-Authenticate": API_KEY_HEADER})
+    if not hmac.compare_digest(key.encode(), expected.encode()):
+        raise Problem(401, f"the API key in {API_KEY_HEADER} is not valid", kind="unauthorized",
+                      headers={"WWW-Authenticate": API_KEY_HEADER})
+
+
+def require_multipart(request: Request) -> None:
+    """Upload endpoints take multipart/form-data only; say so instead of 'field missing'."""
+    content_type = request.headers.get("content-type", "")
+    if content_type.split(";")[0].strip().lower() != "multipart/form-data":
+        got = content_type.split(";")[0] or "no Content-Type"
+        raise Problem(415, f"send multipart/form-data (got {got}); e.g. curl -F bvh=@walk.bvh",
+                      kind="not-multipart")

@@ -1,0 +1,280 @@
+"""The work behind the endpoints: parse, track, encode, transfer. Runs on the worker pool.
+
+An :class:`Engine` holds the loaded models (the style transfer network and the 2D keypoint
+model) and the store. Every method here is blocking and CPU-bound; the routers only
+validate the form and hand prepared inputs over to a worker.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from motion import bvh
+from motion.errors import InputError
+from service.problems import Problem, from_input_error
+from service.settings import Settings
+from service.storage import Store
+
+CODE_DTYPE = np.dtype("<f4")  # stored style codes: little-endian float32
+
+
+class Timings:
+    """Wall time per stage, for the Server-Timing header."""
+
+    def __init__(self):
+        self.stages: dict[str, float] = {}
+
+    @contextmanager
+    def stage(self, name: str):
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - start
+
+    def header(self) -> str:
+        parts = [f"{name};dur={seconds * 1000:.1f}" for name, seconds in self.stages.items()]
+        total = sum(self.stages.values())
+        return ", ".join([*parts, f"total;dur={total * 1000:.1f}"])
+
+
+@dataclass
+class StyleSource:
+    """Exactly one of these is set (mix may come with an uploaded video or style_bvh)."""
+
+    video: Path | None = None
+    style_bvh: bytes | None = None
+    code_id: str | None = None
+    style: str | None = None
+    mix: dict[str, float] | None = None  # name or code id (or "input") -> weight
+
+
+@dataclass
+class Style:
+    code: np.ndarray
+    velocity: float | None  # the style's global velocity factor (paper eq. 2), if known
+    code_id: str | None  # the stored code's id, None for a plain library style
+    source: str
+    facts: dict = field(default_factory=dict)
+
+
+@dataclass
+class TransferResult:
+    bvh: bytes
+    style: Style
+    info: dict
+    content_facts: dict
+
+
+Progress = Callable[[str, float], None]
+
+
+def _no_progress(stage: str, fraction: float) -> None:
+    pass
+
+
+class Engine:
+    def __init__(self, settings: Settings, store: Store, stylizer, keypoint_model=None):
+        self.settings = settings
+        self.store = store
+        self.stylizer = stylizer
+        self.keypoint_model = keypoint_model
+        self.styles = list(stylizer.styles)
+
+    def model_info(self) -> dict:
+        info = getattr(self.stylizer, "info", None)
+        return {
+            "styles": len(self.styles),
+            "keypoints": getattr(self.keypoint_model, "name", None),
+            **(_jsonable(info) if isinstance(info, dict) else {}),
+        }
+
+    # -- content ------------------------------------------------------------------------
+
+    def parse_bvh(self, data: bytes, field_name: str):
+        try:
+            return bvh.loads(
+                data, max_joints=self.settings.max_bvh_joints,
+                max_frames=self.settings.max_bvh_frames,
+            )
+        except InputError as exc:
+            raise from_input_error(exc, field_name) from None
+
+    def motion_facts(self, motion, *, require_rig: bool = False) -> dict:
+        """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is 422."""
+        from motion import rigs
+
+        try:
+            rig = _rig_name(rigs.recognise(motion.skeleton))
+        except InputError as exc:
+            if require_rig:
+                raise from_input_error(exc, "bvh") from None
+            rig = None
+        return {
+            "rig": rig,
+            "joints": motion.skeleton.num_joints,
+            "frames": motion.num_frames,
+            "fps": round(motion.fps, 6),
+            "duration": round(motion.duration, 6),
+        }
+
+    def stored_motion_bytes(self, motion_id: str) -> bytes:
+        record = self.store.get("motion", motion_id)
+        if record is None:
+            raise Problem(404, f"no stored motion with id '{motion_id}'; see GET /motions",
+                          kind="unknown-id", field="motion_id")
+        return self.store.read(record)
+
+    # -- style --------------------------------------------------------------------------
+
+    def track(self, video: Path, progress: Progress = _no_progress):
+        import pose2d
+
+        try:
+            return pose2d.track_video(
+                video, model=self.keypoint_model, max_seconds=self.settings.max_video_seconds
+            )
+        except InputError as exc:
+            raise from_input_error(exc, "video") from None
+
+    def library_code(self, name: str) -> np.ndarray:
+        if name not in self.styles:
+            raise Problem(404, f"no library style '{name}'; the styles are: "
+                          + ", ".join(self.styles), kind="unknown-style", field="style")
+        return np.asarray(self.stylizer.library_code(name), dtype=np.float32)
+
+    def stored_code(self, code_id: str, field_name: str = "style_code_id") -> Style:
+        record = self.store.get("style_code", code_id)
+        if record is None:
+            raise Problem(404, f"no stored style code with id '{code_id}'; see GET /style-codes",
+                          kind="unknown-id", field=field_name)
+        code = np.frombuffer(self.store.read(record), dtype=CODE_DTYPE).astype(np.float32)
+        return Style(code, record.meta.get("velocity"), record.id, record.meta.get("source", "?"))
+
+    def style_from_upload(self, src: StyleSource, timings: Timings, progress: Progress) -> Style:
+        """The style of an uploaded video or style BVH, stored so it can be reused by id."""
+        if src.video is not None:
+            with timings.stage("pose2d"):
+                progress("pose2d", 0.05)
+                tracks = self.track(src.video, progress)
+            with timings.stage("style"):
+                progress("style", 0.6)
+                code = self._guard("video", self.stylizer.style_code_from_tracks, tracks)
+                velocity = self._guard("video", self.stylizer.style_velocity_from_tracks, tracks)
+            facts = {"frames": len(tracks), "fps": round(float(tracks.fps), 6),
+                     "width": tracks.width, "height": tracks.height,
+                     "person_frames": int(np.count_nonzero(tracks.person_found))}
+            return self._store_code(code, velocity, "video", facts)
+        with timings.stage("parse_style"):
+            motion = self.parse_bvh(src.style_bvh, "style_bvh")
+        with timings.stage("style"):
+            progress("style", 0.3)
+            code = self._guard("style_bvh", self.stylizer.style_code_from_motion, motion)
+            velocity = self._guard("style_bvh", self.stylizer.style_velocity_from_motion, motion)
+        return self._store_code(code, velocity, "bvh", self.motion_facts(motion))
+
+    def resolve_style(self, src: StyleSource, timings: Timings,
+                      progress: Progress = _no_progress) -> Style:
+        uploaded = None
+        if src.video is not None or src.style_bvh is not None:
+            uploaded = self.style_from_upload(src, timings, progress)
+            if not src.mix:
+                return uploaded
+        if src.mix:
+            return self._mix(src.mix, uploaded, timings)
+        if src.code_id:
+            return self.stored_code(src.code_id)
+        with timings.stage("style"):
+            return Style(self.library_code(src.style), None, None, "library",
+                         {"style": src.style})
+
+    def _mix(self, weights: dict[str, float], uploaded: Style | None, timings: Timings) -> Style:
+        codes, velocities, used = [], [], []
+        with timings.stage("mix"):
+            for key, weight in weights.items():
+                if key == "input":
+                    part = uploaded
+                elif key in self.styles:
+                    part = Style(self.library_code(key), None, None, "library")
+                else:
+                    part = self.stored_code(key, "mix")
+                codes.append(part.code)
+                velocities.append((part.velocity, weight))
+                used.append(key)
+            code = self.stylizer.mix(codes, [weights[k] for k in used])
+        known = [(v, w) for v, w in velocities if v is not None]
+        velocity = (sum(v * w for v, w in known) / sum(w for _, w in known)
+                    if known and sum(w for _, w in known) > 0 else None)
+        return self._store_code(code, velocity, "mix", {"mix": dict(weights)})
+
+    def _store_code(self, code, velocity, source: str, facts: dict) -> Style:
+        code = np.asarray(code, dtype=np.float32).reshape(-1)
+        if not np.isfinite(code).all():
+            raise Problem(422, "the style code computed from this input is not finite; the "
+                          "input is probably degenerate (no motion)", kind="invalid-input")
+        velocity = None if velocity is None or not math.isfinite(velocity) else float(velocity)
+        nearest = self.nearest(code)
+        meta = {"source": source, "velocity": velocity, "facts": facts, "nearest_styles": nearest}
+        record = self.store.put("style_code", code.astype(CODE_DTYPE).tobytes(), meta)
+        return Style(code, velocity, record.id, source, facts)
+
+    def nearest(self, code, k: int = 3) -> list[dict]:
+        return [{"style": name, "distance": round(float(d), 6)}
+                for name, d in self.stylizer.nearest_styles(code, k=k)]
+
+    @staticmethod
+    def _guard(field_name: str, fn, *args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except InputError as exc:
+            raise from_input_error(exc, field_name) from None
+
+    # -- transfer -----------------------------------------------------------------------
+
+    def transfer(
+        self, content: bytes, src: StyleSource, *, strength: float, foot_fix: bool,
+        velocity_warp: bool, timings: Timings, progress: Progress = _no_progress,
+    ) -> TransferResult:
+        with timings.stage("parse"):
+            progress("parse", 0.01)
+            motion = self.parse_bvh(content, "bvh")
+            facts = self.motion_facts(motion, require_rig=True)
+        style = self.resolve_style(src, timings, progress)
+        with timings.stage("transfer"):
+            progress("transfer", 0.7)
+            out, info = self._guard(
+                "bvh", self.stylizer.transfer, motion, style.code, strength=strength,
+                foot_fix=foot_fix, velocity_warp=velocity_warp, style_velocity=style.velocity,
+            )
+        with timings.stage("write"):
+            progress("write", 0.95)
+            text = bvh.dumps(out)
+        return TransferResult(text.encode(), style, _jsonable(info), facts)
+
+
+def _rig_name(recognised) -> str | None:
+    """rigs.recognise may answer a name or an object with one."""
+    if recognised is None or isinstance(recognised, str):
+        return recognised
+    return getattr(recognised, "name", None) or str(recognised)
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist() if value.size <= 64 else f"array{value.shape}"
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)

@@ -1,0 +1,144 @@
+"""Errors as RFC 9457 problem documents (application/problem+json), everywhere.
+
+Every error the service answers has `type`, `title`, `status` and a `detail` a user can act
+on; `field` names the form field concerned when there is one (a web page shows the detail
+next to it). Problem types are tag URIs (RFC 9457 3.1.1: identifiers, not links).
+"""
+
+from __future__ import annotations
+
+import logging
+from http import HTTPStatus
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from motion.errors import BVHError, InputError, RigError
+
+log = logging.getLogger("stylize.service")
+
+MEDIA_TYPE = "application/problem+json"
+TYPE_PREFIX = "tag:stylize,2026:problem/"
+
+
+class Problem(Exception):
+    """Raise anywhere in a request to answer with this problem document."""
+
+    def __init__(
+        self, status: int, detail: str, *, kind: str | None = None, title: str | None = None,
+        field: str | None = None, headers: dict[str, str] | None = None, **extra,
+    ):
+        super().__init__(detail)
+        self.status = status
+        self.detail = detail
+        self.kind = kind
+        self.title = title or HTTPStatus(status).phrase
+        self.field = field
+        self.headers = headers or {}
+        self.extra = extra
+
+    def document(self, instance: str | None = None) -> dict:
+        doc = {
+            "type": TYPE_PREFIX + self.kind if self.kind else "about:blank",
+            "title": self.title,
+            "status": self.status,
+            "detail": self.detail,
+        }
+        if instance:
+            doc["instance"] = instance
+        if self.field:
+            doc["field"] = self.field
+        doc.update(self.extra)
+        return doc
+
+    def response(self, instance: str | None = None) -> JSONResponse:
+        return JSONResponse(
+            self.document(instance), status_code=self.status, headers=self.headers,
+            media_type=MEDIA_TYPE,
+        )
+
+
+def from_input_error(exc: InputError, field: str | None = None) -> Problem:
+    """The problem for a user-fixable error raised by motion/, pose2d/ or model/."""
+    if isinstance(exc, BVHError):
+        kind, what = "invalid-bvh", "not a readable BVH file"
+    elif isinstance(exc, RigError):
+        kind, what = "unmappable-rig", "a rig that cannot be mapped onto the model's skeleton"
+    elif type(exc).__module__.startswith("pose2d"):
+        kind, what = "invalid-video", "a video that cannot be used"
+    else:
+        kind, what = "invalid-input", "input that cannot be used"
+    where = f"'{field}' is {what}: " if field else ""
+    return Problem(422, f"{where}{exc}", kind=kind, field=field)
+
+
+def _validation_detail(errors) -> tuple[str, str | None]:
+    parts, field = [], None
+    for err in errors:
+        loc = [str(p) for p in err.get("loc", ()) if p not in ("body", "query", "path")]
+        name = loc[0] if loc else None
+        field = field or name
+        parts.append(f"'{name}': {err.get('msg')}" if name else str(err.get("msg")))
+    return "; ".join(parts) or "the request is not valid", field
+
+
+def install(app: FastAPI) -> None:
+    @app.exception_handler(Problem)
+    async def _problem(request: Request, exc: Problem):
+        return exc.response(request.url.path)
+
+    @app.exception_handler(InputError)
+    async def _input(request: Request, exc: InputError):
+        return from_input_error(exc).response(request.url.path)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError):
+        detail, field = _validation_detail(exc.errors())
+        return Problem(422, detail, kind="invalid-field", field=field).response(
+            request.url.path
+        )
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(exc.status_code).phrase
+        if exc.status_code == 404 and detail == "Not Found":
+            detail = f"there is no {request.url.path} here; see /docs for the API"
+        elif exc.status_code == 405:
+            detail = f"{request.method} is not supported on {request.url.path}; see /docs"
+        return Problem(
+            exc.status_code, detail, kind=getattr(exc, "kind", None),
+            headers=getattr(exc, "headers", None),
+        ).response(request.url.path)
+
+    @app.exception_handler(Exception)
+    async def _unexpected(request: Request, exc: Exception):
+        log.exception("unexpected error on %s %s", request.method, request.url.path)
+        return Problem(
+            500, "an unexpected error on the server; it has been logged", kind="internal"
+        ).response(request.url.path)
+
+
+# For the OpenAPI schema: what every error response looks like.
+PROBLEM_SCHEMA = {
+    "type": "object",
+    "required": ["type", "title", "status", "detail"],
+    "properties": {
+        "type": {"type": "string", "example": TYPE_PREFIX + "invalid-bvh"},
+        "title": {"type": "string", "example": "Unprocessable Content"},
+        "status": {"type": "integer", "example": 422},
+        "detail": {
+            "type": "string",
+            "example": "'bvh' is not a readable BVH file: line 12: expected 6 values, got 5",
+        },
+        "instance": {"type": "string", "example": "/transfer"},
+        "field": {"type": "string", "example": "bvh"},
+    },
+}
+
+
+def responses(*statuses: int) -> dict:
+    """OpenAPI `responses` entries for the given error statuses."""
+    content = {MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
+    return {s: {"description": HTTPStatus(s).phrase, "content": content} for s in statuses}

@@ -1,0 +1,103 @@
+"""Stored content motions: upload a BVH once, stylize it many times by id."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, File, Query, Request, UploadFile
+from fastapi.responses import JSONResponse, Response
+
+from service.dependencies import AppState, EngineDep, StateDep, require_multipart
+from service.jobs import Busy
+from service.problems import Problem, responses
+from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, busy_problem
+from service.storage import Record
+from service.uploads import check_fields, display_name, read_bvh
+
+router = APIRouter(tags=["motions"])
+
+MOTION_EXAMPLE = {
+    "id": "9f86d081884c7d659a2feaa0c55ad015", "name": "walk.bvh", "rig": "cmu",
+    "joints": 31, "frames": 150, "fps": 120.0, "duration": 1.25, "size": 58213,
+    "created": 1765609200.0,
+}
+
+
+def motion_document(record: Record) -> dict:
+    meta = record.meta
+    return {"id": record.id, "name": meta.get("name"), "rig": meta.get("rig"),
+            "joints": meta.get("joints"), "frames": meta.get("frames"), "fps": meta.get("fps"),
+            "duration": meta.get("duration"), "size": record.size, "created": record.created}
+
+
+@router.post(
+    "/motions",
+    summary="Store a content motion (BVH); answers its id and facts",
+    status_code=201,
+    responses={201: {"description": "Stored (the same file again answers the same id).",
+                     "content": {"application/json": {"example": MOTION_EXAMPLE}}},
+               **responses(400, 401, 413, 415, 422, 503)},
+    dependencies=[Depends(require_multipart)],
+)
+async def create_motion(
+    state: StateDep,
+    engine: EngineDep,
+    request: Request,
+    bvh: Annotated[UploadFile, File(description="The BVH file.")],
+) -> JSONResponse:
+    await check_fields(request, {"bvh"})
+    data = await read_bvh(bvh, "bvh")
+
+    def parse_and_store() -> Record:
+        motion = engine.parse_bvh(data, "bvh")
+        facts = engine.motion_facts(motion, require_rig=True)
+        return state.store.put("motion", data, {**facts, "name": display_name(bvh.filename)})
+
+    try:
+        record = await state.pool.run(parse_and_store)
+    except Busy as exc:
+        raise busy_problem(state, exc) from None
+    return JSONResponse(motion_document(record), status_code=201,
+                        headers={"Location": f"/motions/{record.id}"})
+
+
+@router.get("/motions", summary="The stored motions, newest first", responses=responses(401, 422))
+def list_motions(
+    state: StateDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> dict:
+    records = state.store.list("motion", limit=limit, offset=offset)
+    return {"total": state.store.count("motion"),
+            "motions": [motion_document(r) for r in records]}
+
+
+def _record(state: AppState, motion_id: str) -> Record:
+    record = state.store.get("motion", motion_id)
+    if record is None:
+        raise Problem(404, f"no stored motion with id '{motion_id}'; see GET /motions",
+                      kind="unknown-id")
+    return record
+
+
+@router.get(
+    "/motions/{motion_id}",
+    summary="A stored motion's BVH, as uploaded",
+    response_class=Response,
+    responses={200: {"description": "The BVH.",
+                     "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
+                                                  "example": BVH_EXAMPLE}}},
+               **responses(401, 404)},
+)
+def get_motion(motion_id: str, state: StateDep) -> Response:
+    record = _record(state, motion_id)
+    return Response(state.store.read(record), media_type=BVH_MEDIA_TYPE,
+                    headers={"Content-Disposition": f'attachment; filename="{record.id}.bvh"'})
+
+
+@router.delete("/motions/{motion_id}", summary="Delete a stored motion", status_code=204,
+               response_class=Response, responses=responses(401, 404))
+def delete_motion(motion_id: str, state: StateDep) -> Response:
+    if not state.store.delete("motion", motion_id):
+        raise Problem(404, f"no stored motion with id '{motion_id}'", kind="unknown-id")
+    return Response(status_code=204)

@@ -1,0 +1,56 @@
+"""POST /pose2d: the 2D keypoints the style encoder sees, for previews and checks."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, File, Request, UploadFile
+from fastapi.responses import JSONResponse
+
+from service.dependencies import EngineDep, StateDep, require_multipart
+from service.engine import Timings
+from service.jobs import Busy
+from service.problems import responses
+from service.routers.transfer import busy_problem
+from service.uploads import check_fields, remove_upload, save_video
+
+router = APIRouter(tags=["pose2d"])
+
+TRACKS_EXAMPLE = {
+    "fps": 23.976, "width": 720, "height": 720, "model": "blazepose_full",
+    "joints": ["nose", "left_eye_inner", "...", "left_shoulder", "right_shoulder", "..."],
+    "frames": [[[361.2, 102.5, 0.99], [365.0, 95.1, 0.98], "..."], None, "..."],
+    "person_found": [True, False, "..."],
+}
+
+
+@router.post(
+    "/pose2d",
+    summary="2D keypoint tracks of the person in a video (the `stylize pose2d` JSON)",
+    responses={200: {"description": "One entry per decoded frame at the source frame rate, "
+                     "x and y in source pixels.",
+                     "content": {"application/json": {"example": TRACKS_EXAMPLE}}},
+               **responses(400, 401, 413, 415, 422, 503)},
+    dependencies=[Depends(require_multipart)],
+)
+async def pose2d(
+    state: StateDep,
+    engine: EngineDep,
+    request: Request,
+    video: Annotated[UploadFile, File(description="mp4, mov, avi, webm or mkv.")],
+) -> JSONResponse:
+    await check_fields(request, {"video"})
+    path = await save_video(video, "video", state.settings.tmp_dir)
+    timings = Timings()
+
+    def track() -> dict:
+        with timings.stage("pose2d"):
+            return engine.track(path).to_dict()
+
+    try:
+        tracks = await state.pool.run(track)
+    except Busy as exc:
+        raise busy_problem(state, exc) from None
+    finally:
+        remove_upload(path)
+    return JSONResponse(tracks, headers={"Server-Timing": timings.header()})

@@ -1,0 +1,146 @@
+"""Style codes: compute one from a video or BVH and keep it; read library and stored codes."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import numpy as np
+from fastapi import APIRouter, Depends, File, Query, Request, UploadFile
+from fastapi.responses import JSONResponse, Response
+
+from service.dependencies import EngineDep, StateDep, require_multipart
+from service.engine import CODE_DTYPE, StyleSource, Timings
+from service.jobs import Busy
+from service.problems import Problem, responses
+from service.routers.transfer import busy_problem
+from service.storage import Record
+from service.uploads import check_fields, read_bvh, remove_upload, save_video
+
+router = APIRouter(tags=["style codes"])
+
+CODE_EXAMPLE = {
+    "id": "5be2f0c1d3a4b5c6d7e8f90112233445",
+    "code": [0.12, -0.53, 0.08, "... 144 numbers"],
+    "source": "video",
+    "created": 1765609200.0,
+    "nearest_styles": [{"style": "chimpira", "distance": 3.21},
+                       {"style": "masculinity", "distance": 3.87},
+                       {"style": "active", "distance": 4.02}],
+    "facts": {"frames": 90, "fps": 23.976, "width": 720, "height": 720, "person_frames": 90},
+}
+
+
+def code_document(record: Record, code: np.ndarray) -> dict:
+    return {
+        "id": record.id,
+        "code": [round(float(x), 6) for x in code],
+        "source": record.meta.get("source"),
+        "created": record.created,
+        "nearest_styles": record.meta.get("nearest_styles", []),
+        "facts": record.meta.get("facts", {}),
+    }
+
+
+@router.post(
+    "/style-code",
+    summary="Compute the style code of a video or a style BVH and store it",
+    status_code=201,
+    responses={201: {"description": "The stored code.",
+                     "content": {"application/json": {"example": CODE_EXAMPLE}}},
+               **responses(400, 401, 413, 415, 422, 503)},
+    dependencies=[Depends(require_multipart)],
+)
+async def create_style_code(
+    state: StateDep,
+    engine: EngineDep,
+    request: Request,
+    video: Annotated[UploadFile | None, File(
+        description="A video of a person moving in a style.")] = None,
+    style_bvh: Annotated[UploadFile | None, File(
+        description="A BVH performed in a style.")] = None,
+) -> JSONResponse:
+    await check_fields(request, {"video", "style_bvh"})
+    if (video is None) == (style_bvh is None):
+        raise Problem(400, "send exactly one of 'video' and 'style_bvh'",
+                      kind="conflicting-fields" if video else "missing-field", field="video")
+    source = StyleSource()
+    if style_bvh is not None:
+        source.style_bvh = await read_bvh(style_bvh, "style_bvh")
+    else:
+        source.video = await save_video(video, "video", state.settings.tmp_dir)
+    timings = Timings()
+    try:
+        style = await state.pool.run(engine.resolve_style, source, timings)
+    except Busy as exc:
+        raise busy_problem(state, exc) from None
+    finally:
+        remove_upload(source.video)
+    record = state.store.get("style_code", style.code_id)
+    return JSONResponse(code_document(record, style.code), status_code=201,
+                        headers={"Location": f"/style-code?id={record.id}",
+                                 "Server-Timing": timings.header()})
+
+
+@router.get(
+    "/style-code",
+    summary="A stored style code (?id=) or a library style's code (?style=)",
+    responses={200: {"description": "The code.",
+                     "content": {"application/json": {"example": CODE_EXAMPLE}}},
+               **responses(400, 401, 404, 503)},
+)
+def get_style_code(
+    state: StateDep,
+    engine: EngineDep,
+    id: Annotated[str | None, Query(max_length=64, description="A stored code's id.")] = None,
+    style: Annotated[str | None, Query(
+        max_length=64, description="A library style name.")] = None,
+) -> JSONResponse:
+    if (id is None) == (style is None):
+        raise Problem(400, "give exactly one of ?id= (a stored code) and ?style= (a library "
+                      "style)", kind="conflicting-fields" if id else "missing-field",
+                      field="id")
+    if style is not None:
+        code = engine.library_code(style)
+        return JSONResponse({"id": None, "code": [round(float(x), 6) for x in code],
+                             "source": "library", "style": style, "created": None,
+                             "nearest_styles": engine.nearest(code), "facts": {}})
+    record = state.store.get("style_code", id)
+    if record is None:
+        raise Problem(404, f"no stored style code with id '{id}'; see GET /style-codes",
+                      kind="unknown-id", field="id")
+    code = np.frombuffer(state.store.read(record), dtype=CODE_DTYPE)
+    return JSONResponse(code_document(record, code))
+
+
+@router.get(
+    "/style-codes",
+    summary="The stored style codes, newest first (without the numbers)",
+    responses=responses(401, 422),
+)
+def list_style_codes(
+    state: StateDep,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> dict:
+    records = state.store.list("style_code", limit=limit, offset=offset)
+    return {
+        "total": state.store.count("style_code"),
+        "style_codes": [{"id": r.id, "source": r.meta.get("source"), "created": r.created,
+                         "nearest_styles": r.meta.get("nearest_styles", [])} for r in records],
+    }
+
+
+@router.delete(
+    "/style-code",
+    summary="Delete a stored style code",
+    status_code=204,
+    response_class=Response,
+    responses=responses(400, 401, 404, 422),
+)
+def delete_style_code(
+    state: StateDep,
+    id: Annotated[str, Query(max_length=64, description="The stored code's id.")],
+) -> Response:
+    if not state.store.delete("style_code", id):
+        raise Problem(404, f"no stored style code with id '{id}'", kind="unknown-id", field="id")
+    return Response(status_code=204)

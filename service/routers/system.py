@@ -1,0 +1,66 @@
+"""Health, readiness, version, metrics and the style library."""
+
+from __future__ import annotations
+
+import platform
+
+from fastapi import APIRouter
+from fastapi.responses import JSONResponse, Response
+
+from service import __version__
+from service.dependencies import EngineDep, StateDep
+from service.metrics import CONTENT_TYPE
+from service.problems import Problem, responses
+
+router = APIRouter(tags=["system"])
+
+
+@router.get("/healthz", summary="Liveness: answers at once, even under load")
+def healthz() -> dict:
+    return {"status": "ok"}
+
+
+@router.get(
+    "/readyz",
+    summary="Readiness: 200 once the models are loaded, 503 before",
+    responses={200: {"content": {"application/json": {
+        "example": {"status": "ready", "ready_seconds": 1.4}}}}, **responses(503)},
+)
+def readyz(state: StateDep) -> dict:
+    if state.engine is None:
+        raise Problem(503, state.load_error and f"the models failed to load: {state.load_error}"
+                      or "the models are still loading", kind="not-ready",
+                      headers={"Retry-After": "1"})
+    return {"status": "ready", "ready_seconds": state.ready_seconds}
+
+
+@router.get("/version", summary="Versions of the service, the models and the runtime")
+def version(state: StateDep) -> dict:
+    import onnxruntime
+
+    engine = state.engine
+    return {
+        "service": __version__,
+        "python": platform.python_version(),
+        "onnxruntime": onnxruntime.__version__,
+        "model": engine.model_info() if engine else None,
+        "ready": engine is not None,
+    }
+
+
+@router.get("/metrics", summary="Prometheus metrics", response_class=Response,
+            responses={200: {"content": {CONTENT_TYPE: {"schema": {"type": "string"}}}}})
+def metrics(state: StateDep) -> Response:
+    state.metrics.queue_depth.set(state.pool.depth)
+    return Response(state.metrics.render(), media_type=CONTENT_TYPE)
+
+
+@router.get(
+    "/styles",
+    summary="The library of styles the model was trained on",
+    responses={200: {"content": {"application/json": {"example": {
+        "styles": [{"name": "angry"}, {"name": "happy"}, {"name": "proud"}]}}}},
+        **responses(401, 503)},
+)
+def styles(engine: EngineDep) -> JSONResponse:
+    return JSONResponse({"styles": [{"name": name} for name in engine.styles]})

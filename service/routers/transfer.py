@@ -1,0 +1,321 @@
+"""POST /transfer (answers the stylized BVH) and the jobs API for long inputs."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
+from fastapi.responses import JSONResponse, Response
+
+from service.dependencies import AppState, EngineDep, StateDep, require_multipart
+from service.engine import Engine, StyleSource, Timings, TransferResult
+from service.jobs import Busy
+from service.problems import Problem, responses
+from service.uploads import check_fields, read_bvh, remove_upload, save_video
+
+router = APIRouter(tags=["transfer"])
+
+BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
+MAX_MIX = 8
+FIELDS = {"bvh", "motion_id", "video", "style_bvh", "style_code_id", "style", "mix",
+          "strength", "foot_fix", "velocity_warp"}
+STYLE_FIELDS = ("video", "style_bvh", "style_code_id", "style")
+
+
+@dataclass
+class TransferForm:
+    bvh: UploadFile | None
+    motion_id: str | None
+    video: UploadFile | None
+    style_bvh: UploadFile | None
+    style_code_id: str | None
+    style: str | None
+    mix: str | None
+    strength: float
+    foot_fix: bool
+    velocity_warp: bool
+
+
+def transfer_form(
+    bvh: Annotated[UploadFile | None, File(
+        description="Content: the animation to stylize (BVH).")] = None,
+    motion_id: Annotated[str | None, Form(
+        max_length=64, description="Content: a stored motion's id instead of `bvh`.")] = None,
+    video: Annotated[UploadFile | None, File(
+        description="Style: a video of a person moving in the style (mp4, mov, avi, webm, "
+        "mkv; at most 60 s by default).")] = None,
+    style_bvh: Annotated[UploadFile | None, File(
+        description="Style: a BVH performed in the style.")] = None,
+    style_code_id: Annotated[str | None, Form(
+        max_length=64, description="Style: a stored style code's id.")] = None,
+    style: Annotated[str | None, Form(
+        max_length=64, description="Style: a library style name (GET /styles).")] = None,
+    mix: Annotated[str | None, Form(
+        max_length=2000,
+        description='Style: a JSON object of weights over library style names and stored '
+        'style code ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video` or `style_bvh` '
+        'upload, the key "input" stands for that upload\'s style.',
+        examples=['{"proud": 0.7, "tired": 0.3}'])] = None,
+    strength: Annotated[float, Form(
+        ge=0.0, le=1.0,
+        description="0 keeps the content's own style, 1 applies the full target style.")] = 1.0,
+    foot_fix: Annotated[bool, Form(
+        description="Pin feet during contacts (paper section 3.1).")] = True,
+    velocity_warp: Annotated[bool, Form(
+        description="Warp time to the style's global velocity (paper eq. 2).")] = True,
+) -> TransferForm:
+    return TransferForm(bvh, motion_id, video, style_bvh, style_code_id, style, mix, strength,
+                        foot_fix, velocity_warp)
+
+
+def parse_mix(text: str) -> dict[str, float]:
+    try:
+        mix = json.loads(text)
+    except ValueError:
+        mix = None
+    if not isinstance(mix, dict) or not mix:
+        raise Problem(422, 'mix must be a JSON object of weights, e.g. {"proud": 0.7, '
+                      '"tired": 0.3}', kind="invalid-field", field="mix")
+    if len(mix) > MAX_MIX:
+        raise Problem(422, f"mix has {len(mix)} entries; at most {MAX_MIX}", kind="invalid-field",
+                      field="mix")
+    for key, weight in mix.items():
+        if (isinstance(weight, bool) or not isinstance(weight, (int, float))
+                or not math.isfinite(weight) or weight < 0):
+            raise Problem(422, f"mix weight of {key!r} must be a number >= 0",
+                          kind="invalid-field", field="mix")
+    if sum(mix.values()) <= 0:
+        raise Problem(422, "mix weights must not all be zero", kind="invalid-field", field="mix")
+    return {str(k): float(v) for k, v in mix.items()}
+
+
+@dataclass
+class Prepared:
+    """A transfer's inputs, checked and copied so a worker can run it after the response."""
+
+    content: bytes | None
+    motion_id: str | None
+    style: StyleSource
+    strength: float
+    foot_fix: bool
+    velocity_warp: bool
+
+    def cleanup(self) -> None:
+        remove_upload(self.style.video)
+
+
+def _present(form: TransferForm, name: str) -> bool:
+    value = getattr(form, name)
+    return value is not None and value != ""
+
+
+async def prepare(request: Request, form: TransferForm, state: AppState,
+                  engine: Engine) -> Prepared:
+    await check_fields(request, FIELDS)
+    # Content: exactly one of bvh, motion_id.
+    if _present(form, "bvh") == _present(form, "motion_id"):
+        both = _present(form, "bvh")
+        raise Problem(400, "give the content either as a 'bvh' file or as a 'motion_id', "
+                      + ("not both" if both else "one of them is missing"),
+                      kind="conflicting-fields" if both else "missing-field", field="bvh")
+    if form.motion_id and state.store.get("motion", form.motion_id) is None:
+        raise Problem(404, f"no stored motion with id '{form.motion_id}'; see GET /motions",
+                      kind="unknown-id", field="motion_id")
+    # Style: exactly one source; mix may combine with one upload (as "input").
+    given = [f for f in STYLE_FIELDS if _present(form, f)]
+    mix = parse_mix(form.mix) if _present(form, "mix") else None
+    uploads = [f for f in given if f in ("video", "style_bvh")]
+    if mix is not None:
+        others = [f for f in given if f not in ("video", "style_bvh")] + uploads[1:]
+        if others:
+            raise Problem(400, f"'mix' names its styles itself; drop {others[0]!r} (or put it "
+                          "into the mix)", kind="conflicting-fields", field=others[0])
+        if ("input" in mix) != bool(uploads):
+            raise Problem(400, 'the mix key "input" and an uploaded video or style_bvh go '
+                          "together: give both or neither", kind="conflicting-fields",
+                          field="mix")
+        for key in mix:
+            if key != "input" and key not in engine.styles and (
+                    state.store.get("style_code", key) is None):
+                raise Problem(404, f"mix names {key!r}, which is neither a library style "
+                              "(GET /styles) nor a stored style code id", kind="unknown-id",
+                              field="mix")
+    elif len(given) != 1:
+        raise Problem(400, "give exactly one style: a 'video', a 'style_bvh', a "
+                      "'style_code_id', a library 'style' or a 'mix'"
+                      + (f" (got {', '.join(given)})" if given else ""),
+                      kind="conflicting-fields" if given else "missing-field",
+                      field=given[1] if given else "video")
+    if form.style is not None and form.style not in engine.styles:
+        raise Problem(404, f"no library style {form.style!r}; the styles are: "
+                      + ", ".join(engine.styles), kind="unknown-style", field="style")
+    if form.style_code_id and state.store.get("style_code", form.style_code_id) is None:
+        raise Problem(404, f"no stored style code with id '{form.style_code_id}'; see "
+                      "GET /style-codes", kind="unknown-id", field="style_code_id")
+
+    content = await read_bvh(form.bvh, "bvh") if form.bvh is not None else None
+    style_bvh = await read_bvh(form.style_bvh, "style_bvh") if form.style_bvh else None
+    video = await save_video(form.video, "video", state.settings.tmp_dir) if form.video else None
+    source = StyleSource(video=video, style_bvh=style_bvh, code_id=form.style_code_id or None,
+                         style=form.style or None, mix=mix)
+    return Prepared(content, form.motion_id or None, source, form.strength, form.foot_fix,
+                    form.velocity_warp)
+
+
+def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None) -> TransferResult:
+    content = job.content
+    if content is None:
+        content = engine.stored_motion_bytes(job.motion_id)
+    kwargs = {} if progress is None else {"progress": progress}
+    return engine.transfer(content, job.style, strength=job.strength, foot_fix=job.foot_fix,
+                           velocity_warp=job.velocity_warp, timings=timings, **kwargs)
+
+
+def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
+    headers = {
+        "Content-Disposition": 'attachment; filename="stylized.bvh"',
+        "Server-Timing": timing_header,
+        "X-Style-Source": result.style.source,
+    }
+    if result.style.code_id:
+        headers["X-Style-Code-Id"] = result.style.code_id
+    if result.style.source == "library":
+        headers["X-Style"] = result.style.facts.get("style", "")
+    if result.content_facts.get("rig"):
+        headers["X-Content-Rig"] = result.content_facts["rig"]
+    return headers
+
+
+def busy_problem(state: AppState, exc: Busy) -> Problem:
+    state.metrics.rejected.inc()
+    return Problem(503, f"all {state.pool.workers} workers are busy and the queue is full; "
+                   f"retry in {exc.retry_after} s", kind="busy",
+                   headers={"Retry-After": str(exc.retry_after)})
+
+
+TRANSFER_HEADERS = {
+    "Server-Timing": {"description": "Milliseconds per stage: parse, pose2d, style, "
+                      "transfer, write, total.", "schema": {"type": "string"},
+                      "example": "parse;dur=21.0, pose2d;dur=1210.4, style;dur=40.2, "
+                      "transfer;dur=350.7, write;dur=12.1, total;dur=1634.4"},
+    "X-Style-Code-Id": {"description": "Id of the stored style code used (GET /style-code?id=)"
+                        "; absent for a plain library style.", "schema": {"type": "string"}},
+    "X-Style-Source": {"description": "video, bvh, mix, library or the source of the stored "
+                       "code.", "schema": {"type": "string"}},
+    "Content-Disposition": {"schema": {"type": "string"},
+                            "example": 'attachment; filename="stylized.bvh"'},
+}
+BVH_EXAMPLE = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
+               "Zposition Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\n"
+               "Frame Time: 0.0333333\n...")
+
+
+@router.post(
+    "/transfer",
+    summary="Stylize an animation: the content BVH performed in the style of a video",
+    response_class=Response,
+    responses={
+        200: {"description": "The stylized BVH, in the content's own rig and frame time.",
+              "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
+                                           "example": BVH_EXAMPLE}},
+              "headers": TRANSFER_HEADERS},
+        **responses(400, 401, 404, 413, 415, 422, 503),
+    },
+    dependencies=[Depends(require_multipart)],
+)
+async def transfer(
+    state: StateDep,
+    engine: EngineDep,
+    request: Request,
+    form: Annotated[TransferForm, Depends(transfer_form)],
+) -> Response:
+    prepared = await prepare(request, form, state, engine)
+    timings = Timings()
+    try:
+        result = await state.pool.run(run_transfer, engine, prepared, timings)
+    except Busy as exc:
+        raise busy_problem(state, exc) from None
+    finally:
+        prepared.cleanup()
+    state.metrics.observe_stages(timings.stages)
+    return Response(result.bvh, media_type=BVH_MEDIA_TYPE,
+                    headers=result_headers(result, timings.header()))
+
+
+JOB_EXAMPLE = {"id": "j3f1c2a9b8e7d6c5b4a39281", "state": "running", "stage": "pose2d",
+               "progress": 0.35, "error": None, "result": None, "created": 1765609200.0,
+               "finished": None, "expires": None}
+
+
+@router.post(
+    "/jobs/transfer",
+    summary="Start a transfer in the background (for long videos); poll GET /jobs/{id}",
+    status_code=202,
+    responses={202: {"description": "Accepted; the job's state.",
+                     "content": {"application/json": {"example": JOB_EXAMPLE}}},
+               **responses(400, 401, 404, 413, 415, 422, 503)},
+    dependencies=[Depends(require_multipart)],
+    tags=["jobs"],
+)
+async def start_job(
+    state: StateDep,
+    engine: EngineDep,
+    request: Request,
+    form: Annotated[TransferForm, Depends(transfer_form)],
+) -> JSONResponse:
+    prepared = await prepare(request, form, state, engine)
+
+    def work(progress):
+        timings = Timings()
+        result = run_transfer(engine, prepared, timings, progress)
+        state.metrics.observe_stages(timings.stages)
+        return result.bvh, {"headers": result_headers(result, timings.header())}
+
+    try:
+        job = state.jobs.submit(work, cleanup=prepared.cleanup)
+    except Busy as exc:
+        prepared.cleanup()
+        raise busy_problem(state, exc) from None
+    return JSONResponse(job.public(), status_code=202, headers={"Location": f"/jobs/{job.id}"})
+
+
+@router.get(
+    "/jobs/{job_id}",
+    summary="A job's state, stage, progress 0..1, error and result link",
+    responses={200: {"description": "The job.",
+                     "content": {"application/json": {"example": JOB_EXAMPLE}}},
+               **responses(401, 404)},
+    tags=["jobs"],
+)
+def get_job(job_id: str, state: StateDep) -> JSONResponse:
+    job = state.jobs.get(job_id)
+    if job is None:
+        raise Problem(404, f"no job with id '{job_id}' (finished jobs are kept for "
+                      f"{state.settings.job_result_ttl_seconds:g} s)", kind="unknown-id")
+    return JSONResponse(job.public())
+
+
+@router.get(
+    "/jobs/{job_id}/result",
+    summary="A finished job's stylized BVH",
+    response_class=Response,
+    responses={200: {"description": "The stylized BVH.",
+                     "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
+                                                  "example": BVH_EXAMPLE}},
+                     "headers": TRANSFER_HEADERS},
+               **responses(401, 404, 409)},
+    tags=["jobs"],
+)
+def get_job_result(job_id: str, state: StateDep) -> Response:
+    record = state.store.get("result", job_id)
+    if record is None:
+        job = state.jobs.get(job_id)
+        if job is None:
+            raise Problem(404, f"no job with id '{job_id}'", kind="unknown-id")
+        raise Problem(409, f"job '{job_id}' is {job.state}, it has no result"
+                      + (f": {job.error['detail']}" if job.error else " yet"), kind="not-done")
+    return Response(state.store.read(record), media_type=BVH_MEDIA_TYPE,
+                    headers=record.meta.get("headers", {}))

@@ -1,0 +1,86 @@
+"""Uploaded files: checked by content, copied under server-chosen names, never client paths."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import tempfile
+import unicodedata
+from pathlib import Path
+
+from fastapi import Request, UploadFile
+
+from service.problems import Problem
+from service.sniff import DESCRIPTIONS, VIDEO_FORMATS, sniff
+
+CHUNK = 1 << 20
+SNIFF_BYTES = 64
+
+
+def _wrong_type(field: str, got: str, wanted: str, hint: str = "") -> Problem:
+    return Problem(415, f"'{field}' should be {wanted} but its content is {DESCRIPTIONS[got]}"
+                   + hint, kind="wrong-file-type", field=field)
+
+
+def _hint(got: str) -> str:
+    if got == "video":
+        return "; send videos in the 'video' field"
+    if got == "bvh":
+        return "; send BVH files in the 'bvh' (content) or 'style_bvh' (style) field"
+    return ""
+
+
+async def read_bvh(upload: UploadFile, field: str) -> bytes:
+    """The bytes of an uploaded BVH (bounded by the request size limit)."""
+    data = await upload.read()
+    kind = sniff(data[:SNIFF_BYTES])
+    if kind != "bvh":
+        raise _wrong_type(field, kind, "a BVH file (starting with HIERARCHY)", _hint(kind))
+    return data
+
+
+async def save_video(upload: UploadFile, field: str, tmp_root: Path) -> Path:
+    """Copy an uploaded video into a fresh folder under tmp_root; returns its path."""
+    head = await upload.read(SNIFF_BYTES)
+    kind = sniff(head)
+    if kind != "video":
+        raise _wrong_type(field, kind, f"a video ({VIDEO_FORMATS})", _hint(kind))
+    folder = Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root))
+    path = folder / "uploaded-video"  # the name appears in pose2d's messages
+    try:
+        with open(path, "wb") as out:
+            out.write(head)
+            while chunk := await upload.read(CHUNK):
+                out.write(chunk)
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return path
+
+
+def remove_upload(path: Path | None) -> None:
+    if path is not None:
+        shutil.rmtree(path.parent, ignore_errors=True)
+
+
+def display_name(filename: str | None) -> str | None:
+    """A client's file name, for display only: last path part, printable, at most 100 chars."""
+    if not filename:
+        return None
+    name = re.split(r"[\\/]", filename)[-1]
+    name = "".join(c for c in name if unicodedata.category(c)[0] not in "CZ" or c == " ")
+    return name.strip()[:100] or None
+
+
+async def check_fields(request: Request, allowed: set[str]) -> None:
+    """Unknown or repeated form fields are mistakes worth naming, not ignoring."""
+    form = await request.form()
+    names = list(form.keys())
+    unknown = sorted(set(names) - allowed)
+    if unknown:
+        raise Problem(400, f"unknown field(s) {', '.join(map(repr, unknown))}; the fields are: "
+                      + ", ".join(sorted(allowed)), kind="unknown-field", field=unknown[0])
+    repeated = sorted({n for n in names if len(form.getlist(n)) > 1})
+    if repeated:
+        raise Problem(400, f"field {repeated[0]!r} is given more than once", kind="repeated-field",
+                      field=repeated[0])
