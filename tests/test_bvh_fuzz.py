@@ -124,3 +124,45 @@ def test_mutated_files(data):
 @given(mutated(), st.integers(1, 40), st.integers(1, 4))
 def test_mutated_files_with_small_limits(data, max_joints, max_frames):
     check(data, max_joints=max_joints, max_frames=max_frames)
+
+
+_VALUE_TOKENS = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.floats(-1e3, 1e3).map("{:.6f}".format),
+    st.integers(-10**6, 10**6).map(str),
+    st.text(alphabet="0123456789eE+-.naifNAIF_x", min_size=1, max_size=6),
+)
+_SEPARATORS = st.sampled_from([" ", "  ", "\t", " \r", "\x0b", "\x0c", "\x1c", "\xa0", "\u2003"])
+
+
+@st.composite
+def frame_sections(draw):
+    """(data, frames, width): usually the right shape, so the values themselves get tested."""
+    frames, width = draw(st.integers(1, 4)), draw(st.integers(1, 4))
+    rows = [[(draw(_VALUE_TOKENS), draw(_SEPARATORS)) for _ in range(width)] for _ in range(frames)]
+    if draw(st.booleans()):
+        rows[draw(st.integers(0, frames - 1))].pop()
+    if draw(st.booleans()):
+        rows.append(rows[0])
+    data = "\n".join("".join(tok + sep for tok, sep in row) for row in rows) + "\n"
+    return data, frames, width
+
+
+@pytest.mark.timeout(300)
+@FUZZ
+@given(frame_sections())
+def test_fast_and_slow_frame_parsers_agree(section):
+    """The numpy fast path accepts exactly what the line-by-line reader accepts, same values."""
+    data, frames, width = section
+    try:
+        slow = bvh._parse_frames_slowly(data, 10, 5, frames, width)
+    except BVHError:
+        slow = None
+    try:
+        fast = bvh._parse_frames(data, 10, 5, frames, width)
+    except BVHError:
+        fast = None
+    assert (fast is None) == (slow is None)
+    if fast is not None:
+        np.testing.assert_array_equal(fast, slow)
