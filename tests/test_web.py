@@ -185,6 +185,8 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     assert len(video_error.inner_text()) > 10
     # ...and a library style that does not exist (the service's detail, shown on the page).
     page.check('input[name="style-kind"][value="library"]')
+    expect(page.locator("#style")).to_be_visible()
+    expect(page.locator("#video-drop")).to_be_hidden()
     page.evaluate("""() => {
         const select = document.getElementById("style");
         select.add(new Option("no-such-style", "no-such-style"));
@@ -192,8 +194,7 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     }""")
     page.click("#start")
     expect(page.locator("#status")).to_have_attribute("data-state", "error", timeout=60_000)
-    shown = page.locator('.error[data-error-for="style"], #general-error').all_inner_texts()
-    assert len("".join(shown).strip()) > 10, "the refused style gets no readable message"
+    expect(page.locator('.error[data-error-for="style"]')).to_contain_text("no-such-style")
     # A file that is not BVH is refused by the page itself, next to its field.
     page.set_input_files("#bvh", str(VIDEO))
     expect(page.locator('.error[data-error-for="bvh"]')).to_contain_text("not a BVH")
@@ -226,6 +227,7 @@ def test_web_page_stored_motion_library_style_and_phone_width(service_url, brows
     stored_joints = len(joint_names(STORED_BVH.read_text()))
     expect(page.locator("#content-info")).to_contain_text(f"{stored_joints} joints")
     page.check('input[name="style-kind"][value="library"]')
+    expect(page.locator("#style")).to_be_visible()
     assert page.locator("#style option").count() > 1, "no library styles listed"
     assert not page.locator('.error[data-error-for="style"]').inner_text()
 

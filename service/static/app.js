@@ -606,7 +606,10 @@
       return kind;
     };
     document.querySelectorAll(`input[name="${name}"]`).forEach((radio) =>
-      radio.addEventListener("change", () => onChange && onChange(update())));
+      radio.addEventListener("change", () => {
+        const kind = update();
+        if (onChange) onChange(kind);
+      }));
     update();
   }
 
@@ -854,6 +857,11 @@
       $("strength-value").textContent = Number(e.target.value).toFixed(2);
     });
     $("transfer-form").addEventListener("submit", onSubmit);
+    $("api-key").addEventListener("change", () => {
+      clearError("motion_id");
+      clearError("style");
+      loadPickers();
+    });
     loadPickers();
     requestAnimationFrame(tick);
   }
