@@ -67,6 +67,9 @@ class BlazePose:
         options = ort.SessionOptions()
         options.intra_op_num_threads = threads or default_threads()
         options.inter_op_num_threads = 1
+        # Spinning workers steal the cores the decode thread and other processes need; on a
+        # shared 2-core box that made inference 2x slower when the machine was busy.
+        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self._session = ort.InferenceSession(
             str(path), options, providers=["CPUExecutionProvider"]
         )

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from pose2d.detector import DEFAULT_VARIANT, BlazePose, KeypointModel, Prediction
@@ -35,36 +36,36 @@ class RoiTracker:
         self.roi: Roi | None = None  # region for the next frame
         self.last_seen: Roi | None = None
 
-    def _run(self, rgb: np.ndarray, roi: Roi) -> tuple[Prediction, np.ndarray]:
-        crop, to_source = roi.crop(rgb, self.model.input_size)
-        return self.model.predict(crop), to_source
+    def _run(self, bgr: np.ndarray, roi: Roi) -> tuple[Prediction, np.ndarray]:
+        crop, to_source = roi.crop(bgr, self.model.input_size)
+        return self.model.predict(cv2.cvtColor(crop, cv2.COLOR_BGR2RGB)), to_source
 
     def _next_roi(self, prediction: Prediction, to_source: np.ndarray) -> Roi:
         anchors = map_points(np.stack([prediction.centre, prediction.top]), to_source)
         return Roi.from_anchors(anchors[0], anchors[1])
 
-    def _locate(self, rgb: np.ndarray) -> tuple[Prediction, np.ndarray] | None:
+    def _locate(self, bgr: np.ndarray) -> tuple[Prediction, np.ndarray] | None:
         candidates = [self.whole_frame]
         if self.last_seen is not None:
             near = replace(self.last_seen, side=self.last_seen.side * SEARCH_GROWTH)
             candidates.insert(0, near)
         for roi in candidates:
-            prediction, to_source = self._run(rgb, roi)
+            prediction, to_source = self._run(bgr, roi)
             if prediction.score >= self.min_score:
                 # A coarse region gives a coarse pose: run again on the region it implies.
-                refined = self._run(rgb, self._next_roi(prediction, to_source))
+                refined = self._run(bgr, self._next_roi(prediction, to_source))
                 return refined if refined[0].score >= self.min_score else (prediction, to_source)
         return None
 
-    def step(self, frame_bgr: np.ndarray) -> np.ndarray | None:
-        rgb = frame_bgr[:, :, ::-1]  # warpAffine reads the strided view; no full-frame copy
+    def step(self, bgr: np.ndarray) -> np.ndarray | None:
+        """Track one BGR frame; only the small crop is converted to RGB for the model."""
         result = None
         if self.roi is not None:
-            result = self._run(rgb, self.roi)
+            result = self._run(bgr, self.roi)
             if result[0].score < self.min_score:
                 result = None
         if result is None:
-            result = self._locate(rgb)
+            result = self._locate(bgr)
         if result is None:
             self.roi = None
             return None
