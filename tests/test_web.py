@@ -62,8 +62,11 @@ def service_url(tmp_path_factory):
             if process.poll() is not None:
                 pytest.fail(f"stylize serve exited: {log_path.read_text()[-3000:]}")
             try:
-                if httpx.get(url + "readyz", timeout=2).status_code == 200:
+                ready = httpx.get(url + "readyz", timeout=2)
+                if ready.status_code == 200:
                     break
+                if "failed to load" in ready.text:
+                    pytest.fail(f"the service cannot load its models: {ready.text}")
             except httpx.HTTPError:
                 pass
             if time.monotonic() > deadline:
