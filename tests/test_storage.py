@@ -1,0 +1,135 @@
+"""The embedded store: atomic puts, content addressing, expiry, restart, and kill -9 safety."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from service.storage import open_store
+from service.storage.local import LocalStore, StoreLockedError
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def store(tmp_path):
+    s = open_store(tmp_path / "data")
+    yield s
+    s.close()
+
+
+def test_put_get_read_list_delete(store):
+    a = store.put("motion", b"HIERARCHY a", {"name": "a"})
+    b = store.put("motion", b"HIERARCHY b", {"name": "b"})
+    assert store.get("motion", a.id) == a
+    assert store.read(a) == b"HIERARCHY a"
+    assert [r.id for r in store.list("motion")] == [b.id, a.id]  # newest first
+    assert store.count("motion") == 2
+    assert store.list("style_code") == []
+    assert store.delete("motion", a.id) is True
+    assert store.delete("motion", a.id) is False
+    assert store.get("motion", a.id) is None
+    assert store.count("motion") == 1
+
+
+def test_same_content_same_record_and_shared_blob(store, tmp_path):
+    first = store.put("motion", b"same bytes", {"name": "first"})
+    again = store.put("motion", b"same bytes", {"name": "second"})
+    assert again == first and again.meta == {"name": "first"}
+    # Another record over the same content shares the blob; deleting one keeps it for the other.
+    other = store.put("result", b"same bytes", {}, id="job1")
+    blobs = list((tmp_path / "data" / "blobs").glob("*/*"))
+    assert len(blobs) == 1
+    store.delete("motion", first.id)
+    assert store.read(other) == b"same bytes"
+    store.delete("result", "job1")
+    assert list((tmp_path / "data" / "blobs").glob("*/*")) == []
+
+
+def test_expired_records_are_purged(store):
+    old = store.put("result", b"old", {}, id="j-old", expires=time.time() - 1)
+    new = store.put("result", b"new", {}, id="j-new", expires=time.time() + 3600)
+    keep = store.put("motion", b"kept", {})
+    assert store.purge_expired() == 1
+    assert store.get("result", old.id) is None
+    assert store.get("result", new.id) is not None and store.get("motion", keep.id) is not None
+
+
+def test_unknown_kind_is_refused(store):
+    with pytest.raises(ValueError):
+        store.put("video", b"x", {})
+
+
+def test_survives_reopen_and_locks_the_data_dir(tmp_path):
+    s = open_store(tmp_path / "d")
+    rec = s.put("style_code", b"\x00\x01", {"source": "bvh"})
+    with pytest.raises(StoreLockedError):
+        open_store(tmp_path / "d")  # one process per data dir
+    s.close()
+    s = open_store(tmp_path / "d")
+    assert s.get("style_code", rec.id) == rec and s.read(rec) == b"\x00\x01"
+    s.close()
+
+
+def test_reopen_sweeps_what_a_crash_leaves(tmp_path):
+    s = LocalStore(tmp_path / "d")
+    kept = s.put("motion", b"kept", {})
+    s.close()
+    # What a crash between the blob rename and the commit, or mid-write, leaves behind:
+    orphan = tmp_path / "d" / "blobs" / "ab" / ("ab" + "0" * 62)
+    orphan.parent.mkdir(exist_ok=True)
+    orphan.write_bytes(b"orphan")
+    (tmp_path / "d" / "tmp" / "half.part").write_bytes(b"half")
+    s = LocalStore(tmp_path / "d")
+    assert not orphan.exists() and list((tmp_path / "d" / "tmp").iterdir()) == []
+    assert s.read(kept) == b"kept" and s.verify() == []
+    s.close()
+
+
+WRITER = textwrap.dedent("""
+    import os, sys
+    from service.storage import open_store
+    store = open_store(sys.argv[1])
+    i = 0
+    while True:
+        # big enough that a kill lands mid-write some of the time
+        data = os.urandom(64) + bytes(200_000 + i)
+        rec = store.put("motion", data, {"i": i})
+        print(rec.id, rec.digest, flush=True)  # acknowledged only once put() returned
+        i += 1
+""")
+
+
+def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path):
+    data_dir = tmp_path / "d"
+    acknowledged = []
+    for round_ in range(3):
+        proc = subprocess.Popen(
+            [sys.executable, "-c", WRITER, str(data_dir)], cwd=REPO, stdout=subprocess.PIPE,
+            text=True,
+        )
+        deadline = time.time() + 30
+        lines = []
+        while len(lines) < 5 + 3 * round_ and time.time() < deadline:
+            lines.append(proc.stdout.readline().split())
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        lines += [line.split() for line in proc.stdout.read().splitlines()]
+        acknowledged += [tuple(x) for x in lines if len(x) == 2]
+        assert len(acknowledged) >= 5
+    store = LocalStore(data_dir)
+    try:
+        for record_id, digest in acknowledged:
+            record = store.get("motion", record_id)
+            assert record is not None and record.digest == digest
+        assert store.verify() == []
+        assert list((data_dir / "tmp").iterdir()) == []
+        blobs = {p.name for p in (data_dir / "blobs").glob("*/*")}
+        assert blobs == {r.digest for r in store.list("motion", limit=1000)}
+    finally:
+        store.close()
