@@ -9,6 +9,7 @@ from motion import bvh
 from motion import rotations as R
 from motion.kinematics import body_height, end_site_positions, forward_kinematics
 from motion.paths import bandai_dir, samples_dir
+from motion.skeleton import Motion, Skeleton
 
 SAMPLE_BVHS = sorted((samples_dir() / "bvh").glob("*.bvh"))
 
@@ -130,3 +131,52 @@ def test_rotations_match_file_angles():
     assert m.skeleton.channels[j] == ("Zrotation", "Yrotation", "Xrotation")
     expected = R.from_euler(values[6:9], "ZYX", degrees=True)
     assert R.angle_between(m.rotations[0, j], expected) < 1e-9
+
+
+def test_round_trip_random_motion_every_order():
+    """A motion that did not come from a file (random rotations, every Euler order)."""
+    rng = np.random.default_rng(1)
+    orders = R.EULER_ORDERS
+    names = ("root",) + tuple(f"j_{o}" for o in orders)
+    pos = ("Xposition", "Yposition", "Zposition")
+    channels = [pos + ("Yrotation", "Xrotation", "Zrotation")]
+    channels += [(pos if i % 2 else ()) + tuple(f"{a}rotation" for a in o)
+                 for i, o in enumerate(orders)]
+    skeleton = Skeleton(
+        names=names, parents=np.arange(-1, len(orders)), offsets=rng.normal(size=(7, 3)),
+        channels=tuple(channels), end_sites={6: np.array([0.0, 1.0, 0.0])},
+    )
+    frames = 50
+    translations = skeleton.offsets + rng.normal(scale=0.1, size=(frames, 7, 3))
+    animated = [j for j in range(7) if skeleton.has_position_channels(j)]
+    fixed = [j for j in range(7) if j not in animated]
+    translations[:, fixed] = skeleton.offsets[fixed]  # no channels to carry anything else
+    motion = Motion(
+        skeleton, R.normalize(rng.normal(size=(frames, 7, 4))), translations[:, 0], 1 / 60,
+        translations=translations,
+    )
+    # 1e-6 degree steps over a 7-joint chain: well inside the 1e-4 the product needs.
+    assert round_trip_error(motion) < 1e-5
+    again = bvh.loads(bvh.dumps(motion))
+    assert again.skeleton.channels == skeleton.channels
+    assert again.frame_time == motion.frame_time
+    np.testing.assert_allclose(again.translations[:, animated], translations[:, animated],
+                               atol=1e-6)
+
+
+def test_dumps_writes_children_depth_first():
+    """A skeleton whose joints are not in depth-first order is written as a valid tree."""
+    skeleton = Skeleton(
+        names=("root", "a", "b", "a_child"), parents=np.array([-1, 0, 0, 1]),
+        offsets=np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0.0]]),
+        channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+                  ("Zrotation", "Xrotation", "Yrotation"), ("Zrotation", "Xrotation", "Yrotation"),
+                  ("Zrotation", "Xrotation", "Yrotation")),
+    )
+    rotations = R.from_axis_angle([0, 0, 1], np.array([[0.1, 0.2, 0.3, 0.4]]))
+    motion = Motion(skeleton, rotations, np.zeros((1, 3)), 1 / 30)
+    again = bvh.loads(bvh.dumps(motion))
+    assert again.skeleton.names == ("root", "a", "a_child", "b")
+    by_name = dict(zip(again.skeleton.names, forward_kinematics(again)[0][0], strict=True))
+    for name, point in zip(skeleton.names, forward_kinematics(motion)[0][0], strict=True):
+        np.testing.assert_allclose(by_name[name], point, atol=1e-6)
