@@ -463,7 +463,8 @@ def dumps(motion: Motion) -> str:
                 fmts.append("%.6f")
     row_fmt = " ".join(fmts)
     table = np.stack(columns, axis=1) if columns else np.zeros((frames, 0))
-    out += ["MOTION", f"Frames: {frames}", f"Frame Time: {motion.frame_time:.10g}"]
+    # repr: the shortest text that reads back as the same float (a file's own text).
+    out += ["MOTION", f"Frames: {frames}", f"Frame Time: {float(motion.frame_time)!r}"]
     out += [row_fmt % tuple(row) for row in table.tolist()]
     return "\n".join(out) + "\n"
 
