@@ -13,7 +13,9 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import httpx
+import numpy as np
 import pytest
 from playwright.sync_api import Page, expect, sync_playwright
 
@@ -111,6 +113,15 @@ def canvas_digest(page: Page, selector: str) -> tuple[str, int]:
     return digest, inked
 
 
+def write_blank_video(path: Path) -> None:
+    """A second of an empty grey room: a real video with nobody in it."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 24, (160, 120))
+    for i in range(24):
+        writer.write(np.full((120, 160, 3), 90 + i, np.uint8))
+    writer.release()
+    assert path.stat().st_size > 0
+
+
 def joint_names(text: str) -> list[str]:
     return list(bvh.loads(text).skeleton.names)
 
@@ -181,7 +192,16 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
         page.screenshot(path=str(screenshot), full_page=True)
     page.screenshot(path=str(out_dir / "web-desktop.png"), full_page=True)
 
-    # API errors appear next to the field they concern: a BVH offered as the video...
+    # API errors appear next to the field they concern: a job that fails (no person in the
+    # video) reports its problem at the video field...
+    blank_video = out_dir / "no-person.mp4"
+    write_blank_video(blank_video)
+    page.set_input_files("#video", str(blank_video))
+    expect(keypoint_status).to_have_attribute("data-state", "error", timeout=60_000)
+    page.click("#start")
+    expect(page.locator("#status")).to_have_attribute("data-state", "error", timeout=JOB_TIMEOUT_MS)
+    expect(page.locator('.error[data-error-for="video"]')).to_contain_text("no person")
+    # ...so does a BVH offered as the video...
     page.set_input_files("#video", str(CONTENT_BVH))
     video_error = page.locator('.error[data-error-for="video"]')
     expect(video_error).not_to_be_empty(timeout=60_000)

@@ -9,8 +9,6 @@
   const params = new URLSearchParams(location.search);
   const API_BASE = new URL(params.get("api") || ".", location.href);
   const POLL_MS = 300;
-  const DONE_STATES = new Set(["done", "succeeded", "finished", "completed"]);
-  const FAILED_STATES = new Set(["failed", "error", "cancelled", "expired"]);
 
   // ---------------------------------------------------------------- API calls and errors
 
@@ -71,20 +69,27 @@
   // Fields the service may name that are shown next to another control of the page.
   const FIELD_ALIASES = { style_code_id: "style", mix: "style", style_bvh: "video", file: "" };
 
-  // Shows a message next to the control for `field` (or above the Start button); returns false.
-  function showError(field, message) {
-    let name = field in FIELD_ALIASES ? FIELD_ALIASES[field] : field || "";
-    let slot = document.querySelector(`.error[data-error-for="${CSS.escape(name)}"]`);
-    // A field that is hidden (the other choice is selected) cannot show its message.
-    if (!slot || slot.closest("[hidden]")) slot = $("general-error");
+  function errorSlot(field) {
+    const name = field in FIELD_ALIASES ? FIELD_ALIASES[field] : field || "";
+    return document.querySelector(`.error[data-error-for="${CSS.escape(name)}"]`);
+  }
+
+  function putError(slot, message) {
     slot.textContent = message;
     const wrapper = slot.closest(".field");
     if (wrapper) wrapper.classList.add("has-error");
+  }
+
+  // Shows a message next to the control for `field` (or above the Start button); returns false.
+  function showError(field, message) {
+    const slot = errorSlot(field);
+    // A field that is hidden (the other choice is selected) cannot show its message.
+    putError(slot && !slot.closest("[hidden]") ? slot : $("general-error"), message);
     return false;
   }
 
   function clearError(field) {
-    const slot = document.querySelector(`.error[data-error-for="${CSS.escape(field)}"]`);
+    const slot = errorSlot(field);
     if (!slot) return;
     slot.textContent = "";
     const wrapper = slot.closest(".field");
@@ -246,6 +251,9 @@
       scrub.max = String(m.fk.frames - 1);
       if (document.activeElement !== scrub || view.playing) scrub.value = String(frameAt(m, view.time));
       $("time").textContent = `${view.time.toFixed(2)} s`;
+    } else {
+      view.time = 0;
+      $("time").textContent = "";
     }
   }
 
@@ -375,20 +383,9 @@
   }
 
   async function fetchTracks(file) {
-    const form = () => {
-      const fd = new FormData();
-      fd.append("video", file, file.name);
-      return fd;
-    };
-    try {
-      return await (await request("pose2d", { method: "POST", body: form() })).json();
-    } catch (err) {
-      if (err.status !== 404 && err.status !== 405) throw err;
-    }
-    // Older services: the keypoints may come with the style code.
-    const code = await (await request("style-code", { method: "POST", body: form() })).json();
-    if (!code.pose2d) throw new ApiError({ detail: "This service does not return 2D keypoints." }, 0);
-    return code.pose2d;
+    const form = new FormData();
+    form.append("video", file, file.name);
+    return await (await request("pose2d", { method: "POST", body: form })).json();
   }
 
   async function onVideoChosen(file) {
@@ -399,6 +396,7 @@
     video.url = URL.createObjectURL(file);
     video.tracks = null;
     video.fallbackStart = null;
+    player.style.aspectRatio = "";
     player.src = video.url;
     player.play().catch(() => {});
     section.hidden = false;
@@ -535,7 +533,7 @@
       fillSelect($("motion_id"), motions.map((m) => [m.id, motionLabel(m)]), "(no stored motions)");
     } catch (err) {
       fillSelect($("motion_id"), [], "(not available)");
-      showError("motion_id", `Cannot list the stored motions: ${err.message}`);
+      putError(errorSlot("motion_id"), `Cannot list the stored motions: ${err.message}`);
     }
     try {
       const styles = listOf(await (await request("styles")).json(), "styles");
@@ -543,7 +541,7 @@
       fillSelect($("style"), names.map((n) => [n, n]), "(no library styles)");
     } catch (err) {
       fillSelect($("style"), [], "(not available)");
-      showError("style", `Cannot list the library styles: ${err.message}`);
+      putError(errorSlot("style"), `Cannot list the library styles: ${err.message}`);
     }
   }
 
@@ -592,32 +590,25 @@
     setStatus("running", `${stage}... ${Math.round(fraction * 100)}%`);
   }
 
-  function resultLink(job) {
-    const result = job.result_url || job.result;
-    if (typeof result === "string") return result;
-    if (result && typeof result === "object") return result.url || result.href;
-    return `jobs/${encodeURIComponent(job.id)}/result`;
-  }
-
   function jobError(job) {
-    const error = job.error;
-    if (error && typeof error === "object") return new ApiError(error, error.status || 0);
-    return new ApiError({ detail: error || `The job ${job.state}.` }, 0);
+    const error = job.error || {};
+    return new ApiError(error, error.status || 0);
   }
 
+  // POST /jobs/transfer -> 202 {id, state}; poll GET /jobs/{id} (state queued | running |
+  // done | failed, stage, progress 0..1, error: a problem document); then GET job.result.
   async function runJob(form) {
     setStatus("running", "Uploading...");
     const accepted = await (await request("jobs/transfer", { method: "POST", body: form })).json();
     let job = accepted;
-    for (;;) {
-      if (DONE_STATES.has(job.state)) break;
-      if (FAILED_STATES.has(job.state)) throw jobError(job);
+    while (job.state !== "done") {
+      if (job.state === "failed") throw jobError(job);
       showProgress(job);
       await sleep(POLL_MS);
       job = await (await request(`jobs/${encodeURIComponent(accepted.id)}`)).json();
     }
-    showProgress({ ...job, progress: 1, stage: "downloading result" });
-    return await (await request(resultLink(job))).text();
+    showProgress({ ...job, stage: "downloading result" });
+    return await (await request(job.result)).text();
   }
 
   function offerDownload(text) {
