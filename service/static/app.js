@@ -483,11 +483,6 @@
     });
   }
 
-  function showFileName(input) {
-    const text = input.closest(".drop").querySelector(".drop-text");
-    text.textContent = input.files.length ? input.files[0].name : text.dataset.empty;
-  }
-
   async function onBvhChosen(file) {
     clearError("bvh");
     clearResult();
@@ -662,7 +657,6 @@
   }
 
   function start() {
-    document.querySelectorAll(".drop-text").forEach((el) => (el.dataset.empty = el.textContent));
     setupChoice("content-kind", onContentKindChanged);
     setupChoice("style-kind");
     setupDrop("bvh-drop", $("bvh"));
@@ -670,11 +664,9 @@
     setupSkeletonViews();
     setupVideo();
     $("bvh").addEventListener("change", (e) => {
-      showFileName(e.target);
       if (e.target.files[0]) onBvhChosen(e.target.files[0]);
     });
     $("video").addEventListener("change", (e) => {
-      showFileName(e.target);
       if (e.target.files[0]) onVideoChosen(e.target.files[0]);
     });
     $("motion_id").addEventListener("change", (e) => {
