@@ -122,3 +122,20 @@ def test_cli_writes_tracks_and_preview(tmp_path):
     # The skeleton changed pixels on the person, not the whole picture.
     changed = np.abs(frame.astype(int) - original.astype(int)).max(axis=2) > 60
     assert 0.002 < changed.mean() < 0.1
+
+
+@pytest.mark.parametrize("suffix, codec", [("avi", "MJPG"), ("mov", "mp4v"), ("mkv", "MJPG"),
+                                           ("webm", "VP80")])
+def test_other_containers(tmp_path, tracks, suffix, codec):
+    capture = cv2.VideoCapture(str(SAMPLE))
+    path = tmp_path / f"clip.{suffix}"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*codec), 25.0, (720, 720))
+    for _ in range(20):
+        writer.write(capture.read()[1])
+    writer.release()
+    copy = track_video(path)
+    assert len(copy) == 20 and copy.person_found.all()
+    assert copy.fps == pytest.approx(25.0)
+    error = np.linalg.norm(copy.keypoints[:, :, :2] - tracks.keypoints[:20, :, :2], axis=2)
+    # Re-encoding and a shorter smoothing window move points a little, not off the person.
+    assert np.median(error) < 0.05 * torso_length(tracks)
