@@ -47,7 +47,6 @@ non-commercial use, with attribution.
 def load_engine(settings: Settings, store: Store) -> Engine:
     """The real models: the style transfer network and the bundled 2D keypoint model."""
     from model.inference import Stylizer
-
     from pose2d.detector import BlazePose
 
     stylizer = Stylizer.load(settings.model_dir)

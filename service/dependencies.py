@@ -68,10 +68,13 @@ def require_api_key(key: Annotated[str | None, Depends(_api_key_scheme)], state:
                       headers={"WWW-Authenticate": API_KEY_HEADER})
 
 
+FORM_TYPES = ("multipart/form-data", "application/x-www-form-urlencoded")
+
+
 def require_multipart(request: Request) -> None:
-    """Upload endpoints take multipart/form-data only; say so instead of 'field missing'."""
+    """Upload endpoints take a form (multipart for files); say so instead of 'field missing'."""
     content_type = request.headers.get("content-type", "")
-    if content_type.split(";")[0].strip().lower() != "multipart/form-data":
+    if content_type.split(";")[0].strip().lower() not in FORM_TYPES:
         got = content_type.split(";")[0] or "no Content-Type"
         raise Problem(415, f"send multipart/form-data (got {got}); e.g. curl -F bvh=@walk.bvh",
                       kind="not-multipart")

@@ -30,6 +30,7 @@ class Timings:
 
     def __init__(self):
         self.stages: dict[str, float] = {}
+        self.detail: dict[str, float] = {}  # sub-stages, shown but not added to the total
 
     @contextmanager
     def stage(self, name: str):
@@ -41,6 +42,7 @@ class Timings:
 
     def header(self) -> str:
         parts = [f"{name};dur={seconds * 1000:.1f}" for name, seconds in self.stages.items()]
+        parts += [f"{name};dur={seconds * 1000:.1f}" for name, seconds in self.detail.items()]
         total = sum(self.stages.values())
         return ", ".join([*parts, f"total;dur={total * 1000:.1f}"])
 
@@ -99,31 +101,10 @@ class Engine:
     # -- content ------------------------------------------------------------------------
 
     def parse_bvh(self, data: bytes, field_name: str):
-        try:
-            return bvh.loads(
-                data, max_joints=self.settings.max_bvh_joints,
-                max_frames=self.settings.max_bvh_frames,
-            )
-        except InputError as exc:
-            raise from_input_error(exc, field_name) from None
+        return parse_bvh(data, field_name, self.settings)
 
     def motion_facts(self, motion, *, require_rig: bool = False) -> dict:
-        """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is 422."""
-        from motion import rigs
-
-        try:
-            rig = _rig_name(rigs.recognise(motion.skeleton))
-        except InputError as exc:
-            if require_rig:
-                raise from_input_error(exc, "bvh") from None
-            rig = None
-        return {
-            "rig": rig,
-            "joints": motion.skeleton.num_joints,
-            "frames": motion.num_frames,
-            "fps": round(motion.fps, 6),
-            "duration": round(motion.duration, 6),
-        }
+        return motion_facts(motion, require_rig=require_rig)
 
     def stored_motion_bytes(self, motion_id: str) -> bytes:
         record = self.store.get("motion", motion_id)
@@ -149,6 +130,11 @@ class Engine:
             raise Problem(404, f"no library style '{name}'; the styles are: "
                           + ", ".join(self.styles), kind="unknown-style", field="style")
         return np.asarray(self.stylizer.library_code(name), dtype=np.float32)
+
+    def library_style(self, name: str) -> Style:
+        code = self.library_code(name)
+        velocity = getattr(self.stylizer, "library_velocity", lambda _: None)(name)
+        return Style(code, velocity, None, "library", {"style": name})
 
     def stored_code(self, code_id: str, field_name: str = "style_code_id") -> Style:
         record = self.store.get("style_code", code_id)
@@ -192,8 +178,7 @@ class Engine:
         if src.code_id:
             return self.stored_code(src.code_id)
         with timings.stage("style"):
-            return Style(self.library_code(src.style), None, None, "library",
-                         {"style": src.style})
+            return self.library_style(src.style)
 
     def _mix(self, weights: dict[str, float], uploaded: Style | None, timings: Timings) -> Style:
         codes, velocities, used = [], [], []
@@ -202,7 +187,7 @@ class Engine:
                 if key == "input":
                     part = uploaded
                 elif key in self.styles:
-                    part = Style(self.library_code(key), None, None, "library")
+                    part = self.library_style(key)
                 else:
                     part = self.stored_code(key, "mix")
                 codes.append(part.code)
@@ -253,10 +238,54 @@ class Engine:
                 "bvh", self.stylizer.transfer, motion, style.code, strength=strength,
                 foot_fix=foot_fix, velocity_warp=velocity_warp, style_velocity=style.velocity,
             )
+        for stage, ms in (info.get("timings_ms") or {}).items():
+            if stage != "total" and isinstance(ms, (int, float)):
+                timings.detail[f"transfer_{stage}"] = ms / 1000.0
         with timings.stage("write"):
             progress("write", 0.95)
-            text = bvh.dumps(out)
+            text = bvh.dumps(in_content_rig(out, motion))
         return TransferResult(text.encode(), style, _jsonable(info), facts)
+
+
+def parse_bvh(data: bytes, field_name: str, settings: Settings):
+    """A BVH upload as a Motion, within the configured limits; bad input is a 422 problem."""
+    try:
+        return bvh.loads(data, max_joints=settings.max_bvh_joints,
+                         max_frames=settings.max_bvh_frames)
+    except InputError as exc:
+        raise from_input_error(exc, field_name) from None
+
+
+def motion_facts(motion, *, require_rig: bool = False, field_name: str = "bvh") -> dict:
+    """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is 422."""
+    from motion import rigs
+
+    try:
+        rig = _rig_name(rigs.recognise(motion.skeleton))
+    except InputError as exc:
+        if require_rig:
+            raise from_input_error(exc, field_name) from None
+        rig = None
+    return {
+        "rig": rig,
+        "joints": motion.skeleton.num_joints,
+        "frames": motion.num_frames,
+        "fps": round(motion.fps, 6),
+        "duration": round(motion.duration, 6),
+    }
+
+
+def in_content_rig(out, content):
+    """The result in the content's own rig and frame time, whatever the model answered in."""
+    from motion import rigs
+    from motion.resample import resample
+
+    if out.skeleton.names != content.skeleton.names:
+        out = rigs.retarget(out, content.skeleton)
+    if abs(out.frame_time - content.frame_time) > 1e-9:
+        out = resample(out, content.fps)
+        out.frame_time = content.frame_time
+    return out
 
 
 def _rig_name(recognised) -> str | None:

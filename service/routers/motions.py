@@ -7,7 +7,8 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, File, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
-from service.dependencies import AppState, EngineDep, StateDep, require_multipart
+from service.dependencies import AppState, StateDep, require_multipart
+from service.engine import motion_facts, parse_bvh
 from service.jobs import Busy
 from service.problems import Problem, responses
 from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, busy_problem
@@ -41,16 +42,18 @@ def motion_document(record: Record) -> dict:
 )
 async def create_motion(
     state: StateDep,
-    engine: EngineDep,
     request: Request,
-    bvh: Annotated[UploadFile, File(description="The BVH file.")],
+    bvh: Annotated[UploadFile | None, File(description="The BVH file.")] = None,
 ) -> JSONResponse:
     await check_fields(request, {"bvh"})
+    if bvh is None:
+        raise Problem(400, "send the BVH file in a 'bvh' field", kind="missing-field",
+                      field="bvh")
     data = await read_bvh(bvh, "bvh")
 
     def parse_and_store() -> Record:
-        motion = engine.parse_bvh(data, "bvh")
-        facts = engine.motion_facts(motion, require_rig=True)
+        motion = parse_bvh(data, "bvh", state.settings)
+        facts = motion_facts(motion, require_rig=True)
         return state.store.put("motion", data, {**facts, "name": display_name(bvh.filename)})
 
     try:

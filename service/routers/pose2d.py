@@ -10,7 +10,7 @@ from fastapi.responses import JSONResponse
 from service.dependencies import EngineDep, StateDep, require_multipart
 from service.engine import Timings
 from service.jobs import Busy
-from service.problems import responses
+from service.problems import Problem, responses
 from service.routers.transfer import busy_problem
 from service.uploads import check_fields, remove_upload, save_video
 
@@ -37,9 +37,12 @@ async def pose2d(
     state: StateDep,
     engine: EngineDep,
     request: Request,
-    video: Annotated[UploadFile, File(description="mp4, mov, avi, webm or mkv.")],
+    video: Annotated[UploadFile | None, File(description="mp4, mov, avi, webm or mkv.")] = None,
 ) -> JSONResponse:
     await check_fields(request, {"video"})
+    if video is None:
+        raise Problem(400, "send the video in a 'video' field", kind="missing-field",
+                      field="video")
     path = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
 
