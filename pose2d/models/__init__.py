@@ -1,0 +1,1 @@
+"""Bundled ONNX keypoint models (data only; see README.md and PROVENANCE.json)."""
