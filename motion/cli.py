@@ -100,24 +100,29 @@ def _info(args) -> int:
     print(f"fps:           {motion.fps:.6g}")
     print(f"duration:      {motion.duration:.3f} s")
     print(f"units (guess): {guess_units(height)} (body height {height:.4g})")
-    print(f"contact ratio: {_contact_ratio(motion)}")
+    print(f"contact ratio: {_contact_ratio(motion, name_map)}")
     return 0
 
 
-def _contact_ratio(motion) -> str:
-    """Fraction of frames each foot is in contact, or why it cannot be said."""
+def _contact_ratio(motion, name_map) -> str:
+    """Fraction of frames each foot joint is in contact, or why it cannot be said."""
     try:
         contacts = importlib.import_module("motion.contacts")
     except ModuleNotFoundError as exc:
         if exc.name != "motion.contacts":
             raise
         return "n/a (foot contact detection is not available)"
+    from motion import rigs
+
     try:
-        labels = contacts.foot_contacts(motion)
+        labels = contacts.foot_contacts(motion, name_map=name_map)
     except InputError as exc:
         return f"n/a ({exc})"
-    ratios = labels.mean(axis=0)
-    return " ".join(f"{r:.2f}" for r in ratios) + f"  (per foot column, {labels.shape[1]} columns)"
+    names = [rigs.CANONICAL_NAMES[j] for j in rigs.FEET]
+    if len(names) != labels.shape[1]:
+        names = [f"foot {i}" for i in range(labels.shape[1])]
+    per_joint = ", ".join(f"{n} {r:.2f}" for n, r in zip(names, labels.mean(axis=0), strict=True))
+    return f"{labels.any(axis=1).mean():.2f} of frames with a foot down ({per_joint})"
 
 
 def _convert(args) -> int:

@@ -43,7 +43,10 @@ def test_info(capsys):
     assert float(fields["fps"]) == pytest.approx(120, rel=1e-3)
     assert fields["duration"] == "1.250 s"
     assert fields["units (guess)"].startswith("CMU units")
-    assert "contact ratio" in fields
+    contact = fields["contact ratio"]
+    assert "of frames with a foot down" in contact and "Foot_L" in contact
+    ratio = float(contact.split()[0])
+    assert 0 < ratio <= 1
 
 
 def test_info_unrecognised_rig_still_reports(capsys, tmp_path):
@@ -52,6 +55,7 @@ def test_info_unrecognised_rig_still_reports(capsys, tmp_path):
     out = run_ok(capsys, "bvh", "info", path)
     assert "rig:           not recognised" in out and "missing joints" in out
     assert "frames:        2" in out
+    assert "contact ratio: n/a" in out
 
 
 def test_convert_and_resample(capsys, tmp_path):
