@@ -254,12 +254,23 @@ class _Rig:
             heights[j] + R.rotate(self.globals[j], skeleton.end_sites[j])[1]
             for j in feet if j in skeleton.end_sites
         ]
-        # Leg length: how far the hips stand above the floor in the T-pose. The floor is the
-        # lowest foot point plus `clearance`, for rigs whose toe joint stands above it.
+        hips = roles["Hips"]
+        ankles = [roles["Foot_L"], roles["Foot_R"]]
+        # Leg length: how far the hips stand above the ankles in the T-pose.
+        self.leg_length = float(heights[hips] - heights[ankles].mean())
+        # Hip height: above the floor, i.e. the lowest foot point plus `clearance` (for rigs
+        # whose lowest joint stands above the floor). Rigs disagree on how high the ankle
+        # sits, so the floor only decides a constant vertical lift, not the scale.
         lowest = min([heights[feet].min()] + ends)
-        self.hip_height = float(heights[roles["Hips"]] - lowest + clearance)
-        if self.hip_height <= _EPS:
-            raise RigError("the rig's hips are not above its feet in the reference pose")
+        self.hip_height = float(heights[hips] - lowest + clearance)
+        if self.leg_length <= _EPS:
+            raise RigError("the rig's hips are not above its ankles in the reference pose")
+        # Each ankle's T-pose place seen from the hips, in the hips' reference frame.
+        self.ankle_offsets = {
+            side: R.rotate(R.inverse(self.globals[hips]),
+                           self.positions[roles[f"Foot_{side}"]] - self.positions[hips])
+            for side in ("L", "R")
+        }
 
 
 def _reference_pose(skeleton: Skeleton, roles: dict[str, int], base: np.ndarray) -> np.ndarray:
@@ -349,7 +360,10 @@ def _rig(skeleton: Skeleton, name_map=None) -> _Rig:
     roles = _roles_for(skeleton, name_map)
     if skeleton.names == CANONICAL_NAMES:
         # The Bandai rest pose (every bone along +-X) is no human pose: use a standing frame.
-        return _Rig(skeleton, roles, _CANONICAL_BASE, _canonical_clearance())
+        rig = _Rig(skeleton, roles, _CANONICAL_BASE, _canonical_clearance())
+        # Bandai clips differ in their End Sites; they all stand on the same floor.
+        rig.hip_height = _canonical_rig().hip_height
+        return rig
     return _Rig(skeleton, roles, R.identity((skeleton.num_joints,)))
 
 
@@ -360,6 +374,12 @@ def _roles_for(skeleton: Skeleton, name_map) -> dict[str, int]:
         if any(n in skeleton.names for n in table.values()):
             return _resolve(skeleton, table)[1]
     return _resolve(skeleton)[1]
+
+
+def leg_length(skeleton: Skeleton, name_map=None) -> float:
+    """How far the hips stand above the ankles in the rig's T-pose: the body-size unit for
+    thresholds (contacts, velocity) that must work for centimetre and metre rigs alike."""
+    return _rig(skeleton, name_map).leg_length
 
 
 # ----------------------------------------------------------------------------- retargeting
@@ -377,39 +397,189 @@ def retarget(motion: Motion, target_skeleton: Skeleton, name_map=None) -> Motion
 
     name_map ({canonical joint: rig joint}) is used for whichever of the two rigs it names;
     the other is recognised by its joint names. Mapped joints copy the source's world
-    orientation (relative to the reference pose); the root path is scaled by the ratio of
-    hip heights; joints the source does not drive keep their reference-pose rotation.
+    orientation (relative to the reference pose); the hips path is scaled by the ratio of
+    leg lengths (hip heights); joints the source does not drive keep their reference-pose
+    rotation. Then the chest and the head are aimed where the source has them (seen from the
+    hips and the chest) and the ankles are put where the source's are, by leg IK.
     Raises RigError when either rig cannot be mapped.
     """
     src = _rig(motion.skeleton, name_map)
     tgt = _rig(target_skeleton, name_map)
-    parents = target_skeleton.parents
     n_frames, n_joints = motion.num_frames, target_skeleton.num_joints
     pos_s, glob_s = forward_kinematics(motion)
 
     # World orientation of each shared joint, carried across the reference-pose alignment.
-    desired = {}
+    glob = np.empty((n_frames, n_joints, 4))
+    mapped = np.zeros(n_joints, dtype=bool)
+    shared = {}
     for name, s in src.roles.items():
         t = tgt.roles.get(name)
         if t is not None:
+            shared[name] = (s, t)
             align = R.multiply(R.inverse(src.globals[s]), tgt.globals[t])
-            desired[t] = R.multiply(glob_s[:, s], align)
+            glob[:, t] = R.multiply(glob_s[:, s], align)
+            mapped[t] = True
+    pose = _Pose(target_skeleton, glob, mapped, tgt.locals)
 
-    local = np.array(np.broadcast_to(tgt.locals, (n_frames, n_joints, 4)))
-    glob = np.empty_like(local)
-    for j in range(n_joints):
-        p = parents[j]
-        if j in desired:
-            glob[:, j] = desired[j]
-            local[:, j] = desired[j] if p < 0 else R.multiply(R.inverse(glob[:, p]), desired[j])
-        else:
-            glob[:, j] = local[:, j] if p < 0 else R.multiply(glob[:, p], local[:, j])
+    # Root motion scaled by leg length, lifted so that both rigs stand on their floors.
+    scale = tgt.leg_length / src.leg_length
+    hips_s, hips_t = shared["Hips"]
+    hips_path = scale * pos_s[:, hips_s]
+    hips_path[:, 1] += tgt.hip_height - scale * src.hip_height
+    pose.hips, pose.hips_path = hips_t, hips_path
 
-    scale = tgt.hip_height / src.hip_height
-    hips_path = scale * pos_s[:, src.roles["Hips"]]
-    out = _place_hips(target_skeleton, tgt.roles["Hips"], R.make_continuous(local), hips_path,
-                      motion.frame_time)
-    return out
+    def source_dir(a: str, b: str) -> np.ndarray:
+        d = pos_s[:, shared[b][0]] - pos_s[:, shared[a][0]]
+        return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), _EPS)
+
+    # Extra spine and neck joints share the bend of the chain they sit in.
+    for name in ("Spine", "Chest", "Neck", "Head"):
+        if name in shared:
+            pose.distribute(shared[name][1])
+    # Where a chain has joints the other rig lacks (extra spine or neck joints, a different
+    # spine length), rotations alone put its end elsewhere: aim it back along the source.
+    for base, end in (("Hips", "Chest"), ("Chest", "Head"), ("Hips", "Head")):
+        if base in shared and end in shared and (end != "Head" or base == "Chest"
+                                                 or "Chest" not in shared):
+            pose.aim(shared[base][1], shared[end][1], source_dir(base, end))
+    # Ankles where the source's are, seen from the hips and scaled, plus the (turning with
+    # the body) difference of where the two rigs hold their ankles in the T-pose: feet that
+    # stand still stay still, and the map is invertible, so a round trip gets them back.
+    body = R.multiply(glob_s[:, hips_s], R.inverse(src.globals[hips_s]))
+    left = R.rotate(body, np.broadcast_to(_X, (n_frames, 3)))
+    for side in ("L", "R"):
+        names = (f"UpperLeg_{side}", f"LowerLeg_{side}", f"Foot_{side}")
+        if all(n in shared for n in names):
+            hip, knee, ankle = (shared[n][1] for n in names)
+            shift = R.rotate(tgt.globals[hips_t], tgt.ankle_offsets[side]) - scale * R.rotate(
+                src.globals[hips_s], src.ankle_offsets[side])
+            goal = (hips_path + scale * (pos_s[:, shared[names[2]][0]] - pos_s[:, hips_s])
+                    + R.rotate(body, shift))
+            pose.leg_ik(hip, knee, ankle, goal, left)
+
+    local = pose.locals()
+    return _place_hips(target_skeleton, hips_t, R.make_continuous(local), hips_path,
+                       motion.frame_time)
+
+
+class _Pose:
+    """Global rotations of a rig over time: mapped joints hold their own, the others follow
+    their parent with their reference-pose local rotation."""
+
+    def __init__(self, skeleton, glob, mapped, ref_locals):
+        self.skeleton, self.glob, self.mapped, self.ref = skeleton, glob, mapped, ref_locals
+        self.hips, self.hips_path = 0, None
+        self._follow()
+
+    def _follow(self):
+        parents = self.skeleton.parents
+        for j in range(self.skeleton.num_joints):
+            if not self.mapped[j]:
+                p = parents[j]
+                ref = np.broadcast_to(self.ref[j], self.glob[:, j].shape)
+                self.glob[:, j] = ref if p < 0 else R.multiply(self.glob[:, p], ref)
+
+    def positions(self) -> np.ndarray:
+        """World positions, with the hips on their path (joints above the hips: unused)."""
+        parents, offsets = self.skeleton.parents, self.skeleton.offsets
+        pos = np.zeros(self.glob.shape[:2] + (3,))
+        for j in range(self.skeleton.num_joints):
+            p = parents[j]
+            if j == self.hips:
+                pos[:, j] = self.hips_path
+            elif p >= 0:
+                pos[:, j] = pos[:, p] + R.rotate(self.glob[:, p], offsets[j])
+        return pos
+
+    def turn(self, j: int, world: np.ndarray) -> None:
+        """Rotate joint j (and what follows it) by a world rotation about its position."""
+        self.glob[:, j] = R.normalize(R.multiply(world, self.glob[:, j]))
+        self.mapped[j] = True
+        self._follow()
+
+    def aim(self, base: int, end: int, direction: np.ndarray) -> None:
+        """Swing end's parent so that `end` lies on the ray from `base` along `direction`."""
+        pivot = self.skeleton.parents[end]
+        if pivot == base and base == self.hips:
+            return  # the chain is one bone hanging off the hips: its rotation is the source's
+        pos = self.positions()
+        o, c, e = pos[:, base], pos[:, pivot], pos[:, end]
+        r2 = np.sum((e - c) ** 2, axis=-1, keepdims=True)
+        # The ray point at the chain's current length from the pivot (sphere-ray hit).
+        b = np.sum(direction * (o - c), axis=-1, keepdims=True)
+        disc = b * b - (np.sum((o - c) ** 2, axis=-1, keepdims=True) - r2)
+        t = -b + np.sqrt(np.maximum(disc, 0.0))
+        goal = o + t * direction
+        self.turn(pivot, R.between(e - c, goal - c))
+
+    def leg_ik(self, hip, knee, ankle, goal, bend_normal) -> None:
+        from motion.ik import two_bone_ik  # ik imports nothing from here; keep it lazy anyway
+
+        self._reach(hip, knee, ankle, goal)
+        pos = self.positions()
+        ankle_rot = self.glob[:, ankle].copy()
+        thigh, shin = two_bone_ik(pos[:, hip], pos[:, knee], pos[:, ankle], goal,
+                                  self.glob[:, hip], self.glob[:, knee], bend_normal)
+        self.glob[:, hip], self.glob[:, knee] = thigh, shin
+        self.mapped[[hip, knee]] = True
+        self.glob[:, ankle] = ankle_rot  # the foot keeps its orientation
+        self._follow()
+
+    def distribute(self, end: int) -> None:
+        """Spread the rotation of `end` relative to its nearest mapped ancestor evenly over
+        the unmapped joints between them (a CMU LowerBack, a Mixamo Spine1)."""
+        parents = self.skeleton.parents
+        chain = []
+        j = parents[end]
+        while j >= 0 and not self.mapped[j]:
+            chain.insert(0, j)
+            j = parents[j]
+        if j < 0 or not chain:
+            return
+        rest = self.ref[chain[0]]
+        for u in chain[1:]:
+            rest = R.multiply(rest, self.ref[u])
+        bend = R.multiply(R.inverse(R.multiply(self.glob[:, j], rest)), self.glob[:, end])
+        share = R.slerp(R.identity(bend.shape[:-1]), bend, 1.0 / (len(chain) + 1))
+        for u in chain:
+            self.glob[:, u] = R.multiply(self.glob[:, parents[u]], R.multiply(self.ref[u], share))
+            self.mapped[u] = True
+        self._follow()
+
+    def _reach(self, hip, knee, ankle, goal) -> None:
+        """Where the goal is beyond the leg's reach, swing an unmapped joint between the hips
+        and the hip joint (CMU's LHipJoint) to bring the hip joint closer."""
+        pivot = self.skeleton.parents[hip]
+        if pivot == self.hips or self.mapped[pivot] or pivot < 0:
+            return
+        pos = self.positions()
+        offsets = self.skeleton.offsets
+        reach = (np.linalg.norm(offsets[knee]) + np.linalg.norm(offsets[ankle])) * (1 - 1e-4)
+        c, h = pos[:, pivot], pos[:, hip]
+        arm, to_goal = h - c, goal - c
+        rho = np.linalg.norm(arm, axis=-1)
+        dist = np.linalg.norm(to_goal, axis=-1)
+        far = np.linalg.norm(goal - h, axis=-1) > reach
+        if not np.any(far) or rho.max() < _EPS:
+            return
+        cos_now = np.sum(arm * to_goal, -1) / np.maximum(rho * dist, _EPS)
+        cos_need = (dist**2 + rho**2 - reach**2) / np.maximum(2 * dist * rho, _EPS)
+        angle = np.arccos(np.clip(cos_now, -1, 1)) - np.arccos(np.clip(cos_need, -1, 1))
+        angle = np.where(far, np.maximum(angle, 0.0), 0.0)
+        axis = np.cross(arm, to_goal)
+        axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), _EPS)
+        self.turn(pivot, R.from_axis_angle(axis + (np.linalg.norm(axis, axis=-1,
+                                                                    keepdims=True) < 0.5) * _Y,
+                                           angle))
+
+    def locals(self) -> np.ndarray:
+        parents = self.skeleton.parents
+        local = np.empty_like(self.glob)
+        for j in range(self.skeleton.num_joints):
+            p = parents[j]
+            local[:, j] = self.glob[:, j] if p < 0 else R.multiply(
+                R.inverse(self.glob[:, p]), self.glob[:, j])
+        return R.normalize(local)
 
 
 def _place_hips(skeleton: Skeleton, hips: int, local: np.ndarray, path: np.ndarray,
