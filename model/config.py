@@ -1,0 +1,96 @@
+"""One configuration object for data, networks, losses and training.
+
+The network sizes are the ones the paper's authors published with their code; the training
+length and batch size are chosen to fit about 75 minutes on a 2-core CPU (see model/README.md).
+A run's config is saved as JSON next to its checkpoints, and `stylize train --config FILE`
+reads such a JSON file (any subset of the fields; the rest keep these defaults).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+
+@dataclass
+class Config:
+    # Data (section 4 of the paper: T = 32 windows, step 8, 30 fps).
+    window: int = 32
+    step: int = 8
+    fps: int = 30
+    test_fraction: float = 0.1  # of the takes of every (style, content) pair
+    split_seed: int = 1234
+
+    # Content encoder E_C: conv (kernel 8, stride 2) to 144 channels with IN, one IN res block.
+    content_channels: int = 144
+    content_kernel: int = 8
+    content_resblocks: int = 1
+    # Style encoders E_S^3D / E_S^2D: two strided convs, 96 then 144 channels, global max pool.
+    style_channels: tuple[int, ...] = (96, 144)
+    style_kernel: int = 8
+    # MLP from the style code to the AdaIN parameters.
+    mlp_dims: tuple[int, ...] = (144, 192, 256)
+    # Decoder F: AdaIN res block(s), then x2 upsampling + conv (kernel 8) to rotations.
+    decoder_resblocks: int = 1
+    decoder_kernel: int = 8
+    # Discriminator D (FUNIT-style): conv, 2 x (2 act-first res blocks + avg pool 3/2),
+    # 2 more res blocks, conv to |S| outputs.
+    disc_channels: tuple[int, ...] = (96, 144)
+    disc_kernel: int = 6
+    disc_pool: int = 3
+    disc_pool_stride: int = 2
+    leaky_slope: float = 0.2
+
+    # Losses (equations 3-8).
+    alpha_adv: float = 1.0
+    alpha_reg: float = 0.5
+    alpha_joint: float = 0.3
+    alpha_trip: float = 0.3
+    triplet_margin: float = 5.0
+    position_weight: float = 1.0  # content loss on FK positions next to rotations (section 3.2)
+    num_projections: int = 5
+    yaw_range_deg: float = 90.0
+    scale_range: tuple[float, float] = (0.8, 1.2)
+
+    # Optimisation.
+    lr: float = 1e-4
+    lr_dis: float = 1e-4
+    weight_decay: float = 1e-4
+    batch_size: int = 32
+    iterations: int = 10000
+    seed: int = 0
+    # One thread: on this shared 2-core machine two torch threads ran 2-6x slower per
+    # iteration than one whenever another process was busy (OpenMP threads wait on each other).
+    num_threads: int = 1
+    device: str = "auto"  # auto: CUDA when present, else CPU
+    time_limit_minutes: float = 0.0  # > 0: stop (with a checkpoint) after this much wall time
+
+    # Bookkeeping.
+    checkpoint_every: int = 250
+    keep_every: int = 2000  # also keep a numbered copy of these checkpoints
+    log_every: int = 10
+    cache_dir: str = "cache"
+    run_dir: str = "runs/default"
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Config:
+        known = {f.name: f for f in fields(cls)}
+        unknown = set(data) - set(known)
+        if unknown:
+            raise ValueError(f"unknown config fields: {sorted(unknown)}")
+        values = {}
+        for name, value in data.items():
+            default = getattr(cls, name, None)
+            values[name] = tuple(value) if isinstance(default, tuple) else value
+        return cls(**values)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Config:
+        return cls.from_dict(json.loads(Path(path).read_text()))
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
