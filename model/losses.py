@@ -1,0 +1,75 @@
+"""The losses of section 3.2-3.3, equations 3 to 8, on torch tensors.
+
+Content consistency (eq. 3) is applied to the rotations and, through the FK layer, to the
+joint positions, both in normalised units. Norms follow the paper: L1 for eqs. 3 and 5,
+squared L2 for eqs. 4 and 6, plain L2 distances inside the triplet hinge (eq. 7).
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def content_consistency(out_rot, target_rot, out_pos, target_pos, position_weight=1.0):
+    """Eq. 3: || F(E_C(m^s) | E_S(n^s)) - m^s ||_1, on rotations and FK positions."""
+    rot = (out_rot - target_rot).abs().mean()
+    pos = (out_pos - target_pos).abs().mean()
+    return rot + position_weight * pos
+
+
+def _pick(scores: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
+    """D^t: the discriminator output of each sample's own style label."""
+    return scores.gather(1, labels[:, None])[:, 0]
+
+
+def discriminator_adversarial(real_scores, real_labels, fake_scores, fake_labels):
+    """Eq. 4 for D (multi-class LSGAN): only the output of the clip's style is penalised."""
+    real = (_pick(real_scores, real_labels) - 1).pow(2).mean()
+    fake = _pick(fake_scores, fake_labels).pow(2).mean()
+    return real + fake
+
+
+def generator_adversarial(fake_scores, target_labels):
+    """Eq. 4 for G: the target style's output of D should call the translation real."""
+    return (_pick(fake_scores, target_labels) - 1).pow(2).mean()
+
+
+def feature_matching(fake_features, target_labels, real_features, real_labels, num_styles):
+    """Eq. 5: || D_f(m~^t) - mean of D_f over real clips of style t ||_1.
+
+    The mean runs over the real clips of each style in the batch (the style inputs always
+    supply at least one per target style). Real features are constants for G.
+    """
+    real_features = real_features.detach()
+    sums = torch.zeros(num_styles, real_features.shape[1], dtype=real_features.dtype,
+                       device=real_features.device).index_add_(0, real_labels, real_features)
+    counts = torch.bincount(real_labels, minlength=num_styles).clamp_min(1)
+    means = sums / counts[:, None].to(sums.dtype)
+    return (fake_features - means[target_labels]).abs().mean()
+
+
+def joint_embedding(code_3d: torch.Tensor, codes_2d: torch.Tensor) -> torch.Tensor:
+    """Eq. 6: || E_S^3D(n) - E_S^2D(P(n; p)) ||^2, averaged over the K projections.
+
+    code_3d (N, C); codes_2d (K, N, C).
+    """
+    return (codes_2d - code_3d.unsqueeze(0)).pow(2).sum(-1).mean()
+
+
+def triplet(anchor, positive, negative, margin=5.0):
+    """Eq. 7: [ ||a - p|| - ||a - n|| + delta ]_+ with a, p of one style, n of another."""
+    d_pos = (anchor - positive).norm(dim=-1)
+    d_neg = (anchor - negative).norm(dim=-1)
+    return torch.relu(d_pos - d_neg + margin).mean()
+
+
+def weak_perspective(positions: torch.Tensor, yaw: torch.Tensor, scale: torch.Tensor):
+    """P(n; p): (N, T, J, 3) -> (N, T, J, 2): yaw about +Y, drop depth, scale.
+
+    Pitch and roll are 0; the local Z axis is the clip's forward direction, which the
+    facing-aligned style positions already are (model/representation.py).
+    """
+    c = torch.cos(yaw)[:, None, None]
+    s = torch.sin(yaw)[:, None, None]
+    x = c * positions[..., 0] + s * positions[..., 2]
+    return torch.stack([x, positions[..., 1]], dim=-1) * scale[:, None, None, None]
