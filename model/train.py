@@ -1,0 +1,360 @@
+"""Training loop: sampling, the generator and discriminator updates, checkpoints, CSV log.
+
+A run lives in one folder (Config.run_dir, e.g. runs/default/):
+    config.json      the Config used
+    model.json       what inference needs to interpret inputs (see CONTRACT.md)
+    stats.npz        normalisation statistics and the FK skeleton
+    checkpoint.pt    latest state (networks, optimisers, RNGs, iteration); resumable
+    checkpoint_<N>.pt  numbered copies every Config.keep_every iterations
+    log.csv          every loss, averaged over each Config.log_every iterations
+    losses.png       the loss curves
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from model import losses as L
+from model.config import Config
+from model.data import Prepared, save_stats
+from model.fk import ForwardKinematics
+from model.networks import Discriminator, Generator
+
+LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "dis")
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+def _adam_options(device: torch.device) -> dict:
+    # The fused kernel makes Adam's step several times cheaper on CPU (it was ~15% of an
+    # iteration); same update rule.
+    return {"fused": True} if device.type in ("cpu", "cuda") else {}
+
+
+def dims_of(prepared: Prepared) -> dict:
+    j = len(prepared.meta["joints"])
+    return {
+        "content_channels": 4 * j,
+        "pos3d_channels": 3 * j,
+        "pos2d_channels": 2 * len(prepared.stats["joints2d"]),
+        "num_styles": len(prepared.styles),
+    }
+
+
+def build_networks(cfg: Config, dims: dict) -> tuple[Generator, Discriminator]:
+    gen = Generator(dims["content_channels"], dims["pos3d_channels"], dims["pos2d_channels"], cfg)
+    dis = Discriminator(dims["pos3d_channels"], dims["num_styles"], cfg)
+    return gen, dis
+
+
+def model_description(cfg: Config, prepared: Prepared) -> dict:
+    """model.json: everything inference needs besides the weights and stats.npz."""
+    joints = prepared.meta["joints"]
+    return {
+        "format": "stylize-model/1",
+        "paper": "Aberman et al. 2020, Unpaired Motion Style Transfer from Video to Animation",
+        "config": cfg.to_dict(),
+        "dims": dims_of(prepared),
+        "fps": cfg.fps,
+        "window": cfg.window,
+        "step": cfg.step,
+        "rotation_joints": joints,
+        "position_joints": joints,
+        "style2d_joints": [joints[i] for i in prepared.stats["joints2d"]],
+        "parents": [int(p) for p in prepared.parents],
+        "styles": prepared.styles,
+        "style_merge": prepared.meta["style_merge"],
+        "contents": prepared.meta["contents"],
+        "stats": "stats.npz",
+        "representation": "model/representation.py; see model/CONTRACT.md",
+        "data_license": "CC BY-NC 4.0 (Bandai Namco Research Motion datasets)",
+    }
+
+
+class Trainer:
+    def __init__(self, cfg: Config, prepared: Prepared, device: torch.device | None = None):
+        self.cfg = cfg
+        self.device = device or pick_device(cfg.device)
+        self.prepared = prepared
+        self.dims = dims_of(prepared)
+        dev = self.device
+        torch.manual_seed(cfg.seed)
+
+        st = prepared.stats
+        self.features = torch.as_tensor(prepared.features, device=dev)
+        self.positions = torch.as_tensor(prepared.positions, device=dev)
+        self.c_mean = torch.as_tensor(st["content_mean"], device=dev)
+        self.c_std = torch.as_tensor(st["content_std"], device=dev)
+        self.p_mean = torch.as_tensor(st["pos3d_mean"], device=dev)
+        self.p_std = torch.as_tensor(st["pos3d_std"], device=dev)
+        self.q_mean = torch.as_tensor(st["pos2d_mean"], device=dev)
+        self.q_std = torch.as_tensor(st["pos2d_std"], device=dev)
+        self.joints2d = torch.as_tensor(st["joints2d"], device=dev)
+        self.fk = ForwardKinematics(prepared.parents, prepared.offsets).to(dev)
+
+        # Training windows grouped by style: every style is sampled equally often, however
+        # few clips it has (dataset-1 styles have ~100 windows, dataset-2 styles ~5000).
+        train = ~prepared.window_is_test
+        self.starts = prepared.windows[:, 1]
+        wstyles = prepared.window_styles()
+        self.by_style = [
+            np.flatnonzero(train & (wstyles == s)) for s in range(len(prepared.styles))
+        ]
+        self.styles_present = np.array([s for s, w in enumerate(self.by_style) if len(w)])
+
+        self.gen, self.dis = build_networks(cfg, self.dims)
+        self.gen.to(dev)
+        self.dis.to(dev)
+        adam = _adam_options(self.device)
+        self.opt_gen = torch.optim.Adam(
+            self.gen.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, **adam
+        )
+        self.opt_dis = torch.optim.Adam(
+            self.dis.parameters(), lr=cfg.lr_dis, weight_decay=cfg.weight_decay, **adam
+        )
+        self.rng = np.random.default_rng(cfg.seed)
+        self.torch_rng = torch.Generator(device="cpu").manual_seed(cfg.seed)
+        self.iteration = 0
+
+    # --- representations ----------------------------------------------------------------
+    def window(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """Content features (B, T, 4J) and 3D positions (B, T, J, 3) of windows idx."""
+        frames = torch.as_tensor(self.starts[idx][:, None] + np.arange(self.cfg.window),
+                                 device=self.device)
+        return self.features[frames], self.positions[frames]
+
+    def norm_content(self, f):  # (B, T, 4J) -> (B, 4J, T)
+        return ((f - self.c_mean) / self.c_std).transpose(1, 2)
+
+    def rotations(self, y):  # network output (B, 4J, T) -> quaternions (B, T, J, 4)
+        f = y.transpose(1, 2) * self.c_std + self.c_mean
+        return f.reshape(f.shape[0], f.shape[1], -1, 4)
+
+    def norm_pos3d(self, p):  # (B, T, J, 3) -> (B, 3J, T)
+        return ((p.flatten(2) - self.p_mean) / self.p_std).transpose(1, 2)
+
+    def norm_pos2d(self, p):  # (B, T, J2, 2) -> (B, 2J2, T)
+        return ((p.flatten(2) - self.q_mean) / self.q_std).transpose(1, 2)
+
+    def encode_style(self, positions: torch.Tensor):
+        """z_s = mean of E_S^3D and E_S^2D over K random weak-perspective projections."""
+        cfg, n, k = self.cfg, positions.shape[0], self.cfg.num_projections
+        z3 = self.gen.style_encoder_3d(self.norm_pos3d(positions))
+        yaw_max = np.radians(cfg.yaw_range_deg)
+        yaw = (torch.rand(k * n, generator=self.torch_rng) * 2 - 1) * yaw_max
+        lo, hi = cfg.scale_range
+        scale = lo + (hi - lo) * torch.rand(k * n, generator=self.torch_rng)
+        p2 = positions[:, :, self.joints2d].repeat(k, 1, 1, 1)
+        proj = L.weak_perspective(p2, yaw.to(self.device), scale.to(self.device))
+        z2 = self.gen.style_encoder_2d(self.norm_pos2d(proj)).view(k, n, -1)
+        return 0.5 * (z3 + z2.mean(0)), z3, z2
+
+    # --- one iteration ------------------------------------------------------------------
+    def sample(self, b: int):
+        """Content m (style s); another clip n of style s (m itself for a quarter of the
+        batch: the plain reconstruction case of eq. 3); a style input x of style t != s."""
+        rng = self.rng
+        styles = self.styles_present
+        s = rng.choice(styles, size=b)
+        t = np.array([rng.choice(styles[styles != si]) for si in s])
+        pick = lambda st: np.array([rng.choice(self.by_style[i]) for i in st])  # noqa: E731
+        m, n = pick(s), pick(s)
+        n = np.where(rng.random(b) < 0.25, m, n)
+        return m, n, pick(t), s, t
+
+    def step(self) -> dict:
+        cfg, dev = self.cfg, self.device
+        b = cfg.batch_size
+        im, in_, ix, s, t = self.sample(b)
+        f_m, p_m = self.window(im)
+        _, p_n = self.window(in_)
+        _, p_x = self.window(ix)
+        s = torch.as_tensor(s, device=dev)
+        t = torch.as_tensor(t, device=dev)
+
+        m = self.norm_content(f_m)
+        z, z3, z2 = self.encode_style(torch.cat([p_m, p_n, p_x]))
+        z_m, z_n, z_x = z.split(b)
+        code = self.gen.content_encoder(m)
+        # Decode twice: with the same-style code (eq. 3) and with the target style's.
+        out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z_n, z_x]))
+        out_pos = self.norm_pos3d(self.fk(self.rotations(out)))
+        target_pos = self.norm_pos3d(p_m)
+        fake = out_pos[b:]
+
+        # Discriminator update (eq. 4): real style inputs x of their style t, translations to t.
+        real = self.norm_pos3d(p_x)
+        real_scores, real_feat = self.dis(real)
+        fake_scores, _ = self.dis(fake.detach())
+        loss_dis = L.discriminator_adversarial(real_scores, t, fake_scores, t)
+        self.opt_dis.zero_grad(set_to_none=True)
+        loss_dis.backward()
+        self.opt_dis.step()
+
+        # Generator update (eq. 8).
+        self.dis.requires_grad_(False)
+        fake_scores, fake_feat = self.dis(fake)
+        self.dis.requires_grad_(True)
+        loss_con = L.content_consistency(out[:b], m, out_pos[:b], target_pos, cfg.position_weight)
+        loss_adv = L.generator_adversarial(fake_scores, t)
+        loss_reg = L.feature_matching(fake_feat, t, real_feat, t, self.dims["num_styles"])
+        loss_joint = L.joint_embedding(z3, z2)
+        loss_trip = L.triplet(z_m, z_n, z_x, cfg.triplet_margin)
+        total = (loss_con + cfg.alpha_adv * loss_adv + cfg.alpha_reg * loss_reg
+                 + cfg.alpha_joint * loss_joint + cfg.alpha_trip * loss_trip)
+        self.opt_gen.zero_grad(set_to_none=True)
+        total.backward()
+        self.opt_gen.step()
+        self.iteration += 1
+        values = (total, loss_con, loss_adv, loss_reg, loss_joint, loss_trip, loss_dis)
+        return {k: float(v.detach()) for k, v in zip(LOSS_NAMES, values, strict=True)}
+
+    # --- checkpoints --------------------------------------------------------------------
+    def state(self) -> dict:
+        return {
+            "iteration": self.iteration,
+            "config": self.cfg.to_dict(),
+            "dims": self.dims,
+            "styles": self.prepared.styles,
+            "generator": self.gen.state_dict(),
+            "discriminator": self.dis.state_dict(),
+            "opt_gen": self.opt_gen.state_dict(),
+            "opt_dis": self.opt_dis.state_dict(),
+            "rng": self.rng.bit_generator.state,
+            "torch_rng": self.torch_rng.get_state(),
+            "torch_global_rng": torch.get_rng_state(),
+        }
+
+    def save(self, path: Path) -> None:
+        tmp = path.with_suffix(".tmp")
+        torch.save(self.state(), tmp)
+        os.replace(tmp, path)  # atomic: a kill never leaves a half-written checkpoint
+
+    def load(self, path: Path) -> None:
+        st = torch.load(path, map_location=self.device, weights_only=False)
+        self.gen.load_state_dict(st["generator"])
+        self.dis.load_state_dict(st["discriminator"])
+        self.opt_gen.load_state_dict(st["opt_gen"])
+        self.opt_dis.load_state_dict(st["opt_dis"])
+        self.rng.bit_generator.state = st["rng"]
+        self.torch_rng.set_state(st["torch_rng"])
+        torch.set_rng_state(st["torch_global_rng"])
+        self.iteration = st["iteration"]
+
+
+def load_generator(checkpoint: str | Path, device: str = "cpu") -> tuple[Generator, dict]:
+    """The trained generator (E_C, E_S^3D, E_S^2D, F) of a checkpoint, in eval mode."""
+    st = torch.load(checkpoint, map_location=device, weights_only=False)
+    cfg = Config.from_dict(st["config"])
+    gen, _ = build_networks(cfg, st["dims"])
+    gen.load_state_dict(st["generator"])
+    gen.eval()
+    return gen, st
+
+
+# --- the loop ---------------------------------------------------------------------------
+
+
+def _read_log(path: Path, up_to: int) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path) as fh:
+        return [r for r in csv.DictReader(fh) if int(r["iteration"]) <= up_to]
+
+
+def plot_losses(log_path: Path, out_path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = _read_log(log_path, 1 << 62)
+    if not rows:
+        return
+    it = np.array([int(r["iteration"]) for r in rows])
+    fig, axes = plt.subplots(2, 4, figsize=(16, 7))
+    for ax, name in zip(axes.flat[: len(LOSS_NAMES)], LOSS_NAMES, strict=True):
+        y = np.array([float(r[name]) for r in rows])
+        ax.plot(it, y, lw=0.6, alpha=0.4)
+        if len(y) >= 20:  # a running mean to read the trend
+            k = max(5, len(y) // 50)
+            ax.plot(it[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.5)
+        ax.set_title(name)
+        ax.set_xlabel("iteration")
+    axes.flat[-1].axis("off")
+    fig.tight_layout()
+    fig.savefig(out_path, dpi=90)
+    plt.close(fig)
+
+
+def train(cfg: Config, prepared: Prepared, resume: bool = False, progress: bool = True,
+          run_dir: Path | None = None) -> Trainer:
+    from tqdm import tqdm
+
+    torch.set_num_threads(cfg.num_threads)
+    run = Path(run_dir or cfg.run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(cfg, prepared)
+    ckpt = run / "checkpoint.pt"
+    if resume and ckpt.exists():
+        trainer.load(ckpt)
+        print(f"resumed from {ckpt} at iteration {trainer.iteration}")
+    elif resume:
+        print(f"no checkpoint in {run}: starting afresh")
+    cfg.save(run / "config.json")
+    (run / "model.json").write_text(json.dumps(model_description(cfg, prepared), indent=1) + "\n")
+    save_stats(prepared, run / "stats.npz")
+
+    log_path = run / "log.csv"
+    rows = _read_log(log_path, trainer.iteration)  # drop rows after the checkpoint
+    fields = ["iteration", "elapsed_s", "it_per_s", *LOSS_NAMES]
+    with open(log_path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+    elapsed0 = float(rows[-1]["elapsed_s"]) if rows else 0.0
+
+    bar = tqdm(total=cfg.iterations, initial=trainer.iteration, disable=not progress,
+               mininterval=10, dynamic_ncols=True)
+    sums = dict.fromkeys(LOSS_NAMES, 0.0)
+    count, t_start, t_log = 0, time.time(), time.time()
+    while trainer.iteration < cfg.iterations:
+        values = trainer.step()
+        for k, v in values.items():
+            sums[k] += v
+        count += 1
+        bar.update(1)
+        it = trainer.iteration
+        if it % cfg.log_every == 0 or it == cfg.iterations:
+            now = time.time()
+            row = {k: round(sums[k] / count, 6) for k in LOSS_NAMES}
+            row.update(iteration=it, elapsed_s=round(elapsed0 + now - t_start, 2),
+                       it_per_s=round(count / max(now - t_log, 1e-9), 3))
+            with open(log_path, "a", newline="") as fh:
+                csv.DictWriter(fh, fieldnames=fields).writerow(row)
+            bar.set_postfix({k: f"{row[k]:.3f}" for k in LOSS_NAMES[1:]})
+            sums = dict.fromkeys(LOSS_NAMES, 0.0)
+            count, t_log = 0, now
+        limit_s = 60 * cfg.time_limit_minutes
+        out_of_time = limit_s > 0 and time.time() - t_start > limit_s
+        if it % cfg.checkpoint_every == 0 or it == cfg.iterations or out_of_time:
+            trainer.save(ckpt)
+            if it % cfg.keep_every == 0:
+                trainer.save(run / f"checkpoint_{it}.pt")
+            plot_losses(log_path, run / "losses.png")
+        if out_of_time:
+            print(f"time limit reached: stopped at iteration {it} (checkpoint saved)")
+            break
+    bar.close()
+    return trainer
