@@ -1,0 +1,119 @@
+"""Data preparation on a few real clips, the representations' round trip, a tiny training
+run that reduces the losses, and resuming a killed run from its checkpoint."""
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from model import representation as rep  # noqa: E402
+from model.config import Config  # noqa: E402
+from model.data import load, make_split, merged_style, parse_name, prepare  # noqa: E402
+from motion import rotations as R  # noqa: E402
+from motion.paths import bandai_dir  # noqa: E402
+
+pytestmark = pytest.mark.skipif(
+    not (bandai_dir() / "dataset-1.tar.xz").exists(), reason="Bandai Namco archives not present"
+)
+
+
+@pytest.fixture(scope="module")
+def prepared(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cache") / "tiny.npz"
+    prepare(Config(), out=out, limit=24, progress=False)
+    return load(out)
+
+
+def test_names_and_vocabulary():
+    assert parse_name("dataset-1_walk-left_tired_001") == ("dataset-1", "walk-left", "tired", 1)
+    assert merged_style("old") == "elderly" and merged_style("happy") == "happy"
+
+
+def test_split_holds_out_takes_per_pair():
+    clips = [{"name": f"d_{c}_{s}_{k:03d}", "dataset": "d", "content": c, "style": s}
+             for c in ("walk", "run") for s in ("a", "b") for k in range(20)]
+    split = make_split(clips, 0.1, 7)
+    assert len(split["test"]) == 8  # 2 of the 20 takes of each of the 4 pairs
+    assert split == make_split(clips, 0.1, 7)  # fixed seed
+    assert not set(split["test"]) & set(split["train"])
+
+
+def test_committed_split_file_is_consistent():
+    from model.data import SPLIT_FILE
+
+    split = json.loads(SPLIT_FILE.read_text())
+    assert len(split["train"]) + len(split["test"]) == 174 + 2902
+    assert 0.05 < len(split["test"]) / (len(split["train"]) + len(split["test"])) < 0.15
+
+
+def test_prepared_arrays(prepared):
+    p = prepared
+    j = len(p.meta["joints"])
+    assert j == 21 and p.meta["joints"][0] == "Hips"
+    assert p.features.shape[1] == 4 * j and p.positions.shape[1:] == (j, 3)
+    q = p.features.reshape(-1, j, 4)
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1, atol=1e-4)
+    assert np.all(np.sum(q * p.stats["content_reference"], -1) >= -1e-6)  # one hemisphere
+    assert np.allclose(p.positions[:, 0], 0)  # root-relative
+    assert p.windows.shape[1] == 2 and len(p.windows) > 50
+    for key in ("content_mean", "content_std", "pos3d_mean", "pos2d_std"):
+        assert np.all(np.isfinite(p.stats[key]))
+
+
+def test_content_features_round_trip(prepared):
+    rng = np.random.default_rng(3)
+    parents, offsets, names = prepared.parents, prepared.offsets, prepared.meta["joints"]
+    rot = R.normalize(rng.normal(size=(12, 21, 4)) * 0.2 + np.array([1.0, 0, 0, 0]))
+    f, yaw = rep.content_features(rot, parents, offsets, names, prepared.stats["content_reference"])
+    back = rep.rotations_from_features(f, yaw)
+    assert np.all(R.angle_between(back, rot) < 1e-3)
+    # the facing-relative positions face +Z: the left hip is on +X
+    pos = rep.positions_3d(f, parents, offsets)
+    fwd = rep.facing_yaw(pos, names)
+    assert np.allclose(R.rotate(fwd, np.array([0.0, 0, 1])), [0, 0, 1], atol=1e-4)
+
+
+def _tiny_config(tmp_path, **kw):
+    base = dict(batch_size=6, iterations=40, checkpoint_every=20, keep_every=20, log_every=5,
+                lr=1e-3, lr_dis=1e-3, run_dir=str(tmp_path / "run"), num_threads=1, device="cpu")
+    base.update(kw)
+    return Config(**base)
+
+
+def test_tiny_training_reduces_losses(prepared, tmp_path):
+    from model.train import Trainer
+
+    torch.set_num_threads(1)
+    tr = Trainer(_tiny_config(tmp_path), prepared)
+    history = [tr.step() for _ in range(60)]
+    first = {k: np.mean([h[k] for h in history[:8]]) for k in history[0]}
+    last = {k: np.mean([h[k] for h in history[-8:]]) for k in history[0]}
+    assert last["con"] < 0.8 * first["con"]
+    assert last["joint"] < first["joint"]
+    assert last["total"] < first["total"]
+    assert all(np.isfinite(v) for h in history for v in h.values())
+
+
+def test_resume_continues_exactly(prepared, tmp_path):
+    from model.train import load_generator, train
+
+    torch.set_num_threads(1)
+    straight = train(_tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "a")), prepared,
+                     progress=False)
+    train(_tiny_config(tmp_path, iterations=10, run_dir=str(tmp_path / "b")), prepared,
+          progress=False)
+    resumed = train(_tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "b")), prepared,
+                    resume=True, progress=False)
+    assert resumed.iteration == 20
+    for a, b in zip(straight.gen.parameters(), resumed.gen.parameters(), strict=True):
+        assert torch.allclose(a, b, atol=1e-6)
+    run = tmp_path / "b"
+    rows = (run / "log.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 20 // 5
+    assert (run / "losses.png").exists() and (run / "model.json").exists()
+    gen, state = load_generator(run / "checkpoint.pt")
+    assert state["iteration"] == 20 and gen.decoder.mlp is not None
+    desc = json.loads((run / "model.json").read_text())
+    assert desc["fps"] == 30 and len(desc["styles"]) == state["dims"]["num_styles"]
