@@ -144,9 +144,19 @@ def _add_problem_schema(app: FastAPI) -> None:
     def openapi():
         if app.openapi_schema is None:
             schema = original()
-            schema.setdefault("components", {}).setdefault("schemas", {})["Problem"] = (
-                problems.PROBLEM_SCHEMA
-            )
+            schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+            schemas["Problem"] = problems.PROBLEM_SCHEMA
+            # FastAPI documents its own validation error shape; ours are problem documents.
+            for name in ("HTTPValidationError", "ValidationError"):
+                schemas.pop(name, None)
+            problem = {problems.MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
+            for operations in schema["paths"].values():
+                for operation in operations.values():
+                    for status, response in operation.get("responses", {}).items():
+                        if status.isdigit() and int(status) >= 400:
+                            response["content"] = problem
+                            if response.get("description") == "Validation Error":
+                                response["description"] = "Unprocessable Content"
             app.openapi_schema = schema
         return app.openapi_schema
 

@@ -64,7 +64,9 @@ async def create_motion(
                         headers={"Location": f"/motions/{record.id}"})
 
 
-@router.get("/motions", summary="The stored motions, newest first", responses=responses(401, 422))
+@router.get("/motions", summary="The stored motions, newest first",
+            responses={200: {"content": {"application/json": {"example": {
+                "total": 1, "motions": [MOTION_EXAMPLE]}}}}, **responses(401, 422)})
 def list_motions(
     state: StateDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,

@@ -115,7 +115,9 @@ def get_style_code(
 @router.get(
     "/style-codes",
     summary="The stored style codes, newest first (without the numbers)",
-    responses=responses(401, 422),
+    responses={200: {"content": {"application/json": {"example": {"total": 1, "style_codes": [
+        {k: CODE_EXAMPLE[k] for k in ("id", "source", "created", "nearest_styles")}]}}}},
+        **responses(401, 422)},
 )
 def list_style_codes(
     state: StateDep,

@@ -15,7 +15,8 @@ from service.problems import Problem, responses
 router = APIRouter(tags=["system"])
 
 
-@router.get("/healthz", summary="Liveness: answers at once, even under load")
+@router.get("/healthz", summary="Liveness: answers at once, even under load",
+            responses={200: {"content": {"application/json": {"example": {"status": "ok"}}}}})
 def healthz() -> dict:
     return {"status": "ok"}
 
@@ -34,7 +35,10 @@ def readyz(state: StateDep) -> dict:
     return {"status": "ready", "ready_seconds": state.ready_seconds}
 
 
-@router.get("/version", summary="Versions of the service, the models and the runtime")
+@router.get("/version", summary="Versions of the service, the models and the runtime",
+            responses={200: {"content": {"application/json": {"example": {
+                "service": "0.1.0", "python": "3.11.7", "onnxruntime": "1.20.0",
+                "model": {"styles": 15, "keypoints": "blazepose_full"}, "ready": True}}}}})
 def version(state: StateDep) -> dict:
     import onnxruntime
 

@@ -1,0 +1,91 @@
+"""The contract: openapi.yaml is the served schema, and no generated request gets a 5xx."""
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import pytest
+import schemathesis
+import yaml
+from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import not_a_server_error
+
+from service.app import create_app
+from service.settings import Settings
+
+OPENAPI = Path(__file__).resolve().parent.parent / "openapi.yaml"
+
+
+def test_openapi_yaml_is_the_served_schema(tmp_path):
+    app = create_app(Settings(data_dir=tmp_path))
+    with TestClient(app) as client:
+        served = client.get("/openapi.json").json()
+    written = yaml.safe_load(OPENAPI.read_text())
+    assert written == json.loads(json.dumps(served)), (
+        "openapi.yaml is stale: run `python -m service.openapi_dump > openapi.yaml`")
+
+
+def test_schema_documents_every_route_with_examples():
+    schema = yaml.safe_load(OPENAPI.read_text())
+    for path in ("/transfer", "/style-code", "/style-codes", "/motions", "/motions/{motion_id}",
+                 "/styles", "/healthz", "/readyz", "/version", "/metrics", "/jobs/transfer",
+                 "/jobs/{job_id}", "/jobs/{job_id}/result", "/pose2d"):
+        assert path in schema["paths"], path
+    assert set(schema["paths"]["/style-code"]) == {"get", "post", "delete"}
+    text = OPENAPI.read_text()
+    assert text.count("example") >= 10
+    # Every error is a problem document.
+    for operations in schema["paths"].values():
+        for operation in operations.values():
+            for status, response in operation["responses"].items():
+                if int(status) >= 400:
+                    assert list(response["content"]) == ["application/problem+json"]
+
+
+# The schema is loaded from openapi.yaml at import (schemathesis parametrizes from it); the
+# app it calls is started, lifespan and all, by the fixture below.
+DATA_DIR = Path(tempfile.mkdtemp(prefix="stylize-schemathesis-"))
+APP = create_app(Settings(data_dir=DATA_DIR, load_in_background=False))
+
+
+async def already_started(scope, receive, send):
+    """APP for schemathesis, which starts a client (and a lifespan) per call: the fixture below
+    runs the real lifespan once, so here lifespan events are only acknowledged."""
+    if scope["type"] != "lifespan":
+        await APP(scope, receive, send)
+        return
+    while True:
+        message = await receive()
+        if message["type"] == "lifespan.startup":
+            await send({"type": "lifespan.startup.complete"})
+        elif message["type"] == "lifespan.shutdown":
+            await send({"type": "lifespan.shutdown.complete"})
+            return
+
+
+schema = schemathesis.openapi.from_path(OPENAPI)
+schema.app = already_started
+
+
+@pytest.fixture(scope="module")
+def running_app():
+    with TestClient(APP):  # store open, models loaded
+        yield APP
+    shutil.rmtree(DATA_DIR, ignore_errors=True)
+
+
+@schema.parametrize()
+@settings(max_examples=25, deadline=None, derandomize=True,
+          suppress_health_check=list(HealthCheck))
+def test_no_request_gets_a_server_error(case, running_app):
+    case.call_and_validate(checks=[not_a_server_error])
+
+
+def test_the_generated_requests_reached_the_app(running_app):
+    # Guards the test above against passing without calling anything.
+    counter = running_app.state.stylize.metrics.requests
+    total = sum(sample.value for metric in counter.collect() for sample in metric.samples
+                if sample.name.endswith("_total"))
+    assert total > 100
