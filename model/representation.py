@@ -68,6 +68,19 @@ def drop_static_root(motion):
     return Motion(skel, rots, hips_pos, motion.frame_time)
 
 
+def add_static_root(rotations: np.ndarray, hips_position: np.ndarray, canonical, frame_time):
+    """Inverse of drop_static_root: 21-joint rotations (T, 21, 4) and the Hips path (T, 3)
+    -> a Motion on the canonical skeleton (joint_Root identity at the origin)."""
+    from motion.skeleton import Motion
+
+    t = len(rotations)
+    rots = np.concatenate([R.identity((t, 1)), rotations], axis=1)
+    translations = np.broadcast_to(canonical.offsets, (t, canonical.num_joints, 3)).copy()
+    translations[:, 0] = 0.0
+    translations[:, 1] = hips_position
+    return Motion(canonical, rots, np.zeros((t, 3)), frame_time, translations=translations)
+
+
 def style_2d_joints() -> tuple[str, ...]:
     try:
         from pose2d.joints import STYLE_JOINTS

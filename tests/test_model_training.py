@@ -117,3 +117,20 @@ def test_resume_continues_exactly(prepared, tmp_path):
     assert state["iteration"] == 20 and gen.decoder.mlp is not None
     desc = json.loads((run / "model.json").read_text())
     assert desc["fps"] == 30 and len(desc["styles"]) == state["dims"]["num_styles"]
+
+
+def test_static_root_round_trip():
+    from motion.kinematics import forward_kinematics
+    from motion.rigs import CANONICAL
+
+    rng = np.random.default_rng(5)
+    t = 9
+    rots = R.normalize(rng.normal(size=(t, 21, 4)) * 0.3 + np.array([1.0, 0, 0, 0]))
+    hips = rng.normal(size=(t, 3)) * 30
+    full = rep.add_static_root(rots, hips, CANONICAL, 1 / 30)
+    small = rep.drop_static_root(full)
+    assert small.skeleton.names == CANONICAL.names[1:]
+    assert np.allclose(small.rotations, rots) and np.allclose(small.root_translation, hips)
+    pos_full, _ = forward_kinematics(full)
+    pos_small, _ = forward_kinematics(small)
+    assert np.allclose(pos_full[:, 1:], pos_small, atol=1e-6)
