@@ -1,0 +1,50 @@
+"""Foot contacts on real clips, in centimetre and metre units alike."""
+
+import numpy as np
+from motion_data import XIA, bandai, xia
+
+from motion import contacts
+from motion.skeleton import Skeleton
+
+
+def scaled(motion, k):
+    s = motion.skeleton
+    skeleton = Skeleton(s.names, s.parents, s.offsets * k, s.channels,
+                        {j: v * k for j, v in s.end_sites.items()})
+    return motion.copy(
+        skeleton=skeleton, root_translation=motion.root_translation * k,
+        translations=None if motion.translations is None else motion.translations * k,
+    )
+
+
+def test_walk_alternates_feet():
+    labels = contacts.foot_contacts(bandai("walk_normal_001"))
+    assert labels.shape == (195, 4) and labels.dtype == bool
+    left, right = labels[:, 0] | labels[:, 1], labels[:, 2] | labels[:, 3]
+    for leg in (left, right):
+        assert 0.35 < leg.mean() < 0.8
+        assert np.count_nonzero(np.diff(leg.astype(int)) == 1) >= 4  # several steps
+    assert (left | right).mean() > 0.9  # walking: some foot is nearly always down
+    assert (left & right).mean() < 0.5
+
+
+def test_run_has_flight_phases():
+    labels = contacts.foot_contacts(bandai("run_normal_001"))
+    assert (~labels.any(axis=1)).mean() > 0.2
+
+
+def test_units_do_not_matter():
+    for motion in (bandai("walk_normal_001"), xia(XIA[1])):
+        labels = contacts.foot_contacts(motion)
+        assert labels.any()
+        for k in (0.01, 2.54):
+            np.testing.assert_array_equal(contacts.foot_contacts(scaled(motion, k)), labels)
+
+
+def test_skating_of_still_and_moving_feet():
+    still = np.zeros((10, 2, 3))
+    moving = still.copy()
+    moving[:, :, 0] = np.arange(10)[:, None] * 0.5
+    planted = np.ones((10, 2), dtype=bool)
+    assert contacts.skating(still, planted, 0.1) == 0.0
+    assert np.isclose(contacts.skating(moving, planted, 0.1), 5.0)

@@ -1,0 +1,89 @@
+"""Two-bone leg IK and the foot-contact cleanup, on real walks with injected foot sliding."""
+
+import numpy as np
+import pytest
+from motion_data import XIA, bandai, xia
+
+from motion import contacts, ik, rigs
+from motion import rotations as R
+from motion.kinematics import forward_kinematics
+
+
+def test_two_bone_ik_reaches_reachable_targets():
+    rng = np.random.default_rng(0)
+    clip = bandai("walk_normal_001")
+    pos, glob = forward_kinematics(clip)
+    hip, knee, ankle = rigs.LEFT_HIP, rigs.LEFT_KNEE, rigs.LEFT_ANKLE
+    a = np.linalg.norm(pos[:, knee] - pos[:, hip], axis=-1)
+    b = np.linalg.norm(pos[:, ankle] - pos[:, knee], axis=-1)
+    direction = R.normalize(rng.normal(size=(clip.num_frames, 4)))[:, 1:]
+    direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+    reach = rng.uniform(np.abs(a - b) + 1, a + b - 1)
+    target = pos[:, hip] + reach[:, None] * direction
+    thigh, shin = ik.two_bone_ik(pos[:, hip], pos[:, knee], pos[:, ankle], target,
+                                 glob[:, hip], glob[:, knee])
+    offsets = clip.translations[0]  # Bandai animates bone lengths (by ~1e-5 cm)
+    new_knee = pos[:, hip] + R.rotate(thigh, offsets[knee])
+    new_ankle = new_knee + R.rotate(shin, offsets[ankle])
+    np.testing.assert_allclose(new_ankle, target, atol=1e-4)
+    # Out of reach: as close as a straight leg gets.
+    far = pos[:, hip] + 2 * (a + b)[:, None] * direction
+    thigh, shin = ik.two_bone_ik(pos[:, hip], pos[:, knee], pos[:, ankle], far,
+                                 glob[:, hip], glob[:, knee])
+    got = pos[:, hip] + R.rotate(thigh, offsets[knee]) + R.rotate(shin, offsets[ankle])
+    np.testing.assert_allclose(np.linalg.norm(got - pos[:, hip], axis=-1), a + b, rtol=1e-5)
+
+
+def slide(motion, amount=0.04):
+    """The motion with its whole body drifting (hence its feet sliding) by `amount` leg
+    lengths, as a network's output does."""
+    unit = rigs.leg_length(motion.skeleton)
+    t = np.arange(motion.num_frames) * motion.frame_time
+    drift = unit * np.stack([amount * np.sin(2 * np.pi * t / 0.9), 0 * t,
+                             0.75 * amount * np.sin(2 * np.pi * t / 1.3 + 1)], axis=-1)
+    out = motion.copy()
+    if out.translations is not None:
+        out.translations[:, rigs.joint_map(motion.skeleton)["Hips"]] += drift
+    else:
+        out.root_translation += drift
+    return out
+
+
+def skating(motion, labels):
+    feet = rigs.mapped_indices(motion.skeleton, rigs.FEET)
+    pos = forward_kinematics(motion)[0][:, feet]
+    return contacts.skating(pos, labels, motion.frame_time) / rigs.leg_length(motion.skeleton)
+
+
+@pytest.mark.parametrize("source", ["walk_normal_001", "walk_old_001", *XIA])
+def test_cleanup_removes_foot_skating(source):
+    content = bandai(source) if source.startswith("walk") else xia(source)
+    labels = contacts.foot_contacts(content)
+    output = slide(content)
+    fixed = ik.fix_foot_contacts(output, labels)
+    before, after = skating(output, labels), skating(fixed, labels)
+    assert before > 0.1  # leg lengths per second: the injected sliding is there
+    assert after <= 0.1 * before
+    # Only the legs move: the upper body and the root are the output's.
+    found = rigs.joint_map(content.skeleton)
+    upper = [found[n] for n in ("Head", "Hand_L", "Hand_R", "Chest")]
+    np.testing.assert_allclose(forward_kinematics(fixed)[0][:, upper],
+                               forward_kinematics(output)[0][:, upper], atol=1e-9)
+
+
+def test_cleanup_does_not_pop_at_contact_boundaries():
+    content = bandai("walk_normal_001")
+    labels = contacts.foot_contacts(content)
+    output = slide(content)
+    fixed = ik.fix_foot_contacts(output, labels)
+    pos_out = forward_kinematics(output)[0][:, list(rigs.FEET)]
+    pos_fix = forward_kinematics(fixed)[0][:, list(rigs.FEET)]
+    # Frame-to-frame foot jumps stay within what the output itself does, plus a little.
+    jump_out = np.linalg.norm(np.diff(pos_out, axis=0), axis=-1).max()
+    jump_fix = np.linalg.norm(np.diff(pos_fix, axis=0), axis=-1).max()
+    assert jump_fix < 1.2 * jump_out
+
+
+def test_cleanup_rejects_wrong_label_shapes():
+    with pytest.raises(ValueError):
+        ik.fix_foot_contacts(xia(XIA[0]), np.zeros((3, 4), dtype=bool))

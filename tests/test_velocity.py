@@ -1,0 +1,76 @@
+"""The eq. 2 velocity factor and the time warp, on real clips."""
+
+import numpy as np
+import pytest
+from motion_data import XIA, bandai, xia
+from test_contacts import scaled
+
+from motion import velocity
+from motion.kinematics import body_height, forward_kinematics
+
+
+def warp_error(motion, factor):
+    back = velocity.time_warp(velocity.time_warp(motion, factor), 1.0 / factor)
+    n = min(back.num_frames, motion.num_frames)
+    assert abs(back.num_frames - motion.num_frames) <= 2
+    diff = forward_kinematics(back)[0][:n] - forward_kinematics(motion)[0][:n]
+    return np.linalg.norm(diff, axis=-1).max() / body_height(motion.skeleton)
+
+
+@pytest.mark.parametrize("name", XIA)
+@pytest.mark.parametrize("factor", [1.3, 0.7, 1.85])
+def test_warp_with_swapped_factors_recovers_the_original(name, factor):
+    assert warp_error(xia(name), factor) <= 1e-3
+
+
+def test_slowing_a_30_fps_clip_down_and_up_again_recovers_it():
+    # Speeding a 30 fps clip up first drops frames, whose detail cannot come back; the
+    # other order keeps every frame.
+    assert warp_error(bandai("walk_normal_001"), 0.7) <= 1e-3
+
+
+def test_warp_changes_the_velocity_factor_by_the_factor():
+    motion = xia(XIA[2])
+    v = velocity.velocity_factor(motion)
+    for factor in (0.6, 1.4):
+        warped = velocity.time_warp(motion, factor)
+        assert warped.frame_time == motion.frame_time
+        assert abs(warped.num_frames - (motion.num_frames - 1) / factor - 1) < 1
+        assert velocity.velocity_factor(warped) == pytest.approx(factor * v, rel=0.03)
+
+
+def test_warp_keeps_the_root_trajectory():
+    motion = bandai("walk_normal_001")
+    warped = velocity.time_warp(motion, 1.5)
+    hips_before = forward_kinematics(motion)[0][:, 1]
+    hips_after = forward_kinematics(warped)[0][:, 1]
+    np.testing.assert_allclose(hips_after[0], hips_before[0], atol=1e-9)
+    np.testing.assert_allclose(hips_after[::2], hips_before[::3][: len(hips_after[::2])],
+                               atol=1e-9)
+
+
+def test_velocity_factor_ignores_units_and_frame_rate():
+    motion = xia(XIA[1])
+    v = velocity.velocity_factor(motion)
+    assert 0.5 < v < 20  # leg lengths per second
+    assert velocity.velocity_factor(scaled(motion, 0.01)) == pytest.approx(v, rel=1e-9)
+    quarter = motion.copy(rotations=motion.rotations[::4],
+                          root_translation=motion.root_translation[::4],
+                          frame_time=motion.frame_time * 4)
+    assert velocity.velocity_factor(quarter) == pytest.approx(v, rel=0.1)
+    # Faster styles have larger factors: a walk vs the same walk played 1.5x as fast.
+    assert velocity.velocity_factor(velocity.time_warp(motion, 1.5)) > 1.4 * v
+
+
+def test_velocity_factor_of_2d_tracks():
+    motion = bandai("walk_normal_001")
+    pos = forward_kinematics(motion)[0]
+    v3 = velocity.velocity_factor_positions(pos, motion.frame_time, root=1)
+    side = pos[..., [2, 1]]  # seen from the side, as a video would
+    v2 = velocity.velocity_factor_positions(side, motion.frame_time, root=1)
+    assert 0.5 * v3 < v2 <= v3 + 1e-9
+    gaps = side.copy()
+    gaps[::7, 5] = np.nan  # undetected joints are ignored, not propagated
+    assert np.isfinite(velocity.velocity_factor_positions(gaps, motion.frame_time, root=None))
+    assert velocity.velocity_factor_positions(side * 3, motion.frame_time, 1, scale=3.0) == (
+        pytest.approx(v2))
