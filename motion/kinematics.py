@@ -40,7 +40,9 @@ def forward_kinematics(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
     )
 
 
-def end_site_positions(motion: Motion, positions=None, global_rotations=None) -> dict[int, np.ndarray]:
+def end_site_positions(
+    motion: Motion, positions=None, global_rotations=None
+) -> dict[int, np.ndarray]:
     """World positions (T, 3) of each joint's End Site, keyed by the joint that carries it."""
     if positions is None or global_rotations is None:
         positions, global_rotations = forward_kinematics(motion)
