@@ -46,12 +46,16 @@ non-commercial use, with attribution.
 
 def load_engine(settings: Settings, store: Store) -> Engine:
     """The real models: the style transfer network and the bundled 2D keypoint model."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from model.inference import Stylizer
     from pose2d.detector import BlazePose
 
-    stylizer = Stylizer.load(settings.model_dir)
-    keypoints = BlazePose()
-    return Engine(settings, store, stylizer, keypoints)
+    # Side by side: creating ONNX sessions is mostly native code that releases the GIL.
+    with ThreadPoolExecutor(2) as pool:
+        stylizer = pool.submit(Stylizer.load, settings.model_dir)
+        keypoints = pool.submit(BlazePose)
+        return Engine(settings, store, stylizer.result(), keypoints.result())
 
 
 def create_app(settings: Settings | None = None, *, engine_loader: EngineLoader | None = None
@@ -100,7 +104,7 @@ def create_app(settings: Settings | None = None, *, engine_loader: EngineLoader 
         version=__version__,
         description=DESCRIPTION,
         lifespan=lifespan,
-        docs_url=None,  # served below, from local files when they are installed
+        docs_url=None,  # served below
         redoc_url=None,
     )
     problems.install(app)
@@ -166,18 +170,11 @@ def _add_problem_schema(app: FastAPI) -> None:
 def _install_docs(app: FastAPI) -> None:
     from fastapi.openapi.docs import get_swagger_ui_html
 
-    try:  # Swagger UI's files from a package, so /docs works without internet
-        from swagger_ui_bundle import swagger_ui_path
-
-        app.mount("/docs-assets", StaticFiles(directory=swagger_ui_path), name="docs-assets")
-        assets = {"swagger_js_url": "docs-assets/swagger-ui-bundle.js",
-                  "swagger_css_url": "docs-assets/swagger-ui.css"}
-    except ImportError:
-        assets = {}
-
+    # Relative URL, so the page also works behind a path prefix. Swagger UI's script comes
+    # from its CDN into the reader's browser; the schema itself is always /openapi.json.
     @app.get("/docs", include_in_schema=False)
     def docs():
-        return get_swagger_ui_html(openapi_url="openapi.json", title=app.title, **assets)
+        return get_swagger_ui_html(openapi_url="openapi.json", title=app.title)
 
 
 def _install_static(app: FastAPI) -> None:
