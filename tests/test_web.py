@@ -3,6 +3,8 @@
 Starts `stylize serve` as a process on a free loopback port with a fresh data dir, opens the
 page, uploads the sample video and a sample BVH, waits for the transfer job, and checks the
 keypoint overlay, the animated previews, the download, error messages and the phone layout.
+Screenshots go to pytest's tmp dir; STYLIZE_WEB_SCREENSHOT=PATH also saves the desktop one
+there (docs/web-screenshot.png was made so).
 """
 
 import os
