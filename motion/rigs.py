@@ -12,7 +12,10 @@ rotation, carried across that alignment; unmapped joints keep their reference-po
 rotation; root motion is scaled by the ratio of hip heights. Finally the positions that
 global rotations alone cannot carry between rigs of different structure (where the spine
 chain ends, where the head and the ankles are) are matched by swinging the chain above
-them (spine, neck) and by two-bone leg IK.
+them (spine, neck) and by two-bone leg IK. A rig whose hip joints hang off a pelvis joint
+of their own (CMU's LHipJoint) can put its ankles beyond the reach of a rigid pelvis (the
+canonical rig's); such goals are eased into reach by an invertible soft-IK curve
+(`_soft_reach`), undone on the way back, so a round trip still gets the ankles back.
 """
 
 from __future__ import annotations
@@ -453,13 +456,55 @@ def retarget(motion: Motion, target_skeleton: Skeleton, name_map=None) -> Motion
             hip, knee, ankle = (shared[n][1] for n in names)
             shift = R.rotate(tgt.globals[hips_t], tgt.ankle_offsets[side]) - scale * R.rotate(
                 src.globals[hips_s], src.ankle_offsets[side])
-            goal = (hips_path + scale * (pos_s[:, shared[names[2]][0]] - pos_s[:, hips_s])
-                    + R.rotate(body, shift))
+            hip_s, knee_s, ankle_s = (shared[n][0] for n in names)
+            src_ankle = pos_s[:, ankle_s]
+            free_s = motion.skeleton.parents[hip_s] != hips_s
+            free_t = target_skeleton.parents[hip] != hips_t
+            if free_t and not free_s:
+                # From a rigid pelvis to a free one: undo the soft reach (see below).
+                src_ankle = _soft_reach(pos_s[:, hip_s], src_ankle,
+                                        _leg_reach(motion.skeleton, knee_s, ankle_s), inverse=True)
+            goal = hips_path + scale * (src_ankle - pos_s[:, hips_s]) + R.rotate(body, shift)
+            if free_s and not free_t:
+                # From a free pelvis (CMU's LHipJoint swings the hip joint) to a rigid one:
+                # the goal can lie beyond the leg; ease it into reach, invertibly.
+                goal = _soft_reach(pose.positions()[:, hip], goal,
+                                   _leg_reach(target_skeleton, knee, ankle))
             pose.leg_ik(hip, knee, ankle, goal, left)
 
     local = pose.locals()
     return _place_hips(target_skeleton, hips_t, R.make_continuous(local), hips_path,
                        motion.frame_time)
+
+
+# How far a free pelvis (a joint between the hips and the hip joint, as CMU's LHipJoint) may
+# put the ankle beyond a rigid pelvis's leg reach, as a fraction of that reach; up to there
+# a round trip through the rigid rig gives the ankle back exactly.
+_PELVIS_SLACK = 0.02
+
+
+def _leg_reach(skeleton: Skeleton, knee: int, ankle: int) -> float:
+    return float(np.linalg.norm(skeleton.offsets[knee]) + np.linalg.norm(skeleton.offsets[ankle]))
+
+
+def _soft_reach(hip: np.ndarray, goal: np.ndarray, reach: float, inverse: bool = False):
+    """The ankle goal moved along its ray from the hip joint so that a leg of `reach` gets it.
+
+    Soft IK: distances up to reach - w stay; beyond, distance d = reach - w + u becomes
+    reach - w + u - u^2 / (4 w), which is smooth, increasing, and full reach at u = 2 w
+    (w = _PELVIS_SLACK * reach). So goals up to w beyond the leg land short of full reach,
+    each at its own distance; inverse=True maps such an ankle back onto its goal.
+    """
+    w = _PELVIS_SLACK * reach
+    ray = goal - hip
+    dist = np.linalg.norm(ray, axis=-1, keepdims=True)
+    u = dist - (reach - w)
+    if inverse:
+        eased = 2 * w * (1 - np.sqrt(1 - np.clip(u / w, 0.0, 1.0)))
+    else:
+        eased = np.where(u < 2 * w, u - u * u / (4 * w), w)
+    new = np.where(u > 0, reach - w + eased, dist)
+    return hip + ray * (new / np.maximum(dist, _EPS))
 
 
 class _Pose:

@@ -27,16 +27,7 @@ def round_trip_error(motion, group):
 CASES = [(name, group) for name in XIA for group in EFFECTORS]
 
 
-@pytest.mark.parametrize(
-    "name, group",
-    [
-        pytest.param(*case, marks=pytest.mark.xfail(
-            strict=True, reason="straight-legged frames the canonical leg cannot reach: "
-            "the CMU hip joints (LHipJoint) move the hip root, the canonical pelvis is rigid"))
-        if case == ("xia_angry_13_000.bvh", "feet") else case
-        for case in CASES
-    ],
-)
+@pytest.mark.parametrize("name, group", CASES)
 def test_round_trip_keeps_end_effectors(name, group):
     assert round_trip_error(xia(name), group) <= 0.006
 
@@ -99,3 +90,18 @@ def test_unmappable_target_is_a_rig_error():
     skeleton = renamed(xia(XIA[0]).skeleton, lambda n: n.replace("Left", "Port"))
     with pytest.raises(RigError, match="UpperLeg_L"):
         rigs.retarget(rigs.to_canonical(xia(XIA[0])), skeleton)
+
+
+def test_soft_reach_keeps_goals_in_reach_and_is_invertible():
+    hip = np.zeros((1, 3))
+    reach = 80.0
+    dist = np.linspace(0.0, 1.1 * reach, 2001)
+    goals = dist[:, None] * np.array([[0.6, -0.8, 0.0]])
+    eased = rigs._soft_reach(hip, goals, reach)
+    eased_dist = np.linalg.norm(eased, axis=-1)
+    assert np.all(eased_dist <= reach + 1e-9) and np.all(np.diff(eased_dist) >= -1e-12)
+    near = dist <= (1 - rigs._PELVIS_SLACK) * reach
+    assert np.allclose(eased[near], goals[near])
+    back = rigs._soft_reach(hip, eased, reach, inverse=True)
+    kept = dist <= (1 + rigs._PELVIS_SLACK) * reach
+    assert np.allclose(back[kept], goals[kept], atol=1e-6 * reach)
