@@ -1,0 +1,223 @@
+"""Export a trained checkpoint to ONNX: the four networks inference runs, plus their metadata.
+
+`stylize export CHECKPOINT -o DIR` (or `export_model`) writes into DIR:
+
+    content_encoder.onnx    content   (N, 4J, T)  -> content_code (N, 144, T/2)
+    style_encoder_3d.onnx   positions3d (N, 3J, T) -> style_code (N, 144)
+    style_encoder_2d.onnx   positions2d (N, 2J2, T) -> style_code (N, 144)
+    decoder.onnx            content_code, style_code -> rotations (N, 4J, T)   (F with its MLP)
+    model.json              the run's model description + the export record
+    stats.npz               the run's normalisation statistics and FK skeleton
+
+N and T are dynamic axes, opset 17. The export is checked against torch on random inputs of
+several lengths before anything is written, and the largest difference is recorded in
+model.json. Needs torch and onnx (the `train` extra); model/inference.py needs neither.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+OPSET = 17
+CHECK_LENGTHS = (32, 64, 150, 600)
+FILES = {
+    "content_encoder": "content_encoder.onnx",
+    "style_encoder_3d": "style_encoder_3d.onnx",
+    "style_encoder_2d": "style_encoder_2d.onnx",
+    "decoder": "decoder.onnx",
+}
+
+
+def _graphs(gen, dims: dict):
+    """(name, module, example inputs, input names, output names, dynamic axes) per file."""
+    import torch
+    from torch import nn
+
+    class DecoderGraph(nn.Module):
+        # Decoder.forward takes (content, style); wrapped so the graph has fixed I/O names.
+        def __init__(self, decoder):
+            super().__init__()
+            self.decoder = decoder
+
+        def forward(self, content_code, style_code):
+            return self.decoder(content_code, style_code)
+
+    t = 32
+    batch_time = {0: "N", 2: "T"}
+    batch = {0: "N"}
+    content = torch.randn(1, dims["content_channels"], t)
+    positions3d = torch.randn(1, dims["pos3d_channels"], t)
+    with torch.no_grad():  # the decoder's example inputs are what the encoders produce
+        content_code = gen.content_encoder(content)
+        style_code = gen.style_encoder_3d(positions3d)
+    return [
+        ("content_encoder", gen.content_encoder, (content,),
+         ["content"], ["content_code"], {"content": batch_time, "content_code": {0: "N", 2: "T2"}}),
+        ("style_encoder_3d", gen.style_encoder_3d, (positions3d,),
+         ["positions3d"], ["style_code"], {"positions3d": batch_time, "style_code": batch}),
+        ("style_encoder_2d", gen.style_encoder_2d, (torch.randn(1, dims["pos2d_channels"], t),),
+         ["positions2d"], ["style_code"], {"positions2d": batch_time, "style_code": batch}),
+        ("decoder", DecoderGraph(gen.decoder),
+         (content_code, style_code),
+         ["content_code", "style_code"], ["rotations"],
+         {"content_code": {0: "N", 2: "T2"}, "style_code": batch, "rotations": batch_time}),
+    ]
+
+
+def export_generator(gen, dims: dict, out_dir: Path) -> None:
+    """Write the four ONNX files of a Generator (eval mode) into out_dir."""
+    import warnings
+
+    import torch
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    gen.eval()
+    with torch.no_grad(), warnings.catch_warnings():
+        # The TorchScript exporter warns about its own deprecation and about IN in "train"
+        # mode (our IN is plain ops, it has no running stats): nothing to act on.
+        warnings.simplefilter("ignore")
+        for name, module, args, inputs, outputs, axes in _graphs(gen, dims):
+            torch.onnx.export(
+                module, args, str(out_dir / FILES[name]), input_names=inputs,
+                output_names=outputs, dynamic_axes=axes, opset_version=OPSET, dynamo=False,
+                do_constant_folding=True,
+            )
+
+
+def compare_with_torch(gen, dims: dict, model_dir: Path, lengths=CHECK_LENGTHS,
+                       inputs: dict | None = None, seed: int = 0) -> dict:
+    """Largest |ONNX - torch| per network over random inputs (or given `inputs`) per length.
+
+    inputs: optional {"content": [(C, T) arrays], "positions3d": [...], "positions2d": [...]}
+    of real, normalised clips, checked next to the random ones.
+    """
+    import onnxruntime as ort
+    import torch
+
+    rng = np.random.default_rng(seed)
+    sessions = {k: ort.InferenceSession(str(model_dir / f), providers=["CPUExecutionProvider"])
+                for k, f in FILES.items()}
+    worst = dict.fromkeys(FILES, 0.0)
+
+    def check(name, module, feed):
+        ours = sessions[name].run(None, {k: v for k, v in feed.items()})[0]
+        with torch.no_grad():
+            ref = module(*[torch.from_numpy(v) for v in feed.values()]).numpy()
+        if ours.shape != ref.shape:
+            raise AssertionError(f"{name}: ONNX shape {ours.shape} != torch {ref.shape}")
+        worst[name] = max(worst[name], float(np.abs(ours - ref).max()))
+
+    def clips(key, channels):
+        out = [rng.standard_normal((2, channels, t)).astype(np.float32) for t in lengths]
+        for x in (inputs or {}).get(key, []):
+            t = x.shape[-1] - x.shape[-1] % 2
+            out.append(np.ascontiguousarray(x[None, :, :t], dtype=np.float32))
+        return out
+
+    gen.eval()
+    for x in clips("content", dims["content_channels"]):
+        check("content_encoder", gen.content_encoder, {"content": x})
+        with torch.no_grad():
+            z = gen.content_encoder(torch.from_numpy(x))
+            # A style code as E_S^3D gives it, for a random clip of the same batch size.
+            p = rng.standard_normal((x.shape[0], dims["pos3d_channels"], 32)).astype(np.float32)
+            s = gen.style_encoder_3d(torch.from_numpy(p))
+        check("decoder", gen.decoder, {"content_code": z.numpy(), "style_code": s.numpy()})
+    for x in clips("positions3d", dims["pos3d_channels"]):
+        check("style_encoder_3d", gen.style_encoder_3d, {"positions3d": x})
+    for x in clips("positions2d", dims["pos2d_channels"]):
+        check("style_encoder_2d", gen.style_encoder_2d, {"positions2d": x})
+    return worst
+
+
+def export_model(checkpoint: Path, out_dir: Path, run_dir: Path | None = None,
+                 tolerance: float = 1e-4) -> dict:
+    """Export a training checkpoint (and its run's model.json + stats.npz) to out_dir.
+
+    The files are written to a temporary folder first and moved into place only after the
+    ONNX/torch check passes, so a failed export never leaves a half-updated model folder.
+    Returns the export record stored in model.json.
+    """
+    from model.train import load_generator
+
+    checkpoint = Path(checkpoint)
+    run_dir = Path(run_dir) if run_dir else checkpoint.parent
+    for needed in ("model.json", "stats.npz"):
+        if not (run_dir / needed).exists():
+            raise FileNotFoundError(f"{run_dir / needed} (the run folder of the checkpoint)")
+    gen, state = load_generator(checkpoint)
+    dims = state["dims"]
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".export-") as tmp:
+        tmp = Path(tmp)
+        export_generator(gen, dims, tmp)
+        worst = compare_with_torch(gen, dims, tmp)
+        if max(worst.values()) > tolerance:
+            raise AssertionError(f"ONNX differs from torch by {worst} (> {tolerance})")
+        description = json.loads((run_dir / "model.json").read_text())
+        record = {
+            "opset": OPSET,
+            "files": FILES,
+            "checkpoint": checkpoint.name,
+            "iteration": int(state.get("iteration", 0)),
+            "max_abs_diff_vs_torch": worst,
+            "checked_lengths": list(CHECK_LENGTHS),
+        }
+        description["export"] = record
+        (tmp / "model.json").write_text(json.dumps(description, indent=1) + "\n")
+        shutil.copyfile(run_dir / "stats.npz", tmp / "stats.npz")
+        for f in [*FILES.values(), "model.json", "stats.npz"]:
+            shutil.move(str(tmp / f), str(out_dir / f))
+    return record
+
+
+def export_untrained(out_dir: Path, clips: list, seed: int = 0) -> dict:
+    """A model folder with random weights and statistics from `clips` (canonical Motions):
+    the same files as a trained export, for tests and development without a checkpoint."""
+    import torch
+
+    from model import representation as rep
+    from model.config import Config
+    from model.data import compute_stats
+    from model.networks import Generator
+    from motion import rotations as R
+
+    cfg = Config()
+    skeleton = clips[0].skeleton
+    rotations = [c.rotations for c in clips]
+    names, parents, offsets = list(skeleton.names), skeleton.parents, skeleton.offsets
+    if names[0] == "joint_Root":  # the contract's 21-joint rig: Hips is the root
+        rotations = [np.concatenate([R.multiply(q[:, :1], q[:, 1:2]), q[:, 2:]], axis=1)
+                     for q in rotations]
+        names, parents, offsets = names[1:], np.maximum(parents[1:] - 1, -1), offsets[1:]
+    feats = [rep.content_features(q, parents, offsets, names)[0] for q in rotations]
+    reference = rep.average_rotations(np.concatenate(feats).reshape(-1, len(names), 4))
+    feats = [rep.content_features(q, parents, offsets, names, reference=reference)[0]
+             for q in rotations]
+    features = np.concatenate(feats)
+    positions = rep.positions_3d(features, parents, offsets)
+    stats = compute_stats(features, positions, names, cfg)
+    stats["content_reference"] = reference.astype(np.float32)
+    joints2d = [names[i] for i in stats["joints2d"]]
+    dims = {"content_channels": 4 * len(names), "pos3d_channels": 3 * len(names),
+            "pos2d_channels": 2 * len(joints2d), "num_styles": 1}
+    torch.manual_seed(seed)
+    gen = Generator(dims["content_channels"], dims["pos3d_channels"], dims["pos2d_channels"], cfg)
+    out_dir = Path(out_dir)
+    export_generator(gen, dims, out_dir)
+    description = {
+        "format": "stylize-model/1", "config": cfg.to_dict(), "dims": dims, "fps": cfg.fps,
+        "window": cfg.window, "step": cfg.step, "rotation_joints": names,
+        "position_joints": names, "style2d_joints": joints2d,
+        "parents": [int(p) for p in parents], "styles": ["untrained"],
+        "stats": "stats.npz", "export": {"opset": OPSET, "files": FILES, "untrained": True},
+    }
+    (out_dir / "model.json").write_text(json.dumps(description, indent=1) + "\n")
+    np.savez(out_dir / "stats.npz", parents=parents, offsets=offsets, **stats)
+    return {"generator": gen, "dims": dims}
