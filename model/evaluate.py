@@ -1,0 +1,471 @@
+"""`stylize evaluate`: measure an exported model on the held-out takes (JSON report + PNGs).
+
+What is measured (issue 4, "Evaluation"), all on test windows (T = 32) of model/split.json:
+
+1. Style accuracy. An independent style classifier (a small conv net on 3D joint positions,
+   nothing shared with the model) is trained on the training windows. Reported: its accuracy
+   on real test windows (the upper bound) and the share of transfer outputs (content of
+   style s, style input of another style t, both test windows) that it labels t, with the
+   style code from E_S^3D (3D input) and from E_S^2D of a weak-perspective projection at a
+   random yaw in +-90 deg and scale in [0.8, 1.2] (2D input).
+2. Content preservation. MPJPE (cm, root-relative, facing-aligned) of outputs against their
+   content input when the style input is another test window of the content's own style
+   (and of plain reconstruction, style input = the content itself); a content classifier
+   (same design) on real test windows and on the cross-style transfer outputs of item 1.
+3. Joint embedding. Top-1 retrieval of the style label of 2D projections (random yaw)
+   against the per-style mean 3D codes of the library (training windows); 3D for reference.
+4. Foot skating (cm/s of horizontal foot speed during the content's contacts) of whole test
+   clips transferred to another library style, with and without the foot-contact cleanup
+   (velocity warp off, so only the cleanup differs), next to the input's own skating.
+5. Figures: PCA and t-SNE of style codes (3D and 2D in one plot, paper figs. 9-10) and of
+   content codes, coloured by style (content codes also by content), and the loss curves.
+   Numbers that go with them: k-NN style accuracy of each code space.
+
+Transfer here is the network alone (no warp, no cleanup) except in item 4. Needs torch and
+scikit-learn (the `train` extra) for the classifiers and the embeddings.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from model import representation as rep
+from model.inference import Stylizer
+
+TARGETS = {"style_accuracy_3d": 0.70, "style_accuracy_2d": 0.60, "retrieval_2d": 0.80,
+           "content_mpjpe_cm": 5.0}
+
+
+# --- data -------------------------------------------------------------------------------------
+
+
+class Windows:
+    """Test/train windows of a prepared cache as arrays the networks and classifiers take."""
+
+    def __init__(self, prepared, stylizer: Stylizer):
+        self.p = prepared
+        self.s = stylizer
+        self.T = int(prepared.meta["window"])
+        self.clip = prepared.windows[:, 0]
+        self.style = prepared.style_index[self.clip]
+        self.content = prepared.content_index[self.clip]
+        self.test = prepared.window_is_test.astype(bool)
+
+    def frames(self, rows):
+        return self.p.windows[rows, 1][:, None] + np.arange(self.T)
+
+    def features(self, rows) -> np.ndarray:  # (N, T, 4J)
+        return self.p.features[self.frames(rows)]
+
+    def positions(self, rows) -> np.ndarray:  # (N, T, J, 3)
+        return self.p.positions[self.frames(rows)]
+
+    def content_input(self, rows) -> np.ndarray:  # (N, 4J, T)
+        st = self.s.stats
+        return ((self.features(rows) - st["content_mean"]) / st["content_std"]).transpose(0, 2, 1)
+
+    def pos3d_input(self, positions) -> np.ndarray:
+        st = self.s.stats
+        n, t = positions.shape[:2]
+        x = (positions.reshape(n, t, -1) - st["pos3d_mean"]) / st["pos3d_std"]
+        return x.transpose(0, 2, 1)
+
+    def pos2d_input(self, positions, rng) -> np.ndarray:
+        """Weak-perspective projections of the 2D joints at the training's random yaw/scale."""
+        st = self.s.stats
+        p = positions[:, :, self.s.joints2d]
+        yaw = rng.uniform(-np.pi / 2, np.pi / 2, size=len(p))
+        scale = rng.uniform(0.8, 1.2, size=len(p))
+        proj = np.stack([rep.project_2d(x, a, b) for x, a, b in zip(p, yaw, scale, strict=True)])
+        n, t = proj.shape[:2]
+        return ((proj.reshape(n, t, -1) - st["pos2d_mean"]) / st["pos2d_std"]).transpose(0, 2, 1)
+
+
+def _batched(fn, *arrays, batch=256):
+    out = [fn(*(a[i : i + batch] for a in arrays)) for i in range(0, len(arrays[0]), batch)]
+    return np.concatenate(out)
+
+
+def codes_3d(w: Windows, rows) -> np.ndarray:
+    return _batched(lambda p: w.s.run("style_encoder_3d", positions3d=w.pos3d_input(p)),
+                    w.positions(rows))
+
+
+def codes_2d(w: Windows, rows, rng) -> np.ndarray:
+    return _batched(lambda p: w.s.run("style_encoder_2d", positions2d=w.pos2d_input(p, rng)),
+                    w.positions(rows))
+
+
+def transfer_positions(w: Windows, content_rows, codes) -> np.ndarray:
+    """(N, T, J, 3) root-relative positions of F(E_C(content) | code), no warp, no cleanup."""
+    st = w.s.stats
+
+    def run(x, c):
+        y = w.s.run("decoder", content_code=w.s.run("content_encoder", content=x), style_code=c)
+        f = y.transpose(0, 2, 1) * st["content_std"] + st["content_mean"]
+        return np.stack([w.s.positions_3d(fi) for fi in f])
+
+    return _batched(run, w.content_input(content_rows), codes)
+
+
+# --- classifiers ------------------------------------------------------------------------------
+
+
+def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations: int,
+                     seed: int = 0):
+    """A small conv net on (N, T, J, 3) positions, class-balanced sampling. Returns predict()."""
+    import torch
+    from torch import nn
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    n, t = x.shape[:2]
+    flat = x.reshape(n, t, -1).astype(np.float32)
+    mean, std = flat.mean((0, 1)), flat.std((0, 1)) + 1e-3
+    data = torch.from_numpy(((flat - mean) / std).transpose(0, 2, 1).copy())
+    labels = torch.from_numpy(y.astype(np.int64))
+    channels = data.shape[1]
+    net = nn.Sequential(
+        nn.Conv1d(channels, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(64, 128, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(128, 128, 3, padding=1), nn.LeakyReLU(0.2),
+        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(128, num_classes),
+    )
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3, weight_decay=1e-4)
+    by_class = [np.flatnonzero(y == c) for c in range(num_classes)]
+    present = [c for c in range(num_classes) if len(by_class[c])]
+    net.train()
+    for _ in range(iterations):
+        cls = rng.choice(present, size=128)
+        idx = np.array([rng.choice(by_class[c]) for c in cls])
+        batch = data[idx] + 0.05 * torch.randn(len(idx), channels, t)  # mild noise: robustness
+        loss = nn.functional.cross_entropy(net(batch), labels[idx])
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    net.eval()
+
+    def predict(positions: np.ndarray) -> np.ndarray:
+        f = positions.reshape(len(positions), positions.shape[1], -1).astype(np.float32)
+        z = torch.from_numpy(((f - mean) / std).transpose(0, 2, 1).copy())
+        with torch.no_grad():
+            return torch.cat([net(z[i : i + 512]).argmax(1) for i in range(0, len(z), 512)]).numpy()
+
+    return predict
+
+
+def _accuracy(pred, truth) -> dict:
+    pred, truth = np.asarray(pred), np.asarray(truth)
+    per_class = {int(c): float(np.mean(pred[truth == c] == c)) for c in np.unique(truth)}
+    return {"accuracy": float(np.mean(pred == truth)),
+            "balanced_accuracy": float(np.mean(list(per_class.values()))),
+            "n": int(len(truth)), "per_class": per_class}
+
+
+def _named(acc: dict, names) -> dict:
+    acc = dict(acc)
+    acc["per_class"] = {names[k]: round(v, 3) for k, v in acc["per_class"].items()}
+    return acc
+
+
+# --- the evaluation ---------------------------------------------------------------------------
+
+
+def _pairs(w: Windows, n: int, rng, same_style: bool):
+    """n (content row, style row) test pairs; styles uniform; cross-style unless same_style."""
+    test_rows = np.flatnonzero(w.test)
+    styles = np.unique(w.style[test_rows])
+    by_style = {s: test_rows[w.style[test_rows] == s] for s in styles}
+    content, style = [], []
+    for _ in range(n):
+        s = rng.choice(styles)
+        t = s if same_style else rng.choice(styles[styles != s])
+        c = rng.choice(by_style[s])
+        # Same style: prefer a window of another clip, as the content consistency loss does.
+        pool = by_style[t]
+        if same_style and np.any(w.clip[pool] != w.clip[c]):
+            pool = pool[w.clip[pool] != w.clip[c]]
+        content.append(c)
+        style.append(rng.choice(pool))
+    return np.array(content), np.array(style)
+
+
+def library_codes(stylizer: Stylizer, w: Windows, styles) -> np.ndarray:
+    """(S, 144) per-style mean 3D codes: the bundled library, else from the training windows."""
+    if all(s in stylizer.styles for s in styles):
+        return np.stack([stylizer.library_code(s) for s in styles])
+    train = np.flatnonzero(~w.test)
+    out = []
+    for i in range(len(styles)):
+        rows = train[w.style[train] == i]
+        out.append(codes_3d(w, rows[:2000]).mean(0) if len(rows) else np.full(144, np.inf))
+    return np.stack(out)
+
+
+def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepared=None,
+             run_dir: Path | None = None, quick: bool = False, seed: int = 0,
+             skating_clips: list | None = None) -> dict:
+    """Run items 1-5 and write out_dir/report.json and the figures; returns the report."""
+    import torch
+
+    from model.data import load
+
+    torch.set_num_threads(2)
+    started = time.time()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stylizer = Stylizer.load(model_dir)
+    prepared = prepared if prepared is not None else load(cache)
+    _check_same_representation(stylizer, prepared)
+    w = Windows(prepared, stylizer)
+    styles, contents = list(prepared.styles), list(prepared.meta["contents"])
+    rng = np.random.default_rng(seed)
+    n_pairs = 200 if quick else 3000
+    iters = 150 if quick else 2500
+    train_rows = np.flatnonzero(~w.test)
+    test_rows = np.flatnonzero(w.test)
+    cap = rng.permutation(train_rows)[: (4000 if quick else 60000)]
+    report: dict = {"model": str(stylizer.model_dir),
+                    "model_export": stylizer.description.get("export", {}),
+                    "windows": {"train": int(len(train_rows)), "test": int(len(test_rows)),
+                                "T": w.T},
+                    "seed": seed, "quick": quick}
+
+    # 1. Style classifier and style accuracy of transfer outputs.
+    style_clf = train_classifier(w.positions(cap), w.style[cap], len(styles), iters, seed)
+    real = _accuracy(style_clf(w.positions(test_rows)), w.style[test_rows])
+    c_rows, s_rows = _pairs(w, n_pairs, rng, same_style=False)
+    out3d = transfer_positions(w, c_rows, codes_3d(w, s_rows))
+    out2d = transfer_positions(w, c_rows, codes_2d(w, s_rows, rng))
+    target = w.style[s_rows]
+    acc3d = _accuracy(style_clf(out3d), target)
+    acc2d = _accuracy(style_clf(out2d), target)
+    # How often the output is still classified as the content's own style (no transfer).
+    kept = float(np.mean(style_clf(out3d) == w.style[c_rows]))
+    report["style_accuracy"] = {
+        "classifier_on_real_test": _named(real, styles),
+        "transfer_3d": _named(acc3d, styles), "transfer_2d": _named(acc2d, styles),
+        "transfer_3d_labelled_as_source_style": kept,
+        "pairs": int(n_pairs), "classifier_iterations": iters,
+    }
+
+    # 2. Content preservation.
+    cs_rows, ss_rows = _pairs(w, n_pairs, rng, same_style=True)
+    same = transfer_positions(w, cs_rows, codes_3d(w, ss_rows))
+    recon = transfer_positions(w, cs_rows, codes_3d(w, cs_rows))
+    truth = w.positions(cs_rows)
+    mpjpe = lambda a, b: float(np.linalg.norm(a - b, axis=-1).mean())  # noqa: E731
+    content_clf = train_classifier(w.positions(cap), w.content[cap], len(contents), iters, seed)
+    report["content_preservation"] = {
+        "mpjpe_cm_same_style_input": mpjpe(same, truth),
+        "mpjpe_cm_reconstruction": mpjpe(recon, truth),
+        "mpjpe_cm_cross_style_3d": mpjpe(out3d, w.positions(c_rows)),
+        "content_classifier_on_real_test": _named(
+            _accuracy(content_clf(w.positions(test_rows)), w.content[test_rows]), contents),
+        "content_classifier_on_transfer_3d": _named(
+            _accuracy(content_clf(out3d), w.content[c_rows]), contents),
+    }
+
+    # 3. Joint embedding: 2D codes against per-style mean 3D codes.
+    lib = library_codes(stylizer, w, styles)
+    sample = _per_style_sample(w, test_rows, 60 if quick else 400, rng)
+    z2 = codes_2d(w, sample, rng)
+    z3 = codes_3d(w, sample)
+    nearest = lambda z: np.argmin(((z[:, None] - lib[None]) ** 2).sum(-1), axis=1)  # noqa: E731
+    report["joint_embedding"] = {
+        "retrieval_2d": _named(_accuracy(nearest(z2), w.style[sample]), styles),
+        "retrieval_3d": _named(_accuracy(nearest(z3), w.style[sample]), styles),
+        "mean_distance_2d_to_3d_same_window": float(np.linalg.norm(z2 - z3, axis=1).mean()),
+        "mean_distance_3d_to_random_other_window": float(
+            np.linalg.norm(z3 - z3[rng.permutation(len(z3))], axis=1).mean()),
+    }
+
+    # 4. Foot skating with and without the cleanup.
+    report["foot_skating"] = foot_skating(stylizer, prepared, rng, skating_clips,
+                                          4 if quick else 24)
+
+    # 5. Figures.
+    report["figures"] = figures(w, sample, z3, z2, styles, contents, out_dir, run_dir, rng)
+
+    report["summary"] = _summary(report)
+    report["seconds"] = round(time.time() - started, 1)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=1) + "\n")
+    return report
+
+
+def _summary(r: dict) -> dict:
+    values = {
+        "style_classifier_real_test": r["style_accuracy"]["classifier_on_real_test"]["accuracy"],
+        "style_accuracy_3d": r["style_accuracy"]["transfer_3d"]["accuracy"],
+        "style_accuracy_2d": r["style_accuracy"]["transfer_2d"]["accuracy"],
+        "content_mpjpe_cm": r["content_preservation"]["mpjpe_cm_same_style_input"],
+        "content_classifier_transfer": r["content_preservation"][
+            "content_classifier_on_transfer_3d"]["accuracy"],
+        "retrieval_2d": r["joint_embedding"]["retrieval_2d"]["accuracy"],
+        "foot_skating_cm_s_raw": r["foot_skating"].get("output_without_cleanup"),
+        "foot_skating_cm_s_cleaned": r["foot_skating"].get("output_with_cleanup"),
+    }
+    met = {}
+    for k, target in TARGETS.items():
+        met[k] = values[k] <= target if k.endswith("_cm") else values[k] >= target
+    return {"values": values, "targets": TARGETS, "met": met}
+
+
+def _per_style_sample(w: Windows, rows, per_style: int, rng) -> np.ndarray:
+    out = []
+    for s in np.unique(w.style[rows]):
+        r = rows[w.style[rows] == s]
+        out.append(rng.choice(r, min(per_style, len(r)), replace=False))
+    return np.sort(np.concatenate(out))
+
+
+def _check_same_representation(stylizer: Stylizer, prepared) -> None:
+    """The cache must be the one the model was trained on (same normalisation)."""
+    for key in ("content_mean", "content_std", "pos3d_mean", "pos3d_std"):
+        a, b = np.asarray(stylizer.stats[key]), np.asarray(prepared.stats[key])
+        if a.shape != b.shape or not np.allclose(a, b, atol=1e-4):
+            raise ValueError(f"the data cache's {key} differs from the model's: "
+                             "evaluate a model on the cache it was trained from")
+
+
+# --- 4. foot skating --------------------------------------------------------------------------
+
+
+def held_out_clips(prepared, limit: int) -> list:
+    """Whole held-out clips as Motions, read from the archives (dataset-1 first, then
+    dataset-2 until `limit`), alternating datasets so both are represented."""
+    from model.data import ARCHIVES, iter_archive
+    from motion.bvh import loads
+    from motion.paths import bandai_dir
+
+    flags = _clip_is_test(prepared)
+    test = {c["name"] for c, t in zip(prepared.meta["clips"], flags, strict=True) if t}
+    per_archive = max(1, limit // len(ARCHIVES))
+    clips = []
+    for archive in ARCHIVES:
+        found = 0
+        for stem, data, _ in iter_archive(bandai_dir() / archive):
+            if data is not None and stem in test:
+                clips.append((stem, loads(data)))
+                found += 1
+                if found >= per_archive:
+                    break
+    return clips
+
+
+def _clip_is_test(prepared) -> np.ndarray:
+    is_test = np.zeros(len(prepared.meta["clips"]), bool)
+    is_test[prepared.windows[prepared.window_is_test, 0]] = True
+    return is_test
+
+
+def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
+    from motion.contacts import foot_contacts, skating
+    from motion.kinematics import forward_kinematics
+    from motion.rigs import joint_map
+
+    if clips is None:
+        clips = held_out_clips(prepared, limit)
+    if not clips or not stylizer.styles:
+        return {"skipped": "no test clips or no style library"}
+    rows = {"input": [], "output_without_cleanup": [], "output_with_cleanup": []}
+    for name, motion in clips:
+        own = next((c["style"] for c in prepared.meta["clips"] if c["name"] == name), None)
+        target = rng.choice([s for s in stylizer.styles if s != own])
+        code = stylizer.library_code(target)
+        contacts = foot_contacts(motion)
+        roles = joint_map(motion.skeleton)
+        feet = [roles[n] for n in ("Foot_L", "Toes_L", "Foot_R", "Toes_R")]  # contacts' order
+
+        def skate(m, feet=feet, contacts=contacts):
+            pos, _ = forward_kinematics(m)
+            return skating(pos[:, feet], contacts, m.frame_time)
+
+        rows["input"].append(skate(motion))
+        for key, fix in (("output_without_cleanup", False), ("output_with_cleanup", True)):
+            out, _ = stylizer.transfer(motion, code, foot_fix=fix, velocity_warp=False)
+            rows[key].append(skate(out))
+    result = {k: float(np.mean(v)) for k, v in rows.items()}
+    result.update(unit="cm/s (Bandai rig), mean horizontal foot speed during content contacts",
+                  clips=[n for n, _ in clips])
+    return result
+
+
+# --- 5. figures -------------------------------------------------------------------------------
+
+
+def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir, rng) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sklearn.decomposition import PCA
+    from sklearn.manifold import TSNE
+    from sklearn.model_selection import cross_val_score
+    from sklearn.neighbors import KNeighborsClassifier
+
+    labels = w.style[rows]
+    content_codes = _batched(lambda x: w.s.run("content_encoder", content=x),
+                             w.content_input(rows)).reshape(len(rows), -1)
+    cmap = plt.get_cmap("tab20")
+    out = {}
+
+    def embed(x, method):
+        if method == "pca":
+            return PCA(2, random_state=0).fit_transform(x)
+        return TSNE(2, init="pca", perplexity=min(30, len(x) // 4), random_state=0).fit_transform(x)
+
+    def knn(x, y):  # 5-NN, up to 5-fold: how much a code space clusters by label
+        folds = min(5, int(np.unique(y, return_counts=True)[1].min()))
+        if folds < 2:
+            return None
+        return float(cross_val_score(KNeighborsClassifier(5), x, y, cv=folds).mean())
+
+    out["knn_style_accuracy_style_codes_3d"] = knn(z3, labels)
+    out["knn_style_accuracy_style_codes_2d"] = knn(z2, labels)
+    out["knn_style_accuracy_content_codes"] = knn(content_codes, labels)
+    out["knn_content_accuracy_content_codes"] = knn(content_codes, w.content[rows])
+    out["chance_style"] = float(1.0 / len(np.unique(labels)))
+
+    for method in ("pca", "tsne"):
+        both = embed(np.concatenate([z3, z2]), method)
+        fig, ax = plt.subplots(figsize=(8, 7))
+        for s in np.unique(labels):
+            m = labels == s
+            ax.scatter(*both[: len(z3)][m].T, s=10, color=cmap(s % 20), marker="o",
+                       label=styles[s])
+            ax.scatter(*both[len(z3):][m].T, s=14, color=cmap(s % 20), marker="x")
+        ax.set_title(f"style codes ({method.upper()}): o = E_S^3D, x = E_S^2D of a projection")
+        ax.legend(fontsize=7, markerscale=1.5, ncol=2)
+        fig.tight_layout()
+        fig.savefig(out_dir / f"style_codes_{method}.png", dpi=90)
+        plt.close(fig)
+
+        emb = embed(content_codes, method)
+        fig, axes = plt.subplots(1, 2, figsize=(15, 7))
+        for s in np.unique(labels):
+            m = labels == s
+            axes[0].scatter(*emb[m].T, s=8, color=cmap(s % 20), label=styles[s])
+        axes[0].set_title(f"content codes ({method.upper()}) by style")
+        axes[0].legend(fontsize=7, ncol=2)
+        cl = w.content[rows]
+        for c in np.unique(cl):
+            m = cl == c
+            axes[1].scatter(*emb[m].T, s=8, color=plt.get_cmap("gist_ncar")(c / max(1, cl.max())),
+                            label=contents[c])
+        axes[1].set_title("content codes by content")
+        axes[1].legend(fontsize=6, ncol=3)
+        fig.tight_layout()
+        fig.savefig(out_dir / f"content_codes_{method}.png", dpi=90)
+        plt.close(fig)
+
+    if run_dir is not None and (Path(run_dir) / "log.csv").exists():
+        from model.train import plot_losses
+
+        plot_losses(Path(run_dir) / "log.csv", out_dir / "losses.png")
+    out["files"] = sorted(p.name for p in out_dir.glob("*.png"))
+    return out
