@@ -96,7 +96,8 @@ def browser():
 
 
 def canvas_digest(page: Page, selector: str) -> tuple[str, int]:
-    """A hash of the canvas's pixels and how many of its pixels are not background."""
+    """A hash of the canvas's pixels and how many are in colour (bones, keypoints: not the
+    grey grid, text or background)."""
     digest, inked = page.evaluate(
         """(selector) => {
             const canvas = document.querySelector(selector);
@@ -104,7 +105,8 @@ def canvas_digest(page: Page, selector: str) -> tuple[str, int]:
             const pixels = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
             let inked = 0, hash = 0;
             for (let i = 0; i < pixels.length; i += 4) {
-                if (pixels[i + 3] > 0) inked++;
+                const r = pixels[i], g = pixels[i + 1], b = pixels[i + 2];
+                if (pixels[i + 3] > 128 && Math.max(r, g, b) - Math.min(r, g, b) > 80) inked++;
                 const value = pixels[i] + 7 * pixels[i + 1] + 13 * pixels[i + 2] + pixels[i + 3];
                 hash = (hash * 31 + value) | 0;
             }
@@ -113,6 +115,14 @@ def canvas_digest(page: Page, selector: str) -> tuple[str, int]:
         selector,
     )
     return digest, inked
+
+
+def wait_for_ink(page: Page, selector: str, minimum: int, timeout_s: float = 10) -> None:
+    """Wait until the canvas has drawn something (drawing happens on the next animation frame)."""
+    deadline = time.monotonic() + timeout_s
+    while (inked := canvas_digest(page, selector)[1]) < minimum:
+        assert time.monotonic() < deadline, f"{selector} draws nothing ({inked} pixels)"
+        page.wait_for_timeout(50)
 
 
 def write_blank_video(path: Path) -> None:
@@ -143,8 +153,7 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     page.set_input_files("#video", str(VIDEO))
     keypoint_status = page.locator("#keypoint-status")
     expect(keypoint_status).to_have_attribute("data-state", "done", timeout=120_000)
-    _, keypoint_ink = canvas_digest(page, "#keypoints")
-    assert keypoint_ink > 50, "the keypoint overlay draws nothing"
+    wait_for_ink(page, "#keypoints", 50)
 
     # The transfer job, with visible progress.
     page.click("#start")
@@ -155,9 +164,10 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     assert not page.locator(".error:not(:empty)").count(), page.locator(".error").all_inner_texts()
 
     # Both previews animate while playing...
-    content_a, content_ink = canvas_digest(page, "#content-canvas")
-    result_a, result_ink = canvas_digest(page, "#result-canvas")
-    assert content_ink > 1000 and result_ink > 1000, "a skeleton view is blank"
+    wait_for_ink(page, "#content-canvas", 300)
+    wait_for_ink(page, "#result-canvas", 300)
+    content_a = canvas_digest(page, "#content-canvas")[0]
+    result_a = canvas_digest(page, "#result-canvas")[0]
     page.wait_for_timeout(400)
     content_b, _ = canvas_digest(page, "#content-canvas")
     result_b, _ = canvas_digest(page, "#result-canvas")
@@ -263,7 +273,6 @@ def test_web_page_stored_motion_library_style_and_phone_width(service_url, brows
     result_box = page.locator("#result-canvas").bounding_box()
     assert result_box["y"] >= content_box["y"] + content_box["height"] - 1
     assert content_box["width"] > 300
-    _, inked = canvas_digest(page, "#content-canvas")
-    assert inked > 1000
+    wait_for_ink(page, "#content-canvas", 300)
     page.screenshot(path=str(tmp_path / "web-phone.png"), full_page=True)
     context.close()
