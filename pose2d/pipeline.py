@@ -1,13 +1,15 @@
 """Video -> Tracks: decode, locate the person, track a rotated region, run the keypoint model.
 
-Per frame the region comes from the previous frame's anchor points; when the pose score
-drops below `min_score` the person is located again, first near where they were last
-seen (so one of several people is followed consistently), then on the whole letterboxed
-frame, refining that guess with a second pass on the region it gives.
+At the start a person detector (pose2d.people) picks the largest, most central person and
+the landmark model runs on that box's crop. Per frame the region comes from the previous
+frame's anchor points; when the pose score drops below `min_score` the person is located
+again: near where they were last seen, then the detector's box nearest that position, then
+the whole letterboxed frame; each guess is refined with a second pass on the region it gives.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -17,24 +19,46 @@ import numpy as np
 from pose2d.detector import DEFAULT_VARIANT, BlazePose, KeypointModel, Prediction
 from pose2d.errors import VideoError
 from pose2d.filters import fill_gaps, gaussian_smooth, one_euro_smooth
+from pose2d.people import (
+    HogPeopleDetector,
+    NoPeopleDetector,
+    PersonDetector,
+    main_person_order,
+    nearest_order,
+)
 from pose2d.roi import Roi, map_points
 from pose2d.tracks import Tracks
 from pose2d.video import DEFAULT_MAX_SECONDS, DEFAULT_MAX_SIDE, frames, probe
 
 MIN_SCORE = 0.5
 SEARCH_GROWTH = 1.6  # how much the last region grows when searching near it
+MAX_JUMP = 0.4  # a re-located person must be within this many last-region sides of it
+REDETECT_EVERY = 8  # while the person is lost, the person detector runs every this many frames
 SMOOTHING = ("gaussian", "one_euro", "none")
 
 
 class RoiTracker:
-    """Follows one person from frame to frame; `step` returns (K, 3) source keypoints or None."""
+    """Follows one person from frame to frame; `step` returns (K, 3) source keypoints or None.
 
-    def __init__(self, model: KeypointModel, width: int, height: int, min_score: float = MIN_SCORE):
+    Start: the person detector's boxes, largest and most central first, each tried with
+    the landmark model on its crop; the whole letterboxed frame if none gives a pose.
+    Lost (pose score under `min_score`): first the grown last region, then the detector's
+    boxes nearest the last position, then the whole frame; a pose found farther than
+    MAX_JUMP last-region sides away is not taken (it is someone else) until the person has
+    been missing for more than `patience` frames, after which the start rule applies again.
+    """
+
+    def __init__(self, model: KeypointModel, width: int, height: int, min_score: float = MIN_SCORE,
+                 people: PersonDetector | None = None, patience: int = 12):
         self.model = model
         self.min_score = min_score
+        self.people = people if people is not None else NoPeopleDetector()
+        self.patience = patience
+        self.width, self.height = width, height
         self.whole_frame = Roi.whole_frame(width, height)
         self.roi: Roi | None = None  # region for the next frame
         self.last_seen: Roi | None = None
+        self.missing = 0  # frames since the person was last seen
 
     def _run(self, bgr: np.ndarray, roi: Roi) -> tuple[Prediction, np.ndarray]:
         crop, to_source = roi.crop(bgr, self.model.input_size)
@@ -44,17 +68,36 @@ class RoiTracker:
         anchors = map_points(np.stack([prediction.centre, prediction.top]), to_source)
         return Roi.from_anchors(anchors[0], anchors[1])
 
+    def _candidates(self, bgr: np.ndarray) -> Iterator[Roi]:
+        """Regions to try, cheapest and likeliest first; the detector runs only if reached."""
+        detect = self.missing % REDETECT_EVERY == 0  # never on every frame of a long gap
+        if self.last_seen is None:
+            if detect:
+                boxes = main_person_order(self.people.detect(bgr), self.width, self.height)
+                yield from (box.roi() for box in boxes)
+        else:
+            yield replace(self.last_seen, side=self.last_seen.side * SEARCH_GROWTH)
+            if detect:
+                last = np.array([self.last_seen.cx, self.last_seen.cy])
+                yield from (box.roi() for box in nearest_order(self.people.detect(bgr), last))
+        yield self.whole_frame
+
+    def _is_near(self, roi: Roi) -> bool:
+        if self.last_seen is None:
+            return True
+        jump = np.hypot(roi.cx - self.last_seen.cx, roi.cy - self.last_seen.cy)
+        return jump <= MAX_JUMP * self.last_seen.side
+
     def _locate(self, bgr: np.ndarray) -> tuple[Prediction, np.ndarray] | None:
-        candidates = [self.whole_frame]
-        if self.last_seen is not None:
-            near = replace(self.last_seen, side=self.last_seen.side * SEARCH_GROWTH)
-            candidates.insert(0, near)
-        for roi in candidates:
+        for roi in self._candidates(bgr):
             prediction, to_source = self._run(bgr, roi)
-            if prediction.score >= self.min_score:
-                # A coarse region gives a coarse pose: run again on the region it implies.
-                refined = self._run(bgr, self._next_roi(prediction, to_source))
-                return refined if refined[0].score >= self.min_score else (prediction, to_source)
+            if prediction.score < self.min_score:
+                continue
+            # A coarse region gives a coarse pose: run again on the region it implies.
+            refined = self._run(bgr, self._next_roi(prediction, to_source))
+            result = refined if refined[0].score >= self.min_score else (prediction, to_source)
+            if self._is_near(self._next_roi(*result)):
+                return result
         return None
 
     def step(self, bgr: np.ndarray) -> np.ndarray | None:
@@ -65,12 +108,16 @@ class RoiTracker:
             if result[0].score < self.min_score:
                 result = None
         if result is None:
+            if self.missing > self.patience:
+                self.last_seen = None  # gone too long: choose the main person afresh
             result = self._locate(bgr)
         if result is None:
             self.roi = None
+            self.missing += 1
             return None
         prediction, to_source = result
         self.roi = self.last_seen = self._next_roi(prediction, to_source)
+        self.missing = 0
         points = map_points(prediction.keypoints[:, :2].astype(np.float64), to_source)
         return np.column_stack([points, prediction.keypoints[:, 2]]).astype(np.float32)
 
@@ -87,6 +134,7 @@ def track_video(
     max_gap_seconds: float = 0.5,
     min_score: float = MIN_SCORE,
     threads: int | None = None,
+    people: PersonDetector | None = None,
 ) -> Tracks:
     """2D keypoints of the main person in a video, one row per decoded frame.
 
@@ -100,6 +148,8 @@ def track_video(
             confidence); longer gaps stay empty and end the track.
         min_score: pose score under which a frame counts as "no person".
         threads: onnxruntime threads (default: the CPU count, at most 4).
+        people: the person detector used at the start and on re-location (default: OpenCV's
+            HOG people detector; `NoPeopleDetector()` leaves it to the landmark model).
 
     Returns:
         Tracks in source pixels at the source frame rate.
@@ -112,12 +162,14 @@ def track_video(
         raise ValueError(f"smoothing must be one of {SMOOTHING}")
     info = probe(path, max_seconds=max_seconds, max_side=max_side)
     model = model or BlazePose(variant, threads=threads)
+    people = people if people is not None else HogPeopleDetector()
+    max_gap = int(round(max_gap_seconds * info.fps))
     tracker = None
     times, rows = [], []
     for timestamp, frame in frames(info, max_seconds=max_seconds):
         if tracker is None:  # the decoded (rotated) size, not the header's
             height, width = frame.shape[:2]
-            tracker = RoiTracker(model, width, height, min_score)
+            tracker = RoiTracker(model, width, height, min_score, people, patience=max_gap)
         times.append(timestamp)
         rows.append(tracker.step(frame))
     found = np.array([row is not None for row in rows])
@@ -126,7 +178,7 @@ def track_video(
     missing = np.full((len(model.joints), 3), np.nan, np.float32)
     keypoints = np.stack([missing if row is None else row for row in rows])
     times = np.asarray(times)
-    keypoints, interpolated = fill_gaps(keypoints, int(round(max_gap_seconds * info.fps)))
+    keypoints, interpolated = fill_gaps(keypoints, max_gap)
     if smoothing == "gaussian":
         keypoints = gaussian_smooth(keypoints, sigma)
     elif smoothing == "one_euro":
