@@ -114,10 +114,9 @@
   const sleep = (ms) => new Promise((resolve) => setTimeout(resolve, ms));
 
   function describe(bvh) {
-    const fps = 1 / bvh.frameTime;
+    const fps = Math.round(100 / bvh.frameTime) / 100; // 120, 29.97, ...
     const seconds = bvh.frames * bvh.frameTime;
-    return `(${bvh.joints.length} joints, ${bvh.frames} frames, ${fps.toFixed(fps % 1 ? 2 : 0)} fps, ` +
-      `${seconds.toFixed(2)} s)`;
+    return `(${bvh.joints.length} joints, ${bvh.frames} frames, ${fps} fps, ${seconds.toFixed(2)} s)`;
   }
 
   // ---------------------------------------------------------------- skeleton views
