@@ -91,12 +91,16 @@ class Engine:
         self.styles = list(stylizer.styles)
 
     def model_info(self) -> dict:
-        info = getattr(self.stylizer, "info", None)
-        return {
+        description = getattr(self.stylizer, "description", None) or {}
+        export = description.get("export", {})
+        return _jsonable({
             "styles": len(self.styles),
             "keypoints": getattr(self.keypoint_model, "name", None),
-            **(_jsonable(info) if isinstance(info, dict) else {}),
-        }
+            "format": description.get("format"),
+            "fps": description.get("fps"),
+            "iteration": export.get("iteration"),
+            "untrained": bool(export.get("untrained", False)),
+        })
 
     # -- content ------------------------------------------------------------------------
 

@@ -217,6 +217,7 @@ def bad_requests(xia: bytes, video: bytes, black: bytes, style: str):
     few_rows = bvh_with(xia, lambda rows: rows[:-3])
     words = bvh_with(xia, lambda rows: [rows[0].replace(rows[0].split()[5], "abc", 1),
                                         *rows[1:]])
+    three_frames = bvh_with(xia, lambda rows: rows[:3]).replace(b"Frames: 150", b"Frames: 3")
     return [
         ("json body", {"json": {"bvh": "x", "style": style}}, 415, None),
         ("plain text body", {"content": b"bvh=1", "headers": {"Content-Type": "text/plain"}},
@@ -274,6 +275,10 @@ def bad_requests(xia: bytes, video: bytes, black: bytes, style: str):
          422, "bvh"),
         ("bad style_bvh", {"files": {**bvh_file, "style_bvh": ("s.bvh", xia[:3000])}}, 422,
          "style_bvh"),
+        ("unmappable style_bvh", {"files": {**bvh_file, "style_bvh": ("s.bvh", TINY_RIG)}},
+         422, "style_bvh"),
+        ("content too short to stylize", {"files": {"bvh": ("w.bvh", three_frames)},
+                                          "data": lib}, 422, "bvh"),
     ]
 
 
@@ -517,3 +522,27 @@ def test_client_file_names_are_for_display_only():
     assert display_name("C:\\Users\\me\\walk.bvh") == "walk.bvh"
     assert display_name("a\x00b\x07c.bvh") == "abc.bvh"
     assert display_name("..") == ".." and display_name("") is None and display_name("/") is None
+
+
+def test_the_web_page_is_served_at_the_root(client):
+    from service.app import STATIC_DIR
+
+    r = client.get("/")
+    if (STATIC_DIR / "index.html").is_file():
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+        assert r.text == (STATIC_DIR / "index.html").read_text()
+    else:
+        assert r.json()["docs"] == "/docs"
+
+
+def test_models_that_fail_to_load_leave_health_up_and_say_why(tmp_path, xia_bytes):
+    settings = make_settings(tmp_path / "data", model_dir=tmp_path / "no-model-here")
+    with TestClient(create_app(settings)) as c:
+        assert c.get("/healthz").status_code == 200
+        doc = assert_problem(c.get("/readyz"), 503)
+        assert "no-model-here" in doc["detail"]
+        assert_problem(c.post("/transfer", files={"bvh": ("w.bvh", xia_bytes)},
+                              data={"style": "x"}), 503)
+        assert c.get("/version").json()["ready"] is False
+        # Storing motions needs no model.
+        assert c.post("/motions", files={"bvh": ("w.bvh", xia_bytes)}).status_code == 201
