@@ -95,7 +95,7 @@ def create_app(settings: Settings | None = None, *, engine_loader: EngineLoader 
             yield
         finally:
             purger.cancel()
-            pool.shutdown()
+            await asyncio.to_thread(pool.shutdown)
             state.loaded.wait(timeout=30)  # do not close the store under a loading thread
             store.close()
 

@@ -79,7 +79,8 @@ class WorkerPool:
                 self._mean_seconds = 0.8 * self._mean_seconds + 0.2 * seconds
 
     def shutdown(self) -> None:
-        self._executor.shutdown(wait=False, cancel_futures=True)
+        """Drop what is queued, let what runs finish (seconds), so the store can close after."""
+        self._executor.shutdown(wait=True, cancel_futures=True)
 
 
 @dataclass
