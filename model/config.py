@@ -53,12 +53,17 @@ class Config:
     yaw_range_deg: float = 90.0
     scale_range: tuple[float, float] = (0.8, 1.2)
 
-    # Optimisation.
-    lr: float = 1e-4
-    lr_dis: float = 1e-4
+    # Optimisation. The paper trains 300k iterations at lr 1e-4; on this 2-core CPU we get
+    # about 8k in two hours, and at 1e-4 the generator was still no better than the mean
+    # pose after 250 iterations (5x the rate learnt visibly faster, see model/README.md).
+    # So: 5x the paper's rate, decayed linearly to lr_final_fraction over the second half.
+    lr: float = 5e-4
+    lr_dis: float = 5e-4
+    lr_decay_start: float = 0.5  # fraction of `iterations` after which the decay starts
+    lr_final_fraction: float = 0.1
     weight_decay: float = 1e-4
     batch_size: int = 32
-    iterations: int = 10000
+    iterations: int = 8000
     seed: int = 0
     # One thread: on this shared 2-core machine two torch threads ran 2-6x slower per
     # iteration than one whenever another process was busy (OpenMP threads wait on each other).
@@ -72,6 +77,14 @@ class Config:
     log_every: int = 10
     cache_dir: str = "cache"
     run_dir: str = "runs/default"
+
+    def lr_scale(self, iteration: int) -> float:
+        """Multiplier of lr / lr_dis at an iteration (1, then linear decay)."""
+        start = self.lr_decay_start * self.iterations
+        if iteration <= start or self.iterations <= start:
+            return 1.0
+        done = min(1.0, (iteration - start) / (self.iterations - start))
+        return 1.0 - done * (1.0 - self.lr_final_fraction)
 
     def to_dict(self) -> dict:
         return asdict(self)

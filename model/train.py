@@ -176,6 +176,11 @@ class Trainer:
     def step(self) -> dict:
         cfg, dev = self.cfg, self.device
         b = cfg.batch_size
+        scale = cfg.lr_scale(self.iteration)  # a function of the iteration: resume-safe
+        for group in self.opt_gen.param_groups:
+            group["lr"] = cfg.lr * scale
+        for group in self.opt_dis.param_groups:
+            group["lr"] = cfg.lr_dis * scale
         im, in_, ix, s, t = self.sample(b)
         f_m, p_m = self.window(im)
         _, p_n = self.window(in_)

@@ -77,9 +77,16 @@ def test_content_features_round_trip(prepared):
 
 def _tiny_config(tmp_path, **kw):
     base = dict(batch_size=6, iterations=40, checkpoint_every=20, keep_every=20, log_every=5,
-                lr=1e-3, lr_dis=1e-3, run_dir=str(tmp_path / "run"), num_threads=1, device="cpu")
+                lr=1e-3, lr_dis=1e-3, lr_decay_start=1.0, run_dir=str(tmp_path / "run"),
+                num_threads=1, device="cpu")
     base.update(kw)
     return Config(**base)
+
+
+def test_learning_rate_schedule():
+    cfg = Config(iterations=100, lr_decay_start=0.5, lr_final_fraction=0.1)
+    assert cfg.lr_scale(0) == cfg.lr_scale(50) == 1.0
+    assert abs(cfg.lr_scale(75) - 0.55) < 1e-9 and abs(cfg.lr_scale(100) - 0.1) < 1e-9
 
 
 def test_tiny_training_reduces_losses(prepared, tmp_path):
