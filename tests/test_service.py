@@ -491,6 +491,10 @@ def test_full_queue_answers_503_and_health_stays_fast(strict, library_style):
         r = strict.post("/style-code", files={"style_bvh": ("s.bvh", small)})
         doc = assert_problem(r, 503)
         assert int(r.headers["retry-after"]) >= 1 and "busy" in doc["detail"]
+        job = strict.post("/jobs/transfer", files={"bvh": ("w.bvh", XIA.read_bytes())},
+                          data={"style": library_style})
+        assert_problem(job, 503)
+        assert "retry-after" in job.headers
         start = time.perf_counter()
         assert strict.get("/healthz").status_code == 200
         assert time.perf_counter() - start < 0.5

@@ -190,8 +190,11 @@ NO_TORCH = textwrap.dedent("""
     import sys, tempfile
     from fastapi.testclient import TestClient
     from motion.paths import samples_dir
+    from service import cli
     from service.app import create_app
     from service.settings import Settings
+
+    cli.build_parser()  # what `stylize serve` imports before serving
 
     xia = (samples_dir() / "bvh" / "xia_neutral_16_000.bvh").read_bytes()
     app = create_app(Settings(data_dir=tempfile.mkdtemp(), load_in_background=False))
