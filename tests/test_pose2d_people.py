@@ -72,20 +72,22 @@ def test_main_person_is_largest_and_most_central():
 
 
 def test_follows_the_central_person_through_an_occlusion(tmp_path):
-    # The copy is 0.8 size at the left edge; the main person is blanked for 8 frames.
+    # The copy is 0.85 size at the left edge; the main person is blanked for 8 frames.
     blank = range(40, 48)
-    path = two_person_video(tmp_path / "two.mp4", 1600, 440, 0.8, (0, 144), blank)
+    path = two_person_video(tmp_path / "two.mp4", 1600, 440, 0.85, (0, 108), blank)
     capture = cv2.VideoCapture(str(path))
     hog = HogPeopleDetector()
-    # Both are detected at the start, so the choice is the scoring's, not the detector's ...
-    assert len(hog.detect(capture.read()[1])) == 2
+    # Both are detected at the start, the copy with the higher SVM weight: the choice is
+    # the scoring's, not the detector's ...
+    main, copy = sorted(hog.detect(capture.read()[1]), key=lambda box: -box.x)
+    assert copy.score > main.score
     # ... and the copy is detected while he is hidden, so it is there to be (wrongly) taken.
     capture.set(cv2.CAP_PROP_POS_FRAMES, blank[0])
     assert len(hog.detect(capture.read()[1])) == 1
     detector = CountingHog()
     tracks = track_video(path, people=detector)
     assert len(tracks) == 90
-    # On the main person in every frame, never on the copy (which ends at x = 576).
+    # On the main person in every frame, never on the copy (which ends at x = 612).
     assert inside(tracks, 440, 440 + SIDE)
     # While he is hidden nobody is taken instead (the gap is then interpolated).
     assert not tracks.person_found[list(blank)].any()
