@@ -153,7 +153,7 @@ paths:
               schema:
                 type: string
             X-Style-Source:
-              description: video, bvh, mix, library or the source of the stored code.
+              description: video, keypoints, bvh, mix, library or the source of the stored code.
               schema:
                 type: string
             Content-Disposition:
@@ -364,7 +364,7 @@ paths:
               schema:
                 type: string
             X-Style-Source:
-              description: video, bvh, mix, library or the source of the stored code.
+              description: video, keypoints, bvh, mix, library or the source of the stored code.
               schema:
                 type: string
             Content-Disposition:
@@ -399,7 +399,7 @@ paths:
     post:
       tags:
       - style codes
-      summary: Compute the style code of a video or a style BVH and store it
+      summary: Compute the style code of a video (or keypoints, or a style BVH) and store it
       operationId: create_style_code_style_code_post
       security:
       - APIKeyHeader: []
@@ -980,6 +980,22 @@ components:
           - type: 'null'
           title: Style Bvh
           description: A BVH performed in a style.
+        keypoints:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Keypoints
+          description: '2D keypoints computed elsewhere: a zip of OpenPose BODY_25 JSON files, a COCO-17
+            keypoint JSON, or a tracks JSON.'
+        keypoints_fps:
+          type: number
+          maximum: 240.0
+          exclusiveMinimum: 0.0
+          title: Keypoints Fps
+          description: Frame rate of `keypoints`.
+          default: 30.0
       type: object
       title: Body_create_style_code_style_code_post
     Body_pose2d_pose2d_post:
@@ -1020,6 +1036,22 @@ components:
           title: Video
           description: 'Style: a video of a person moving in the style (mp4, mov, avi, webm, mkv; at most
             60 s by default).'
+        keypoints:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Keypoints
+          description: 'Style: 2D keypoints computed elsewhere instead of a video: a zip of OpenPose BODY_25
+            JSON files (one per frame), a COCO-17 keypoint JSON, or the tracks JSON of POST /pose2d.'
+        keypoints_fps:
+          type: number
+          maximum: 240.0
+          exclusiveMinimum: 0.0
+          title: Keypoints Fps
+          description: Frame rate of `keypoints` (OpenPose and COCO files do not say).
+          default: 30.0
         style_bvh:
           anyOf:
           - type: string
@@ -1049,8 +1081,8 @@ components:
           - type: 'null'
           title: Mix
           description: 'Style: a JSON object of weights over library style names and stored style code
-            ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video` or `style_bvh` upload, the key "input"
-            stands for that upload''s style.'
+            ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video`, `keypoints` or `style_bvh` upload,
+            the key "input" stands for that upload''s style.'
           examples:
           - '{"proud": 0.7, "tired": 0.3}'
         strength:
@@ -1098,6 +1130,22 @@ components:
           title: Video
           description: 'Style: a video of a person moving in the style (mp4, mov, avi, webm, mkv; at most
             60 s by default).'
+        keypoints:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Keypoints
+          description: 'Style: 2D keypoints computed elsewhere instead of a video: a zip of OpenPose BODY_25
+            JSON files (one per frame), a COCO-17 keypoint JSON, or the tracks JSON of POST /pose2d.'
+        keypoints_fps:
+          type: number
+          maximum: 240.0
+          exclusiveMinimum: 0.0
+          title: Keypoints Fps
+          description: Frame rate of `keypoints` (OpenPose and COCO files do not say).
+          default: 30.0
         style_bvh:
           anyOf:
           - type: string
@@ -1127,8 +1175,8 @@ components:
           - type: 'null'
           title: Mix
           description: 'Style: a JSON object of weights over library style names and stored style code
-            ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video` or `style_bvh` upload, the key "input"
-            stands for that upload''s style.'
+            ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video`, `keypoints` or `style_bvh` upload,
+            the key "input" stands for that upload''s style.'
           examples:
           - '{"proud": 0.7, "tired": 0.3}'
         strength:

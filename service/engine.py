@@ -52,6 +52,8 @@ class StyleSource:
     """Exactly one of these is set (mix may come with an uploaded video or style_bvh)."""
 
     video: Path | None = None
+    keypoints: Path | None = None  # OpenPose zip, tracks JSON or COCO-17 JSON
+    keypoints_fps: float = 30.0
     style_bvh: bytes | None = None
     code_id: str | None = None
     style: str | None = None
@@ -129,6 +131,23 @@ class Engine:
         except InputError as exc:
             raise from_input_error(exc, "video") from None
 
+    def read_keypoints(self, path: Path, fps: float):
+        import pose2d
+
+        try:
+            tracks = pose2d.read_keypoints(path, fps=fps)
+        except InputError as exc:
+            raise from_input_error(exc, "keypoints") from None
+        seconds = len(tracks) / float(tracks.fps)
+        if seconds > self.settings.max_video_seconds + 1e-6:
+            raise Problem(422, f"'keypoints' cover {seconds:.1f} s, over the limit of "
+                          f"{self.settings.max_video_seconds:g} s", kind="invalid-input",
+                          field="keypoints")
+        if not np.any(tracks.person_found):
+            raise Problem(422, "'keypoints' hold no person in any frame", kind="invalid-input",
+                          field="keypoints")
+        return tracks
+
     def library_code(self, name: str) -> np.ndarray:
         if name not in self.styles:
             raise Problem(404, f"no library style '{name}'; the styles are: "
@@ -150,18 +169,25 @@ class Engine:
 
     def style_from_upload(self, src: StyleSource, timings: Timings, progress: Progress) -> Style:
         """The style of an uploaded video or style BVH, stored so it can be reused by id."""
-        if src.video is not None:
-            with timings.stage("pose2d"):
-                progress("pose2d", 0.05)
-                tracks = self.track(src.video, progress)
+        if src.video is not None or src.keypoints is not None:
+            if src.video is not None:
+                field_name, source = "video", "video"
+                with timings.stage("pose2d"):
+                    progress("pose2d", 0.05)
+                    tracks = self.track(src.video, progress)
+            else:
+                field_name, source = "keypoints", "keypoints"
+                with timings.stage("keypoints"):
+                    tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
             with timings.stage("style"):
                 progress("style", 0.6)
-                code = self._guard("video", self.stylizer.style_code_from_tracks, tracks)
-                velocity = self._guard("video", self.stylizer.style_velocity_from_tracks, tracks)
+                code = self._guard(field_name, self.stylizer.style_code_from_tracks, tracks)
+                velocity = self._guard(field_name, self.stylizer.style_velocity_from_tracks,
+                                       tracks)
             facts = {"frames": len(tracks), "fps": round(float(tracks.fps), 6),
                      "width": tracks.width, "height": tracks.height,
                      "person_frames": int(np.count_nonzero(tracks.person_found))}
-            return self._store_code(code, velocity, "video", facts)
+            return self._store_code(code, velocity, source, facts)
         with timings.stage("parse_style"):
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
         with timings.stage("style"):
@@ -173,7 +199,7 @@ class Engine:
     def resolve_style(self, src: StyleSource, timings: Timings,
                       progress: Progress = _no_progress) -> Style:
         uploaded = None
-        if src.video is not None or src.style_bvh is not None:
+        if src.video is not None or src.keypoints is not None or src.style_bvh is not None:
             uploaded = self.style_from_upload(src, timings, progress)
             if not src.mix:
                 return uploaded

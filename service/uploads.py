@@ -45,8 +45,42 @@ async def save_video(upload: UploadFile, field: str, tmp_root: Path) -> Path:
     kind = sniff(head)
     if kind != "video":
         raise _wrong_type(field, kind, f"a video ({VIDEO_FORMATS})", _hint(kind))
+    # The name appears in pose2d's messages.
+    return await _copy(upload, head, Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root))
+                       / "uploaded-video")
+
+
+MAX_UNZIPPED_BYTES = 500 * 1024 * 1024  # a zip of keypoint JSON files, unpacked
+
+
+async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path:
+    """Copy uploaded keypoints (OpenPose zip, tracks or COCO JSON) under a server-chosen name."""
+    head = await upload.read(SNIFF_BYTES)
+    kind = sniff(head)
+    if kind not in ("zip", "json"):
+        raise _wrong_type(field, kind, "keypoints: a zip of OpenPose JSON files, or a tracks "
+                          "or COCO-17 JSON file", _hint(kind))
     folder = Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root))
-    path = folder / "uploaded-video"  # the name appears in pose2d's messages
+    path = await _copy(upload, head, folder / f"keypoints.{kind}")
+    if kind == "zip":
+        import zipfile
+
+        try:
+            with zipfile.ZipFile(path) as archive:
+                unpacked = sum(info.file_size for info in archive.infolist())
+        except zipfile.BadZipFile:
+            shutil.rmtree(folder, ignore_errors=True)
+            raise Problem(422, f"'{field}' is not a readable zip archive", kind="invalid-input",
+                          field=field) from None
+        if unpacked > MAX_UNZIPPED_BYTES:  # a zip bomb, or far more than a 60 s clip needs
+            shutil.rmtree(folder, ignore_errors=True)
+            raise Problem(413, f"'{field}' unpacks to {unpacked / 1e6:.0f} MB, over the limit "
+                          f"of {MAX_UNZIPPED_BYTES / 1e6:.0f} MB", kind="too-large", field=field)
+    return path
+
+
+async def _copy(upload: UploadFile, head: bytes, path: Path) -> Path:
+    folder = path.parent
     try:
         with open(path, "wb") as out:
             out.write(head)

@@ -5,9 +5,11 @@ sample video is tracked only a few times (it is the slow part): once by POST /tr
 once by POST /style-code, once by POST /pose2d.
 """
 
+import io
 import json
 import threading
 import time
+import zipfile
 
 import cv2
 import numpy as np
@@ -384,7 +386,56 @@ def test_pose2d_answers_the_tracks_json(client, video_bytes, xia_bytes):
     tracks = r.json()
     assert (tracks["width"], tracks["height"]) == (720, 720) and len(tracks["frames"]) == 90
     assert "left_ankle" in tracks["joints"] and any(tracks["person_found"])
+    # The same tracks, checked by the user, come back as the style input.
+    code = client.post("/style-code", files={"keypoints": ("tracks.json", r.content)})
+    assert code.status_code == 201 and code.json()["source"] == "keypoints"
     assert_problem(client.post("/pose2d", files={"video": ("a.bvh", xia_bytes)}), 415, "video")
+
+
+@pytest.fixture(scope="module")
+def openpose_zip():
+    """The OpenPose keypoints the paper's authors computed for the sample clip, zipped."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for path in sorted((SAMPLES / "openpose" / "27").glob("*.json")):
+            archive.writestr(f"27/{path.name}", path.read_bytes())
+    return buffer.getvalue()
+
+
+def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
+    r = client.post("/transfer", files={"bvh": ("walk.bvh", xia_bytes),
+                                        "keypoints": ("27.zip", openpose_zip)},
+                    data={"keypoints_fps": "23.976"})
+    assert r.status_code == 200, r.text
+    assert r.headers["x-style-source"] == "keypoints"
+    assert "pose2d" not in stage_names(r.headers["server-timing"])
+    assert_bvh_like(r.text, xia_bytes)
+    code = client.post("/style-code", files={"keypoints": ("27.zip", openpose_zip)})
+    assert code.status_code == 201 and code.json()["source"] == "keypoints"
+    assert code.json()["facts"]["frames"] == 90
+
+
+def test_keypoints_errors(client, xia_bytes, openpose_zip, monkeypatch):
+    bvh_file = {"bvh": ("walk.bvh", xia_bytes)}
+    assert_problem(client.post("/transfer", files={**bvh_file, "keypoints": ("k", xia_bytes)}),
+                   415, "keypoints")
+    assert_problem(client.post("/transfer", files={**bvh_file, "keypoints": ("k", b'{"a": 1}')}),
+                   422, "keypoints")
+    not_openpose = io.BytesIO()
+    with zipfile.ZipFile(not_openpose, "w") as archive:
+        archive.writestr("notes.txt", "hello")
+    assert_problem(client.post("/style-code", files={"keypoints": ("k.zip",
+                                                                   not_openpose.getvalue())}),
+                   422, "keypoints")
+    assert_problem(client.post("/style-code", files={"keypoints": ("k.zip", b"PK\x03\x04junk")}),
+                   422, "keypoints")
+    assert_problem(client.post("/transfer", files={**bvh_file, "keypoints": ("k.zip",
+                                                                             openpose_zip)},
+                               data={"keypoints_fps": "0"}), 422, "keypoints_fps")
+    monkeypatch.setattr("service.uploads.MAX_UNZIPPED_BYTES", 1000)  # a zip bomb, in small
+    assert_problem(client.post("/style-code", files={"keypoints": ("k.zip", openpose_zip)}),
+                   413, "keypoints")
+    assert list(client.app.state.stylize.settings.tmp_dir.iterdir()) == []
 
 
 def wait_for_job(client, job_id, timeout=60.0):

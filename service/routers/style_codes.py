@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, Depends, File, Query, Request, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
 from service.dependencies import EngineDep, StateDep, require_multipart
@@ -14,7 +14,7 @@ from service.jobs import Busy
 from service.problems import Problem, responses
 from service.routers.transfer import busy_problem
 from service.storage import Record
-from service.uploads import check_fields, read_bvh, remove_upload, save_video
+from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["style codes"])
 
@@ -43,7 +43,7 @@ def code_document(record: Record, code: np.ndarray) -> dict:
 
 @router.post(
     "/style-code",
-    summary="Compute the style code of a video or a style BVH and store it",
+    summary="Compute the style code of a video (or keypoints, or a style BVH) and store it",
     status_code=201,
     responses={201: {"description": "The stored code.",
                      "content": {"application/json": {"example": CODE_EXAMPLE}}},
@@ -58,14 +58,24 @@ async def create_style_code(
         description="A video of a person moving in a style.")] = None,
     style_bvh: Annotated[UploadFile | None, File(
         description="A BVH performed in a style.")] = None,
+    keypoints: Annotated[UploadFile | None, File(
+        description="2D keypoints computed elsewhere: a zip of OpenPose BODY_25 JSON files, "
+        "a COCO-17 keypoint JSON, or a tracks JSON.")] = None,
+    keypoints_fps: Annotated[float, Form(gt=0, le=240,
+                                         description="Frame rate of `keypoints`.")] = 30.0,
 ) -> JSONResponse:
-    await check_fields(request, {"video", "style_bvh"})
-    if (video is None) == (style_bvh is None):
-        raise Problem(400, "send exactly one of 'video' and 'style_bvh'",
-                      kind="conflicting-fields" if video else "missing-field", field="video")
-    source = StyleSource()
+    await check_fields(request, {"video", "style_bvh", "keypoints", "keypoints_fps"})
+    given = [name for name, f in (("video", video), ("keypoints", keypoints),
+                                  ("style_bvh", style_bvh)) if f is not None]
+    if len(given) != 1:
+        raise Problem(400, "send exactly one of 'video', 'keypoints' and 'style_bvh'",
+                      kind="conflicting-fields" if given else "missing-field",
+                      field=given[1] if given else "video")
+    source = StyleSource(keypoints_fps=keypoints_fps)
     if style_bvh is not None:
         source.style_bvh = await read_bvh(style_bvh, "style_bvh")
+    elif keypoints is not None:
+        source.keypoints = await save_keypoints(keypoints, "keypoints", state.settings.tmp_dir)
     else:
         source.video = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
@@ -75,6 +85,7 @@ async def create_style_code(
         raise busy_problem(state, exc) from None
     finally:
         remove_upload(source.video)
+        remove_upload(source.keypoints)
     record = state.store.get("style_code", style.code_id)
     return JSONResponse(code_document(record, style.code), status_code=201,
                         headers={"Location": f"/style-code?id={record.id}",

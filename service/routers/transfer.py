@@ -14,15 +14,16 @@ from service.dependencies import AppState, EngineDep, StateDep, require_multipar
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.jobs import Busy
 from service.problems import Problem, responses
-from service.uploads import check_fields, read_bvh, remove_upload, save_video
+from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["transfer"])
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
 MAX_MIX = 8
-FIELDS = {"bvh", "motion_id", "video", "style_bvh", "style_code_id", "style", "mix",
-          "strength", "foot_fix", "velocity_warp"}
-STYLE_FIELDS = ("video", "style_bvh", "style_code_id", "style")
+FIELDS = {"bvh", "motion_id", "video", "keypoints", "keypoints_fps", "style_bvh",
+          "style_code_id", "style", "mix", "strength", "foot_fix", "velocity_warp"}
+STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
+UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
 
 
 @dataclass
@@ -30,6 +31,8 @@ class TransferForm:
     bvh: UploadFile | None
     motion_id: str | None
     video: UploadFile | None
+    keypoints: UploadFile | None
+    keypoints_fps: float
     style_bvh: UploadFile | None
     style_code_id: str | None
     style: str | None
@@ -47,6 +50,13 @@ def transfer_form(
     video: Annotated[UploadFile | None, File(
         description="Style: a video of a person moving in the style (mp4, mov, avi, webm, "
         "mkv; at most 60 s by default).")] = None,
+    keypoints: Annotated[UploadFile | None, File(
+        description="Style: 2D keypoints computed elsewhere instead of a video: a zip of "
+        "OpenPose BODY_25 JSON files (one per frame), a COCO-17 keypoint JSON, or the "
+        "tracks JSON of POST /pose2d.")] = None,
+    keypoints_fps: Annotated[float, Form(
+        gt=0, le=240, description="Frame rate of `keypoints` (OpenPose and COCO files do "
+        "not say).")] = 30.0,
     style_bvh: Annotated[UploadFile | None, File(
         description="Style: a BVH performed in the style.")] = None,
     style_code_id: Annotated[str | None, Form(
@@ -56,8 +66,8 @@ def transfer_form(
     mix: Annotated[str | None, Form(
         max_length=2000,
         description='Style: a JSON object of weights over library style names and stored '
-        'style code ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video` or `style_bvh` '
-        'upload, the key "input" stands for that upload\'s style.',
+        'style code ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video`, `keypoints` or '
+        '`style_bvh` upload, the key "input" stands for that upload\'s style.',
         examples=['{"proud": 0.7, "tired": 0.3}'])] = None,
     strength: Annotated[float, Form(
         ge=0.0, le=1.0,
@@ -67,8 +77,8 @@ def transfer_form(
     velocity_warp: Annotated[bool, Form(
         description="Warp time to the style's global velocity (paper eq. 2).")] = True,
 ) -> TransferForm:
-    return TransferForm(bvh, motion_id, video, style_bvh, style_code_id, style, mix, strength,
-                        foot_fix, velocity_warp)
+    return TransferForm(bvh, motion_id, video, keypoints, keypoints_fps, style_bvh,
+                        style_code_id, style, mix, strength, foot_fix, velocity_warp)
 
 
 def parse_mix(text: str) -> dict[str, float]:
@@ -105,6 +115,7 @@ class Prepared:
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
+        remove_upload(self.style.keypoints)
 
 
 def _present(form: TransferForm, name: str) -> bool:
@@ -127,15 +138,15 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
     # Style: exactly one source; mix may combine with one upload (as "input").
     given = [f for f in STYLE_FIELDS if _present(form, f)]
     mix = parse_mix(form.mix) if _present(form, "mix") else None
-    uploads = [f for f in given if f in ("video", "style_bvh")]
+    uploads = [f for f in given if f in UPLOAD_FIELDS]
     if mix is not None:
-        others = [f for f in given if f not in ("video", "style_bvh")] + uploads[1:]
+        others = [f for f in given if f not in UPLOAD_FIELDS] + uploads[1:]
         if others:
             raise Problem(400, f"'mix' names its styles itself; drop {others[0]!r} (or put it "
                           "into the mix)", kind="conflicting-fields", field=others[0])
         if ("input" in mix) != bool(uploads):
-            raise Problem(400, 'the mix key "input" and an uploaded video or style_bvh go '
-                          "together: give both or neither", kind="conflicting-fields",
+            raise Problem(400, 'the mix key "input" and an uploaded video, keypoints or '
+                          "style_bvh go together: give both or neither", kind="conflicting-fields",
                           field="mix")
         for key in mix:
             if key != "input" and key not in engine.styles and (
@@ -144,7 +155,7 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
                               "(GET /styles) nor a stored style code id", kind="unknown-id",
                               field="mix")
     elif len(given) != 1:
-        raise Problem(400, "give exactly one style: a 'video', a 'style_bvh', a "
+        raise Problem(400, "give exactly one style: a 'video', 'keypoints', a 'style_bvh', a "
                       "'style_code_id', a library 'style' or a 'mix'"
                       + (f" (got {', '.join(given)})" if given else ""),
                       kind="conflicting-fields" if given else "missing-field",
@@ -158,8 +169,16 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
 
     content = await read_bvh(form.bvh, "bvh") if form.bvh is not None else None
     style_bvh = await read_bvh(form.style_bvh, "style_bvh") if form.style_bvh else None
-    video = await save_video(form.video, "video", state.settings.tmp_dir) if form.video else None
-    source = StyleSource(video=video, style_bvh=style_bvh, code_id=form.style_code_id or None,
+    tmp = state.settings.tmp_dir
+    video = await save_video(form.video, "video", tmp) if form.video else None
+    try:
+        keypoints = (await save_keypoints(form.keypoints, "keypoints", tmp)
+                     if form.keypoints else None)
+    except BaseException:
+        remove_upload(video)
+        raise
+    source = StyleSource(video=video, keypoints=keypoints, keypoints_fps=form.keypoints_fps,
+                         style_bvh=style_bvh, code_id=form.style_code_id or None,
                          style=form.style or None, mix=mix)
     return Prepared(content, form.motion_id or None, source, form.strength, form.foot_fix,
                     form.velocity_warp)
@@ -203,8 +222,8 @@ TRANSFER_HEADERS = {
                       "transfer;dur=350.7, write;dur=12.1, total;dur=1634.4"},
     "X-Style-Code-Id": {"description": "Id of the stored style code used (GET /style-code?id=)"
                         "; absent for a plain library style.", "schema": {"type": "string"}},
-    "X-Style-Source": {"description": "video, bvh, mix, library or the source of the stored "
-                       "code.", "schema": {"type": "string"}},
+    "X-Style-Source": {"description": "video, keypoints, bvh, mix, library or the source of "
+                       "the stored code.", "schema": {"type": "string"}},
     "Content-Disposition": {"schema": {"type": "string"},
                             "example": 'attachment; filename="stylized.bvh"'},
 }
