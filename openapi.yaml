@@ -1081,10 +1081,10 @@ components:
           - type: 'null'
           title: Mix
           description: 'Style: a JSON object of weights over library style names and stored style code
-            ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video`, `keypoints` or `style_bvh` upload,
-            the key "input" stands for that upload''s style.'
+            ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or `style_bvh` upload, the
+            key "input" stands for that upload''s style.'
           examples:
-          - '{"proud": 0.7, "tired": 0.3}'
+          - '{"proud": 0.7, "sad": 0.3}'
         strength:
           type: number
           maximum: 1.0
@@ -1175,10 +1175,10 @@ components:
           - type: 'null'
           title: Mix
           description: 'Style: a JSON object of weights over library style names and stored style code
-            ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video`, `keypoints` or `style_bvh` upload,
-            the key "input" stands for that upload''s style.'
+            ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or `style_bvh` upload, the
+            key "input" stands for that upload''s style.'
           examples:
-          - '{"proud": 0.7, "tired": 0.3}'
+          - '{"proud": 0.7, "sad": 0.3}'
         strength:
           type: number
           maximum: 1.0

@@ -66,9 +66,9 @@ def transfer_form(
     mix: Annotated[str | None, Form(
         max_length=2000,
         description='Style: a JSON object of weights over library style names and stored '
-        'style code ids, e.g. {"proud": 0.7, "tired": 0.3}. With a `video`, `keypoints` or '
+        'style code ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or '
         '`style_bvh` upload, the key "input" stands for that upload\'s style.',
-        examples=['{"proud": 0.7, "tired": 0.3}'])] = None,
+        examples=['{"proud": 0.7, "sad": 0.3}'])] = None,
     strength: Annotated[float, Form(
         ge=0.0, le=1.0,
         description="0 keeps the content's own style, 1 applies the full target style.")] = 1.0,
@@ -88,7 +88,7 @@ def parse_mix(text: str) -> dict[str, float]:
         mix = None
     if not isinstance(mix, dict) or not mix:
         raise Problem(422, 'mix must be a JSON object of weights, e.g. {"proud": 0.7, '
-                      '"tired": 0.3}', kind="invalid-field", field="mix")
+                      '"sad": 0.3}', kind="invalid-field", field="mix")
     if len(mix) > MAX_MIX:
         raise Problem(422, f"mix has {len(mix)} entries; at most {MAX_MIX}", kind="invalid-field",
                       field="mix")
