@@ -160,7 +160,7 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
                       + (f" (got {', '.join(given)})" if given else ""),
                       kind="conflicting-fields" if given else "missing-field",
                       field=given[1] if given else "video")
-    if form.style is not None and form.style not in engine.styles:
+    if form.style and form.style not in engine.styles:
         raise Problem(404, f"no library style {form.style!r}; the styles are: "
                       + ", ".join(engine.styles), kind="unknown-style", field="style")
     if form.style_code_id and state.store.get("style_code", form.style_code_id) is None:
