@@ -131,9 +131,9 @@ def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations:
     channels = data.shape[1]
     net = nn.Sequential(
         nn.Conv1d(channels, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(64, 128, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(128, 128, 3, padding=1), nn.LeakyReLU(0.2),
-        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(128, num_classes),
+        nn.Conv1d(64, 96, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(96, 96, 3, padding=1), nn.LeakyReLU(0.2),
+        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(96, num_classes),
     )
     opt = torch.optim.Adam(net.parameters(), lr=1e-3, weight_decay=1e-4)
     by_class = [np.flatnonzero(y == c) for c in range(num_classes)]
@@ -208,24 +208,24 @@ def library_codes(stylizer: Stylizer, w: Windows, styles) -> np.ndarray:
 
 def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepared=None,
              run_dir: Path | None = None, quick: bool = False, seed: int = 0,
-             skating_clips: list | None = None) -> dict:
+             skating_clips: list | None = None, threads: int = 2) -> dict:
     """Run items 1-5 and write out_dir/report.json and the figures; returns the report."""
     import torch
 
     from model.data import load
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(threads)
     started = time.time()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stylizer = Stylizer.load(model_dir)
+    stylizer = Stylizer.load(model_dir, threads=threads)
     prepared = prepared if prepared is not None else load(cache)
     _check_same_representation(stylizer, prepared)
     w = Windows(prepared, stylizer)
     styles, contents = list(prepared.styles), list(prepared.meta["contents"])
     rng = np.random.default_rng(seed)
-    n_pairs = 200 if quick else 3000
-    iters = 150 if quick else 2500
+    n_pairs = 64 if quick else 3000
+    iters = 40 if quick else 1500
     train_rows = np.flatnonzero(~w.test)
     test_rows = np.flatnonzero(w.test)
     cap = rng.permutation(train_rows)[: (4000 if quick else 60000)]
@@ -289,7 +289,8 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
                                           4 if quick else 24)
 
     # 5. Figures.
-    report["figures"] = figures(w, sample, z3, z2, styles, contents, out_dir, run_dir, rng)
+    methods = ("pca",) if quick else ("pca", "tsne")
+    report["figures"] = figures(w, sample, z3, z2, styles, contents, out_dir, run_dir, methods)
 
     report["summary"] = _summary(report)
     report["seconds"] = round(time.time() - started, 1)
@@ -398,7 +399,8 @@ def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
 # --- 5. figures -------------------------------------------------------------------------------
 
 
-def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir, rng) -> dict:
+def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
+            methods=("pca", "tsne")) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -431,7 +433,7 @@ def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir, 
     out["knn_content_accuracy_content_codes"] = knn(content_codes, w.content[rows])
     out["chance_style"] = float(1.0 / len(np.unique(labels)))
 
-    for method in ("pca", "tsne"):
+    for method in methods:
         both = embed(np.concatenate([z3, z2]), method)
         fig, ax = plt.subplots(figsize=(8, 7))
         for s in np.unique(labels):

@@ -136,17 +136,11 @@ class Stylizer:
             raise ModelInputError(f"canonical motion lacks a model joint: {exc}") from exc
 
     def model_rotations(self, canon: Motion) -> np.ndarray:
-        """(T, J, 4) local rotations of the model's joints from a canonical motion.
-
-        A model trained without the static `joint_Root` anchor has Hips as its root: the
-        anchor's rotation is folded into it.
-        """
-        idx = self._model_indices(canon.skeleton)
-        q = canon.rotations[:, idx].copy()
-        parent = canon.skeleton.parents[idx[0]]
-        if parent >= 0:
-            q[:, 0] = R.multiply(_global_rotation(canon, parent), q[:, 0])
-        return q
+        """(T, J, 4) local rotations of the network's joints from a canonical motion: the
+        21 body joints, the static `joint_Root` folded into Hips (rep.drop_static_root)."""
+        body = rep.drop_static_root(canon)
+        idx = self._model_indices(body.skeleton)
+        return body.rotations[:, idx]
 
     def content_input(self, canon: Motion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(network input (4J, T), facing yaw (T, 4), content features (T, 4J))."""
@@ -362,12 +356,14 @@ class Stylizer:
         return out, info
 
     def _canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:
-        """The canonical motion `canon` with the model joints' rotations replaced by q; root
-        path and every other channel stay the content's."""
+        """`canon` with the network joints' rotations replaced by q: the inverse of
+        model_rotations. Unlike rep.add_static_root it keeps the content's own skeleton and
+        animated translations (a Bandai content comes back bit for bit in its rig), and the
+        root path stays the content's, as the paper does."""
         idx = self._model_indices(canon.skeleton)
         out = canon.copy()
         parent = canon.skeleton.parents[idx[0]]
-        if parent >= 0:  # unfold the static anchor (see model_rotations)
+        if parent >= 0:  # undo the fold of joint_Root into Hips
             q = q.copy()
             q[:, 0] = R.multiply(R.inverse(_global_rotation(canon, parent)), q[:, 0])
         out.rotations[:, idx] = q

@@ -1,0 +1,125 @@
+"""stylize evaluate on a tiny cache of real Bandai clips with an untrained exported model:
+the report's structure and ranges, the figures, the pair sampling, and the cache check."""
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("sklearn")
+
+from model.data import CACHE_VERSION, iter_archive, load  # noqa: E402
+from model.evaluate import Windows, _accuracy, _pairs, evaluate  # noqa: E402
+from model.export import export_untrained  # noqa: E402
+from model.inference import Stylizer  # noqa: E402
+from model.library import build_library  # noqa: E402
+from motion import bvh  # noqa: E402
+from motion.paths import bandai_dir  # noqa: E402
+from motion.rigs import to_canonical  # noqa: E402
+
+# Three contents x three styles (12 clips: the walks have two takes, one held out).
+WANTED = ("walk_", "bow_", "run_")
+STYLES = ("normal", "angry", "proud")
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    """(model folder, cache path, motions by name): an untrained model whose statistics and
+    library come from the same small cache, as a trained model's do."""
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("eval")
+    motions = {}
+    for stem, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz"):
+        if data is None:
+            continue
+        content, style = stem.split("_")[1], stem.split("_")[2]
+        if f"{content}_" in WANTED and style in STYLES and len(motions) < 12:
+            motions[stem] = bvh.loads(data)
+    names = sorted(motions)
+    model = root / "model"
+    export_untrained(model, [to_canonical(motions[n]) for n in names])
+    stylizer = Stylizer.load(model)
+    feats, pos, clips, windows, is_test = [], [], [], [], []
+    start = 0
+    for i, name in enumerate(names):
+        _, _, f = stylizer.content_input(stylizer.canonical(motions[name]))
+        feats.append(f)
+        pos.append(stylizer.positions_3d(f))
+        _, content, style, take = name.split("_")
+        clips.append({"name": name, "dataset": "dataset-1", "content": content, "style": style,
+                      "style_original": style, "take": int(take), "frames": len(f)})
+        for s in range(0, len(f) - 32 + 1, 8):
+            windows.append((i, start + s))
+            is_test.append(take == "002")  # the second walk take of each style
+        start += len(f)
+    styles = sorted({c["style"] for c in clips})
+    contents = sorted({c["content"] for c in clips})
+    meta = {"version": CACHE_VERSION, "clips": clips, "styles": styles, "contents": contents,
+            "style_merge": {}, "joints": list(stylizer.joints), "window": 32, "step": 8,
+            "fps": 30}
+    with np.load(model / "stats.npz") as z:
+        stats = {k: z[k] for k in z.files}
+    skeleton = {"parents": stats.pop("parents"), "offsets": stats.pop("offsets")}
+    cache = root / "cache.npz"
+    np.savez(cache, meta=json.dumps(meta), features=np.concatenate(feats),
+             positions=np.concatenate(pos), clip_starts=np.cumsum([0] + [len(f) for f in feats]),
+             windows=np.array(windows), window_is_test=np.array(is_test),
+             style_index=np.array([styles.index(c["style"]) for c in clips]),
+             content_index=np.array([contents.index(c["content"]) for c in clips]), **skeleton,
+             **{f"stats_{k}": v for k, v in stats.items()})
+    build_library(model, cache)
+    return model, cache, motions
+
+
+def test_library_has_every_style_of_the_cache(world):
+    model, cache, _ = world
+    stylizer = Stylizer.load(model)
+    assert stylizer.styles == load(cache).styles
+    assert 0.3 < stylizer.velocity_2d_calibration < 1.0  # a 2D view loses speed, not all
+
+
+def test_pairs_are_cross_style_or_same_style_as_asked(world):
+    model, cache, _ = world
+    w = Windows(load(cache), Stylizer.load(model))
+    rng = np.random.default_rng(0)
+    c, s = _pairs(w, 200, rng, same_style=False)
+    assert w.test[c].all() and w.test[s].all()
+    assert (w.style[c] != w.style[s]).all()
+    c, s = _pairs(w, 200, rng, same_style=True)
+    assert (w.style[c] == w.style[s]).all()
+
+
+def test_accuracy_helper():
+    acc = _accuracy([0, 1, 1, 2], [0, 1, 2, 2])
+    assert acc["accuracy"] == 0.75 and acc["balanced_accuracy"] == pytest.approx(2.5 / 3)
+    assert acc["per_class"] == {0: 1.0, 1: 1.0, 2: 0.5}
+
+
+def test_evaluate_writes_the_report_and_figures(world, tmp_path):
+    model, cache, motions = world
+    skate = [(n, motions[n]) for n in sorted(motions)[:1]]
+    report = evaluate(model, cache, tmp_path, quick=True, skating_clips=skate, threads=1)
+    assert json.loads((tmp_path / "report.json").read_text())["summary"] == report["summary"]
+    values = report["summary"]["values"]
+    for key in ("style_classifier_real_test", "style_accuracy_3d", "style_accuracy_2d",
+                "retrieval_2d", "content_classifier_transfer"):
+        assert 0.0 <= values[key] <= 1.0, key
+    assert values["content_mpjpe_cm"] > 0 and np.isfinite(values["content_mpjpe_cm"])
+    fs = report["foot_skating"]
+    assert fs["input"] >= 0 and fs["output_with_cleanup"] >= 0
+    # The cleanup pins the feet the content planted: it never adds skating.
+    assert fs["output_with_cleanup"] <= fs["output_without_cleanup"] + 1e-6
+    for name in ("style_codes_pca.png", "content_codes_pca.png"):  # quick: PCA only
+        assert (tmp_path / name).stat().st_size > 1000
+    assert set(report["summary"]["met"]) == set(report["summary"]["targets"])
+
+
+def test_evaluate_refuses_a_cache_of_other_statistics(world, tmp_path):
+    model, cache, _ = world
+    z = dict(np.load(cache))
+    z["stats_content_mean"] = z["stats_content_mean"] + 1.0
+    other = tmp_path / "other.npz"
+    np.savez(other, **z)
+    with pytest.raises(ValueError, match="content_mean"):
+        evaluate(model, other, tmp_path / "out", quick=True, skating_clips=[], threads=1)
