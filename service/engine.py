@@ -8,6 +8,7 @@ validate the form and hand prepared inputs over to a worker.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from contextlib import contextmanager
@@ -91,6 +92,7 @@ class Engine:
         self.stylizer = stylizer
         self.keypoint_model = keypoint_model
         self.styles = list(stylizer.styles)
+        self._pose2d_fps = 40.0  # frames per second, a running estimate for job progress
 
     def model_info(self) -> dict:
         description = getattr(self.stylizer, "description", None) or {}
@@ -124,12 +126,41 @@ class Engine:
     def track(self, video: Path, progress: Progress = _no_progress):
         import pose2d
 
+        ticker = self._pose2d_ticker(video, progress) if progress is not _no_progress else None
+        start = time.perf_counter()
         try:
-            return pose2d.track_video(
+            tracks = pose2d.track_video(
                 video, model=self.keypoint_model, max_seconds=self.settings.max_video_seconds
             )
         except InputError as exc:
             raise from_input_error(exc, "video") from None
+        finally:
+            if ticker:
+                ticker.set()
+        fps = len(tracks) / max(time.perf_counter() - start, 1e-6)
+        self._pose2d_fps = 0.7 * self._pose2d_fps + 0.3 * fps
+        return tracks
+
+    def _pose2d_ticker(self, video: Path, progress: Progress) -> threading.Event:
+        """Job progress through pose estimation, the long stage, estimated from the frame
+        count and the frame rate recent videos were tracked at (pose2d reports none)."""
+        from pose2d.video import probe
+
+        done = threading.Event()
+        try:
+            frames = probe(video, max_seconds=self.settings.max_video_seconds).frame_count
+        except InputError:
+            return done  # track_video will say what is wrong
+        expected = frames / self._pose2d_fps
+        start = time.perf_counter()
+
+        def tick() -> None:
+            while not done.wait(0.2):
+                share = min(0.95, (time.perf_counter() - start) / max(expected, 1e-3))
+                progress("pose2d", 0.05 + 0.55 * share)
+
+        threading.Thread(target=tick, daemon=True, name="stylize-progress").start()
+        return done
 
     def read_keypoints(self, path: Path, fps: float):
         import pose2d

@@ -463,6 +463,44 @@ def test_jobs_run_and_report(client, xia_bytes, library_style):
     assert_bvh_like(result.text, xia_bytes)
 
 
+def test_job_progress_moves_through_pose_estimation(client, xia_bytes, video_bytes):
+    r = client.post("/jobs/transfer", files={"bvh": ("walk.bvh", xia_bytes),
+                                             "video": ("clip.mp4", video_bytes)})
+    assert r.status_code == 202, r.text
+    seen = []
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        job = client.get(f"/jobs/{r.json()['id']}").json()
+        seen.append((job["stage"], job["progress"]))
+        if job["state"] in ("done", "failed"):
+            break
+        time.sleep(0.05)
+    assert job["state"] == "done", job
+    progress = [p for _, p in seen]
+    assert progress == sorted(progress) and progress[-1] == 1.0
+    assert any(stage == "pose2d" and 0.05 < p < 0.6 for stage, p in seen), seen
+
+
+def test_job_results_expire(tmp_path):
+    from service.jobs import JobManager, WorkerPool
+    from service.storage import open_store
+
+    store, pool = open_store(tmp_path), WorkerPool(1, 1)
+    try:
+        jobs = JobManager(pool, store, ttl_seconds=0.2)
+        job = jobs.submit(lambda progress: (b"HIERARCHY", {}))
+        deadline = time.time() + 10
+        while jobs.get(job.id).state != "done" and time.time() < deadline:
+            time.sleep(0.01)
+        assert store.get("result", job.id) is not None
+        time.sleep(0.3)
+        jobs.purge()
+        assert jobs.get(job.id) is None and store.get("result", job.id) is None
+    finally:
+        pool.shutdown()
+        store.close()
+
+
 def test_failed_job_reports_a_problem(client, xia_bytes, library_style):
     broken = bvh_with(xia_bytes, lambda rows: rows[:-3])  # passes the sniff, fails the parse
     r = client.post("/jobs/transfer", files={"bvh": ("walk.bvh", broken)},

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass
 from typing import Annotated
@@ -17,6 +18,7 @@ from service.problems import Problem, responses
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["transfer"])
+log = logging.getLogger("stylize.service")
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
 MAX_MIX = 8
@@ -260,6 +262,8 @@ async def transfer(
     finally:
         prepared.cleanup()
     state.metrics.observe_stages(timings.stages)
+    log.info("transfer: %s frames, style %s: %s", result.content_facts.get("frames"),
+             result.style.source, timings.header())
     return Response(result.bvh, media_type=BVH_MEDIA_TYPE,
                     headers=result_headers(result, timings.header()))
 
