@@ -24,7 +24,8 @@ class Settings(BaseSettings):
     model_dir: Path | None = None
     max_upload_bytes: int = Field(100 * 1024 * 1024, ge=1)
     max_video_seconds: float = Field(60.0, gt=0)
-    max_bvh_frames: int = Field(100_000, ge=1)
+    # 20k frames: 11 min at 30 fps, nearly 3 min at 120 fps (minutes of CPU per request).
+    max_bvh_frames: int = Field(20_000, ge=1)
     max_bvh_joints: int = Field(512, ge=1)
     # Comma-separated or a JSON list: STYLIZE_CORS_ORIGINS=https://a.example,https://b.example
     cors_origins: Annotated[list[str], NoDecode] = []
