@@ -126,6 +126,8 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security:
+      - APIKeyHeader: []
   /transfer:
     post:
       tags:

@@ -536,6 +536,7 @@ def test_api_key(strict, xia_bytes):
     assert anonymous.get("/healthz").status_code == 200
     assert anonymous.get("/readyz").status_code == 200
     assert_problem(anonymous.get("/motions"), 401)
+    assert_problem(anonymous.get("/styles"), 401)
     assert_problem(anonymous.get("/motions", headers={"X-API-Key": "wrong"}), 401)
     assert strict.get("/motions").status_code == 200
 

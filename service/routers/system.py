@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import platform
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 from fastapi.responses import JSONResponse, Response
 
 from service import __version__
-from service.dependencies import EngineDep, StateDep
+from service.dependencies import EngineDep, StateDep, require_api_key
 from service.metrics import CONTENT_TYPE
 from service.problems import Problem, responses
 
@@ -65,6 +65,7 @@ def metrics(state: StateDep) -> Response:
     responses={200: {"content": {"application/json": {"example": {
         "styles": [{"name": "angry"}, {"name": "happy"}, {"name": "proud"}]}}}},
         **responses(401, 503)},
+    dependencies=[Depends(require_api_key)],
 )
 def styles(engine: EngineDep) -> JSONResponse:
     return JSONResponse({"styles": [{"name": name} for name in engine.styles]})
