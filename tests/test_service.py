@@ -225,6 +225,12 @@ def bad_requests(xia: bytes, video: bytes, black: bytes, style: str):
         ("plain text body", {"content": b"bvh=1", "headers": {"Content-Type": "text/plain"}},
          415, None),
         ("urlencoded, no content", {"data": {"style": style}}, 400, "bvh"),
+        ("malformed multipart", {"content": b"garbage", "headers": {
+            "Content-Type": "multipart/form-data; boundary=x"}}, 400, None),
+        ("multipart without boundary", {"content": b"x", "headers": {
+            "Content-Type": "multipart/form-data"}}, 400, None),
+        ("strength not finite", {"files": bvh_file, "data": {**lib, "strength": "nan"}}, 422,
+         "strength"),
         ("no content", {"files": {"video": ("v.mp4", video)}}, 400, "bvh"),
         ("bvh and motion_id", {"files": bvh_file, "data": {**lib, "motion_id": "abc"}}, 400,
          "bvh"),
