@@ -38,6 +38,7 @@ NETWORKS = {
     "decoder": "decoder.onnx",
 }
 LIBRARY_FILE = "styles.json"
+TRACKS_CLIP_STD = 3.0  # see style_code_from_tracks
 # Below half a second at 30 fps the strided encoders see too little to say anything.
 MIN_FRAMES = 16
 # The warp factor is clamped: a near-static style clip (V_sty ~ 0) would otherwise freeze the
@@ -159,9 +160,11 @@ class Stylizer:
         return rep.normalise(positions.reshape(len(positions), -1), self.stats["pos3d_mean"],
                              self.stats["pos3d_std"])
 
-    def style_input_2d(self, positions2d: np.ndarray) -> np.ndarray:
-        return rep.normalise(positions2d.reshape(len(positions2d), -1), self.stats["pos2d_mean"],
-                             self.stats["pos2d_std"])
+    def style_input_2d(self, positions2d: np.ndarray, clip: float | None = None) -> np.ndarray:
+        """Normalised 2D style input; `clip` bounds each channel to +-clip training stds."""
+        x = rep.normalise(positions2d.reshape(len(positions2d), -1), self.stats["pos2d_mean"],
+                          self.stats["pos2d_std"])
+        return x if clip is None else np.clip(x, -clip, clip)
 
     # --- style codes --------------------------------------------------------------------
 
@@ -178,7 +181,10 @@ class Stylizer:
     def style_code_from_tracks(self, tracks) -> np.ndarray:
         """E_S^2D of pose2d tracks (a Tracks object, any source): (144,) float32."""
         positions2d = self.tracks_positions(tracks)
-        x = _even(self.style_input_2d(positions2d))
+        # Detected keypoints can stray far outside anything the encoder saw in training (a
+        # misplaced hip, a wrist swap); bounding each channel keeps one joint from
+        # dominating the code.
+        x = _even(self.style_input_2d(positions2d, clip=TRACKS_CLIP_STD))
         return self.run("style_encoder_2d", positions2d=x[None])[0]
 
     def tracks_positions(self, tracks) -> np.ndarray:
@@ -201,8 +207,27 @@ class Stylizer:
                 f"needs at least {MIN_FRAMES}"
             )
         pixels = _fill_gaps(pixels, confidence > 0, self.style2d_joints)
-        return rep.style_2d_from_tracks(pixels, self.style2d_joints,
-                                        float(self.stats["pos2d_scale_reference"]))
+        xy = rep.style_2d_from_tracks(pixels, self.style2d_joints,
+                                      float(self.stats["pos2d_scale_reference"]))
+        return self._reroot_at_thighs(xy)
+
+    def _reroot_at_thighs(self, xy: np.ndarray) -> np.ndarray:
+        """Root 2D positions where the training's root was, measured from the thighs.
+
+        In training the root is the rig's Hips joint, which sits a fixed ~2 cm above the
+        midpoint of the two thigh joints, so the thighs' height below the root barely varies
+        (std ~0.4 cm) and normalisation makes those channels very sensitive. A detector's
+        hip centre is that midpoint: rooted there, every 2D code lands far from its 3D code
+        (distance ~22 against ~5.5 between clips' codes, on rendered tracks of held-out
+        clips). So: root = thigh midpoint + the training's mean Hips-from-midpoint offset.
+        """
+        names = list(self.style2d_joints)
+        left, right = names.index("UpperLeg_L"), names.index("UpperLeg_R")
+        mean = np.asarray(self.stats["pos2d_mean"]).reshape(-1, 2)
+        hips = 0.5 * (xy[:, left] + xy[:, right]) - 0.5 * (mean[left] + mean[right])
+        out = xy - hips[:, None]
+        out[:, names.index("Hips")] = 0.0
+        return out.astype(np.float32)
 
     # --- velocity factors (paper eq. 2) -------------------------------------------------
 
