@@ -54,7 +54,7 @@ class Config:
     scale_range: tuple[float, float] = (0.8, 1.2)
 
     # Optimisation. The paper trains 300k iterations at lr 1e-4; on this 2-core CPU we get
-    # about 12k in two hours, and at 1e-4 the generator was still no better than the mean
+    # about 12-18k in two hours, and at 1e-4 the generator was still no better than the mean
     # pose after 250 iterations (5x the rate learnt visibly faster, see model/README.md).
     # So: 5x the paper's rate, decayed linearly to lr_final_fraction over the second half.
     lr: float = 5e-4
@@ -63,7 +63,7 @@ class Config:
     lr_final_fraction: float = 0.1
     weight_decay: float = 1e-4
     batch_size: int = 32
-    iterations: int = 12000
+    iterations: int = 18000
     seed: int = 0
     # One thread: on this shared 2-core machine two torch threads ran 2-6x slower per
     # iteration than one whenever another process was busy (OpenMP threads wait on each other).
