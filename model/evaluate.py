@@ -74,15 +74,32 @@ class Windows:
         x = (positions.reshape(n, t, -1) - st["pos3d_mean"]) / st["pos3d_std"]
         return x.transpose(0, 2, 1)
 
-    def pos2d_input(self, positions, rng) -> np.ndarray:
-        """Weak-perspective projections of the 2D joints at the training's random yaw/scale."""
+    def pos2d_input(self, positions, rng, tracks_format: bool = False) -> np.ndarray:
+        """Weak-perspective projections of the 2D joints at the training's random yaw/scale.
+
+        tracks_format: root them at the thigh midpoint, as a detector's hip centre is, and
+        prepare them as inference prepares tracks (re-rooting, +-3 std clipping)."""
+        from model.inference import TRACKS_CLIP_STD
+
         st = self.s.stats
         p = positions[:, :, self.s.joints2d]
         yaw = rng.uniform(-np.pi / 2, np.pi / 2, size=len(p))
         scale = rng.uniform(0.8, 1.2, size=len(p))
         proj = np.stack([rep.project_2d(x, a, b) for x, a, b in zip(p, yaw, scale, strict=True)])
+        if tracks_format:
+            names = list(self.s.style2d_joints)
+            thighs = proj[:, :, [names.index("UpperLeg_L"), names.index("UpperLeg_R")]]
+            proj = proj - thighs.mean(axis=2, keepdims=True)
+            proj = np.stack([self.s.reroot_at_thighs(q) for q in proj])
         n, t = proj.shape[:2]
-        return ((proj.reshape(n, t, -1) - st["pos2d_mean"]) / st["pos2d_std"]).transpose(0, 2, 1)
+        x = ((proj.reshape(n, t, -1) - st["pos2d_mean"]) / st["pos2d_std"]).transpose(0, 2, 1)
+        return np.clip(x, -TRACKS_CLIP_STD, TRACKS_CLIP_STD) if tracks_format else x
+
+
+def _say(started: float, what: str) -> None:
+    import sys
+
+    print(f"[evaluate {time.time() - started:6.0f} s] {what}", file=sys.stderr, flush=True)
 
 
 def _batched(fn, *arrays, batch=256):
@@ -95,8 +112,9 @@ def codes_3d(w: Windows, rows) -> np.ndarray:
                     w.positions(rows))
 
 
-def codes_2d(w: Windows, rows, rng) -> np.ndarray:
-    return _batched(lambda p: w.s.run("style_encoder_2d", positions2d=w.pos2d_input(p, rng)),
+def codes_2d(w: Windows, rows, rng, tracks_format: bool = False) -> np.ndarray:
+    return _batched(lambda p: w.s.run("style_encoder_2d",
+                                      positions2d=w.pos2d_input(p, rng, tracks_format)),
                     w.positions(rows))
 
 
@@ -130,17 +148,17 @@ def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations:
     labels = torch.from_numpy(y.astype(np.int64))
     channels = data.shape[1]
     net = nn.Sequential(
-        nn.Conv1d(channels, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(64, 96, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(96, 96, 3, padding=1), nn.LeakyReLU(0.2),
-        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(96, num_classes),
+        nn.Conv1d(channels, 48, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(48, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(64, 64, 3, padding=1), nn.LeakyReLU(0.2),
+        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(64, num_classes),
     )
     opt = torch.optim.Adam(net.parameters(), lr=1e-3, weight_decay=1e-4)
     by_class = [np.flatnonzero(y == c) for c in range(num_classes)]
     present = [c for c in range(num_classes) if len(by_class[c])]
     net.train()
     for _ in range(iterations):
-        cls = rng.choice(present, size=128)
+        cls = rng.choice(present, size=64)
         idx = np.array([rng.choice(by_class[c]) for c in cls])
         batch = data[idx] + 0.05 * torch.randn(len(idx), channels, t)  # mild noise: robustness
         loss = nn.functional.cross_entropy(net(batch), labels[idx])
@@ -225,7 +243,7 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     styles, contents = list(prepared.styles), list(prepared.meta["contents"])
     rng = np.random.default_rng(seed)
     n_pairs = 64 if quick else 3000
-    iters = 40 if quick else 1500
+    iters = 40 if quick else 1000
     train_rows = np.flatnonzero(~w.test)
     test_rows = np.flatnonzero(w.test)
     cap = rng.permutation(train_rows)[: (4000 if quick else 60000)]
@@ -236,6 +254,7 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
                     "seed": seed, "quick": quick}
 
     # 1. Style classifier and style accuracy of transfer outputs.
+    _say(started, "style classifier")
     style_clf = train_classifier(w.positions(cap), w.style[cap], len(styles), iters, seed)
     real = _accuracy(style_clf(w.positions(test_rows)), w.style[test_rows])
     c_rows, s_rows = _pairs(w, n_pairs, rng, same_style=False)
@@ -254,6 +273,7 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     }
 
     # 2. Content preservation.
+    _say(started, "content preservation")
     cs_rows, ss_rows = _pairs(w, n_pairs, rng, same_style=True)
     same = transfer_positions(w, cs_rows, codes_3d(w, ss_rows))
     recon = transfer_positions(w, cs_rows, codes_3d(w, cs_rows))
@@ -271,26 +291,36 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     }
 
     # 3. Joint embedding: 2D codes against per-style mean 3D codes.
+    _say(started, "joint embedding")
     lib = library_codes(stylizer, w, styles)
     sample = _per_style_sample(w, test_rows, 60 if quick else 400, rng)
     z2 = codes_2d(w, sample, rng)
     z3 = codes_3d(w, sample)
     nearest = lambda z: np.argmin(((z[:, None] - lib[None]) ** 2).sum(-1), axis=1)  # noqa: E731
+    z2t = codes_2d(w, sample, rng, tracks_format=True)
     report["joint_embedding"] = {
         "retrieval_2d": _named(_accuracy(nearest(z2), w.style[sample]), styles),
+        "retrieval_2d_tracks_format": _named(_accuracy(nearest(z2t), w.style[sample]), styles),
         "retrieval_3d": _named(_accuracy(nearest(z3), w.style[sample]), styles),
         "mean_distance_2d_to_3d_same_window": float(np.linalg.norm(z2 - z3, axis=1).mean()),
+        "mean_distance_2d_tracks_format_to_3d_same_window": float(
+            np.linalg.norm(z2t - z3, axis=1).mean()),
         "mean_distance_3d_to_random_other_window": float(
             np.linalg.norm(z3 - z3[rng.permutation(len(z3))], axis=1).mean()),
     }
 
     # 4. Foot skating with and without the cleanup.
+    _say(started, "foot skating")
     report["foot_skating"] = foot_skating(stylizer, prepared, rng, skating_clips,
                                           4 if quick else 24)
 
     # 5. Figures.
+    _say(started, "figures")
     methods = ("pca",) if quick else ("pca", "tsne")
-    report["figures"] = figures(w, sample, z3, z2, styles, contents, out_dir, run_dir, methods)
+    fig_rows = np.concatenate([rng.permutation(np.flatnonzero(w.style[sample] == s))[:150]
+                               for s in np.unique(w.style[sample])])
+    report["figures"] = figures(w, sample[fig_rows], z3[fig_rows], z2[fig_rows], styles,
+                                contents, out_dir, run_dir, methods)
 
     report["summary"] = _summary(report)
     report["seconds"] = round(time.time() - started, 1)
@@ -307,6 +337,8 @@ def _summary(r: dict) -> dict:
         "content_classifier_transfer": r["content_preservation"][
             "content_classifier_on_transfer_3d"]["accuracy"],
         "retrieval_2d": r["joint_embedding"]["retrieval_2d"]["accuracy"],
+        "retrieval_2d_tracks_format": r["joint_embedding"]["retrieval_2d_tracks_format"][
+            "accuracy"],
         "foot_skating_cm_s_raw": r["foot_skating"].get("output_without_cleanup"),
         "foot_skating_cm_s_cleaned": r["foot_skating"].get("output_with_cleanup"),
     }
@@ -419,6 +451,8 @@ def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
     def embed(x, method):
         if method == "pca":
             return PCA(2, random_state=0).fit_transform(x)
+        if x.shape[1] > 50:  # the usual PCA-50 before t-SNE: same picture, much faster
+            x = PCA(50, random_state=0).fit_transform(x)
         return TSNE(2, init="pca", perplexity=min(30, len(x) // 4), random_state=0).fit_transform(x)
 
     def knn(x, y):  # 5-NN, up to 5-fold: how much a code space clusters by label

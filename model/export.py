@@ -221,3 +221,93 @@ def export_untrained(out_dir: Path, clips: list, seed: int = 0) -> dict:
     (out_dir / "model.json").write_text(json.dumps(description, indent=1) + "\n")
     np.savez(out_dir / "stats.npz", parents=parents, offsets=offsets, **stats)
     return {"generator": gen, "dims": dims}
+
+
+def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None,
+               notes: str = "") -> str:
+    """MODEL_CARD.md text for an exported model folder: data and license, the training
+    config, the export check, and the evaluation report's numbers (as measured)."""
+    model_dir = Path(model_dir)
+    desc = json.loads((model_dir / "model.json").read_text())
+    cfg, export = desc.get("config", {}), desc.get("export", {})
+    lines = [
+        "# Model card: motion style transfer (Aberman et al. 2020), bundled default model",
+        "",
+        "## What it is",
+        "The four networks of *Unpaired Motion Style Transfer from Video to Animation* "
+        "(Aberman, Weng, Lischinski, Cohen-Or, Chen; ACM TOG 39(4), SIGGRAPH 2020), trained "
+        "by this project from scratch (no weights of the paper's authors exist here) and "
+        "exported to ONNX (opset "
+        f"{export.get('opset')}, dynamic batch and time axes): E_C (`content_encoder.onnx`), "
+        "E_S^3D (`style_encoder_3d.onnx`), E_S^2D (`style_encoder_2d.onnx`) and F with its "
+        "AdaIN MLP (`decoder.onnx`). `model.json` and `stats.npz` hold the configuration, joint "
+        "lists and normalisation statistics (see `model/CONTRACT.md`); `styles.json` is the "
+        "named style library (the mean E_S^3D code of each training style's training windows). "
+        "Inference: `model/inference.py` (numpy + onnxruntime).",
+        "",
+        "## Data and license",
+        "Trained on the **Bandai Namco Research Motion datasets 1 and 2** (Kobayashi et al. "
+        "2023, *Motion Capture Dataset for Practical Use of AI-based Motion Editing and "
+        "Stylization*, arXiv:2306.08861; github.com/BandaiNamcoResearchInc/"
+        "Bandai-Namco-Research-Motiondataset), used unchanged from "
+        "`../shared/data/bandai-namco/`. The data are licensed **CC BY-NC 4.0**; this model is "
+        "trained on them and is therefore for **non-commercial use only, with attribution** to "
+        "Bandai Namco Research Inc. (the same terms apply to outputs you redistribute).",
+        "",
+        f"- styles ({len(desc.get('styles', []))}, merged vocabulary, `model/data.py`): "
+        + ", ".join(desc.get("styles", [])),
+        f"- merged synonyms: {desc.get('style_merge', {})}",
+        f"- contents: {len(desc.get('contents', []))}; rig: the 21 body joints of the Bandai rig "
+        f"(root Hips), {desc.get('fps')} fps, windows of {desc.get('window')} frames, step "
+        f"{desc.get('step')}",
+        "- split: `model/split.json` (about 10% of the takes of every (style, content) pair held "
+        "out, fixed seed); every number below is on the held-out takes.",
+        "",
+        "## Training",
+        f"- checkpoint: iteration {export.get('iteration')} (`{export.get('checkpoint')}`)",
+        "- config (`model/config.py` defaults unless listed in the run's config.json): "
+        + ", ".join(f"{k}={cfg[k]}" for k in (
+            "batch_size", "iterations", "lr", "lr_dis", "weight_decay", "alpha_adv",
+            "alpha_reg", "alpha_joint", "alpha_trip", "triplet_margin", "num_projections",
+            "yaw_range_deg", "scale_range", "content_channels", "style_channels", "mlp_dims",
+            "seed", "device") if k in cfg),
+    ]
+    if run_log:
+        lines.append(f"- training log: {run_log}")
+    diffs = export.get("max_abs_diff_vs_torch", {})
+    if diffs:
+        lines += ["", "## Export check",
+                  "Largest |ONNX - torch| over random inputs of T = "
+                  f"{export.get('checked_lengths')}: "
+                  + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items())]
+    if report:
+        v = report["summary"]["values"]
+        met = report["summary"]["met"]
+        t = report["summary"]["targets"]
+        fmt = lambda x: "n/a" if x is None else f"{x:.3f}"  # noqa: E731
+        lines += [
+            "", "## Evaluation (`stylize evaluate`, held-out takes)", "",
+            "| measure | value | target |", "|---|---|---|",
+            f"| style classifier on real test windows (upper bound) | "
+            f"{fmt(v['style_classifier_real_test'])} | |",
+            f"| style accuracy of outputs, 3D style input | {fmt(v['style_accuracy_3d'])} | "
+            f">= {t['style_accuracy_3d']} ({'met' if met['style_accuracy_3d'] else 'not met'}) |",
+            f"| style accuracy of outputs, 2D projection (random yaw) | "
+            f"{fmt(v['style_accuracy_2d'])} | >= {t['style_accuracy_2d']} "
+            f"({'met' if met['style_accuracy_2d'] else 'not met'}) |",
+            f"| content MPJPE, style input of the content's own style (cm) | "
+            f"{fmt(v['content_mpjpe_cm'])} | <= {t['content_mpjpe_cm']} "
+            f"({'met' if met['content_mpjpe_cm'] else 'not met'}) |",
+            f"| content classifier on cross-style outputs | "
+            f"{fmt(v['content_classifier_transfer'])} | |",
+            f"| 2D-to-3D style retrieval, top-1 | {fmt(v['retrieval_2d'])} | >= "
+            f"{t['retrieval_2d']} ({'met' if met['retrieval_2d'] else 'not met'}) |",
+            f"| same, 2D in a detector's track format | {fmt(v.get('retrieval_2d_tracks_format'))}"
+            " | |",
+            f"| foot skating, outputs without / with cleanup (cm/s) | "
+            f"{fmt(v['foot_skating_cm_s_raw'])} / {fmt(v['foot_skating_cm_s_cleaned'])} | |",
+            "", "Full report: `eval/report.json`; figures in `eval/`.",
+        ]
+    if notes:
+        lines += ["", notes.strip()]
+    return "\n".join(lines) + "\n"

@@ -104,6 +104,15 @@ def cmd_evaluate(args) -> int:
                       Path(args.output), run_dir=Path(args.run_dir) if args.run_dir else None,
                       quick=args.quick)
     print(json.dumps(report["summary"], indent=1))
+    if args.model_card:
+        from model.export import model_card
+        from model.inference import BUNDLED_DIR
+
+        model_dir = Path(args.model) if args.model else BUNDLED_DIR
+        notes = Path(args.notes).read_text() if args.notes else ""
+        card = model_dir / "MODEL_CARD.md"
+        card.write_text(model_card(model_dir, report, notes=notes))
+        print(f"wrote {card}")
     return 0
 
 
@@ -151,4 +160,7 @@ def register(subparsers) -> None:
     ev.add_argument("--run-dir", dest="run_dir", help="training run folder (for loss curves)")
     ev.add_argument("-o", "--output", default="eval", help="report folder (default eval/)")
     ev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
+    ev.add_argument("--model-card", dest="model_card", action="store_true",
+                    help="also write MODEL_CARD.md into the model folder from the report")
+    ev.add_argument("--notes", help="text file appended to the model card (limits, caveats)")
     ev.set_defaults(func=cmd_evaluate)
