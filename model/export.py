@@ -135,6 +135,34 @@ def compare_with_torch(gen, dims: dict, model_dir: Path, lengths=CHECK_LENGTHS,
     return worst
 
 
+def tile(a: np.ndarray, t: int) -> np.ndarray:
+    """(C, T0) -> (C, t): cropped, or played back and forth (stays continuous) to length t."""
+    reps = -(-t // (2 * a.shape[1]))
+    return np.concatenate([a, a[:, ::-1]] * reps, axis=1)[:, :t]
+
+
+def real_inputs(model_dir: Path, lengths=CHECK_LENGTHS, seed: int = 0) -> dict:
+    """Normalised network inputs of real motions (the sample Xia clips, as inference builds
+    them from a model folder), tiled or cropped to `lengths`: for compare_with_torch."""
+    from model.inference import Stylizer
+    from motion import bvh
+    from motion.paths import samples_dir
+
+    stylizer = Stylizer.load(model_dir)
+    rng = np.random.default_rng(seed)
+    inputs = {"content": [], "positions3d": [], "positions2d": []}
+    for path in sorted((samples_dir() / "bvh").glob("xia_*.bvh")):
+        x, _, features = stylizer.content_input(stylizer.canonical(bvh.load(path)))
+        p3 = stylizer.positions_3d(features)
+        yaw = rng.uniform(-np.pi / 2, np.pi / 2)
+        p2 = np.stack([np.cos(yaw) * p3[..., 0] + np.sin(yaw) * p3[..., 2], p3[..., 1]], -1)
+        for t in lengths:
+            inputs["content"].append(tile(x, t))
+            inputs["positions3d"].append(tile(stylizer.style_input_3d(p3), t))
+            inputs["positions2d"].append(tile(stylizer.style_input_2d(p2[:, stylizer.joints2d]), t))
+    return inputs
+
+
 def export_model(checkpoint: Path, out_dir: Path, run_dir: Path | None = None,
                  tolerance: float = 1e-4) -> dict:
     """Export a training checkpoint (and its run's model.json + stats.npz) to out_dir.
@@ -157,9 +185,13 @@ def export_model(checkpoint: Path, out_dir: Path, run_dir: Path | None = None,
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".export-") as tmp:
         tmp = Path(tmp)
         export_generator(gen, dims, tmp)
+        (tmp / "stats.npz").write_bytes((run_dir / "stats.npz").read_bytes())
+        (tmp / "model.json").write_text((run_dir / "model.json").read_text())
         worst = compare_with_torch(gen, dims, tmp)
-        if max(worst.values()) > tolerance:
-            raise AssertionError(f"ONNX differs from torch by {worst} (> {tolerance})")
+        worst_real = compare_with_torch(gen, dims, tmp, lengths=(), inputs=real_inputs(tmp))
+        for w in (worst, worst_real):
+            if max(w.values()) > tolerance:
+                raise AssertionError(f"ONNX differs from torch by {w} (> {tolerance})")
         description = json.loads((run_dir / "model.json").read_text())
         record = {
             "opset": OPSET,
@@ -167,11 +199,12 @@ def export_model(checkpoint: Path, out_dir: Path, run_dir: Path | None = None,
             "checkpoint": checkpoint.name,
             "iteration": int(state.get("iteration", 0)),
             "max_abs_diff_vs_torch": worst,
+            "max_abs_diff_vs_torch_real_inputs": worst_real,
             "checked_lengths": list(CHECK_LENGTHS),
+            "real_inputs": "the samples' xia_*.bvh clips, tiled or cropped to the same lengths",
         }
         description["export"] = record
         (tmp / "model.json").write_text(json.dumps(description, indent=1) + "\n")
-        shutil.copyfile(run_dir / "stats.npz", tmp / "stats.npz")
         for f in [*FILES.values(), "model.json", "stats.npz"]:
             shutil.move(str(tmp / f), str(out_dir / f))
     return record

@@ -10,7 +10,15 @@ pytest.importorskip("onnx")
 ort = pytest.importorskip("onnxruntime")
 
 from model.data import iter_archive  # noqa: E402
-from model.export import FILES, OPSET, compare_with_torch, export_model, export_untrained  # noqa: E402
+from model.export import (  # noqa: E402
+    FILES,
+    OPSET,
+    compare_with_torch,
+    export_model,
+    export_untrained,
+    real_inputs,
+    tile,
+)
 from model.inference import Stylizer  # noqa: E402
 from motion import bvh  # noqa: E402
 from motion.paths import bandai_dir, samples_dir  # noqa: E402
@@ -73,26 +81,19 @@ def test_onnx_matches_torch_on_real_inputs(untrained, clips):
     """Real clips' network inputs (built by inference) cropped or tiled to 32..600 frames."""
     out, gen, dims = untrained
     stylizer = Stylizer.load(out)
-    inputs = {"content": [], "positions3d": [], "positions2d": []}
-    rng = np.random.default_rng(0)
-    for clip in clips:
+    inputs = real_inputs(out, lengths=LENGTHS)  # the three Xia samples
+    for clip in clips[3:]:  # and a Bandai walk, in its own rig
         x, _, features = stylizer.content_input(stylizer.canonical(clip))
         p3 = stylizer.positions_3d(features)
-        p2 = p3[:, stylizer.joints2d][..., [0, 1]]  # a front view
+        p2 = p3[:, stylizer.joints2d, :2]  # a front view
         for t in LENGTHS:
-            inputs["content"].append(_tile(x, t))
-            inputs["positions3d"].append(_tile(stylizer.style_input_3d(p3), t))
-            inputs["positions2d"].append(
-                _tile(stylizer.style_input_2d(p2 * rng.uniform(0.8, 1.2)), t))
+            inputs["content"].append(tile(x, t))
+            inputs["positions3d"].append(tile(stylizer.style_input_3d(p3), t))
+            inputs["positions2d"].append(tile(stylizer.style_input_2d(p2), t))
     assert {a.shape[1] for a in inputs["content"]} == set(LENGTHS)
+    assert len(inputs["content"]) == 4 * len(LENGTHS)
     worst = compare_with_torch(gen, dims, out, lengths=(), inputs=inputs)
     assert max(worst.values()) < 1e-4, worst
-
-
-def _tile(a, t):
-    """(C, T0) -> (C, t): cropped, or played back and forth (stays continuous) to length t."""
-    reps = -(-t // (2 * a.shape[1]))
-    return np.concatenate([a, a[:, ::-1]] * reps, axis=1)[:, :t]
 
 
 def test_export_model_from_a_checkpoint(tmp_path, untrained):
@@ -109,6 +110,7 @@ def test_export_model_from_a_checkpoint(tmp_path, untrained):
     record = export_model(run / "checkpoint.pt", tmp_path / "out")
     assert record["iteration"] == 7 and record["opset"] == OPSET
     assert max(record["max_abs_diff_vs_torch"].values()) < 1e-4
+    assert max(record["max_abs_diff_vs_torch_real_inputs"].values()) < 1e-4
     written = json.loads((tmp_path / "out" / "model.json").read_text())
     assert written["export"]["checkpoint"] == "checkpoint.pt"
     assert not list((tmp_path / "out").glob(".export-*")), "temporary folder left behind"
