@@ -133,9 +133,20 @@ def transfer_positions(w: Windows, content_rows, codes) -> np.ndarray:
 # --- classifiers ------------------------------------------------------------------------------
 
 
+def _classifier_net(channels: int, num_classes: int):
+    from torch import nn
+
+    return nn.Sequential(
+        nn.Conv1d(channels, 48, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(48, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
+        nn.Conv1d(64, 64, 3, padding=1), nn.LeakyReLU(0.2),
+        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(64, num_classes),
+    )
+
+
 def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations: int,
-                     seed: int = 0):
-    """A small conv net on (N, T, J, 3) positions, class-balanced sampling. Returns predict()."""
+                     seed: int = 0) -> dict:
+    """A small conv net on (N, T, J, 3) positions, class-balanced sampling: its state."""
     import torch
     from torch import nn
 
@@ -147,12 +158,7 @@ def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations:
     data = torch.from_numpy(((flat - mean) / std).transpose(0, 2, 1).copy())
     labels = torch.from_numpy(y.astype(np.int64))
     channels = data.shape[1]
-    net = nn.Sequential(
-        nn.Conv1d(channels, 48, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(48, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(64, 64, 3, padding=1), nn.LeakyReLU(0.2),
-        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(64, num_classes),
-    )
+    net = _classifier_net(channels, num_classes)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3, weight_decay=1e-4)
     by_class = [np.flatnonzero(y == c) for c in range(num_classes)]
     present = [c for c in range(num_classes) if len(by_class[c])]
@@ -165,7 +171,18 @@ def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations:
         opt.zero_grad()
         loss.backward()
         opt.step()
+    return {"mean": mean, "std": std, "channels": channels, "num_classes": num_classes,
+            "net": net.state_dict()}
+
+
+def classifier(state: dict):
+    """predict((N, T, J, 3) positions) -> (N,) labels, from a train_classifier state."""
+    import torch
+
+    net = _classifier_net(state["channels"], state["num_classes"])
+    net.load_state_dict(state["net"])
     net.eval()
+    mean, std = state["mean"], state["std"]
 
     def predict(positions: np.ndarray) -> np.ndarray:
         f = positions.reshape(len(positions), positions.shape[1], -1).astype(np.float32)
@@ -174,6 +191,21 @@ def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations:
             return torch.cat([net(z[i : i + 512]).argmax(1) for i in range(0, len(z), 512)]).numpy()
 
     return predict
+
+
+def cached_classifier(path: Path | None, key: str, x_rows, w, labels, num_classes: int,
+                      iterations: int, seed: int):
+    """The classifier for `key`, trained once and kept in `path` (it shares nothing with the
+    model, so every model evaluated on one cache is judged by the same classifier)."""
+    import torch
+
+    store = torch.load(path, weights_only=False) if path and Path(path).exists() else {}
+    if key not in store:
+        store[key] = train_classifier(w.positions(x_rows), labels[x_rows], num_classes,
+                                      iterations, seed)
+        if path:
+            torch.save(store, path)
+    return classifier(store[key])
 
 
 def _accuracy(pred, truth) -> dict:
@@ -226,7 +258,8 @@ def library_codes(stylizer: Stylizer, w: Windows, styles) -> np.ndarray:
 
 def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepared=None,
              run_dir: Path | None = None, quick: bool = False, seed: int = 0,
-             skating_clips: list | None = None, threads: int = 2) -> dict:
+             skating_clips: list | None = None, threads: int = 2,
+             classifier_cache: Path | None = None) -> dict:
     """Run items 1-5 and write out_dir/report.json and the figures; returns the report."""
     import torch
 
@@ -255,7 +288,9 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
 
     # 1. Style classifier and style accuracy of transfer outputs.
     _say(started, "style classifier")
-    style_clf = train_classifier(w.positions(cap), w.style[cap], len(styles), iters, seed)
+    ident = _cache_identity(prepared, iters, seed, len(cap))
+    style_clf = cached_classifier(classifier_cache, f"style-{ident}", cap, w, w.style,
+                                  len(styles), iters, seed)
     real = _accuracy(style_clf(w.positions(test_rows)), w.style[test_rows])
     c_rows, s_rows = _pairs(w, n_pairs, rng, same_style=False)
     out3d = transfer_positions(w, c_rows, codes_3d(w, s_rows))
@@ -279,7 +314,8 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     recon = transfer_positions(w, cs_rows, codes_3d(w, cs_rows))
     truth = w.positions(cs_rows)
     mpjpe = lambda a, b: float(np.linalg.norm(a - b, axis=-1).mean())  # noqa: E731
-    content_clf = train_classifier(w.positions(cap), w.content[cap], len(contents), iters, seed)
+    content_clf = cached_classifier(classifier_cache, f"content-{ident}", cap, w, w.content,
+                                    len(contents), iters, seed)
     report["content_preservation"] = {
         "mpjpe_cm_same_style_input": mpjpe(same, truth),
         "mpjpe_cm_reconstruction": mpjpe(recon, truth),
@@ -346,6 +382,17 @@ def _summary(r: dict) -> dict:
     for k, target in TARGETS.items():
         met[k] = values[k] <= target if k.endswith("_cm") else values[k] >= target
     return {"values": values, "targets": TARGETS, "met": met}
+
+
+def _cache_identity(prepared, iterations: int, seed: int, rows: int) -> str:
+    """Which data and settings a cached classifier was trained with."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for a in (prepared.windows, prepared.window_is_test, prepared.style_index,
+              prepared.content_index, prepared.stats["pos3d_mean"]):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return f"{h.hexdigest()[:16]}-{iterations}-{seed}-{rows}"
 
 
 def _per_style_sample(w: Windows, rows, per_style: int, rng) -> np.ndarray:

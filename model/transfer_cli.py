@@ -102,7 +102,8 @@ def cmd_evaluate(args) -> int:
 
     report = evaluate(Path(args.model) if args.model else None, Path(args.data),
                       Path(args.output), run_dir=Path(args.run_dir) if args.run_dir else None,
-                      quick=args.quick)
+                      quick=args.quick,
+                      classifier_cache=Path(args.classifiers) if args.classifiers else None)
     print(json.dumps(report["summary"], indent=1))
     if args.model_card:
         from model.export import model_card
@@ -160,6 +161,8 @@ def register(subparsers) -> None:
     ev.add_argument("--run-dir", dest="run_dir", help="training run folder (for loss curves)")
     ev.add_argument("-o", "--output", default="eval", help="report folder (default eval/)")
     ev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
+    ev.add_argument("--classifiers", help="file keeping the trained style/content classifiers "
+                    "between runs (they do not depend on the model)")
     ev.add_argument("--model-card", dest="model_card", action="store_true",
                     help="also write MODEL_CARD.md into the model folder from the report")
     ev.add_argument("--notes", help="text file appended to the model card (limits, caveats)")

@@ -123,3 +123,22 @@ def test_evaluate_refuses_a_cache_of_other_statistics(world, tmp_path):
     np.savez(other, **z)
     with pytest.raises(ValueError, match="content_mean"):
         evaluate(model, other, tmp_path / "out", quick=True, skating_clips=[], threads=1)
+
+
+def test_classifiers_are_trained_once_and_reused(world, tmp_path):
+    model, cache, _ = world
+    store = tmp_path / "classifiers.pt"
+    evaluate(model, cache, tmp_path / "a", quick=True, skating_clips=[], threads=1,
+             classifier_cache=store)
+    saved = torch.load(store, weights_only=False)
+    assert sorted(k.split("-")[0] for k in saved) == ["content", "style"]
+    # Zero the stored style classifier: if it is reused, it now calls every window class 0.
+    key = next(k for k in saved if k.startswith("style"))
+    saved[key]["net"] = {k: torch.zeros_like(v) for k, v in saved[key]["net"].items()}
+    torch.save(saved, store)
+    again = evaluate(model, cache, tmp_path / "b", quick=True, skating_clips=[], threads=1,
+                     classifier_cache=store)
+    w = Windows(load(cache), Stylizer.load(model))
+    share_of_class_0 = float(np.mean(w.style[w.test] == 0))
+    real = again["style_accuracy"]["classifier_on_real_test"]["accuracy"]
+    assert real == pytest.approx(share_of_class_0)
