@@ -316,6 +316,12 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     mpjpe = lambda a, b: float(np.linalg.norm(a - b, axis=-1).mean())  # noqa: E731
     content_clf = cached_classifier(classifier_cache, f"content-{ident}", cap, w, w.content,
                                     len(contents), iters, seed)
+    content_pred = content_clf(out3d)
+    train_clips = np.unique(w.clip[train_rows])
+    pairs = set(zip(prepared.content_index[train_clips].tolist(),
+                    prepared.style_index[train_clips].tolist(), strict=True))
+    seen = np.array([(int(c), int(t)) in pairs
+                     for c, t in zip(w.content[c_rows], target, strict=True)])
     report["content_preservation"] = {
         "mpjpe_cm_same_style_input": mpjpe(same, truth),
         "mpjpe_cm_reconstruction": mpjpe(recon, truth),
@@ -323,7 +329,13 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
         "content_classifier_on_real_test": _named(
             _accuracy(content_clf(w.positions(test_rows)), w.content[test_rows]), contents),
         "content_classifier_on_transfer_3d": _named(
-            _accuracy(content_clf(out3d), w.content[c_rows]), contents),
+            _accuracy(content_pred, w.content[c_rows]), contents),
+        # The classifier only knows each content in the styles it was captured in: restricted
+        # to outputs whose (content, target style) pair exists among the training clips.
+        "content_classifier_on_transfer_3d_seen_pairs": _named(
+            _accuracy(content_pred[seen], w.content[c_rows][seen]), contents) if seen.any()
+        else {"accuracy": None},
+        "seen_pairs_share": float(seen.mean()),
     }
 
     # 3. Joint embedding: 2D codes against per-style mean 3D codes.
@@ -372,6 +384,10 @@ def _summary(r: dict) -> dict:
         "content_mpjpe_cm": r["content_preservation"]["mpjpe_cm_same_style_input"],
         "content_classifier_transfer": r["content_preservation"][
             "content_classifier_on_transfer_3d"]["accuracy"],
+        "content_classifier_transfer_seen_pairs": r["content_preservation"][
+            "content_classifier_on_transfer_3d_seen_pairs"]["accuracy"],
+        "content_classifier_real_test": r["content_preservation"][
+            "content_classifier_on_real_test"]["accuracy"],
         "retrieval_2d": r["joint_embedding"]["retrieval_2d"]["accuracy"],
         "retrieval_2d_tracks_format": r["joint_embedding"]["retrieval_2d_tracks_format"][
             "accuracy"],

@@ -331,8 +331,12 @@ def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None
             f"| content MPJPE, style input of the content's own style (cm) | "
             f"{fmt(v['content_mpjpe_cm'])} | <= {t['content_mpjpe_cm']} "
             f"({'met' if met['content_mpjpe_cm'] else 'not met'}) |",
+            f"| content classifier on real test windows (upper bound) | "
+            f"{fmt(v.get('content_classifier_real_test'))} | |",
             f"| content classifier on cross-style outputs | "
             f"{fmt(v['content_classifier_transfer'])} | |",
+            f"| same, (content, target style) pairs present in training | "
+            f"{fmt(v.get('content_classifier_transfer_seen_pairs'))} | |",
             f"| 2D-to-3D style retrieval, top-1 | {fmt(v['retrieval_2d'])} | >= "
             f"{t['retrieval_2d']} ({'met' if met['retrieval_2d'] else 'not met'}) |",
             f"| same, 2D in a detector's track format | {fmt(v.get('retrieval_2d_tracks_format'))}"
