@@ -209,9 +209,9 @@ class Stylizer:
         pixels = _fill_gaps(pixels, confidence > 0, self.style2d_joints)
         xy = rep.style_2d_from_tracks(pixels, self.style2d_joints,
                                       float(self.stats["pos2d_scale_reference"]))
-        return self._reroot_at_thighs(xy)
+        return self.reroot_at_thighs(xy)
 
-    def _reroot_at_thighs(self, xy: np.ndarray) -> np.ndarray:
+    def reroot_at_thighs(self, xy: np.ndarray) -> np.ndarray:
         """Root 2D positions where the training's root was, measured from the thighs.
 
         In training the root is the rig's Hips joint, which sits a fixed ~2 cm above the
