@@ -77,8 +77,9 @@ class Windows:
     def pos2d_input(self, positions, rng, tracks_format: bool = False) -> np.ndarray:
         """Weak-perspective projections of the 2D joints at the training's random yaw/scale.
 
-        tracks_format: root them at the thigh midpoint, as a detector's hip centre is, and
-        prepare them as inference prepares tracks (re-rooting, +-3 std clipping)."""
+        tracks_format: make the hips and neck the midpoints of the thighs and shoulders, as a
+        detector gives them, and prepare them as inference prepares tracks
+        (Stylizer.match_rig_joints, +-3 std clipping)."""
         from model.inference import TRACKS_CLIP_STD
 
         st = self.s.stats
@@ -89,8 +90,11 @@ class Windows:
         if tracks_format:
             names = list(self.s.style2d_joints)
             thighs = proj[:, :, [names.index("UpperLeg_L"), names.index("UpperLeg_R")]]
+            shoulders = proj[:, :, [names.index("UpperArm_L"), names.index("UpperArm_R")]]
+            proj = proj.copy()
+            proj[:, :, names.index("Neck")] = shoulders.mean(axis=2)
             proj = proj - thighs.mean(axis=2, keepdims=True)
-            proj = np.stack([self.s.reroot_at_thighs(q) for q in proj])
+            proj = np.stack([self.s.match_rig_joints(q) for q in proj])
         n, t = proj.shape[:2]
         x = ((proj.reshape(n, t, -1) - st["pos2d_mean"]) / st["pos2d_std"]).transpose(0, 2, 1)
         return np.clip(x, -TRACKS_CLIP_STD, TRACKS_CLIP_STD) if tracks_format else x

@@ -209,24 +209,34 @@ class Stylizer:
         pixels = _fill_gaps(pixels, confidence > 0, self.style2d_joints)
         xy = rep.style_2d_from_tracks(pixels, self.style2d_joints,
                                       float(self.stats["pos2d_scale_reference"]))
-        return self.reroot_at_thighs(xy)
+        return self.match_rig_joints(xy)
 
-    def reroot_at_thighs(self, xy: np.ndarray) -> np.ndarray:
-        """Root 2D positions where the training's root was, measured from the thighs.
+    def match_rig_joints(self, xy: np.ndarray) -> np.ndarray:
+        """Move the two 2D joints a detector cannot see where the training's rig had them.
 
-        In training the root is the rig's Hips joint, which sits a fixed ~2 cm above the
-        midpoint of the two thigh joints, so the thighs' height below the root barely varies
-        (std ~0.4 cm) and normalisation makes those channels very sensitive. A detector's
-        hip centre is that midpoint: rooted there, every 2D code lands far from its 3D code
-        (distance ~22 against ~5.5 between clips' codes, on rendered tracks of held-out
-        clips). So: root = thigh midpoint + the training's mean Hips-from-midpoint offset.
+        In training, the root is the rig's Hips joint, ~2 cm above the midpoint of the two
+        thigh joints, and the Neck joint sits above the midpoint of the shoulders. A detector
+        gives those midpoints instead (its hip centre; OpenPose's neck, or BlazePose's mean
+        shoulder). The encoder is very sensitive to both: the thighs' height below the root
+        varies by only ~0.4 cm in training, so normalisation turns a 2 cm shift into 5 std;
+        on rendered tracks of held-out clips, the midpoints alone put the 2D code farther
+        from its own 3D code than codes of different clips are from each other. So: root =
+        thigh midpoint + the training's mean (Hips - thigh midpoint), Neck = shoulder
+        midpoint + the training's mean (Neck - shoulder midpoint), both from `pos2d_mean`.
         """
         names = list(self.style2d_joints)
-        left, right = names.index("UpperLeg_L"), names.index("UpperLeg_R")
         mean = np.asarray(self.stats["pos2d_mean"]).reshape(-1, 2)
-        hips = 0.5 * (xy[:, left] + xy[:, right]) - 0.5 * (mean[left] + mean[right])
+
+        def midpoint(a, b, of):
+            return 0.5 * (of[:, names.index(a)] + of[:, names.index(b)])
+
+        hips = midpoint("UpperLeg_L", "UpperLeg_R", xy) - midpoint("UpperLeg_L", "UpperLeg_R",
+                                                                    mean[None])
         out = xy - hips[:, None]
         out[:, names.index("Hips")] = 0.0
+        neck = names.index("Neck")
+        out[:, neck] = midpoint("UpperArm_L", "UpperArm_R", out) + (
+            mean[neck] - midpoint("UpperArm_L", "UpperArm_R", mean[None]))
         return out.astype(np.float32)
 
     # --- velocity factors (paper eq. 2) -------------------------------------------------
