@@ -313,6 +313,10 @@ def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None
                   "Largest |ONNX - torch| over random inputs of T = "
                   f"{export.get('checked_lengths')}: "
                   + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items())]
+        real = export.get("max_abs_diff_vs_torch_real_inputs")
+        if real:
+            lines[-1] += (f"; on real inputs ({export.get('real_inputs')}): "
+                          + ", ".join(f"{k} {v:.1e}" for k, v in real.items()))
     if report:
         v = report["summary"]["values"]
         met = report["summary"]["met"]
