@@ -170,11 +170,18 @@ def _add_problem_schema(app: FastAPI) -> None:
 def _install_docs(app: FastAPI) -> None:
     from fastapi.openapi.docs import get_swagger_ui_html
 
-    # Relative URL, so the page also works behind a path prefix. Swagger UI's script comes
-    # from its CDN into the reader's browser; the schema itself is always /openapi.json.
+    # Relative URLs, so the page also works behind a path prefix; Swagger UI's files are
+    # vendored in static/swagger-ui, so the docs need no internet access.
+    assets = "static/swagger-ui/"
+
     @app.get("/docs", include_in_schema=False)
     def docs():
-        return get_swagger_ui_html(openapi_url="openapi.json", title=app.title)
+        return get_swagger_ui_html(
+            openapi_url="openapi.json", title=app.title,
+            swagger_js_url=assets + "swagger-ui-bundle.js",
+            swagger_css_url=assets + "swagger-ui.css",
+            swagger_favicon_url=assets + "favicon-32x32.png",
+        )
 
 
 def _install_static(app: FastAPI) -> None:

@@ -7,6 +7,7 @@ once by POST /style-code, once by POST /pose2d.
 
 import io
 import json
+import re
 import threading
 import time
 import zipfile
@@ -101,6 +102,11 @@ def test_health_ready_version_styles_metrics(client):
 def test_docs_page_and_unknown_paths(client):
     docs = client.get("/docs")
     assert docs.status_code == 200 and "swagger" in docs.text.lower()
+    # Everything the docs page loads comes from the service itself (no CDN).
+    assert "http://" not in docs.text and "https://" not in docs.text
+    for asset in re.findall(r'(?:src|href)="(static/swagger-ui/[^"]+)"', docs.text):
+        assert client.get("/" + asset).status_code == 200, asset
+    assert "static/swagger-ui/swagger-ui-bundle.js" in docs.text
     assert client.get("/openapi.json").json()["openapi"].startswith("3.")
     assert_problem(client.get("/no-such-thing"), 404)
     assert_problem(client.delete("/healthz"), 405)
