@@ -17,7 +17,7 @@ BANDAI = ("walk_normal_001", "run_normal_001", "bye_normal_001", "walk_old_001")
 def xia(name: str):
     path = samples_dir() / "bvh" / name
     if not path.exists():
-        pytest.skip(f"shared sample {path} not found")
+        pytest.fail(f"shared sample {path} not found: set STYLIZE_SHARED_DIR")
     return bvh.load(path)
 
 
@@ -41,5 +41,5 @@ def _bandai_texts() -> dict[str, bytes]:
 def bandai(clip: str):
     texts = _bandai_texts()
     if clip not in texts:
-        pytest.skip(f"Bandai clip {clip} not found under {bandai_dir()}")
+        pytest.fail(f"Bandai clip {clip} not found under {bandai_dir()}: set STYLIZE_SHARED_DIR")
     return bvh.loads(texts[clip])

@@ -5,9 +5,8 @@ import json
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch")
-pytest.importorskip("sklearn")
+import sklearn  # noqa: F401  (the evaluation needs it)
+import torch
 
 from model.data import CACHE_VERSION, iter_archive, load  # noqa: E402
 from model.evaluate import Windows, _accuracy, _pairs, evaluate  # noqa: E402

@@ -3,11 +3,10 @@
 import json
 
 import numpy as np
+import onnx  # noqa: F401  (torch.onnx.export needs it)
+import onnxruntime as ort
 import pytest
-
-torch = pytest.importorskip("torch")
-pytest.importorskip("onnx")
-ort = pytest.importorskip("onnxruntime")
+import torch
 
 from model.data import iter_archive  # noqa: E402
 from model.export import (  # noqa: E402
@@ -62,7 +61,6 @@ def test_export_writes_four_networks_with_dynamic_axes(untrained):
             assert not isinstance(node.shape[0], int), f"{name}.{node.name}: batch axis fixed"
             if len(node.shape) == 3:
                 assert not isinstance(node.shape[2], int), f"{name}.{node.name}: time axis fixed"
-    import onnx
 
     assert onnx.load(str(out / FILES["decoder"])).opset_import[0].version == OPSET
     inputs = ort.InferenceSession(str(out / FILES["decoder"])).get_inputs()

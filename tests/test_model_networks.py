@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch")
+import torch
 
 from model.config import Config  # noqa: E402
 from model.fk import ForwardKinematics  # noqa: E402

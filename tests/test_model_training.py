@@ -5,18 +5,12 @@ import json
 
 import numpy as np
 import pytest
-
-torch = pytest.importorskip("torch")
+import torch
 
 from model import representation as rep  # noqa: E402
 from model.config import Config  # noqa: E402
 from model.data import load, make_split, merged_style, parse_name, prepare  # noqa: E402
 from motion import rotations as R  # noqa: E402
-from motion.paths import bandai_dir  # noqa: E402
-
-pytestmark = pytest.mark.skipif(
-    not (bandai_dir() / "dataset-1.tar.xz").exists(), reason="Bandai Namco archives not present"
-)
 
 
 @pytest.fixture(scope="module")
