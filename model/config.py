@@ -34,6 +34,8 @@ class Config:
     # Decoder F: AdaIN res block(s), then x2 upsampling + conv (kernel 8) to rotations.
     decoder_resblocks: int = 1
     decoder_kernel: int = 8
+    # x2 upsampling in F: "linear" (default) or "nearest" (the authors' code; makes steps).
+    decoder_upsample: str = "linear"
     # Discriminator D (FUNIT-style): conv, 2 x (2 act-first res blocks + avg pool 3/2),
     # 2 more res blocks, conv to |S| outputs.
     disc_channels: tuple[int, ...] = (96, 144)
@@ -63,12 +65,16 @@ class Config:
     lr_final_fraction: float = 0.1
     weight_decay: float = 1e-4
     batch_size: int = 32
-    iterations: int = 18000
+    iterations: int = 32000
     seed: int = 0
     # One thread: on this shared 2-core machine two torch threads ran 2-6x slower per
     # iteration than one whenever another process was busy (OpenMP threads wait on each other).
     num_threads: int = 1
     device: str = "auto"  # auto: CUDA when present, else CPU
+    # Network arithmetic: "bf16" runs the convolutions and linears under bfloat16 autocast
+    # (2-3x faster on CPUs with AMX/AVX512-BF16 and on GPUs; weights, optimiser, FK and
+    # losses stay float32), "fp32" everything in float32. "auto": bf16 where supported.
+    precision: str = "auto"
     time_limit_minutes: float = 0.0  # > 0: stop (with a checkpoint) after this much wall time
 
     # Bookkeeping.

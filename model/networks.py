@@ -28,6 +28,9 @@ class InstanceNorm(nn.Module):
         self.eps = eps
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        # Statistics in float32 even under bfloat16 autocast: a variance in bf16 has only
+        # ~3 significant digits. The next conv casts back.
+        x = x.float()
         mean = x.mean(dim=2, keepdim=True)
         var = (x - mean).pow(2).mean(dim=2, keepdim=True)
         return (x - mean) / torch.sqrt(var + self.eps)
@@ -115,8 +118,11 @@ class MLP(nn.Module):
 class Decoder(nn.Module):
     """F: (content code (N, 144, T/2), style code (N, 144)) -> rotations (N, 4J, T).
 
-    AdaIN residual block(s) at 144 channels, then x2 nearest upsampling and a conv to the
-    rig's rotation channels. Includes the MLP that maps the style code to AdaIN parameters.
+    AdaIN residual block(s) at 144 channels, then x2 upsampling and a conv to the rig's
+    rotation channels. Includes the MLP that maps the style code to AdaIN parameters.
+    Upsampling is linear by default: nearest (the authors' choice) repeats every frame of the
+    half-rate code, and the conv after it does not fully hide those steps (stepwise,
+    jittery curves at 30 fps; model/README.md).
     """
 
     def __init__(self, out_channels: int, cfg):
@@ -125,7 +131,7 @@ class Decoder(nn.Module):
         blocks = [ResBlock(c, k, "adain", s) for _ in range(cfg.decoder_resblocks)]
         self.resblocks = nn.Sequential(*blocks)
         self.up = nn.Sequential(
-            nn.Upsample(scale_factor=2, mode="nearest"), conv(c, out_channels, k)
+            nn.Upsample(scale_factor=2, mode=cfg.decoder_upsample), conv(c, out_channels, k)
         )
         self.adains = [m for m in self.resblocks.modules() if isinstance(m, AdaIN)]
         self.mlp = MLP(sum(2 * m.channels for m in self.adains), cfg)

@@ -36,6 +36,20 @@ def pick_device(name: str) -> torch.device:
     return torch.device(name)
 
 
+def use_bf16(precision: str, device: torch.device) -> bool:
+    """Whether the networks run under bfloat16 autocast (Config.precision)."""
+    if precision not in ("auto", "bf16", "fp32"):
+        raise ValueError(f"precision must be auto, bf16 or fp32, got {precision!r}")
+    if precision == "fp32":
+        return False
+    if device.type == "cuda":
+        return precision == "bf16" or torch.cuda.is_bf16_supported()
+    supported = torch.backends.mkldnn.is_available() and torch.cpu._is_avx512_bf16_supported()
+    if precision == "bf16" and not supported:
+        raise ValueError("precision bf16: this CPU has no bfloat16 support; use fp32")
+    return supported
+
+
 def _adam_options(device: torch.device) -> dict:
     # The fused kernel makes Adam's step several times cheaper on CPU (it was ~15% of an
     # iteration); same update rule.
@@ -123,6 +137,7 @@ class Trainer:
         self.opt_dis = torch.optim.Adam(
             self.dis.parameters(), lr=cfg.lr_dis, weight_decay=cfg.weight_decay, **adam
         )
+        self.bf16 = use_bf16(cfg.precision, self.device)
         self.rng = np.random.default_rng(cfg.seed)
         self.torch_rng = torch.Generator(device="cpu").manual_seed(cfg.seed)
         self.iteration = 0
@@ -161,6 +176,11 @@ class Trainer:
         return 0.5 * (z3 + z2.mean(0)), z3, z2
 
     # --- one iteration ------------------------------------------------------------------
+    def autocast(self):
+        """bfloat16 autocast for the networks when Config.precision says so (see use_bf16);
+        everything computed outside it (FK, losses) stays float32."""
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
+
     def sample(self, b: int):
         """Content m (style s); another clip n of style s (m itself for a quarter of the
         batch: the plain reconstruction case of eq. 3); a style input x of style t != s."""
@@ -189,19 +209,24 @@ class Trainer:
         t = torch.as_tensor(t, device=dev)
 
         m = self.norm_content(f_m)
-        z, z3, z2 = self.encode_style(torch.cat([p_m, p_n, p_x]))
+        with self.autocast():
+            z, z3, z2 = self.encode_style(torch.cat([p_m, p_n, p_x]))
+            code = self.gen.content_encoder(m)
+            # Decode twice: with the same-style code (eq. 3) and with the target style's.
+            out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z[b:2 * b], z[2 * b:]]))
+        z, z3, z2, out = z.float(), z3.float(), z2.float(), out.float()
         z_m, z_n, z_x = z.split(b)
-        code = self.gen.content_encoder(m)
-        # Decode twice: with the same-style code (eq. 3) and with the target style's.
-        out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z_n, z_x]))
         out_pos = self.norm_pos3d(self.fk(self.rotations(out)))
         target_pos = self.norm_pos3d(p_m)
         fake = out_pos[b:]
 
-        # Discriminator update (eq. 4): real style inputs x of their style t, translations to t.
+        # Discriminator update (eq. 4): real style inputs x of their style t, translations to
+        # t; one forward over both halves (D has no batch statistics, so this is exact).
         real = self.norm_pos3d(p_x)
-        real_scores, real_feat = self.dis(real)
-        fake_scores, _ = self.dis(fake.detach())
+        with self.autocast():
+            scores, feats = self.dis(torch.cat([real, fake.detach()]))
+        real_scores, fake_scores = scores.float().split(b)
+        real_feat = feats[:b].float()
         loss_dis = L.discriminator_adversarial(real_scores, t, fake_scores, t)
         self.opt_dis.zero_grad(set_to_none=True)
         loss_dis.backward()
@@ -209,7 +234,9 @@ class Trainer:
 
         # Generator update (eq. 8).
         self.dis.requires_grad_(False)
-        fake_scores, fake_feat = self.dis(fake)
+        with self.autocast():
+            fake_scores, fake_feat = self.dis(fake)
+        fake_scores, fake_feat = fake_scores.float(), fake_feat.float()
         self.dis.requires_grad_(True)
         loss_con = L.content_consistency(out[:b], m, out_pos[:b], target_pos, cfg.position_weight)
         loss_adv = L.generator_adversarial(fake_scores, t)
