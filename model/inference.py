@@ -310,13 +310,15 @@ class Stylizer:
 
     def transfer(self, content: Motion, style_code: np.ndarray, *, strength: float = 1.0,
                  foot_fix: bool = True, velocity_warp: bool = True,
-                 style_velocity: float | None = None) -> tuple[Motion, dict]:
+                 style_velocity: float | None = None, residual: bool = False,
+                 stages: dict[str, Motion] | None = None) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
 
         velocity_warp needs `style_velocity` (V of the style input, from
         style_velocity_from_motion / _from_tracks / library_velocity); without it the warp is
-        skipped and info says so.
+        skipped and info says so. `stages`, when given, receives the motion after each stage
+        (for the per-stage quality table of model/README.md).
         """
         from motion.resample import resample
         from motion.rigs import CANONICAL_NAMES, retarget
@@ -346,15 +348,31 @@ class Stylizer:
 
         t = x.shape[1]
         content_code = self.run("content_encoder", content=_even(x)[None])
-        y = self.run("decoder", content_code=content_code, style_code=code[None])[0][:, :t]
-        out_features = rep.denormalise(y, self.stats["content_mean"], self.stats["content_std"])
-        out = self._canonical_motion(canon, rep.rotations_from_features(out_features, yaw))
+
+        def decode(z: np.ndarray) -> np.ndarray:  # (T, J, 4) rotations, root facing +Z
+            y = self.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
+            return rep.rotations_from_features(
+                rep.denormalise(y, self.stats["content_mean"], self.stats["content_std"]))
+
+        q = decode(code)
+        if residual:
+            # Apply to the content only what the style changes: the decoder's rotation from
+            # its reconstruction (the content's own code) to its translation. The decoder's
+            # reconstruction error (lost posture, jitter) cancels, and strength 0 gives the
+            # content back exactly.
+            q = R.multiply(R.multiply(q, R.inverse(decode(own_code))),
+                           rep.rotations_from_features(features))
+        q[:, 0] = R.multiply(yaw, q[:, 0])
+        out = self._canonical_motion(canon, q)
         lap("decode")
+        keep = stages.__setitem__ if stages is not None else lambda *_: None
+        keep("network", out)
 
         if foot_fix:
             out, fix_info = _fix_feet(canon, out)
             info["foot_fix"] = fix_info
             lap("foot_fix")
+            keep("foot_fix", out)
         else:
             info["foot_fix"] = "off"
 
@@ -370,6 +388,7 @@ class Stylizer:
             info.update(velocity_style=float(style_velocity), warp_factor=factor,
                         warp_factor_unclamped=float(raw))
             lap("velocity_warp")
+            keep("velocity_warp", out)
         else:
             info["warp_factor"] = 1.0
             info["velocity_warp"] = "off" if not velocity_warp else "skipped: no style velocity"
@@ -378,11 +397,13 @@ class Stylizer:
             out = retarget(out, content.skeleton)
         else:
             out = out.copy(skeleton=content.skeleton)
+        keep("retarget", out)
         out = resample(out, content.fps)
         if info["warp_factor"] == 1.0:
             out = _match_length(out, content.num_frames)
         out.frame_time = content.frame_time
         lap("to_content_rig")
+        keep("resample", out)
         timings["total"] = round(1000.0 * (time.perf_counter() - start), 2)
         info["frames_in"] = content.num_frames
         info["frames_out"] = out.num_frames

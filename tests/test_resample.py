@@ -77,3 +77,24 @@ def test_animated_translations_are_interpolated():
 def test_bad_fps(fps):
     with pytest.raises(InputError):
         resample(bvh.loads(TWO_JOINTS), fps)
+
+
+def test_upsampling_puts_no_kink_at_the_keys():
+    """30 fps keys of a smooth swing, upsampled to 120 fps: the angular acceleration at the
+    keys is no larger than between them (straight segments would put a spike at every key)."""
+    m = bvh.loads(TWO_JOINTS)
+    t = np.arange(31) / 30
+    angle = 0.8 * np.sin(2 * np.pi * 1.3 * t)
+    rotations = np.repeat(m.rotations[:1], len(t), axis=0)
+    rotations[:, 1] = R.from_axis_angle([0, 0, 1], angle)
+    keys = Motion(m.skeleton, rotations, np.repeat(m.root_translation[:1], len(t), 0), 1 / 30)
+    up = resample(keys, 120)
+    w, z = up.rotations[:, 1, 0], up.rotations[:, 1, 3]
+    theta = 2 * np.arctan2(z, w)
+    accel = np.abs(np.diff(theta, 2)) * 120**2
+    true = 0.8 * (2 * np.pi * 1.3) ** 2
+    # The spline's acceleration stays near the true curve's everywhere, keys included.
+    assert accel[8:-8].max() < 1.2 * true
+    # And it follows the curve itself closely.
+    expected = 0.8 * np.sin(2 * np.pi * 1.3 * np.arange(up.num_frames) / 120)
+    np.testing.assert_allclose(theta, expected, atol=2e-3)
