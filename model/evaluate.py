@@ -36,8 +36,15 @@ import numpy as np
 from model import representation as rep
 from model.inference import Stylizer
 
-TARGETS = {"style_accuracy_3d": 0.70, "style_accuracy_2d": 0.60, "retrieval_2d": 0.80,
-           "content_mpjpe_cm": 5.0}
+# Targets of issue 10, as (direction, value): "max" for figures that must stay at or below
+# the value, "min" for at or above; the added lean must reach the value for every leaning style.
+TARGETS = {
+    "style_accuracy_3d": ("min", 0.85), "style_accuracy_2d": ("min", 0.60),
+    "retrieval_2d": ("min", 0.80), "content_mpjpe_cm": ("max", 3.0),
+    "content_classifier_transfer": ("min", 0.60), "hf_ratio": ("max", 1.5),
+    "xia_strength_0_lean_change_deg": ("max", 6.0), "xia_strength_0_mpjpe_h": ("max", 0.04),
+    "upright_walk_added_lean_deg": ("min", 10.0),
+}
 
 
 # --- data -------------------------------------------------------------------------------------
@@ -122,16 +129,30 @@ def codes_2d(w: Windows, rows, rng, tracks_format: bool = False) -> np.ndarray:
                     w.positions(rows))
 
 
-def transfer_positions(w: Windows, content_rows, codes) -> np.ndarray:
-    """(N, T, J, 3) root-relative positions of F(E_C(content) | code), no warp, no cleanup."""
+def transfer_positions(w: Windows, content_rows, codes, residual: bool = False) -> np.ndarray:
+    """(N, T, J, 3) root-relative positions of F(E_C(content) | code), no warp, no cleanup.
+
+    residual: as Stylizer.transfer(residual=True), the content's rotations turned by what F
+    changes from its reconstruction (the content's own 3D code) to its output with `code`.
+    """
+    from motion import rotations as R
+
     st = w.s.stats
 
-    def run(x, c):
+    def rotations(x, c):  # (N, T, J, 4)
         y = w.s.run("decoder", content_code=w.s.run("content_encoder", content=x), style_code=c)
         f = y.transpose(0, 2, 1) * st["content_std"] + st["content_mean"]
-        return np.stack([w.s.positions_3d(fi) for fi in f])
+        return R.normalize(f.reshape(*f.shape[:2], -1, 4).astype(np.float64))
 
-    return _batched(run, w.content_input(content_rows), codes)
+    def run(x, c, own, content):
+        q = rotations(x, c)
+        if residual:
+            q_content = R.normalize(content.reshape(q.shape).astype(np.float64))
+            q = R.multiply(R.multiply(q, R.inverse(rotations(x, own))), q_content)
+        return np.stack([w.s.positions_3d(qi.reshape(len(qi), -1)) for qi in q])
+
+    own = codes_3d(w, content_rows) if residual else codes
+    return _batched(run, w.content_input(content_rows), codes, own, w.features(content_rows))
 
 
 # --- classifiers ------------------------------------------------------------------------------
@@ -342,6 +363,19 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
         "seen_pairs_share": float(seen.mean()),
     }
 
+    # The same two measures with the content residual (Stylizer.transfer(residual=True), the
+    # product's default): the network's change from its reconstruction, applied to the content.
+    _say(started, "content residual")
+    out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), residual=True)
+    same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), residual=True)
+    report["residual"] = {
+        "style_accuracy_transfer_3d": _named(_accuracy(style_clf(out3d_r), target), styles),
+        "mpjpe_cm_same_style_input": mpjpe(same_r, truth),
+        "mpjpe_cm_cross_style_3d": mpjpe(out3d_r, w.positions(c_rows)),
+        "content_classifier_on_transfer_3d": _named(
+            _accuracy(content_clf(out3d_r), w.content[c_rows]), contents),
+    }
+
     # 3. Joint embedding: 2D codes against per-style mean 3D codes.
     _say(started, "joint embedding")
     lib = library_codes(stylizer, w, styles)
@@ -374,6 +408,21 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     report["figures"] = figures(w, sample[fig_rows], z3[fig_rows], z2[fig_rows], styles,
                                 contents, out_dir, run_dir, methods)
 
+    # 6. What a user sees: whole clips through the whole transfer (model/user_view.py).
+    _say(started, "whole clips (what a user sees)")
+    from model.user_view import evaluate_user_view
+    from motion.bvh import load as load_bvh
+    from motion.paths import samples_dir
+
+    whole = held_out_clips(prepared, 2 if quick else 12)
+    whole += held_out_clips(prepared, 1 if quick else 4, upright_walks=True)
+    xia = [(f.stem, load_bvh(f)) for f in sorted((samples_dir() / "bvh").glob("xia_*.bvh"))]
+    report["user_view"] = evaluate_user_view(stylizer, whole, xia, out_dir,
+                                             styles_per_clip=1 if quick else 3, seed=seed)
+    report["user_view_network_alone"] = evaluate_user_view(
+        stylizer, whole, xia, out_dir / "network_alone", residual=False,
+        styles_per_clip=1 if quick else 3, seed=seed)
+
     report["summary"] = _summary(report)
     report["seconds"] = round(time.time() - started, 1)
     (out_dir / "report.json").write_text(json.dumps(report, indent=1) + "\n")
@@ -397,11 +446,32 @@ def _summary(r: dict) -> dict:
             "accuracy"],
         "foot_skating_cm_s_raw": r["foot_skating"].get("output_without_cleanup"),
         "foot_skating_cm_s_cleaned": r["foot_skating"].get("output_with_cleanup"),
+        "residual_style_accuracy_3d": r["residual"]["style_accuracy_transfer_3d"]["accuracy"],
+        "residual_content_mpjpe_cm": r["residual"]["mpjpe_cm_same_style_input"],
+        "residual_content_classifier_transfer": r["residual"][
+            "content_classifier_on_transfer_3d"]["accuracy"],
     }
+    for key, part in (("", "user_view"), ("network_alone_", "user_view_network_alone")):
+        view = r[part]
+        upright = view["upright_walks"] or {}
+        values.update({
+            f"{key}hf_ratio": view["held_out"]["hf_ratio"],
+            f"{key}accel_ratio": view["held_out"]["accel_ratio"],
+            f"{key}xia_hf_ratio": view["xia_samples"]["hf_ratio"],
+            f"{key}xia_strength_0_lean_change_deg": view["xia_samples"][
+                "strength_0_lean_change_deg"],
+            f"{key}xia_strength_0_mpjpe_h": view["xia_samples"]["strength_0_mpjpe_h"],
+            f"{key}upright_walk_added_lean_deg": {
+                s: v["added_lean_deg"]
+                for s, v in upright.get("lean_per_target_style", {}).items()},
+        })
     met = {}
-    for k, target in TARGETS.items():
-        met[k] = values[k] <= target if k.endswith("_cm") else values[k] >= target
-    return {"values": values, "targets": TARGETS, "met": met}
+    for k, (direction, target) in TARGETS.items():
+        value = values[k]
+        worst = (min(value.values(), default=None) if isinstance(value, dict) else value)
+        met[k] = None if worst is None else (
+            worst <= target if direction == "max" else worst >= target)
+    return {"values": values, "targets": {k: list(v) for k, v in TARGETS.items()}, "met": met}
 
 
 def _cache_identity(prepared, iterations: int, seed: int, rows: int) -> str:
@@ -435,15 +505,18 @@ def _check_same_representation(stylizer: Stylizer, prepared) -> None:
 # --- 4. foot skating --------------------------------------------------------------------------
 
 
-def held_out_clips(prepared, limit: int) -> list:
+def held_out_clips(prepared, limit: int, upright_walks: bool = False) -> list:
     """Whole held-out clips as Motions, read from the archives (dataset-1 first, then
-    dataset-2 until `limit`), alternating datasets so both are represented."""
+    dataset-2 until `limit`), alternating datasets so both are represented.
+    upright_walks: only the `walk*` takes of the `normal` style."""
     from model.data import ARCHIVES, iter_archive
     from motion.bvh import loads
     from motion.paths import bandai_dir
 
     flags = _clip_is_test(prepared)
-    test = {c["name"] for c, t in zip(prepared.meta["clips"], flags, strict=True) if t}
+    test = {c["name"] for c, t in zip(prepared.meta["clips"], flags, strict=True) if t
+            and (not upright_walks or (c["content"].startswith("walk")
+                                       and c["style"] == "normal"))}
     per_archive = max(1, limit // len(ARCHIVES))
     clips = []
     for archive in ARCHIVES:

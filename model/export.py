@@ -318,37 +318,61 @@ def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None
             lines[-1] += (f"; on real inputs ({export.get('real_inputs')}): "
                           + ", ".join(f"{k} {v:.1e}" for k, v in real.items()))
     if report:
-        v = report["summary"]["values"]
-        met = report["summary"]["met"]
-        t = report["summary"]["targets"]
-        fmt = lambda x: "n/a" if x is None else f"{x:.3f}"  # noqa: E731
-        lines += [
-            "", "## Evaluation (`stylize evaluate`, held-out takes)", "",
-            "| measure | value | target |", "|---|---|---|",
-            f"| style classifier on real test windows (upper bound) | "
-            f"{fmt(v['style_classifier_real_test'])} | |",
-            f"| style accuracy of outputs, 3D style input | {fmt(v['style_accuracy_3d'])} | "
-            f">= {t['style_accuracy_3d']} ({'met' if met['style_accuracy_3d'] else 'not met'}) |",
-            f"| style accuracy of outputs, 2D projection (random yaw) | "
-            f"{fmt(v['style_accuracy_2d'])} | >= {t['style_accuracy_2d']} "
-            f"({'met' if met['style_accuracy_2d'] else 'not met'}) |",
-            f"| content MPJPE, style input of the content's own style (cm) | "
-            f"{fmt(v['content_mpjpe_cm'])} | <= {t['content_mpjpe_cm']} "
-            f"({'met' if met['content_mpjpe_cm'] else 'not met'}) |",
-            f"| content classifier on real test windows (upper bound) | "
-            f"{fmt(v.get('content_classifier_real_test'))} | |",
-            f"| content classifier on cross-style outputs | "
-            f"{fmt(v['content_classifier_transfer'])} | |",
-            f"| same, (content, target style) pairs present in training | "
-            f"{fmt(v.get('content_classifier_transfer_seen_pairs'))} | |",
-            f"| 2D-to-3D style retrieval, top-1 | {fmt(v['retrieval_2d'])} | >= "
-            f"{t['retrieval_2d']} ({'met' if met['retrieval_2d'] else 'not met'}) |",
-            f"| same, 2D in a detector's track format | {fmt(v.get('retrieval_2d_tracks_format'))}"
-            " | |",
-            f"| foot skating, outputs without / with cleanup (cm/s) | "
-            f"{fmt(v['foot_skating_cm_s_raw'])} / {fmt(v['foot_skating_cm_s_cleaned'])} | |",
-            "", "Full report: `eval/report.json`; figures in `eval/`.",
-        ]
+        lines += ["", "## Evaluation (`stylize evaluate`, held-out takes)", "",
+                  *evaluation_table(report["summary"]),
+                  "", "Full report: `eval/report.json`; figures and filmstrips in `eval/`."]
     if notes:
         lines += ["", notes.strip()]
     return "\n".join(lines) + "\n"
+
+
+# (label, summary key): the model card's evaluation table, in reading order.
+CARD_ROWS = (
+    ("style classifier on real test windows (upper bound)", "style_classifier_real_test"),
+    ("style accuracy of outputs, 3D style input", "style_accuracy_3d"),
+    ("same, with the content residual (the service's default)", "residual_style_accuracy_3d"),
+    ("style accuracy of outputs, 2D projection (random yaw)", "style_accuracy_2d"),
+    ("content MPJPE, style input of the content's own style (cm)", "content_mpjpe_cm"),
+    ("same, with the content residual (cm)", "residual_content_mpjpe_cm"),
+    ("content classifier on real test windows (upper bound)", "content_classifier_real_test"),
+    ("content classifier on cross-style outputs", "content_classifier_transfer"),
+    ("same, with the content residual", "residual_content_classifier_transfer"),
+    ("same, (content, target style) pairs present in training",
+     "content_classifier_transfer_seen_pairs"),
+    ("2D-to-3D style retrieval, top-1", "retrieval_2d"),
+    ("same, 2D in a detector's track format", "retrieval_2d_tracks_format"),
+    ("foot skating without cleanup (cm/s)", "foot_skating_cm_s_raw"),
+    ("foot skating with cleanup (cm/s)", "foot_skating_cm_s_cleaned"),
+    ("whole clips: HF share of outputs / of real clips", "hf_ratio"),
+    ("same, network alone (no residual)", "network_alone_hf_ratio"),
+    ("whole clips: mean acceleration of outputs / of real clips", "accel_ratio"),
+    ("Xia samples: HF share of outputs / of inputs", "xia_hf_ratio"),
+    ("Xia samples, strength 0: lean change (deg)", "xia_strength_0_lean_change_deg"),
+    ("same, network alone (deg)", "network_alone_xia_strength_0_lean_change_deg"),
+    ("Xia samples, strength 0: MPJPE to the content (H)", "xia_strength_0_mpjpe_h"),
+    ("same, network alone (H)", "network_alone_xia_strength_0_mpjpe_h"),
+    ("upright held-out walks: lean added per style (deg)", "upright_walk_added_lean_deg"),
+    ("same, network alone (deg)", "network_alone_upright_walk_added_lean_deg"),
+)
+
+
+def evaluation_table(summary: dict) -> list[str]:
+    """Markdown rows of the evaluation summary, with each target and whether it is met."""
+
+    def fmt(x) -> str:
+        if x is None:
+            return "n/a"
+        if isinstance(x, dict):
+            return ", ".join(f"{k} {fmt(v)}" for k, v in x.items()) or "n/a"
+        return f"{x:.3f}"
+
+    values, targets, met = summary["values"], summary["targets"], summary["met"]
+    rows = ["| measure | value | target |", "|---|---|---|"]
+    for label, key in CARD_ROWS:
+        target = ""
+        if key in targets:
+            direction, limit = targets[key]
+            verdict = {True: "met", False: "not met", None: "n/a"}[met.get(key)]
+            target = f"{'<=' if direction == 'max' else '>='} {limit} ({verdict})"
+        rows.append(f"| {label} | {fmt(values.get(key))} | {target} |")
+    return rows

@@ -112,6 +112,16 @@ def test_evaluate_writes_the_report_and_figures(world, tmp_path):
     for name in ("style_codes_pca.png", "content_codes_pca.png"):  # quick: PCA only
         assert (tmp_path / name).stat().st_size > 1000
     assert set(report["summary"]["met"]) == set(report["summary"]["targets"])
+    # What a user sees: whole clips, filmstrips written, and the content residual gives the
+    # content back at strength 0 (up to the foot cleanup), where the network alone does not.
+    view = report["user_view"]
+    for name in view["filmstrips"]:
+        assert (tmp_path / name).stat().st_size > 5000
+    assert view["xia_samples"]["strength_0_lean_change_deg"] < 0.5
+    assert view["xia_samples"]["strength_0_mpjpe_h"] < 0.01
+    alone = report["user_view_network_alone"]["xia_samples"]
+    assert alone["strength_0_mpjpe_h"] > view["xia_samples"]["strength_0_mpjpe_h"]
+    assert view["xia_samples"]["hf_inputs"] < 0.05  # real mocap is smooth
 
 
 def test_evaluate_refuses_a_cache_of_other_statistics(world, tmp_path):

@@ -1,0 +1,166 @@
+"""What a user sees: whole clips through the whole transfer, judged as an animator would.
+
+Part 6 of `stylize evaluate`. Where items 1-5 look at 32-frame windows of the network alone,
+this runs `Stylizer.transfer` (resampling, retargeting, foot cleanup; no velocity warp, so
+durations match) on whole clips and reports, with the figures of motion.metrics (the same
+as ../shared/tools/motion_metrics.py):
+
+- smoothness: HF share and mean acceleration of outputs against the real clips they came
+  from (ratios: 1 means as smooth as real mocap);
+- posture: spine lean of outputs per target style, the lean a style adds to upright walks
+  (held-out `walk*_normal` takes), and what strength 0 keeps (lean change, MPJPE in H);
+- the same on the Xia samples in ../shared (a dataset and rig the model never saw);
+- filmstrips (content above, output below, side view, 8 frames) of a few pairs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from motion import metrics as M
+from motion.kinematics import forward_kinematics
+from motion.skeleton import Motion
+
+# Library styles that should bend an upright walk forward (paper fig. 1: old, sad, tired).
+LEANING_STYLES = ("elderly", "sad", "exhausted")
+FILMSTRIP_FRAMES = 8
+
+
+def transfer(stylizer, content: Motion, style: str, strength: float = 1.0,
+             residual: bool = True) -> Motion:
+    out, _ = stylizer.transfer(content, stylizer.library_code(style), strength=strength,
+                               velocity_warp=False, residual=residual)
+    return out
+
+
+def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, residual: bool) -> list[dict]:
+    """One row per (clip, target style) and one at strength 0 per clip."""
+    rows = []
+    for name, content in clips:
+        before = M.figures(content)
+        for style in [*styles, None]:
+            out = transfer(stylizer, content, style or styles[0],
+                           strength=0.0 if style is None else 1.0, residual=residual)
+            after = M.figures(out)
+            rows.append({
+                "clip": name, "style": style, "strength": 0.0 if style is None else 1.0,
+                "content": before.as_dict(), "output": after.as_dict(),
+                "added_lean_deg": after.lean_deg - before.lean_deg,
+                "mpjpe_h": M.mpjpe(content, out),
+            })
+    return rows
+
+
+def summarise(rows: list[dict]) -> dict:
+    styled = [r for r in rows if r["strength"] == 1.0]
+    kept = [r for r in rows if r["strength"] == 0.0]
+    mean = lambda xs: float(np.mean(xs)) if len(xs) else None  # noqa: E731
+    hf_in = mean([r["content"]["hf"] for r in styled])
+    acc_in = mean([r["content"]["accel"] for r in styled])
+    per_style = {}
+    for style in sorted({r["style"] for r in styled}):
+        sel = [r for r in styled if r["style"] == style]
+        per_style[style] = {"lean_deg": mean([r["output"]["lean_deg"] for r in sel]),
+                            "added_lean_deg": mean([r["added_lean_deg"] for r in sel])}
+    return {
+        "hf_outputs": mean([r["output"]["hf"] for r in styled]), "hf_inputs": hf_in,
+        "hf_ratio": mean([r["output"]["hf"] for r in styled]) / max(hf_in, 1e-12),
+        "accel_outputs": mean([r["output"]["accel"] for r in styled]), "accel_inputs": acc_in,
+        "accel_ratio": mean([r["output"]["accel"] for r in styled]) / max(acc_in, 1e-12),
+        "lean_per_target_style": per_style,
+        "strength_0_lean_change_deg": mean([abs(r["added_lean_deg"]) for r in kept]),
+        "strength_0_lean_change_deg_max": max((abs(r["added_lean_deg"]) for r in kept),
+                                              default=None),
+        "strength_0_mpjpe_h": mean([r["mpjpe_h"] for r in kept]),
+        "strength_0_mpjpe_h_max": max((r["mpjpe_h"] for r in kept), default=None),
+        "pairs": len(styled), "clips": len(kept),
+    }
+
+
+def evaluate_user_view(stylizer, held_out: list[tuple[str, Motion]],
+                       xia: list[tuple[str, Motion]], out_dir: Path, residual: bool = True,
+                       styles_per_clip: int = 3, seed: int = 0) -> dict:
+    """The report's part 6 (see the module docstring); filmstrips go to out_dir."""
+    rng = np.random.default_rng(seed)
+    library = list(stylizer.styles)
+    upright = [(n, m) for n, m in held_out if "walk" in n and n.split("_")[-2] == "normal"]
+    others = [(n, m) for n, m in held_out if all(n != u for u, _ in upright)]
+
+    def some_styles():
+        return list(rng.choice(library, size=min(styles_per_clip, len(library)), replace=False))
+
+    rows = []
+    for name, m in others:
+        rows += clip_rows(stylizer, [(name, m)], some_styles(), residual)
+    leaning = [s for s in LEANING_STYLES if s in library]
+    upright_rows = clip_rows(stylizer, upright, leaning, residual) if leaning else []
+    xia_rows = clip_rows(stylizer, xia, leaning or library[:3], residual)
+    report = {
+        "residual": residual,
+        "held_out": summarise(rows + upright_rows),
+        "upright_walks": summarise(upright_rows) if upright_rows else None,
+        "upright_walk_clips": [n for n, _ in upright],
+        "xia_samples": summarise(xia_rows),
+        "xia_rows": xia_rows,
+    }
+    strips = []
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    pairs = [(upright[0] if upright else held_out[0], leaning[0] if leaning else library[0])]
+    pairs += [(clip, "sad" if "sad" in library else library[0]) for clip in xia[:3]]
+    for (name, content), style in pairs:
+        path = out_dir / f"filmstrip_{name}_{style}.png"
+        filmstrip(content, transfer(stylizer, content, style, residual=residual), path,
+                  f"{name} -> {style}")
+        strips.append(path.name)
+    report["filmstrips"] = strips
+    return report
+
+
+# --- filmstrips -------------------------------------------------------------------------------
+
+
+def _side_view(motion: Motion) -> np.ndarray:
+    """(T, J, 2) positions seen from the character's right: (forward, up), facing +Z."""
+    positions, _ = forward_kinematics(motion)
+    loc = M.local_positions(positions, motion.skeleton.names, motion.fps, rate=motion.fps)
+    return loc[..., [2, 1]]
+
+
+def filmstrip(content: Motion, output: Motion, path: Path, title: str) -> None:
+    """PNG: FILMSTRIP_FRAMES frames of the content (top) and the output (bottom), side view,
+    same frames in time, root-relative, facing right."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    views = [_side_view(content), _side_view(output)]
+    n = min(len(v) for v in views)
+    frames = np.linspace(0, n - 1, FILMSTRIP_FRAMES).round().astype(int)
+    fig, axes = plt.subplots(2, FILMSTRIP_FRAMES, figsize=(2 * FILMSTRIP_FRAMES, 4.6))
+    for row, (view, motion, label) in enumerate(zip(views, (content, output),
+                                                    ("content", "output"), strict=True)):
+        parents = motion.skeleton.parents
+        lean = M.figures(motion).lean_deg
+        for col, f in enumerate(frames):
+            ax = axes[row, col]
+            for j, p in enumerate(parents):
+                if p >= 0:
+                    ax.plot(view[f, [p, j], 0], view[f, [p, j], 1], "-",
+                            color="tab:blue" if row == 0 else "tab:red", lw=2)
+            ax.set_xlim(-0.55, 0.55)
+            ax.set_ylim(-0.62, 0.48)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if col == 0:
+                ax.set_ylabel(f"{label}\nlean {lean:.0f} deg")
+            if row == 0:
+                ax.set_title(f"{f / motion.fps:.2f} s", fontsize=8)
+    fig.suptitle(f"{title} (side view, facing right)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
