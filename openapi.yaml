@@ -25,36 +25,44 @@ paths:
       tags:
       - system
       summary: 'Liveness: answers at once, even under load'
-      operationId: healthz_healthz_get
+      operationId: healthz
       responses:
         '200':
           description: Successful Response
           content:
             application/json:
               schema:
-                additionalProperties: true
-                type: object
-                title: Response Healthz Healthz Get
+                $ref: '#/components/schemas/Health'
               example:
                 status: ok
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /readyz:
     get:
       tags:
       - system
       summary: 'Readiness: 200 once the models are loaded, 503 before'
-      operationId: readyz_readyz_get
+      operationId: readyz
       responses:
         '200':
           description: Successful Response
           content:
             application/json:
               schema:
-                additionalProperties: true
-                type: object
-                title: Response Readyz Readyz Get
+                $ref: '#/components/schemas/Readiness'
               example:
                 status: ready
                 ready_seconds: 1.4
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -66,30 +74,38 @@ paths:
       tags:
       - system
       summary: Versions of the service, the models and the runtime
-      operationId: version_version_get
+      operationId: version
       responses:
         '200':
           description: Successful Response
           content:
             application/json:
               schema:
-                additionalProperties: true
-                type: object
-                title: Response Version Version Get
+                $ref: '#/components/schemas/Version'
               example:
                 service: 0.1.0
                 python: 3.11.7
                 onnxruntime: 1.20.0
                 model:
-                  styles: 15
+                  styles: 16
                   keypoints: blazepose_full
+                  format: stylize-model/1
+                  fps: 30
+                  iteration: 18000
+                  untrained: false
                 ready: true
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /metrics:
     get:
       tags:
       - system
       summary: Prometheus metrics
-      operationId: metrics_metrics_get
+      operationId: metrics
       responses:
         '200':
           description: Successful Response
@@ -97,18 +113,25 @@ paths:
             text/plain; version=0.0.4; charset=utf-8:
               schema:
                 type: string
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /styles:
     get:
       tags:
       - system
       summary: The library of styles the model was trained on
-      operationId: styles_styles_get
+      operationId: listStyles
       responses:
         '200':
           description: Successful Response
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/StyleList'
               example:
                 styles:
                 - name: angry
@@ -116,6 +139,12 @@ paths:
                 - name: proud
         '401':
           description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
           content:
             application/problem+json:
               schema:
@@ -133,12 +162,32 @@ paths:
       tags:
       - transfer
       summary: 'Stylize an animation: the content BVH performed in the style of a video'
-      operationId: transfer_transfer_post
+      operationId: transfer
       requestBody:
         content:
           multipart/form-data:
             schema:
-              $ref: '#/components/schemas/Body_transfer_transfer_post'
+              $ref: '#/components/schemas/Body_transfer'
+            examples:
+              video:
+                summary: A BVH in the style of a video
+                value:
+                  bvh: (walk.bvh)
+                  video: (clip.mp4)
+                  strength: 1.0
+              library:
+                summary: A stored motion in a library style, at 70 %
+                value:
+                  motion_id: 9f86d081884c7d659a2feaa0c55ad015
+                  style: proud
+                  strength: 0.7
+                  foot_fix: true
+                  velocity_warp: false
+              mix:
+                summary: Half a library style, half a stored style code
+                value:
+                  bvh: (walk.bvh)
+                  mix: '{"proud": 0.5, "5be2f0c1d3a4b5c6d7e8f90112233445": 0.5}'
       responses:
         '200':
           description: The stylized BVH, in the content's own rig and frame time.
@@ -205,6 +254,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -219,18 +274,39 @@ paths:
       - transfer
       - jobs
       summary: Start a transfer in the background (for long videos); poll GET /jobs/{id}
-      operationId: start_job_jobs_transfer_post
+      operationId: startTransferJob
       requestBody:
         content:
           multipart/form-data:
             schema:
-              $ref: '#/components/schemas/Body_start_job_jobs_transfer_post'
+              $ref: '#/components/schemas/Body_startTransferJob'
+            examples:
+              video:
+                summary: A BVH in the style of a video
+                value:
+                  bvh: (walk.bvh)
+                  video: (clip.mp4)
+                  strength: 1.0
+              library:
+                summary: A stored motion in a library style, at 70 %
+                value:
+                  motion_id: 9f86d081884c7d659a2feaa0c55ad015
+                  style: proud
+                  strength: 0.7
+                  foot_fix: true
+                  velocity_warp: false
+              mix:
+                summary: Half a library style, half a stored style code
+                value:
+                  bvh: (walk.bvh)
+                  mix: '{"proud": 0.5, "5be2f0c1d3a4b5c6d7e8f90112233445": 0.5}'
       responses:
         '202':
           description: Accepted; the job's state.
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/Job'
               example:
                 id: j3f1c2a9b8e7d6c5b4a39281
                 state: running
@@ -273,6 +349,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -287,7 +369,7 @@ paths:
       - transfer
       - jobs
       summary: A job's state, stage, progress 0..1, error and result link
-      operationId: get_job_jobs__job_id__get
+      operationId: getJob
       security:
       - APIKeyHeader: []
       parameters:
@@ -302,7 +384,8 @@ paths:
           description: The job.
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/Job'
               example:
                 id: j3f1c2a9b8e7d6c5b4a39281
                 state: running
@@ -321,6 +404,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '422':
           description: Unprocessable Content
           content:
@@ -333,7 +422,7 @@ paths:
       - transfer
       - jobs
       summary: A finished job's stylized BVH
-      operationId: get_job_result_jobs__job_id__result_get
+      operationId: getJobResult
       security:
       - APIKeyHeader: []
       parameters:
@@ -391,6 +480,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '422':
           description: Unprocessable Content
           content:
@@ -402,20 +497,35 @@ paths:
       tags:
       - style codes
       summary: Compute the style code of a video (or keypoints, or a style BVH) and store it
-      operationId: create_style_code_style_code_post
+      operationId: createStyleCode
       security:
       - APIKeyHeader: []
       requestBody:
         content:
           multipart/form-data:
             schema:
-              $ref: '#/components/schemas/Body_create_style_code_style_code_post'
+              $ref: '#/components/schemas/Body_createStyleCode'
+            examples:
+              video:
+                summary: From a video
+                value:
+                  video: (clip.mp4)
+              keypoints:
+                summary: From OpenPose keypoints at 25 fps
+                value:
+                  keypoints: (openpose.zip)
+                  keypoints_fps: 25
+              bvh:
+                summary: From a BVH performed in the style
+                value:
+                  style_bvh: (proud.bvh)
       responses:
         '201':
           description: The stored code.
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/StyleCode'
               example:
                 id: 5be2f0c1d3a4b5c6d7e8f90112233445
                 code:
@@ -468,6 +578,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -478,7 +594,7 @@ paths:
       tags:
       - style codes
       summary: A stored style code (?id=) or a library style's code (?style=)
-      operationId: get_style_code_style_code_get
+      operationId: getStyleCode
       security:
       - APIKeyHeader: []
       parameters:
@@ -509,7 +625,8 @@ paths:
           description: The code.
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/StyleCode'
               example:
                 id: 5be2f0c1d3a4b5c6d7e8f90112233445
                 code:
@@ -550,6 +667,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -566,7 +689,7 @@ paths:
       tags:
       - style codes
       summary: Delete a stored style code
-      operationId: delete_style_code_style_code_delete
+      operationId: deleteStyleCode
       security:
       - APIKeyHeader: []
       parameters:
@@ -606,12 +729,18 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /style-codes:
     get:
       tags:
       - style codes
       summary: The stored style codes, newest first (without the numbers)
-      operationId: list_style_codes_style_codes_get
+      operationId: listStyleCodes
       security:
       - APIKeyHeader: []
       parameters:
@@ -639,9 +768,7 @@ paths:
           content:
             application/json:
               schema:
-                type: object
-                additionalProperties: true
-                title: Response List Style Codes Style Codes Get
+                $ref: '#/components/schemas/StyleCodeList'
               example:
                 total: 1
                 style_codes:
@@ -667,25 +794,37 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /motions:
     post:
       tags:
       - motions
       summary: Store a content motion (BVH); answers its id and facts
-      operationId: create_motion_motions_post
+      operationId: uploadMotion
       security:
       - APIKeyHeader: []
       requestBody:
         content:
           multipart/form-data:
             schema:
-              $ref: '#/components/schemas/Body_create_motion_motions_post'
+              $ref: '#/components/schemas/Body_uploadMotion'
+            examples:
+              bvh:
+                summary: A BVH file
+                value:
+                  bvh: (walk.bvh)
       responses:
         '201':
           description: Stored (the same file again answers the same id).
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/Motion'
               example:
                 id: 9f86d081884c7d659a2feaa0c55ad015
                 name: walk.bvh
@@ -726,6 +865,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -736,7 +881,7 @@ paths:
       tags:
       - motions
       summary: The stored motions, newest first
-      operationId: list_motions_motions_get
+      operationId: listMotions
       security:
       - APIKeyHeader: []
       parameters:
@@ -764,9 +909,7 @@ paths:
           content:
             application/json:
               schema:
-                type: object
-                additionalProperties: true
-                title: Response List Motions Motions Get
+                $ref: '#/components/schemas/MotionList'
               example:
                 total: 1
                 motions:
@@ -791,12 +934,18 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
   /motions/{motion_id}:
     get:
       tags:
       - motions
       summary: A stored motion's BVH, as uploaded
-      operationId: get_motion_motions__motion_id__get
+      operationId: getMotion
       security:
       - APIKeyHeader: []
       parameters:
@@ -828,6 +977,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '422':
           description: Unprocessable Content
           content:
@@ -838,7 +993,7 @@ paths:
       tags:
       - motions
       summary: Delete a stored motion
-      operationId: delete_motion_motions__motion_id__delete
+      operationId: deleteMotion
       security:
       - APIKeyHeader: []
       parameters:
@@ -863,6 +1018,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '422':
           description: Unprocessable Content
           content:
@@ -874,18 +1035,24 @@ paths:
       tags:
       - pose2d
       summary: 2D keypoint tracks of the person in a video (the `stylize pose2d` JSON)
-      operationId: pose2d_pose2d_post
+      operationId: trackPose2d
       requestBody:
         content:
           multipart/form-data:
             schema:
-              $ref: '#/components/schemas/Body_pose2d_pose2d_post'
+              $ref: '#/components/schemas/Body_trackPose2d'
+            examples:
+              video:
+                summary: A video
+                value:
+                  video: (clip.mp4)
       responses:
         '200':
           description: One entry per decoded frame at the source frame rate, x and y in source pixels.
           content:
             application/json:
-              schema: {}
+              schema:
+                $ref: '#/components/schemas/Tracks'
               example:
                 fps: 23.976
                 width: 720
@@ -911,6 +1078,14 @@ paths:
                 person_found:
                 - true
                 - false
+                - '...'
+                interpolated:
+                - false
+                - false
+                - '...'
+                times:
+                - 0.0
+                - 0.041708
                 - '...'
         '400':
           description: Bad Request
@@ -942,6 +1117,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '500':
+          description: Internal Server Error
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '503':
           description: Service Unavailable
           content:
@@ -952,19 +1133,7 @@ paths:
       - APIKeyHeader: []
 components:
   schemas:
-    Body_create_motion_motions_post:
-      properties:
-        bvh:
-          anyOf:
-          - type: string
-            format: binary
-            contentMediaType: application/octet-stream
-          - type: 'null'
-          title: Bvh
-          description: The BVH file.
-      type: object
-      title: Body_create_motion_motions_post
-    Body_create_style_code_style_code_post:
+    Body_createStyleCode:
       properties:
         video:
           anyOf:
@@ -999,8 +1168,102 @@ components:
           description: Frame rate of `keypoints`.
           default: 30.0
       type: object
-      title: Body_create_style_code_style_code_post
-    Body_pose2d_pose2d_post:
+      title: Body_createStyleCode
+    Body_startTransferJob:
+      properties:
+        bvh:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Bvh
+          description: 'Content: the animation to stylize (BVH).'
+        motion_id:
+          anyOf:
+          - type: string
+            maxLength: 64
+          - type: 'null'
+          title: Motion Id
+          description: 'Content: a stored motion''s id instead of `bvh`.'
+        video:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Video
+          description: 'Style: a video of a person moving in the style (mp4, mov, avi, webm, mkv; at most
+            60 s by default).'
+        keypoints:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Keypoints
+          description: 'Style: 2D keypoints computed elsewhere instead of a video: a zip of OpenPose BODY_25
+            JSON files (one per frame), a COCO-17 keypoint JSON, or the tracks JSON of POST /pose2d.'
+        keypoints_fps:
+          type: number
+          maximum: 240.0
+          exclusiveMinimum: 0.0
+          title: Keypoints Fps
+          description: Frame rate of `keypoints` (OpenPose and COCO files do not say).
+          default: 30.0
+        style_bvh:
+          anyOf:
+          - type: string
+            format: binary
+            contentMediaType: application/octet-stream
+          - type: 'null'
+          title: Style Bvh
+          description: 'Style: a BVH performed in the style.'
+        style_code_id:
+          anyOf:
+          - type: string
+            maxLength: 64
+          - type: 'null'
+          title: Style Code Id
+          description: 'Style: a stored style code''s id.'
+        style:
+          anyOf:
+          - type: string
+            maxLength: 64
+          - type: 'null'
+          title: Style
+          description: 'Style: a library style name (GET /styles).'
+        mix:
+          anyOf:
+          - type: string
+            maxLength: 2000
+          - type: 'null'
+          title: Mix
+          description: 'Style: a JSON object of weights over library style names and stored style code
+            ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or `style_bvh` upload, the
+            key "input" stands for that upload''s style.'
+          examples:
+          - '{"proud": 0.7, "sad": 0.3}'
+        strength:
+          type: number
+          maximum: 1.0
+          minimum: 0.0
+          title: Strength
+          description: 0 keeps the content's own style, 1 applies the full target style.
+          default: 1.0
+        foot_fix:
+          type: boolean
+          title: Foot Fix
+          description: Pin feet during contacts (paper section 3.1).
+          default: true
+        velocity_warp:
+          type: boolean
+          title: Velocity Warp
+          description: Warp time to the style's global velocity (paper eq. 2).
+          default: true
+      type: object
+      title: Body_startTransferJob
+    Body_trackPose2d:
       properties:
         video:
           anyOf:
@@ -1011,8 +1274,8 @@ components:
           title: Video
           description: mp4, mov, avi, webm or mkv.
       type: object
-      title: Body_pose2d_pose2d_post
-    Body_start_job_jobs_transfer_post:
+      title: Body_trackPose2d
+    Body_transfer:
       properties:
         bvh:
           anyOf:
@@ -1105,8 +1368,8 @@ components:
           description: Warp time to the style's global velocity (paper eq. 2).
           default: true
       type: object
-      title: Body_start_job_jobs_transfer_post
-    Body_transfer_transfer_post:
+      title: Body_transfer
+    Body_uploadMotion:
       properties:
         bvh:
           anyOf:
@@ -1115,117 +1378,504 @@ components:
             contentMediaType: application/octet-stream
           - type: 'null'
           title: Bvh
-          description: 'Content: the animation to stylize (BVH).'
-        motion_id:
+          description: The BVH file.
+      type: object
+      title: Body_uploadMotion
+    Health:
+      properties:
+        status:
+          type: string
+          const: ok
+          title: Status
+          description: Always `ok` while the process answers.
+      type: object
+      required:
+      - status
+      title: Health
+    Job:
+      properties:
+        id:
+          type: string
+          title: Id
+          description: The job's id.
+        state:
+          type: string
+          enum:
+          - queued
+          - running
+          - done
+          - failed
+          title: State
+          description: Where it is.
+        stage:
+          type: string
+          title: Stage
+          description: 'The stage it is in (the last one, once failed): queued, running, parse, pose2d,
+            style, transfer, write or done.'
+        progress:
+          type: number
+          title: Progress
+          description: From 0 to 1.
+        error:
+          anyOf:
+          - $ref: '#/components/schemas/Problem'
+          - type: 'null'
+          description: 'Why it failed: a problem document.'
+        result:
           anyOf:
           - type: string
-            maxLength: 64
           - type: 'null'
-          title: Motion Id
-          description: 'Content: a stored motion''s id instead of `bvh`.'
-        video:
+          title: Result
+          description: Link to the stylized BVH once done.
+        created:
+          type: number
+          title: Created
+          description: When it was submitted, in Unix seconds.
+        finished:
           anyOf:
-          - type: string
-            format: binary
-            contentMediaType: application/octet-stream
+          - type: number
           - type: 'null'
-          title: Video
-          description: 'Style: a video of a person moving in the style (mp4, mov, avi, webm, mkv; at most
-            60 s by default).'
+          title: Finished
+          description: When it finished, in Unix seconds.
+        expires:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Expires
+          description: When its result is deleted, in Unix seconds.
+      type: object
+      required:
+      - id
+      - state
+      - stage
+      - progress
+      - error
+      - result
+      - created
+      - finished
+      - expires
+      title: Job
+    LibraryStyle:
+      properties:
+        name:
+          type: string
+          title: Name
+          description: The style's name, for `style` and `mix`.
+      type: object
+      required:
+      - name
+      title: LibraryStyle
+    ModelInfo:
+      properties:
+        styles:
+          type: integer
+          title: Styles
+          description: Number of library styles.
         keypoints:
           anyOf:
           - type: string
-            format: binary
-            contentMediaType: application/octet-stream
           - type: 'null'
           title: Keypoints
-          description: 'Style: 2D keypoints computed elsewhere instead of a video: a zip of OpenPose BODY_25
-            JSON files (one per frame), a COCO-17 keypoint JSON, or the tracks JSON of POST /pose2d.'
-        keypoints_fps:
-          type: number
-          maximum: 240.0
-          exclusiveMinimum: 0.0
-          title: Keypoints Fps
-          description: Frame rate of `keypoints` (OpenPose and COCO files do not say).
-          default: 30.0
-        style_bvh:
+          description: The 2D keypoint model.
+        format:
           anyOf:
           - type: string
-            format: binary
-            contentMediaType: application/octet-stream
           - type: 'null'
-          title: Style Bvh
-          description: 'Style: a BVH performed in the style.'
-        style_code_id:
+          title: Format
+          description: Format of the model bundle (model.json).
+        fps:
           anyOf:
-          - type: string
-            maxLength: 64
+          - type: number
           - type: 'null'
-          title: Style Code Id
-          description: 'Style: a stored style code''s id.'
-        style:
+          title: Fps
+          description: Frame rate the model works at, as model.json gives it (may be an integer).
+        iteration:
           anyOf:
-          - type: string
-            maxLength: 64
+          - type: integer
           - type: 'null'
-          title: Style
-          description: 'Style: a library style name (GET /styles).'
-        mix:
-          anyOf:
-          - type: string
-            maxLength: 2000
-          - type: 'null'
-          title: Mix
-          description: 'Style: a JSON object of weights over library style names and stored style code
-            ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or `style_bvh` upload, the
-            key "input" stands for that upload''s style.'
-          examples:
-          - '{"proud": 0.7, "sad": 0.3}'
-        strength:
-          type: number
-          maximum: 1.0
-          minimum: 0.0
-          title: Strength
-          description: 0 keeps the content's own style, 1 applies the full target style.
-          default: 1.0
-        foot_fix:
+          title: Iteration
+          description: Training iteration of the exported weights.
+        untrained:
           type: boolean
-          title: Foot Fix
-          description: Pin feet during contacts (paper section 3.1).
-          default: true
-        velocity_warp:
-          type: boolean
-          title: Velocity Warp
-          description: Warp time to the style's global velocity (paper eq. 2).
-          default: true
+          title: Untrained
+          description: True for a model exported without training (tests only).
       type: object
-      title: Body_transfer_transfer_post
+      required:
+      - styles
+      - keypoints
+      - format
+      - fps
+      - iteration
+      - untrained
+      title: ModelInfo
+    Motion:
+      properties:
+        id:
+          type: string
+          title: Id
+          description: 'The motion''s id (from its content: the same file, the same id).'
+        name:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Name
+          description: The uploaded file name, for display only.
+        rig:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Rig
+          description: The recognised rig.
+        joints:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Joints
+          description: Number of joints.
+        frames:
+          anyOf:
+          - type: integer
+          - type: 'null'
+          title: Frames
+          description: Number of frames.
+        fps:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Fps
+          description: Frames per second.
+        duration:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Duration
+          description: Length in seconds.
+        size:
+          type: integer
+          title: Size
+          description: Size of the BVH file in bytes.
+        created:
+          type: number
+          title: Created
+          description: When it was stored, in Unix seconds.
+      type: object
+      required:
+      - id
+      - name
+      - rig
+      - joints
+      - frames
+      - fps
+      - duration
+      - size
+      - created
+      title: Motion
+    MotionList:
+      properties:
+        total:
+          type: integer
+          title: Total
+          description: Number of stored motions, over all pages.
+        motions:
+          items:
+            $ref: '#/components/schemas/Motion'
+          type: array
+          title: Motions
+          description: This page of motions, newest first.
+      type: object
+      required:
+      - total
+      - motions
+      title: MotionList
+    NearestStyle:
+      properties:
+        style:
+          type: string
+          title: Style
+          description: A library style.
+        distance:
+          type: number
+          title: Distance
+          description: Euclidean distance between the codes.
+      type: object
+      required:
+      - style
+      - distance
+      title: NearestStyle
     Problem:
-      type: object
+      additionalProperties: true
+      description: 'An RFC 9457 problem document (`application/problem+json`): every error looks so.'
+      properties:
+        type:
+          description: A tag URI naming the kind of problem, or `about:blank`.
+          examples:
+          - tag:stylize,2026:problem/invalid-bvh
+          title: Type
+          type: string
+        title:
+          description: The HTTP status phrase.
+          examples:
+          - Unprocessable Content
+          title: Title
+          type: string
+        status:
+          description: The HTTP status code.
+          examples:
+          - 422
+          title: Status
+          type: integer
+        detail:
+          description: What went wrong, in words a user can act on.
+          examples:
+          - '''bvh'' is not a readable BVH file: line 12: expected 6 values, got 5'
+          title: Detail
+          type: string
+        instance:
+          description: The path of the request that failed (absent in a job's `error`).
+          examples:
+          - /transfer
+          title: Instance
+          type: string
+        field:
+          description: The form or query field concerned, when there is one.
+          examples:
+          - bvh
+          title: Field
+          type: string
       required:
       - type
       - title
       - status
       - detail
+      title: Problem
+      type: object
+    Readiness:
       properties:
-        type:
-          type: string
-          example: tag:stylize,2026:problem/invalid-bvh
-        title:
-          type: string
-          example: Unprocessable Content
         status:
+          type: string
+          const: ready
+          title: Status
+          description: '`ready` once the models are loaded.'
+        ready_seconds:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Ready Seconds
+          description: Seconds from start until the models were loaded.
+      type: object
+      required:
+      - status
+      - ready_seconds
+      title: Readiness
+    StyleCode:
+      properties:
+        id:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Id
+          description: The stored code's id; null for a library style.
+        code:
+          items:
+            type: number
+          type: array
+          title: Code
+          description: The style code (the model's style vector).
+        source:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Source
+          description: 'Where it came from: video, keypoints, bvh, mix or library.'
+        style:
+          type: string
+          title: Style
+          description: The library style's name; present only when `source` is library.
+        created:
+          anyOf:
+          - type: number
+          - type: 'null'
+          title: Created
+          description: When it was stored, in Unix seconds; null for a library style.
+        nearest_styles:
+          items:
+            $ref: '#/components/schemas/NearestStyle'
+          type: array
+          title: Nearest Styles
+          description: The closest library styles, closest first.
+        facts:
+          additionalProperties: true
+          type: object
+          title: Facts
+          description: 'About the input: frames, fps, width, height and person_frames for a video or keypoints;
+            rig, joints, frames, fps and duration for a BVH; the weights for a mix; empty for a library
+            style.'
+      type: object
+      required:
+      - id
+      - code
+      - source
+      - created
+      - nearest_styles
+      - facts
+      title: StyleCode
+    StyleCodeList:
+      properties:
+        total:
           type: integer
-          example: 422
-        detail:
+          title: Total
+          description: Number of stored codes, over all pages.
+        style_codes:
+          items:
+            $ref: '#/components/schemas/StyleCodeSummary'
+          type: array
+          title: Style Codes
+          description: This page of codes, newest first, without the numbers.
+      type: object
+      required:
+      - total
+      - style_codes
+      title: StyleCodeList
+    StyleCodeSummary:
+      properties:
+        id:
           type: string
-          example: '''bvh'' is not a readable BVH file: line 12: expected 6 values, got 5'
-        instance:
+          title: Id
+          description: The stored code's id.
+        source:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Source
+          description: video, keypoints, bvh or mix.
+        created:
+          type: number
+          title: Created
+          description: When it was stored, in Unix seconds.
+        nearest_styles:
+          items:
+            $ref: '#/components/schemas/NearestStyle'
+          type: array
+          title: Nearest Styles
+          description: The closest library styles.
+      type: object
+      required:
+      - id
+      - source
+      - created
+      - nearest_styles
+      title: StyleCodeSummary
+    StyleList:
+      properties:
+        styles:
+          items:
+            $ref: '#/components/schemas/LibraryStyle'
+          type: array
+          title: Styles
+          description: The styles the model was trained on, in alphabetical order.
+      type: object
+      required:
+      - styles
+      title: StyleList
+    Tracks:
+      properties:
+        fps:
+          type: number
+          title: Fps
+          description: The video's frame rate.
+        width:
+          type: integer
+          title: Width
+          description: Frame width in pixels.
+        height:
+          type: integer
+          title: Height
+          description: Frame height in pixels.
+        model:
           type: string
-          example: /transfer
-        field:
+          title: Model
+          description: The keypoint model.
+        joints:
+          items:
+            type: string
+          type: array
+          title: Joints
+          description: Keypoint names, in the order of each frame's entries.
+        frames:
+          items:
+            anyOf:
+            - items:
+                items:
+                  type: number
+                type: array
+              type: array
+            - type: 'null'
+          type: array
+          title: Frames
+          description: Per frame, [x, y, confidence] per keypoint in source pixels (0, 0, 0 for a missing
+            one); null where no person was found.
+        person_found:
+          items:
+            type: boolean
+          type: array
+          title: Person Found
+          description: Per frame, whether a person was found.
+        interpolated:
+          items:
+            type: boolean
+          type: array
+          title: Interpolated
+          description: Per frame, whether its keypoints fill a short gap (low confidence).
+        times:
+          items:
+            type: number
+          type: array
+          title: Times
+          description: Per frame, its timestamp in seconds (variable frame rates keep theirs).
+      type: object
+      required:
+      - fps
+      - width
+      - height
+      - model
+      - joints
+      - frames
+      - person_found
+      - interpolated
+      - times
+      title: Tracks
+      description: 'The tracks JSON of `stylize pose2d`: one entry per decoded frame of the video.'
+    Version:
+      properties:
+        service:
           type: string
-          example: bvh
+          title: Service
+          description: The service's version.
+        python:
+          type: string
+          title: Python
+          description: The Python version.
+        onnxruntime:
+          type: string
+          title: Onnxruntime
+          description: The onnxruntime version.
+        model:
+          anyOf:
+          - $ref: '#/components/schemas/ModelInfo'
+          - type: 'null'
+          description: The loaded model; null while loading.
+        ready:
+          type: boolean
+          title: Ready
+          description: Whether the models are loaded.
+      type: object
+      required:
+      - service
+      - python
+      - onnxruntime
+      - model
+      - ready
+      title: Version
   securitySchemes:
     APIKeyHeader:
       type: apiKey

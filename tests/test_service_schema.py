@@ -1,6 +1,7 @@
 """The contract: openapi.yaml is the served schema, and no generated request gets a 5xx."""
 
 import json
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -42,6 +43,39 @@ def test_schema_documents_every_route_with_examples():
             for status, response in operation["responses"].items():
                 if int(status) >= 400:
                     assert list(response["content"]) == ["application/problem+json"]
+
+
+def operations(schema):
+    for path, methods in schema["paths"].items():
+        for method, operation in methods.items():
+            yield f"{method.upper()} {path}", operation
+
+
+def test_every_operation_id_is_explicit():
+    schema = yaml.safe_load(OPENAPI.read_text())
+    ids = [operation["operationId"] for _, operation in operations(schema)]
+    assert len(ids) == len(set(ids))
+    for name, operation in operations(schema):
+        operation_id = operation["operationId"]
+        # FastAPI's default is the function name, the path and the method: start_job_jobs_post.
+        assert re.fullmatch(r"[a-z][a-zA-Z0-9]*", operation_id), (name, operation_id)
+
+
+def test_every_json_answer_has_a_schema():
+    schema = yaml.safe_load(OPENAPI.read_text())
+    for name, operation in operations(schema):
+        for status, response in operation["responses"].items():
+            for media_type, content in response.get("content", {}).items():
+                if status.startswith("2") and "json" in media_type:
+                    assert content.get("schema"), (name, status)
+                    assert "$ref" in content["schema"], (name, status, "a named model")
+
+
+def test_every_request_body_has_an_example():
+    schema = yaml.safe_load(OPENAPI.read_text())
+    for name, operation in operations(schema):
+        for content in operation.get("requestBody", {}).get("content", {}).values():
+            assert content.get("examples") or content.get("example"), name
 
 
 # The schema is loaded from openapi.yaml at import (schemathesis parametrizes from it); the

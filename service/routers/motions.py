@@ -12,6 +12,7 @@ from service.engine import motion_facts, parse_bvh
 from service.jobs import Busy
 from service.problems import Problem, responses
 from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, busy_problem
+from service.schemas import Motion, MotionList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, display_name, read_bvh
 
@@ -34,11 +35,15 @@ def motion_document(record: Record) -> dict:
 @router.post(
     "/motions",
     summary="Store a content motion (BVH); answers its id and facts",
+    operation_id="uploadMotion",
     status_code=201,
+    response_model=Motion,
     responses={201: {"description": "Stored (the same file again answers the same id).",
                      "content": {"application/json": {"example": MOTION_EXAMPLE}}},
-               **responses(400, 401, 413, 415, 422, 503)},
+               **responses(400, 401, 413, 415, 422, 500, 503)},
     dependencies=[Depends(require_multipart)],
+    openapi_extra=multipart_examples(
+        {"bvh": {"summary": "A BVH file", "value": {"bvh": "(walk.bvh)"}}}),
 )
 async def create_motion(
     state: StateDep,
@@ -65,16 +70,17 @@ async def create_motion(
 
 
 @router.get("/motions", summary="The stored motions, newest first",
+            operation_id="listMotions", response_model=MotionList,
             responses={200: {"content": {"application/json": {"example": {
-                "total": 1, "motions": [MOTION_EXAMPLE]}}}}, **responses(401, 422)})
+                "total": 1, "motions": [MOTION_EXAMPLE]}}}}, **responses(401, 422, 500)})
 def list_motions(
     state: StateDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-) -> dict:
+) -> JSONResponse:
     records = state.store.list("motion", limit=limit, offset=offset)
-    return {"total": state.store.count("motion"),
-            "motions": [motion_document(r) for r in records]}
+    return JSONResponse({"total": state.store.count("motion"),
+                         "motions": [motion_document(r) for r in records]})
 
 
 def _record(state: AppState, motion_id: str) -> Record:
@@ -88,11 +94,12 @@ def _record(state: AppState, motion_id: str) -> Record:
 @router.get(
     "/motions/{motion_id}",
     summary="A stored motion's BVH, as uploaded",
+    operation_id="getMotion",
     response_class=Response,
     responses={200: {"description": "The BVH.",
                      "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
                                                   "example": BVH_EXAMPLE}}},
-               **responses(401, 404)},
+               **responses(401, 404, 500)},
 )
 def get_motion(motion_id: str, state: StateDep) -> Response:
     record = _record(state, motion_id)
@@ -101,7 +108,8 @@ def get_motion(motion_id: str, state: StateDep) -> Response:
 
 
 @router.delete("/motions/{motion_id}", summary="Delete a stored motion", status_code=204,
-               response_class=Response, responses=responses(401, 404))
+               operation_id="deleteMotion", response_class=Response,
+               responses=responses(401, 404, 500))
 def delete_motion(motion_id: str, state: StateDep) -> Response:
     if not state.store.delete("motion", motion_id):
         raise Problem(404, f"no stored motion with id '{motion_id}'", kind="unknown-id")

@@ -12,6 +12,7 @@ from service.engine import Timings
 from service.jobs import Busy
 from service.problems import Problem, responses
 from service.routers.transfer import busy_problem
+from service.schemas import Tracks, multipart_examples
 from service.uploads import check_fields, remove_upload, save_video
 
 router = APIRouter(tags=["pose2d"])
@@ -21,17 +22,23 @@ TRACKS_EXAMPLE = {
     "joints": ["nose", "left_eye_inner", "...", "left_shoulder", "right_shoulder", "..."],
     "frames": [[[361.2, 102.5, 0.99], [365.0, 95.1, 0.98], "..."], None, "..."],
     "person_found": [True, False, "..."],
+    "interpolated": [False, False, "..."],
+    "times": [0.0, 0.041708, "..."],
 }
 
 
 @router.post(
     "/pose2d",
     summary="2D keypoint tracks of the person in a video (the `stylize pose2d` JSON)",
+    operation_id="trackPose2d",
+    response_model=Tracks,
     responses={200: {"description": "One entry per decoded frame at the source frame rate, "
                      "x and y in source pixels.",
                      "content": {"application/json": {"example": TRACKS_EXAMPLE}}},
-               **responses(400, 401, 413, 415, 422, 503)},
+               **responses(400, 401, 413, 415, 422, 500, 503)},
     dependencies=[Depends(require_multipart)],
+    openapi_extra=multipart_examples(
+        {"video": {"summary": "A video", "value": {"video": "(clip.mp4)"}}}),
 )
 async def pose2d(
     state: StateDep,

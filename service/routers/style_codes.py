@@ -13,6 +13,7 @@ from service.engine import CODE_DTYPE, StyleSource, Timings
 from service.jobs import Busy
 from service.problems import Problem, responses
 from service.routers.transfer import busy_problem
+from service.schemas import StyleCode, StyleCodeList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
@@ -30,6 +31,14 @@ CODE_EXAMPLE = {
 }
 
 
+STYLE_CODE_EXAMPLES = {
+    "video": {"summary": "From a video", "value": {"video": "(clip.mp4)"}},
+    "keypoints": {"summary": "From OpenPose keypoints at 25 fps",
+                  "value": {"keypoints": "(openpose.zip)", "keypoints_fps": 25}},
+    "bvh": {"summary": "From a BVH performed in the style", "value": {"style_bvh": "(proud.bvh)"}},
+}
+
+
 def code_document(record: Record, code: np.ndarray) -> dict:
     return {
         "id": record.id,
@@ -44,11 +53,14 @@ def code_document(record: Record, code: np.ndarray) -> dict:
 @router.post(
     "/style-code",
     summary="Compute the style code of a video (or keypoints, or a style BVH) and store it",
+    operation_id="createStyleCode",
     status_code=201,
+    response_model=StyleCode,
     responses={201: {"description": "The stored code.",
                      "content": {"application/json": {"example": CODE_EXAMPLE}}},
-               **responses(400, 401, 413, 415, 422, 503)},
+               **responses(400, 401, 413, 415, 422, 500, 503)},
     dependencies=[Depends(require_multipart)],
+    openapi_extra=multipart_examples(STYLE_CODE_EXAMPLES),
 )
 async def create_style_code(
     state: StateDep,
@@ -95,9 +107,11 @@ async def create_style_code(
 @router.get(
     "/style-code",
     summary="A stored style code (?id=) or a library style's code (?style=)",
+    operation_id="getStyleCode",
+    response_model=StyleCode,
     responses={200: {"description": "The code.",
                      "content": {"application/json": {"example": CODE_EXAMPLE}}},
-               **responses(400, 401, 404, 503)},
+               **responses(400, 401, 404, 500, 503)},
 )
 def get_style_code(
     state: StateDep,
@@ -126,29 +140,32 @@ def get_style_code(
 @router.get(
     "/style-codes",
     summary="The stored style codes, newest first (without the numbers)",
+    operation_id="listStyleCodes",
+    response_model=StyleCodeList,
     responses={200: {"content": {"application/json": {"example": {"total": 1, "style_codes": [
         {k: CODE_EXAMPLE[k] for k in ("id", "source", "created", "nearest_styles")}]}}}},
-        **responses(401, 422)},
+        **responses(401, 422, 500)},
 )
 def list_style_codes(
     state: StateDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-) -> dict:
+) -> JSONResponse:
     records = state.store.list("style_code", limit=limit, offset=offset)
-    return {
+    return JSONResponse({
         "total": state.store.count("style_code"),
         "style_codes": [{"id": r.id, "source": r.meta.get("source"), "created": r.created,
                          "nearest_styles": r.meta.get("nearest_styles", [])} for r in records],
-    }
+    })
 
 
 @router.delete(
     "/style-code",
     summary="Delete a stored style code",
+    operation_id="deleteStyleCode",
     status_code=204,
     response_class=Response,
-    responses=responses(400, 401, 404, 422),
+    responses=responses(400, 401, 404, 422, 500),
 )
 def delete_style_code(
     state: StateDep,

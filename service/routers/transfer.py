@@ -15,6 +15,7 @@ from service.dependencies import AppState, EngineDep, StateDep, require_multipar
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.jobs import Busy
 from service.problems import Problem, responses
+from service.schemas import Job, multipart_examples
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["transfer"])
@@ -234,18 +235,33 @@ BVH_EXAMPLE = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition 
                "Frame Time: 0.0333333\n...")
 
 
+# Request body examples: a file field's value stands for the file uploaded there.
+TRANSFER_EXAMPLES = {
+    "video": {"summary": "A BVH in the style of a video",
+              "value": {"bvh": "(walk.bvh)", "video": "(clip.mp4)", "strength": 1.0}},
+    "library": {"summary": "A stored motion in a library style, at 70 %",
+                "value": {"motion_id": "9f86d081884c7d659a2feaa0c55ad015", "style": "proud",
+                          "strength": 0.7, "foot_fix": True, "velocity_warp": False}},
+    "mix": {"summary": "Half a library style, half a stored style code",
+            "value": {"bvh": "(walk.bvh)",
+                      "mix": '{"proud": 0.5, "5be2f0c1d3a4b5c6d7e8f90112233445": 0.5}'}},
+}
+
+
 @router.post(
     "/transfer",
     summary="Stylize an animation: the content BVH performed in the style of a video",
+    operation_id="transfer",
     response_class=Response,
     responses={
         200: {"description": "The stylized BVH, in the content's own rig and frame time.",
               "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
                                            "example": BVH_EXAMPLE}},
               "headers": TRANSFER_HEADERS},
-        **responses(400, 401, 404, 413, 415, 422, 503),
+        **responses(400, 401, 404, 413, 415, 422, 500, 503),
     },
     dependencies=[Depends(require_multipart)],
+    openapi_extra=multipart_examples(TRANSFER_EXAMPLES),
 )
 async def transfer(
     state: StateDep,
@@ -276,12 +292,15 @@ JOB_EXAMPLE = {"id": "j3f1c2a9b8e7d6c5b4a39281", "state": "running", "stage": "p
 @router.post(
     "/jobs/transfer",
     summary="Start a transfer in the background (for long videos); poll GET /jobs/{id}",
+    operation_id="startTransferJob",
     status_code=202,
+    response_model=Job,
     responses={202: {"description": "Accepted; the job's state.",
                      "content": {"application/json": {"example": JOB_EXAMPLE}}},
-               **responses(400, 401, 404, 413, 415, 422, 503)},
+               **responses(400, 401, 404, 413, 415, 422, 500, 503)},
     dependencies=[Depends(require_multipart)],
     tags=["jobs"],
+    openapi_extra=multipart_examples(TRANSFER_EXAMPLES),
 )
 async def start_job(
     state: StateDep,
@@ -308,9 +327,11 @@ async def start_job(
 @router.get(
     "/jobs/{job_id}",
     summary="A job's state, stage, progress 0..1, error and result link",
+    operation_id="getJob",
+    response_model=Job,
     responses={200: {"description": "The job.",
                      "content": {"application/json": {"example": JOB_EXAMPLE}}},
-               **responses(401, 404)},
+               **responses(401, 404, 500)},
     tags=["jobs"],
 )
 def get_job(job_id: str, state: StateDep) -> JSONResponse:
@@ -324,12 +345,13 @@ def get_job(job_id: str, state: StateDep) -> JSONResponse:
 @router.get(
     "/jobs/{job_id}/result",
     summary="A finished job's stylized BVH",
+    operation_id="getJobResult",
     response_class=Response,
     responses={200: {"description": "The stylized BVH.",
                      "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
                                                   "example": BVH_EXAMPLE}},
                      "headers": TRANSFER_HEADERS},
-               **responses(401, 404, 409)},
+               **responses(401, 404, 409, 500)},
     tags=["jobs"],
 )
 def get_job_result(job_id: str, state: StateDep) -> Response:
