@@ -1,0 +1,53 @@
+// The Stylize web page: plain JavaScript modules, no libraries, no build step.
+// Wires the controls to the modules and runs the animation clock.
+import { $ } from "./dom.js";
+import { clearError } from "./errors.js";
+import { onSubmit } from "./jobs.js";
+import { drawKeypoints, onVideoChosen, setupVideo } from "./keypoints.js";
+import {
+  loadPickers, motionNames, onBvhChosen, onContentKindChanged, onStoredMotionChosen, setupChoice,
+  setupDrop,
+} from "./upload.js";
+import { advance, renderSkeletons, setupSkeletonViews } from "./viewer.js";
+
+let lastTick = null;
+
+function tick(now) {
+  if (lastTick !== null) advance((now - lastTick) / 1000);
+  lastTick = now;
+  if (!$("preview-section").hidden) renderSkeletons();
+  if (!$("video-section").hidden) drawKeypoints();
+  requestAnimationFrame(tick);
+}
+
+function start() {
+  setupChoice("content-kind", onContentKindChanged);
+  setupChoice("style-kind");
+  setupDrop("bvh-drop", $("bvh"));
+  setupDrop("video-drop", $("video"));
+  setupSkeletonViews();
+  setupVideo();
+  $("bvh").addEventListener("change", (e) => {
+    if (e.target.files[0]) onBvhChosen(e.target.files[0]);
+  });
+  $("video").addEventListener("change", (e) => {
+    if (e.target.files[0]) onVideoChosen(e.target.files[0]);
+  });
+  $("motion_id").addEventListener("change", (e) => {
+    onStoredMotionChosen(e.target.value, motionNames.get(e.target.value));
+  });
+  $("style").addEventListener("change", () => clearError("style"));
+  $("strength").addEventListener("input", (e) => {
+    $("strength-value").textContent = Number(e.target.value).toFixed(2);
+  });
+  $("transfer-form").addEventListener("submit", onSubmit);
+  $("api-key").addEventListener("change", () => {
+    clearError("motion_id");
+    clearError("style");
+    loadPickers();
+  });
+  loadPickers();
+  requestAnimationFrame(tick);
+}
+
+start();
