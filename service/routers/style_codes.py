@@ -89,6 +89,7 @@ async def create_style_code(
     elif keypoints is not None:
         source.keypoints = await save_keypoints(keypoints, "keypoints", state.settings.tmp_dir)
     else:
+        assert video is not None  # exactly one of the three was given
         source.video = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
     try:
@@ -99,6 +100,7 @@ async def create_style_code(
         remove_upload(source.video)
         remove_upload(source.keypoints)
     record = state.store.get("style_code", style.code_id)
+    assert record is not None  # resolve_style stored it
     return JSONResponse(code_document(record, style.code), status_code=201,
                         headers={"Location": f"/style-code?id={record.id}",
                                  "Server-Timing": timings.header()})
@@ -129,6 +131,7 @@ def get_style_code(
         return JSONResponse({"id": None, "code": [round(float(x), 6) for x in code],
                              "source": "library", "style": style, "created": None,
                              "nearest_styles": engine.nearest(code), "facts": {}})
+    assert id is not None  # exactly one of id and style
     record = state.store.get("style_code", id)
     if record is None:
         raise Problem(404, f"no stored style code with id '{id}'; see GET /style-codes",

@@ -140,7 +140,7 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
                       kind="unknown-id", field="motion_id")
     # Style: exactly one source; mix may combine with one upload (as "input").
     given = [f for f in STYLE_FIELDS if _present(form, f)]
-    mix = parse_mix(form.mix) if _present(form, "mix") else None
+    mix = parse_mix(form.mix) if form.mix else None
     uploads = [f for f in given if f in UPLOAD_FIELDS]
     if mix is not None:
         others = [f for f in given if f not in UPLOAD_FIELDS] + uploads[1:]
@@ -190,6 +190,7 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
 def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None) -> TransferResult:
     content = job.content
     if content is None:
+        assert job.motion_id is not None  # prepare() required one of the two
         content = engine.stored_motion_bytes(job.motion_id)
     kwargs = {} if progress is None else {"progress": progress}
     return engine.transfer(content, job.style, strength=job.strength, foot_fix=job.foot_fix,
