@@ -35,18 +35,22 @@ class Problem(BaseModel):
     # RFC 9457 allows extension members; the service adds only `field` today.
     model_config = ConfigDict(extra="allow")
 
-    type: str = Field(description="A tag URI naming the kind of problem, or `about:blank`.",
-                      examples=["tag:stylize,2026:problem/invalid-bvh"])
+    type: str = Field(
+        description="A tag URI naming the kind of problem, or `about:blank`.",
+        examples=["tag:stylize,2026:problem/invalid-bvh"],
+    )
     title: str = Field(description="The HTTP status phrase.", examples=["Unprocessable Content"])
     status: int = Field(description="The HTTP status code.", examples=[422])
-    detail: str = Field(description="What went wrong, in words a user can act on.",
-                        examples=["'bvh' is not a readable BVH file: line 12: expected 6 "
-                                  "values, got 5"])
+    detail: str = Field(
+        description="What went wrong, in words a user can act on.",
+        examples=["'bvh' is not a readable BVH file: line 12: expected 6 values, got 5"],
+    )
     instance: str | SkipJsonSchema[None] = left_out_unless(
-        "The path of the request that failed (absent in a job's `error`).",
-        examples=["/transfer"])
+        "The path of the request that failed (absent in a job's `error`).", examples=["/transfer"]
+    )
     field: str | SkipJsonSchema[None] = left_out_unless(
-        "The form or query field concerned, when there is one.", examples=["bvh"])
+        "The form or query field concerned, when there is one.", examples=["bvh"]
+    )
 
 
 # --------------------------------------------------------------------------- system
@@ -58,19 +62,20 @@ class Health(BaseModel):
 
 class Readiness(BaseModel):
     status: Literal["ready"] = Field(description="`ready` once the models are loaded.")
-    ready_seconds: float | None = Field(description="Seconds from start until the models "
-                                        "were loaded.")
+    ready_seconds: float | None = Field(
+        description="Seconds from start until the models were loaded."
+    )
 
 
 class ModelInfo(BaseModel):
     styles: int = Field(description="Number of library styles.")
     keypoints: str | None = Field(description="The 2D keypoint model.")
     format: str | None = Field(description="Format of the model bundle (model.json).")
-    fps: float | None = Field(description="Frame rate the model works at, as model.json "
-                              "gives it (may be an integer).")
+    fps: float | None = Field(
+        description="Frame rate the model works at, as model.json gives it (may be an integer)."
+    )
     iteration: int | None = Field(description="Training iteration of the exported weights.")
-    untrained: bool = Field(description="True for a model exported without training "
-                            "(tests only).")
+    untrained: bool = Field(description="True for a model exported without training (tests only).")
 
 
 class Version(BaseModel):
@@ -86,16 +91,16 @@ class LibraryStyle(BaseModel):
 
 
 class StyleList(BaseModel):
-    styles: list[LibraryStyle] = Field(description="The styles the model was trained on, "
-                                       "in alphabetical order.")
+    styles: list[LibraryStyle] = Field(
+        description="The styles the model was trained on, in alphabetical order."
+    )
 
 
 # --------------------------------------------------------------------------- motions
 
 
 class Motion(BaseModel):
-    id: str = Field(description="The motion's id (from its content: the same file, the "
-                    "same id).")
+    id: str = Field(description="The motion's id (from its content: the same file, the same id).")
     name: str | None = Field(description="The uploaded file name, for display only.")
     rig: str | None = Field(description="The recognised rig.")
     joints: int | None = Field(description="Number of joints.")
@@ -122,18 +127,24 @@ class NearestStyle(BaseModel):
 class StyleCode(BaseModel):
     id: str | None = Field(description="The stored code's id; null for a library style.")
     code: list[float] = Field(description="The style code (the model's style vector).")
-    source: str | None = Field(description="Where it came from: video, keypoints, bvh, mix "
-                               "or library.")
+    source: str | None = Field(
+        description="Where it came from: video, keypoints, bvh, mix or library."
+    )
     style: str | SkipJsonSchema[None] = left_out_unless(
-        "The library style's name; present only when `source` is library.")
-    created: float | None = Field(description="When it was stored, in Unix seconds; null "
-                                  "for a library style.")
-    nearest_styles: list[NearestStyle] = Field(description="The closest library styles, "
-                                               "closest first.")
-    facts: dict[str, Any] = Field(description="About the input: frames, fps, width, height "
-                                  "and person_frames for a video or keypoints; rig, joints, "
-                                  "frames, fps and duration for a BVH; the weights for a mix; "
-                                  "empty for a library style.")
+        "The library style's name; present only when `source` is library."
+    )
+    created: float | None = Field(
+        description="When it was stored, in Unix seconds; null for a library style."
+    )
+    nearest_styles: list[NearestStyle] = Field(
+        description="The closest library styles, closest first."
+    )
+    facts: dict[str, Any] = Field(
+        description="About the input: frames, fps, width, height "
+        "and person_frames for a video or keypoints; rig, joints, "
+        "frames, fps and duration for a BVH; the weights for a mix; "
+        "empty for a library style."
+    )
 
 
 class StyleCodeSummary(BaseModel):
@@ -145,8 +156,9 @@ class StyleCodeSummary(BaseModel):
 
 class StyleCodeList(BaseModel):
     total: int = Field(description="Number of stored codes, over all pages.")
-    style_codes: list[StyleCodeSummary] = Field(description="This page of codes, newest "
-                                                "first, without the numbers.")
+    style_codes: list[StyleCodeSummary] = Field(
+        description="This page of codes, newest first, without the numbers."
+    )
 
 
 # --------------------------------------------------------------------------- jobs
@@ -155,8 +167,10 @@ class StyleCodeList(BaseModel):
 class Job(BaseModel):
     id: str = Field(description="The job's id.")
     state: Literal["queued", "running", "done", "failed"] = Field(description="Where it is.")
-    stage: str = Field(description="The stage it is in (the last one, once failed): queued, "
-                       "running, parse, pose2d, style, transfer, write or done.")
+    stage: str = Field(
+        description="The stage it is in (the last one, once failed): queued, "
+        "running, parse, pose2d, style, transfer, write or done."
+    )
     progress: float = Field(description="From 0 to 1.")
     error: Problem | None = Field(description="Why it failed: a problem document.")
     result: str | None = Field(description="Link to the stylized BVH once done.")
@@ -175,16 +189,18 @@ class Tracks(BaseModel):
     width: int = Field(description="Frame width in pixels.")
     height: int = Field(description="Frame height in pixels.")
     model: str = Field(description="The keypoint model.")
-    joints: list[str] = Field(description="Keypoint names, in the order of each frame's "
-                              "entries.")
+    joints: list[str] = Field(description="Keypoint names, in the order of each frame's entries.")
     frames: list[list[list[float]] | None] = Field(
         description="Per frame, [x, y, confidence] per keypoint in source pixels (0, 0, 0 "
-        "for a missing one); null where no person was found.")
+        "for a missing one); null where no person was found."
+    )
     person_found: list[bool] = Field(description="Per frame, whether a person was found.")
-    interpolated: list[bool] = Field(description="Per frame, whether its keypoints fill a "
-                                     "short gap (low confidence).")
-    times: list[float] = Field(description="Per frame, its timestamp in seconds (variable "
-                               "frame rates keep theirs).")
+    interpolated: list[bool] = Field(
+        description="Per frame, whether its keypoints fill a short gap (low confidence)."
+    )
+    times: list[float] = Field(
+        description="Per frame, its timestamp in seconds (variable frame rates keep theirs)."
+    )
 
 
 # --------------------------------------------------------------------------- request examples

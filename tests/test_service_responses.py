@@ -64,46 +64,62 @@ def test_system_answers(client):
 
 
 def test_motion_answers(client):
-    motion = assert_described(schemas.Motion, client.post(
-        "/motions", files={"bvh": ("walk.bvh", XIA)}), 201)
+    motion = assert_described(
+        schemas.Motion, client.post("/motions", files={"bvh": ("walk.bvh", XIA)}), 201
+    )
     listed = assert_described(schemas.MotionList, client.get("/motions"))
     assert motion in listed["motions"]
 
 
 def test_style_code_answers(client):
     style = client.get("/styles").json()["styles"][0]["name"]
-    library = assert_described(schemas.StyleCode, client.get("/style-code",
-                                                             params={"style": style}))
+    library = assert_described(
+        schemas.StyleCode, client.get("/style-code", params={"style": style})
+    )
     assert library["style"] == style
-    from_bvh = assert_described(schemas.StyleCode, client.post(
-        "/style-code", files={"style_bvh": ("proud.bvh", ANGRY)}), 201)
+    from_bvh = assert_described(
+        schemas.StyleCode,
+        client.post("/style-code", files={"style_bvh": ("proud.bvh", ANGRY)}),
+        201,
+    )
     assert "style" not in from_bvh  # only a library code names its style
-    assert_described(schemas.StyleCode, client.get("/style-code",
-                                                   params={"id": from_bvh["id"]}))
-    tracks = assert_described(schemas.Tracks, client.post(
-        "/pose2d", files={"video": ("clip.mp4", VIDEO)}))
+    assert_described(schemas.StyleCode, client.get("/style-code", params={"id": from_bvh["id"]}))
+    tracks = assert_described(
+        schemas.Tracks, client.post("/pose2d", files={"video": ("clip.mp4", VIDEO)})
+    )
     assert len(tracks["frames"]) == len(tracks["times"]) > 0
-    mixed = client.post("/jobs/transfer", files={"bvh": ("walk.bvh", XIA)},
-                        data={"mix": f'{{"{style}": 0.5, "{from_bvh["id"]}": 0.5}}'})
+    mixed = client.post(
+        "/jobs/transfer",
+        files={"bvh": ("walk.bvh", XIA)},
+        data={"mix": f'{{"{style}": 0.5, "{from_bvh["id"]}": 0.5}}'},
+    )
     assert_described(schemas.Job, wait_for(client, mixed.json()["id"]))
     assert_described(schemas.StyleCodeList, client.get("/style-codes"))
 
 
 def test_job_answers(client):
     style = client.get("/styles").json()["styles"][0]["name"]
-    accepted = assert_described(schemas.Job, client.post(
-        "/jobs/transfer", files={"bvh": ("walk.bvh", XIA)}, data={"style": style}), 202)
+    accepted = assert_described(
+        schemas.Job,
+        client.post("/jobs/transfer", files={"bvh": ("walk.bvh", XIA)}, data={"style": style}),
+        202,
+    )
     done = assert_described(schemas.Job, wait_for(client, accepted["id"]))
     assert done["state"] == "done" and done["result"]
-    failed = client.post("/jobs/transfer", files={"bvh": ("broken.bvh", BROKEN_BVH)},
-                         data={"style": style})
+    failed = client.post(
+        "/jobs/transfer", files={"bvh": ("broken.bvh", BROKEN_BVH)}, data={"style": style}
+    )
     job = assert_described(schemas.Job, wait_for(client, failed.json()["id"]))
     assert job["state"] == "failed" and job["error"]["field"] == "bvh"
 
 
 def test_problem_answers(client):
-    for response in (client.get("/motions/nope"), client.get("/style-code"),
-                     client.post("/motions", files={"bvh": ("a.bvh", BROKEN_BVH)}),
-                     client.get("/motions", params={"limit": 0}), client.get("/nothing")):
+    for response in (
+        client.get("/motions/nope"),
+        client.get("/style-code"),
+        client.post("/motions", files={"bvh": ("a.bvh", BROKEN_BVH)}),
+        client.get("/motions", params={"limit": 0}),
+        client.get("/nothing"),
+    ):
         assert response.status_code >= 400
         assert_described(schemas.Problem, response, response.status_code)
