@@ -135,3 +135,25 @@ def test_static_root_round_trip():
     pos_full, _ = forward_kinematics(full)
     pos_small, _ = forward_kinematics(small)
     assert np.allclose(pos_full[:, 1:], pos_small, atol=1e-6)
+
+
+def test_gpu_session_resumes_a_run_into_its_output_folder(prepared, tmp_path):
+    """The borrowed-GPU script on the CPU with a budget of seconds: it copies the run's
+    checkpoint, trains on from it, and leaves a resumable checkpoint in --out only."""
+    from model.gpu_session import MAX_MINUTES, run_session
+    from model.train import train
+
+    torch.set_num_threads(1)
+    source = tmp_path / "run"
+    train(_tiny_config(tmp_path, iterations=10, run_dir=str(source)), prepared, progress=False)
+    before = (source / "checkpoint.pt").read_bytes()
+    cache = tmp_path / "cache.npz"
+    prepare(Config(), out=cache, limit=24, progress=False)
+    out = tmp_path / "out"
+    reached = run_session(source, out, minutes=0.02, cache=cache, device="cpu",
+                          iterations=10_000)
+    assert 10 < reached < 10_000  # went on from 10, stopped by the time budget
+    assert torch.load(out / "checkpoint.pt", weights_only=False)["iteration"] == reached
+    assert (source / "checkpoint.pt").read_bytes() == before  # the source run is untouched
+    with pytest.raises(ValueError, match="minutes"):
+        run_session(source, out, minutes=MAX_MINUTES + 1, cache=cache, device="cpu")
