@@ -102,15 +102,15 @@ def fix_foot_contacts(
             continue
         positions, glob = forward_kinematics(out)
         path = positions[:, ankle]
-        goal, weight = _pinned_path(path, contacts[:, cols[0]], blend)
-        if toes is not None and parents[toes] == ankle:
-            # Heel off, toes down: pin the toes, i.e. hold the ankle where the output's own
-            # foot orientation puts it from the pinned toes.
-            reach = R.rotate(glob[:, ankle], np.broadcast_to(skeleton.offsets[toes], (n, 3)))
-            toe_pin, toe_weight = _pinned_path(positions[:, toes], contacts[:, cols[1]], blend)
+        offset, weight = _pin_offsets(path, contacts[:, cols[0]], blend)
+        has_toes = toes is not None and parents[toes] == ankle
+        if has_toes:
+            # Heel off, toes down: pin the toes, i.e. move the ankle as the toes' pin moves
+            # them (the foot keeps the output's orientation until the toe step below).
+            toe_offset, toe_weight = _pin_offsets(positions[:, toes], contacts[:, cols[1]], blend)
             use = toe_weight > weight
-            goal[use], weight[use] = toe_pin[use] - reach[use], toe_weight[use]
-        goal = weight[:, None] * goal + (1.0 - weight[:, None]) * path
+            offset[use], weight[use] = toe_offset[use], toe_weight[use]
+        goal = path + offset
         touched = weight > 0
         bend = R.rotate(glob[:, hip], np.broadcast_to(_hinge(skeleton, hip, knee, ankle),
                                                       (n, 3)))
@@ -122,13 +122,14 @@ def fix_foot_contacts(
         new_ankle = R.multiply(R.inverse(shin), glob[:, ankle])
         for j, q in ((hip, new_hip), (knee, new_knee), (ankle, new_ankle)):
             rot[touched, j] = R.normalize(q[touched])
-        if toes is not None and parents[toes] == ankle:
-            # Toes down too: turn the foot about the (now held) ankle onto the toes' pin.
+        if has_toes:
+            # Toes down too: turn the foot about the (now held) ankle onto the toes' pin, by
+            # as much of that turn as the toes' weight says (all of it during the contact).
+            toe_pin = positions[:, toes] + toe_offset
             positions, glob = forward_kinematics(out)
-            toe_goal = toe_weight[:, None] * toe_pin + (1 - toe_weight[:, None]) * positions[
-                :, toes]
             turn = R.between(positions[:, toes] - positions[:, ankle],
-                             toe_goal - positions[:, ankle])
+                             toe_pin - positions[:, ankle])
+            turn = R.slerp(R.identity((n,)), turn, toe_weight[:, None])
             foot = R.multiply(turn, glob[:, ankle])
             down = toe_weight > 0
             rot[down, ankle] = R.normalize(R.multiply(R.inverse(glob[down, knee]), foot[down]))
@@ -136,24 +137,32 @@ def fix_foot_contacts(
     return out
 
 
-def _pinned_path(path: np.ndarray, planted: np.ndarray, blend: int):
-    """(goal (T, 3), weight (T,)): each contact's pin point, and how much of it to use."""
+def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int):
+    """(offset (T, 3), weight (T,)): where to move a joint on `path` (T, 3) so that it holds
+    one point (its mean position) through each planted stretch, and how much of the pin
+    each frame has.
+
+    Inside a contact the offset is pin - path. Over `blend` frames either side it eases
+    (smoothstep) from the offset at the contact's edge to nothing: easing the offset, not
+    the position, keeps the joint's own motion outside the contact, so the only change
+    there is a small, smooth shift (easing the position towards a fixed pin while the foot
+    swings away put a jerk in every step).
+    """
     n = len(path)
-    goal = path.copy()
+    offset = np.zeros_like(path)
     weight = np.zeros(n)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], planted.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         pin = path[start:stop].mean(axis=0)
-        goal[start:stop] = pin
+        offset[start:stop] = pin - path[start:stop]
         weight[start:stop] = 1.0
-        # Ease in before and out after the contact, holding the same pin (smoothstep).
         for k in range(1, blend + 1):
             w = 1.0 - k / (blend + 1)
             w = w * w * (3 - 2 * w)
-            for t in (start - k, stop - 1 + k):
+            for t, edge in ((start - k, start), (stop - 1 + k, stop - 1)):
                 if 0 <= t < n and w > weight[t]:
-                    goal[t], weight[t] = pin, w
-    return goal, weight
+                    offset[t], weight[t] = w * (pin - path[edge]), w
+    return offset, weight
 
 
 def _hinge(skeleton, hip, knee, ankle) -> np.ndarray:

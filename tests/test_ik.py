@@ -87,3 +87,17 @@ def test_cleanup_does_not_pop_at_contact_boundaries():
 def test_cleanup_rejects_wrong_label_shapes():
     with pytest.raises(ValueError):
         ik.fix_foot_contacts(xia(XIA[0]), np.zeros((3, 4), dtype=bool))
+
+
+@pytest.mark.parametrize("source", XIA)
+def test_cleanup_of_planted_feet_adds_no_jitter(source):
+    """A clip whose feet already stand still where its contacts say: the cleanup may move
+    them a little, but must not put a jerk into every step (HF share of joint velocity above
+    5 Hz, motion.metrics, at the model's 30 fps on the canonical rig)."""
+    from motion import metrics
+    from motion.resample import resample
+
+    content = rigs.to_canonical(resample(xia(source), 30))
+    fixed = ik.fix_foot_contacts(content, contacts.foot_contacts(content))
+    assert metrics.figures(fixed).hf <= metrics.figures(content).hf + 0.01
+    assert metrics.mpjpe(content, fixed) < 0.005
