@@ -22,9 +22,9 @@ def main() -> None:
 
     import torch
 
-    from model.config import Config
-    from model.data import load
-    from model.train import Trainer
+    from model.training.config import Config
+    from model.training.data import load
+    from model.training.train import Trainer
 
     prepared = load(args.cache)
     for threads in args.threads:

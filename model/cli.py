@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import importlib
 
-COMMAND_MODULES = ("model.train_cli", "model.transfer_cli")
+COMMAND_MODULES = ("model.training.cli", "model.runtime.cli")
 
 
 def register(subparsers) -> None:

@@ -35,8 +35,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from pose2d.importers import read_keypoints
-    from pose2d.pipeline import track_video
     from pose2d.preview import write_preview
+    from pose2d.tracking import track_video
 
     if args.keypoints:
         tracks = read_keypoints(args.video, fps=args.fps)

@@ -48,7 +48,7 @@ def load_engine(settings: Settings, store: Store) -> Engine:
     """The real models: the style transfer network and the bundled 2D keypoint model."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from model.inference import Stylizer
+    from model.runtime.inference import Stylizer
     from pose2d.detector import BlazePose
 
     # Side by side: creating ONNX sessions is mostly native code that releases the GIL.

@@ -11,7 +11,7 @@ from pathlib import Path
 
 
 def _stylizer(args):
-    from model.inference import Stylizer
+    from model.runtime.inference import Stylizer
 
     return Stylizer.load(args.model)
 
@@ -84,13 +84,13 @@ def cmd_style_code(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from model.export import export_model
+    from model.training.export import export_model
 
     record = export_model(Path(args.checkpoint), Path(args.output))
     print(f"exported iteration {record['iteration']} to {args.output}; max |ONNX - torch| = "
           f"{max(record['max_abs_diff_vs_torch'].values()):.2e}")
     if args.library:
-        from model.library import build_library
+        from model.training.library import build_library
 
         lib = build_library(Path(args.output), Path(args.library))
         print(f"style library: {len(lib['styles'])} styles")
@@ -98,7 +98,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from model.evaluate import evaluate
+    from model.training.evaluate import evaluate
 
     report = evaluate(Path(args.model) if args.model else None, Path(args.data),
                       Path(args.output), run_dir=Path(args.run_dir) if args.run_dir else None,
@@ -106,8 +106,8 @@ def cmd_evaluate(args) -> int:
                       classifier_cache=Path(args.classifiers) if args.classifiers else None)
     print(json.dumps(report["summary"], indent=1))
     if args.model_card:
-        from model.export import model_card
-        from model.inference import BUNDLED_DIR
+        from model.runtime.inference import BUNDLED_DIR
+        from model.training.export import model_card
 
         model_dir = Path(args.model) if args.model else BUNDLED_DIR
         notes = Path(args.notes).read_text() if args.notes else ""

@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from model import representation as rep
+from model.runtime import representation as rep
 from motion import rotations as R
 from motion.errors import InputError
 from motion.skeleton import Motion
 
-BUNDLED_DIR = Path(__file__).resolve().parent / "bundled"
+BUNDLED_DIR = Path(__file__).resolve().parent.parent / "bundled"
 NETWORKS = {
     "content_encoder": "content_encoder.onnx",
     "style_encoder_3d": "style_encoder_3d.onnx",

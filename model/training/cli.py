@@ -10,7 +10,7 @@ from pathlib import Path
 
 
 def _config(args):
-    from model.config import Config
+    from model.training.config import Config
 
     cfg = Config.load(args.config) if getattr(args, "config", None) else Config()
     for name in ("iterations", "batch_size", "run_dir", "device", "time_limit_minutes"):
@@ -21,14 +21,14 @@ def _config(args):
 
 
 def _cache_path(cfg) -> Path:
-    from model.data import CACHE_NAME
+    from model.training.data import CACHE_NAME
     from motion.paths import REPO_ROOT
 
     return REPO_ROOT / cfg.cache_dir / CACHE_NAME
 
 
 def cmd_prepare(args) -> int:
-    from model.data import prepare
+    from model.training.data import prepare
 
     cfg = _config(args)
     out = prepare(cfg, out=Path(args.output) if args.output else None)
@@ -37,8 +37,8 @@ def cmd_prepare(args) -> int:
 
 
 def cmd_train(args) -> int:
-    from model.data import load, prepare
-    from model.train import train
+    from model.training.data import load, prepare
+    from model.training.train import train
 
     cfg = _config(args)
     cache = _cache_path(cfg)
@@ -56,12 +56,12 @@ def register(subparsers) -> None:
     prep = data_sub.add_parser(
         "prepare", help="read both archives, split by take, window, normalise, cache (npz)"
     )
-    prep.add_argument("--config", help="JSON config file (fields of model.config.Config)")
+    prep.add_argument("--config", help="JSON config file (fields of model.training.config.Config)")
     prep.add_argument("--output", help="cache file (default cache/bandai.npz)")
     prep.set_defaults(func=cmd_prepare)
 
     tr = subparsers.add_parser("train", help="train the style transfer network (PyTorch)")
-    tr.add_argument("--config", help="JSON config file (fields of model.config.Config)")
+    tr.add_argument("--config", help="JSON config file (fields of model.training.config.Config)")
     tr.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
     tr.add_argument("--run-dir", dest="run_dir", help="run folder (default runs/default)")
     tr.add_argument("--iterations", type=int, help="override the config's iteration count")

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model import representation as rep
+from model.runtime import representation as rep
 from motion.paths import REPO_ROOT, bandai_dir
 
 ARCHIVES = ("dataset-1.tar.xz", "dataset-2.tar.xz")

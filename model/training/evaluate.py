@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from model import representation as rep
-from model.inference import Stylizer
+from model.runtime import representation as rep
+from model.runtime.inference import Stylizer
 
 TARGETS = {"style_accuracy_3d": 0.70, "style_accuracy_2d": 0.60, "retrieval_2d": 0.80,
            "content_mpjpe_cm": 5.0}
@@ -80,7 +80,7 @@ class Windows:
         tracks_format: make the hips and neck the midpoints of the thighs and shoulders, as a
         detector gives them, and prepare them as inference prepares tracks
         (Stylizer.match_rig_joints, +-3 std clipping)."""
-        from model.inference import TRACKS_CLIP_STD
+        from model.runtime.inference import TRACKS_CLIP_STD
 
         st = self.s.stats
         p = positions[:, :, self.s.joints2d]
@@ -267,7 +267,7 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     """Run items 1-5 and write out_dir/report.json and the figures; returns the report."""
     import torch
 
-    from model.data import load
+    from model.training.data import load
 
     torch.set_num_threads(threads)
     started = time.time()
@@ -438,7 +438,7 @@ def _check_same_representation(stylizer: Stylizer, prepared) -> None:
 def held_out_clips(prepared, limit: int) -> list:
     """Whole held-out clips as Motions, read from the archives (dataset-1 first, then
     dataset-2 until `limit`), alternating datasets so both are represented."""
-    from model.data import ARCHIVES, iter_archive
+    from model.training.data import ARCHIVES, iter_archive
     from motion.bvh import loads
     from motion.paths import bandai_dir
 
@@ -567,7 +567,7 @@ def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
         plt.close(fig)
 
     if run_dir is not None and (Path(run_dir) / "log.csv").exists():
-        from model.train import plot_losses
+        from model.training.train import plot_losses
 
         plot_losses(Path(run_dir) / "log.csv", out_dir / "losses.png")
     out["files"] = sorted(p.name for p in out_dir.glob("*.png"))

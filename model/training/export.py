@@ -144,7 +144,7 @@ def tile(a: np.ndarray, t: int) -> np.ndarray:
 def real_inputs(model_dir: Path, lengths=CHECK_LENGTHS, seed: int = 0) -> dict:
     """Normalised network inputs of real motions (the sample Xia clips, as inference builds
     them from a model folder), tiled or cropped to `lengths`: for compare_with_torch."""
-    from model.inference import Stylizer
+    from model.runtime.inference import Stylizer
     from motion import bvh
     from motion.paths import samples_dir
 
@@ -171,7 +171,7 @@ def export_model(checkpoint: Path, out_dir: Path, run_dir: Path | None = None,
     ONNX/torch check passes, so a failed export never leaves a half-updated model folder.
     Returns the export record stored in model.json.
     """
-    from model.train import load_generator
+    from model.training.train import load_generator
 
     checkpoint = Path(checkpoint)
     run_dir = Path(run_dir) if run_dir else checkpoint.parent
@@ -215,10 +215,10 @@ def export_untrained(out_dir: Path, clips: list, seed: int = 0) -> dict:
     the same files as a trained export, for tests and development without a checkpoint."""
     import torch
 
-    from model import representation as rep
-    from model.config import Config
-    from model.data import compute_stats
-    from model.networks import Generator
+    from model.runtime import representation as rep
+    from model.training.config import Config
+    from model.training.data import compute_stats
+    from model.training.networks import Generator
     from motion import rotations as R
 
     cfg = Config()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.inference import LIBRARY_FILE, Stylizer, velocity_factor
+from model.runtime.inference import LIBRARY_FILE, Stylizer, velocity_factor
 
 FORMAT = "stylize-styles/1"
 
@@ -40,7 +40,7 @@ def style_codes(stylizer: Stylizer, prepared, windows: np.ndarray, batch: int = 
 
 def build_library(model_dir: Path, cache: Path, per_style: int = 2000, seed: int = 0) -> dict:
     """Write model_dir/styles.json from the training windows of `cache`; return it."""
-    from model.data import load
+    from model.training.data import load
 
     prepared = load(cache)
     stylizer = Stylizer.load(model_dir)

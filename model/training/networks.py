@@ -2,7 +2,7 @@
 
 All are 1D temporal convolutions over (N, C, T) tensors with reflection padding and
 LeakyReLU(0.2), so every one of them accepts any clip length (even T; see CONTRACT.md).
-Sizes come from model.config.Config (the authors' published settings by default).
+Sizes come from model.training.config.Config (the authors' published settings by default).
 """
 
 from __future__ import annotations

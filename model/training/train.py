@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from model import losses as L
-from model.config import Config
-from model.data import Prepared, save_stats
-from model.fk import ForwardKinematics
-from model.networks import Discriminator, Generator
+from model.training import losses as L
+from model.training.config import Config
+from model.training.data import Prepared, save_stats
+from model.training.fk import ForwardKinematics
+from model.training.networks import Discriminator, Generator
 
 LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "dis")
 

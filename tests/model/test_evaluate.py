@@ -8,11 +8,11 @@ import pytest
 import sklearn  # noqa: F401  (the evaluation needs it)
 import torch
 
-from model.data import CACHE_VERSION, iter_archive, load  # noqa: E402
-from model.evaluate import Windows, _accuracy, _pairs, evaluate  # noqa: E402
-from model.export import export_untrained  # noqa: E402
-from model.inference import Stylizer  # noqa: E402
-from model.library import build_library  # noqa: E402
+from model.runtime.inference import Stylizer  # noqa: E402
+from model.training.data import CACHE_VERSION, iter_archive, load  # noqa: E402
+from model.training.evaluate import Windows, _accuracy, _pairs, evaluate  # noqa: E402
+from model.training.export import export_untrained  # noqa: E402
+from model.training.library import build_library  # noqa: E402
 from motion import bvh  # noqa: E402
 from motion.paths import bandai_dir  # noqa: E402
 from motion.rigs import to_canonical  # noqa: E402

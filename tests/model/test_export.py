@@ -8,8 +8,9 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from model.data import iter_archive  # noqa: E402
-from model.export import (  # noqa: E402
+from model.runtime.inference import Stylizer  # noqa: E402
+from model.training.data import iter_archive  # noqa: E402
+from model.training.export import (  # noqa: E402
     FILES,
     OPSET,
     compare_with_torch,
@@ -18,7 +19,6 @@ from model.export import (  # noqa: E402
     real_inputs,
     tile,
 )
-from model.inference import Stylizer  # noqa: E402
 from motion import bvh  # noqa: E402
 from motion.paths import bandai_dir, samples_dir  # noqa: E402
 from motion.resample import resample  # noqa: E402
@@ -97,7 +97,7 @@ def test_onnx_matches_torch_on_real_inputs(untrained, clips):
 def test_export_model_from_a_checkpoint(tmp_path, untrained):
     """export_model reads a training checkpoint + its run folder and records the check."""
     src, gen, dims = untrained
-    from model.config import Config
+    from model.training.config import Config
 
     run = tmp_path / "run"
     run.mkdir()

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from model.inference import ModelInputError, Stylizer, UnknownStyleError
+from model.runtime.inference import ModelInputError, Stylizer, UnknownStyleError
 from motion import bvh
 from motion.errors import InputError
 from motion.paths import REPO_ROOT, samples_dir
@@ -28,7 +28,7 @@ def neutral():
 def test_inference_and_service_never_import_torch():
     code = (
         "import sys, importlib\n"
-        "import model.inference, model.library, model.transfer_cli\n"
+        "import model.runtime.inference, model.training.library, model.runtime.cli\n"
         "from service.cli import build_parser\n"
         "build_parser()\n"
         "for name in ('service.app',):\n"
@@ -36,7 +36,7 @@ def test_inference_and_service_never_import_torch():
         "        importlib.import_module(name)\n"
         "    except ModuleNotFoundError as exc:\n"
         "        if exc.name != name: raise\n"
-        "from model.inference import Stylizer\n"
+        "from model.runtime.inference import Stylizer\n"
         "Stylizer.load()\n"
         "bad = sorted(m for m in sys.modules if m == 'torch' or m.startswith('torch.'))\n"
         "assert not bad, bad[:5]\n"

@@ -17,8 +17,8 @@ import json
 import numpy as np
 import pytest
 
-from model.data import iter_archive
-from model.inference import Stylizer
+from model.runtime.inference import Stylizer
+from model.training.data import iter_archive
 from motion import bvh
 from motion.kinematics import facing_direction, forward_kinematics
 from motion.paths import REPO_ROOT, bandai_dir, samples_dir

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import torch
 
-from model.config import Config  # noqa: E402
-from model.fk import ForwardKinematics  # noqa: E402
-from model.networks import ContentEncoder, Decoder, Discriminator, Generator, StyleEncoder  # noqa: E402
+from model.training.config import Config  # noqa: E402
+from model.training.fk import ForwardKinematics  # noqa: E402
+from model.training.networks import ContentEncoder, Decoder, Discriminator, Generator, StyleEncoder  # noqa: E402
 from motion import rotations as R  # noqa: E402
 from motion.kinematics import forward_kinematics_arrays  # noqa: E402
 
@@ -87,7 +87,7 @@ def test_torch_fk_matches_numpy_fk():
 
 def test_torch_fk_matches_representation_positions():
     """The float32 FK used in training agrees with the numpy style positions it replaces."""
-    from model import representation as rep
+    from model.runtime import representation as rep
 
     rng = np.random.default_rng(1)
     parents = np.array([-1, 0, 1, 2, 1, 4, 0, 6])

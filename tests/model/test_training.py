@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from model import representation as rep  # noqa: E402
-from model.config import Config  # noqa: E402
-from model.data import load, make_split, merged_style, parse_name, prepare  # noqa: E402
+from model.runtime import representation as rep  # noqa: E402
+from model.training.config import Config  # noqa: E402
+from model.training.data import load, make_split, merged_style, parse_name, prepare  # noqa: E402
 from motion import rotations as R  # noqa: E402
 
 
@@ -35,7 +35,7 @@ def test_split_holds_out_takes_per_pair():
 
 
 def test_committed_split_file_is_consistent():
-    from model.data import SPLIT_FILE
+    from model.training.data import SPLIT_FILE
 
     split = json.loads(SPLIT_FILE.read_text())
     assert len(split["train"]) + len(split["test"]) == 174 + 2902
@@ -84,7 +84,7 @@ def test_learning_rate_schedule():
 
 
 def test_tiny_training_reduces_losses(prepared, tmp_path):
-    from model.train import Trainer
+    from model.training.train import Trainer
 
     torch.set_num_threads(1)
     tr = Trainer(_tiny_config(tmp_path), prepared)
@@ -98,7 +98,7 @@ def test_tiny_training_reduces_losses(prepared, tmp_path):
 
 
 def test_resume_continues_exactly(prepared, tmp_path):
-    from model.train import load_generator, train
+    from model.training.train import load_generator, train
 
     torch.set_num_threads(1)
     straight = train(_tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "a")), prepared,

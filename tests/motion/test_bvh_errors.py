@@ -5,7 +5,7 @@ import pytest
 
 from motion import bvh
 from motion.errors import BVHError
-from tests.test_bvh import TWO_JOINTS
+from tests.motion.test_bvh import TWO_JOINTS
 
 LINES = TWO_JOINTS.splitlines()
 # 1-based line numbers in TWO_JOINTS

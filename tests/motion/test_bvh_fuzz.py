@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from motion import bvh
 from motion.errors import BVHError
 from motion.paths import samples_dir
-from tests.test_bvh import TWO_JOINTS
+from tests.motion.test_bvh import TWO_JOINTS
 
 
 def _short_sample() -> str:

@@ -9,7 +9,7 @@ import pytest
 from motion import bvh
 from motion.paths import REPO_ROOT, samples_dir
 from service.cli import main
-from tests.test_bvh import TWO_JOINTS
+from tests.motion.test_bvh import TWO_JOINTS
 
 XIA = samples_dir() / "bvh" / "xia_neutral_16_000.bvh"
 XIA_OTHER = samples_dir() / "bvh" / "xia_old_13_000.bvh"

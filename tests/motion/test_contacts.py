@@ -1,10 +1,10 @@
 """Foot contacts on real clips, in centimetre and metre units alike."""
 
 import numpy as np
-from motion_data import XIA, bandai, xia
 
 from motion import contacts
 from motion.skeleton import Skeleton
+from tests.motion.motion_data import XIA, bandai, xia
 
 
 def scaled(motion, k):

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from motion_data import XIA, bandai, xia
 
 from motion import contacts, ik, rigs
 from motion import rotations as R
 from motion.kinematics import forward_kinematics
+from tests.motion.motion_data import XIA, bandai, xia
 
 
 def test_two_bone_ik_reaches_reachable_targets():

@@ -10,7 +10,7 @@ from motion.kinematics import body_height, forward_kinematics
 from motion.paths import samples_dir
 from motion.resample import resample
 from motion.skeleton import Motion
-from tests.test_bvh import TWO_JOINTS
+from tests.motion.test_bvh import TWO_JOINTS
 
 XIA = sorted((samples_dir() / "bvh").glob("xia_*.bvh"))
 

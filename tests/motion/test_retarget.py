@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
-from motion_data import XIA, bandai, xia
-from test_rigs import CMU_EXTRAS, renamed, subset
 
 from motion import contacts, rigs
 from motion.errors import RigError
 from motion.kinematics import body_height, forward_kinematics
+from tests.motion.motion_data import XIA, bandai, xia
+from tests.motion.test_rigs import CMU_EXTRAS, renamed, subset
 
 EFFECTORS = {"head": ("Head",), "hands": ("Hand_L", "Hand_R"),
              "feet": ("Foot_L", "Toes_L", "Foot_R", "Toes_R")}

@@ -4,12 +4,12 @@ import json
 
 import numpy as np
 import pytest
-from motion_data import XIA, bandai, xia
 
 from motion import rigs
 from motion.errors import RigError
 from motion.kinematics import forward_kinematics
 from motion.skeleton import Skeleton
+from tests.motion.motion_data import XIA, bandai, xia
 
 BANDAI_ORDER = (
     "joint_Root", "Hips", "Spine", "Chest", "Neck", "Head",

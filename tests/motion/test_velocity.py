@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from motion_data import XIA, bandai, xia
-from test_contacts import scaled
 
 from motion import velocity
 from motion.kinematics import body_height, forward_kinematics
+from tests.motion.motion_data import XIA, bandai, xia
+from tests.motion.test_contacts import scaled
 
 
 def warp_error(motion, factor):

@@ -21,7 +21,7 @@ from motion import bvh
 from motion.paths import samples_dir
 from service.storage.local import LocalStore
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SAMPLES = samples_dir()
 XIA = SAMPLES / "bvh" / "xia_neutral_16_000.bvh"
 VIDEO = SAMPLES / "video" / "27_Tennage_Hooligan.mp4"

@@ -15,7 +15,7 @@ from schemathesis.checks import not_a_server_error
 from service.app import create_app
 from service.settings import Settings
 
-OPENAPI = Path(__file__).resolve().parent.parent / "openapi.yaml"
+OPENAPI = Path(__file__).resolve().parents[2] / "openapi.yaml"
 
 
 def test_openapi_yaml_is_the_served_schema(tmp_path):

@@ -13,7 +13,7 @@ import pytest
 from service.storage import open_store
 from service.storage.local import LocalStore, StoreLockedError
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture

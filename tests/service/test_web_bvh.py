@@ -13,9 +13,9 @@ from playwright.sync_api import sync_playwright
 
 from motion import bvh, kinematics
 from motion.paths import samples_dir
-from tests.test_web import CHROMIUM, CHROMIUM_ARGS
+from tests.service.test_web import CHROMIUM, CHROMIUM_ARGS
 
-BVH_JS = Path(__file__).resolve().parent.parent / "service" / "static" / "bvh.js"
+BVH_JS = Path(__file__).resolve().parents[2] / "service" / "static" / "bvh.js"
 
 # Every joint animates its translation (like the Bandai rig), rotation orders differ per joint,
 # and one joint lists its rotation channels before its position channels.

@@ -1,0 +1,1 @@
+"""Training the model (torch): networks, FK, losses, data, training, export, evaluation."""
