@@ -478,7 +478,7 @@ def _match_length(motion: Motion, frames: int) -> Motion:
 def _fix_feet(content: Motion, output: Motion) -> tuple[Motion, dict]:
     """The paper's foot-contact cleanup with contacts from the content input."""
     from motion.contacts import foot_contacts
-    from motion.ik import fix_foot_contacts
+    from motion.foot_cleanup import fix_foot_contacts
 
     contacts = foot_contacts(content)  # (T, 4): left ankle, left toes, right ankle, right toes
     fixed = fix_foot_contacts(output, contacts)

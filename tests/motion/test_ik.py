@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from motion import contacts, ik, rigs
+from motion import contacts, foot_cleanup, ik, rigs
 from motion import rotations as R
 from motion.kinematics import forward_kinematics
 from tests.motion.motion_data import XIA, bandai, xia
@@ -13,7 +13,7 @@ def test_two_bone_ik_reaches_reachable_targets():
     rng = np.random.default_rng(0)
     clip = bandai("walk_normal_001")
     pos, glob = forward_kinematics(clip)
-    hip, knee, ankle = rigs.LEFT_HIP, rigs.LEFT_KNEE, rigs.LEFT_ANKLE
+    hip, knee, ankle = (rigs.CANONICAL.index(n) for n in ("UpperLeg_L", "LowerLeg_L", "Foot_L"))
     a = np.linalg.norm(pos[:, knee] - pos[:, hip], axis=-1)
     b = np.linalg.norm(pos[:, ankle] - pos[:, knee], axis=-1)
     direction = R.normalize(rng.normal(size=(clip.num_frames, 4)))[:, 1:]
@@ -50,7 +50,8 @@ def slide(motion, amount=0.04):
 
 
 def skating(motion, labels):
-    feet = rigs.mapped_indices(motion.skeleton, rigs.FEET)
+    found = rigs.joint_map(motion.skeleton)
+    feet = [found[n] for n in rigs.FOOT_JOINTS]
     pos = forward_kinematics(motion)[0][:, feet]
     return contacts.skating(pos, labels, motion.frame_time) / rigs.leg_length(motion.skeleton)
 
@@ -60,7 +61,7 @@ def test_cleanup_removes_foot_skating(source):
     content = bandai(source) if source.startswith("walk") else xia(source)
     labels = contacts.foot_contacts(content)
     output = slide(content)
-    fixed = ik.fix_foot_contacts(output, labels)
+    fixed = foot_cleanup.fix_foot_contacts(output, labels)
     before, after = skating(output, labels), skating(fixed, labels)
     assert before > 0.1  # leg lengths per second: the injected sliding is there
     assert after <= 0.1 * before
@@ -75,7 +76,7 @@ def test_cleanup_does_not_pop_at_contact_boundaries():
     content = bandai("walk_normal_001")
     labels = contacts.foot_contacts(content)
     output = slide(content)
-    fixed = ik.fix_foot_contacts(output, labels)
+    fixed = foot_cleanup.fix_foot_contacts(output, labels)
     pos_out = forward_kinematics(output)[0][:, list(rigs.FEET)]
     pos_fix = forward_kinematics(fixed)[0][:, list(rigs.FEET)]
     # Frame-to-frame foot jumps stay within what the output itself does, plus a little.
@@ -86,4 +87,4 @@ def test_cleanup_does_not_pop_at_contact_boundaries():
 
 def test_cleanup_rejects_wrong_label_shapes():
     with pytest.raises(ValueError):
-        ik.fix_foot_contacts(xia(XIA[0]), np.zeros((3, 4), dtype=bool))
+        foot_cleanup.fix_foot_contacts(xia(XIA[0]), np.zeros((3, 4), dtype=bool))

@@ -6,6 +6,7 @@ import pytest
 from motion import contacts, rigs
 from motion.errors import RigError
 from motion.kinematics import body_height, forward_kinematics
+from motion.rigs import retargeting
 from tests.motion.motion_data import XIA, bandai, xia
 from tests.motion.test_rigs import CMU_EXTRAS, renamed, subset
 
@@ -97,11 +98,11 @@ def test_soft_reach_keeps_goals_in_reach_and_is_invertible():
     reach = 80.0
     dist = np.linspace(0.0, 1.1 * reach, 2001)
     goals = dist[:, None] * np.array([[0.6, -0.8, 0.0]])
-    eased = rigs._soft_reach(hip, goals, reach)
+    eased = retargeting._soft_reach(hip, goals, reach)
     eased_dist = np.linalg.norm(eased, axis=-1)
     assert np.all(eased_dist <= reach + 1e-9) and np.all(np.diff(eased_dist) >= -1e-12)
-    near = dist <= (1 - rigs._PELVIS_SLACK) * reach
+    near = dist <= (1 - retargeting._PELVIS_SLACK) * reach
     assert np.allclose(eased[near], goals[near])
-    back = rigs._soft_reach(hip, eased, reach, inverse=True)
-    kept = dist <= (1 + rigs._PELVIS_SLACK) * reach
+    back = retargeting._soft_reach(hip, eased, reach, inverse=True)
+    kept = dist <= (1 + retargeting._PELVIS_SLACK) * reach
     assert np.allclose(back[kept], goals[kept], atol=1e-6 * reach)

@@ -66,17 +66,27 @@ def test_canonical_rig_is_the_bandai_rig():
 
 def test_canonical_base_pose_is_the_standing_bandai_frame():
     clip = bandai("bye_normal_001")
-    np.testing.assert_allclose(np.abs(np.sum(rigs._CANONICAL_BASE * clip.rotations[0], -1)), 1,
-                               atol=1e-6)
+    base = rigs.canonical.BASE_ROTATIONS
+    np.testing.assert_allclose(np.abs(np.sum(base * clip.rotations[0], -1)), 1, atol=1e-6)
 
 
 def test_index_helpers_name_the_right_joints():
     names = rigs.CANONICAL_NAMES
     assert [names[j] for j in rigs.FEET] == ["Foot_L", "Toes_L", "Foot_R", "Toes_R"]
-    assert [names[j] for j in rigs.HANDS] == ["Hand_L", "Hand_R"]
-    assert [names[j] for j in rigs.SHOULDERS] == ["UpperArm_L", "UpperArm_R"]
-    assert names[rigs.HEAD] == "Head" and names[rigs.HIPS] == "Hips"
-    assert [names[j] for j in rigs.LEGS[1]] == ["UpperLeg_R", "LowerLeg_R", "Foot_R", "Toes_R"]
+    assert names[rigs.HIPS] == "Hips"
+
+
+def test_recognition_iterates_the_registry(monkeypatch):
+    """A rig is one registry entry: recognition needs nothing else."""
+    from motion.rigs import registry
+
+    skeleton = renamed(xia(XIA[0]).skeleton, lambda n: "my_" + n)
+    with pytest.raises(RigError):
+        rigs.recognise(skeleton)
+    cmu = next(spec for spec in rigs.RIGS if spec.name == "cmu")
+    mine = rigs.RigSpec("mine", {c: "my_" + n for c, n in cmu.name_map.items()})
+    monkeypatch.setattr(registry, "RIGS", (*rigs.RIGS, mine))
+    assert rigs.recognise(skeleton) == "mine"
 
 
 def test_recognises_bandai_and_xia():
@@ -108,7 +118,8 @@ def test_recognises_mixamo_names():
 def test_json_name_map_for_any_rig(tmp_path):
     motion = xia(XIA[2])
     skeleton = renamed(motion.skeleton, lambda n: "bone_" + n.lower())
-    table = {c: "bone_" + n.lower() for c, n in rigs.NAME_MAPS["cmu"].items()}
+    cmu = next(spec for spec in rigs.RIGS if spec.name == "cmu")
+    table = {c: "bone_" + n.lower() for c, n in cmu.name_map.items()}
     path = tmp_path / "map.json"
     path.write_text(json.dumps({v: k for k, v in table.items()}))  # either direction
     name_map = rigs.load_name_map(path)

@@ -1,0 +1,115 @@
+"""The paper's foot-contact cleanup (section 3.1, "Foot Contact").
+
+The network's output slides its feet a little where the input stood still. The cleanup takes
+the contact labels of the content input, pins each foot to one position per contact (where
+the output put the foot on average during that contact, on the ground), solves leg IK on the
+output so the foot stays there, and blends into and out of each contact over a few frames so
+nothing pops.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from motion import rotations as R
+from motion.errors import RigError
+from motion.ik import two_bone_ik
+from motion.kinematics import forward_kinematics
+from motion.rigs import joint_map
+from motion.skeleton import Motion
+
+
+def fix_foot_contacts(
+    motion: Motion, contacts: np.ndarray, name_map=None, blend: int = 4
+) -> Motion:
+    """The output motion with each foot pinned during the content's contacts.
+
+    contacts: (T, 4) bool, columns as contacts.foot_contacts (left ankle, left toes, right
+    ankle, right toes), from the content input. For each contact the joint is held at one
+    point (its mean position over the contact, as the output has it): the ankle while the
+    ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
+    IK to put the ankle there, and over `blend` frames either side the target eases from the
+    output's own path to the pin and back. The foot keeps the output's orientation, so
+    pinned toes follow from the ankle; the root is not moved.
+    """
+    contacts = np.asarray(contacts, dtype=bool)
+    n = motion.num_frames
+    if contacts.shape != (n, 4):
+        raise ValueError(f"contacts must be ({n}, 4), got {contacts.shape}")
+    skeleton = motion.skeleton
+    found = joint_map(skeleton, name_map)
+    parents = skeleton.parents
+    out = motion.copy()
+    for side, cols in (("L", (0, 1)), ("R", (2, 3))):
+        hip, knee, ankle = (found[f"{j}_{side}"] for j in ("UpperLeg", "LowerLeg", "Foot"))
+        if parents[knee] != hip or parents[ankle] != knee:
+            raise RigError(f"leg {side}: IK needs hip, knee and ankle joined directly")
+        toes = found.get(f"Toes_{side}")
+        if not (contacts[:, cols[0]].any() or contacts[:, cols[1]].any()):
+            continue
+        positions, glob = forward_kinematics(out)
+        path = positions[:, ankle]
+        goal, weight = _pinned_path(path, contacts[:, cols[0]], blend)
+        if toes is not None and parents[toes] == ankle:
+            # Heel off, toes down: pin the toes, i.e. hold the ankle where the output's own
+            # foot orientation puts it from the pinned toes.
+            reach = R.rotate(glob[:, ankle], np.broadcast_to(skeleton.offsets[toes], (n, 3)))
+            toe_pin, toe_weight = _pinned_path(positions[:, toes], contacts[:, cols[1]], blend)
+            use = toe_weight > weight
+            goal[use], weight[use] = toe_pin[use] - reach[use], toe_weight[use]
+        goal = weight[:, None] * goal + (1.0 - weight[:, None]) * path
+        touched = weight > 0
+        bend = R.rotate(glob[:, hip], np.broadcast_to(_hinge(skeleton, hip, knee, ankle),
+                                                      (n, 3)))
+        thigh, shin = two_bone_ik(positions[:, hip], positions[:, knee], path, goal,
+                                  glob[:, hip], glob[:, knee], bend)
+        rot = out.rotations
+        new_hip = R.multiply(R.inverse(glob[:, parents[hip]]), thigh)
+        new_knee = R.multiply(R.inverse(thigh), shin)
+        new_ankle = R.multiply(R.inverse(shin), glob[:, ankle])
+        for j, q in ((hip, new_hip), (knee, new_knee), (ankle, new_ankle)):
+            rot[touched, j] = R.normalize(q[touched])
+        if toes is not None and parents[toes] == ankle:
+            # Toes down too: turn the foot about the (now held) ankle onto the toes' pin.
+            positions, glob = forward_kinematics(out)
+            toe_goal = toe_weight[:, None] * toe_pin + (1 - toe_weight[:, None]) * positions[
+                :, toes]
+            turn = R.between(positions[:, toes] - positions[:, ankle],
+                             toe_goal - positions[:, ankle])
+            foot = R.multiply(turn, glob[:, ankle])
+            down = toe_weight > 0
+            rot[down, ankle] = R.normalize(R.multiply(R.inverse(glob[down, knee]), foot[down]))
+    out.rotations = R.make_continuous(out.rotations)
+    return out
+
+
+def _pinned_path(path: np.ndarray, planted: np.ndarray, blend: int):
+    """(goal (T, 3), weight (T,)): each contact's pin point, and how much of it to use."""
+    n = len(path)
+    goal = path.copy()
+    weight = np.zeros(n)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], planted.astype(int), [0]])))
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        pin = path[start:stop].mean(axis=0)
+        goal[start:stop] = pin
+        weight[start:stop] = 1.0
+        # Ease in before and out after the contact, holding the same pin (smoothstep).
+        for k in range(1, blend + 1):
+            w = 1.0 - k / (blend + 1)
+            w = w * w * (3 - 2 * w)
+            for t in (start - k, stop - 1 + k):
+                if 0 <= t < n and w > weight[t]:
+                    goal[t], weight[t] = pin, w
+    return goal, weight
+
+
+def _hinge(skeleton, hip, knee, ankle) -> np.ndarray:
+    """The knee's bending axis in the thigh's frame, for legs too straight to show it: the
+    rest-pose normal of the leg plane, else the thigh frame's axis across the leg."""
+    upper, lower = skeleton.offsets[knee], skeleton.offsets[ankle]
+    axis = np.cross(upper, lower)
+    if np.linalg.norm(axis) > 1e-6 * np.linalg.norm(upper) * np.linalg.norm(lower):
+        return axis / np.linalg.norm(axis)
+    helper = np.eye(3)[np.argmin(np.abs(upper))]
+    axis = np.cross(upper, helper)
+    return axis / np.linalg.norm(axis)
