@@ -20,8 +20,8 @@ import cv2
 
 from motion.paths import samples_dir
 from pose2d import read_openpose, track_video
+from pose2d.blazepose import BlazePose
 from pose2d.compare import agreement
-from pose2d.detector import BlazePose
 from pose2d.people import HogPeopleDetector
 from pose2d.video import frames, probe
 

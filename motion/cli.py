@@ -1,15 +1,15 @@
-"""`stylize bvh ...`: inspect, convert and retarget BVH files.
-
-Heavy or optional modules (rigs, contacts) are imported inside the handlers, so that
-`stylize --help` stays quick and a part still being built cannot break the others.
-"""
+"""`stylize bvh ...`: inspect, convert and retarget BVH files."""
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 
+import numpy as np
+
+from motion import bvh, contacts, rigs
 from motion.errors import InputError
+from motion.kinematics import body_height, forward_kinematics
+from motion.resample import resample
 
 # Plausible standing body heights per unit, tried in this order (first match wins).
 _UNIT_RANGES = (
@@ -52,8 +52,6 @@ def register(subparsers) -> None:
 def _name_map(args):
     if args.name_map is None:
         return None
-    from motion import rigs
-
     return rigs.load_name_map(args.name_map)
 
 
@@ -72,23 +70,15 @@ def guess_units(height: float) -> str:
 def _standing_height(motion) -> float:
     """Body height for the units guess: the rest pose's, or the posed body's median vertical
     extent when larger (some rigs, Bandai's among them, lie flat in their rest pose)."""
-    import numpy as np
-
-    from motion.kinematics import body_height, forward_kinematics
-
     positions, _ = forward_kinematics(motion)
     posed = np.median(positions[..., 1].max(axis=1) - positions[..., 1].min(axis=1))
     return max(body_height(motion.skeleton), float(posed))
 
 
 def _info(args) -> int:
-    from motion import bvh
-
     motion = bvh.load(args.file)
     name_map = _name_map(args)
     try:
-        from motion import rigs
-
         rig = rigs.recognise(motion.skeleton, name_map)
     except InputError as exc:
         rig = f"not recognised ({exc})"
@@ -107,14 +97,6 @@ def _info(args) -> int:
 def _contact_ratio(motion, name_map) -> str:
     """Fraction of frames each foot joint is in contact, or why it cannot be said."""
     try:
-        contacts = importlib.import_module("motion.contacts")
-    except ModuleNotFoundError as exc:
-        if exc.name != "motion.contacts":
-            raise
-        return "n/a (foot contact detection is not available)"
-    from motion import rigs
-
-    try:
         labels = contacts.foot_contacts(motion, name_map=name_map)
     except InputError as exc:
         return f"n/a ({exc})"
@@ -126,13 +108,9 @@ def _contact_ratio(motion, name_map) -> str:
 
 
 def _convert(args) -> int:
-    from motion import bvh
-
     _check_output(args.output)
     motion = bvh.load(args.input)
     if args.fps is not None:
-        from motion.resample import resample
-
         motion = resample(motion, args.fps)
     bvh.save(motion, args.output)
     print(f"wrote {args.output} ({motion.num_frames} frames at {motion.fps:.6g} fps)")
@@ -140,8 +118,6 @@ def _convert(args) -> int:
 
 
 def _retarget(args) -> int:
-    from motion import bvh, rigs
-
     _check_output(args.output)
     motion = bvh.load(args.input)
     name_map = _name_map(args)

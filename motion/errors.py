@@ -9,6 +9,8 @@ the service answers it with a 4xx problem document; anything else is a bug.
 class InputError(ValueError):
     """Input the user can act on: the message says what is wrong."""
 
+    field: str | None = None  # the form field concerned, where the service knows it
+
 
 class BVHError(InputError):
     """A BVH file that cannot be read; the message names the line and the problem."""

@@ -5,14 +5,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from motion.gaps import fill_gaps as interpolate
+from motion.gaps import runs
+
 GAP_CONFIDENCE = 0.1  # confidence ceiling for keypoints interpolated across a gap
-
-
-def runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) of each run of True in a 1D bool array."""
-    padded = np.concatenate([[False], mask.astype(bool), [False]])
-    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
 def fill_gaps(keypoints: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarray]:
@@ -22,18 +18,9 @@ def fill_gaps(keypoints: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarr
     bool (T,) mask of filled frames, whose confidences are capped at GAP_CONFIDENCE.
     Longer gaps, and gaps at the clip's ends, stay missing.
     """
-    filled = keypoints.copy()
     found = np.isfinite(keypoints[:, :, 0]).all(axis=1)
-    interpolated = np.zeros(len(keypoints), bool)
-    for start, stop in runs(~found):
-        if start == 0 or stop == len(keypoints) or stop - start > max_gap:
-            continue
-        before, after = keypoints[start - 1], keypoints[stop]
-        weights = (np.arange(start, stop) - (start - 1)) / (stop - start + 1)
-        gap = (1 - weights)[:, None, None] * before + weights[:, None, None] * after
-        gap[:, :, 2] = np.minimum(gap[:, :, 2], GAP_CONFIDENCE)
-        filled[start:stop] = gap
-        interpolated[start:stop] = True
+    filled, interpolated = interpolate(keypoints, found, max_gap)
+    filled[interpolated, :, 2] = np.minimum(filled[interpolated, :, 2], GAP_CONFIDENCE)
     return filled, interpolated
 
 

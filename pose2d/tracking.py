@@ -16,7 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pose2d.detector import DEFAULT_VARIANT, BlazePose, KeypointModel, Prediction
+from pose2d.blazepose import DEFAULT_VARIANT, BlazePose
+from pose2d.detector import KeypointModel, Prediction
 from pose2d.errors import VideoError
 from pose2d.filters import fill_gaps, gaussian_smooth, one_euro_smooth
 from pose2d.people import (

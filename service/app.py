@@ -7,7 +7,7 @@ import contextlib
 import logging
 import threading
 import time
-from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from fastapi import Depends, FastAPI
@@ -15,6 +15,8 @@ from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
+from model.runtime.inference import Stylizer
+from pose2d import keypoint_models
 from service import __version__, problems
 from service.dependencies import AppState, require_api_key
 from service.engine import Engine
@@ -25,12 +27,10 @@ from service.routers import motions, pose2d, style_codes, system, transfer
 from service.settings import Settings
 from service.storage import Store, open_store
 
-log = logging.getLogger("stylize.service")
+log = logging.getLogger(__name__)
 
 STATIC_DIR = Path(__file__).resolve().parent / "static"
 PURGE_INTERVAL_S = 60.0
-
-EngineLoader = Callable[[Settings, Store], Engine]
 
 DESCRIPTION = """\
 Motion style transfer from video to animation (Aberman et al. 2020, "Unpaired Motion Style
@@ -45,29 +45,23 @@ non-commercial use, with attribution.
 
 
 def load_engine(settings: Settings, store: Store) -> Engine:
-    """The real models: the style transfer network and the bundled 2D keypoint model."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    from model.runtime.inference import Stylizer
-    from pose2d.detector import BlazePose
-
+    """The models the settings name: the style transfer network and a 2D keypoint model."""
     # Side by side: creating ONNX sessions is mostly native code that releases the GIL.
     with ThreadPoolExecutor(2) as pool:
-        stylizer = pool.submit(Stylizer.load, settings.model_dir)
-        keypoints = pool.submit(BlazePose)
+        stylizer = pool.submit(Stylizer.load, settings.model_dir, settings.onnx_threads)
+        keypoints = pool.submit(keypoint_models.create, settings.keypoint_model,
+                                settings.onnx_threads)
         return Engine(settings, store, stylizer.result(), keypoints.result())
 
 
-def create_app(settings: Settings | None = None, *, engine_loader: EngineLoader | None = None
-               ) -> FastAPI:
+def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
-    engine_loader = engine_loader or load_engine
     metrics = Metrics()
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         started = time.perf_counter()
-        store = open_store(settings.data_dir)
+        store = open_store(settings.data_dir, settings.store)
         settings.tmp_dir.mkdir(parents=True, exist_ok=True)
         pool = WorkerPool(settings.workers, settings.queue_length)
         state = AppState(settings, store, pool, JobManager(pool, store,
@@ -77,7 +71,7 @@ def create_app(settings: Settings | None = None, *, engine_loader: EngineLoader 
 
         def load() -> None:
             try:
-                state.engine = engine_loader(settings, store)
+                state.engine = load_engine(settings, store)
                 state.ready_seconds = round(time.perf_counter() - started, 3)
                 log.info("models loaded in %.2f s", state.ready_seconds)
             except Exception as exc:  # readyz reports it; the process stays up for /healthz

@@ -1,14 +1,17 @@
 """The `stylize` command. Each package adds its own subcommands through `register(subparsers)`."""
 
 import argparse
-import importlib
 import sys
 
+from model import cli as model_cli
+from motion import cli as motion_cli
 from motion.errors import InputError
+from pose2d import cli as pose2d_cli
+from service import serve_cli
 
-# Packages that contribute subcommands, in --help order. Imported lazily inside their
-# handlers where heavy (torch is only imported by training commands).
-COMMAND_MODULES = ["motion.cli", "pose2d.cli", "model.cli", "service.serve_cli"]
+# Packages that contribute subcommands, in --help order. Each imports its heavy modules
+# inside its handlers (torch only in the training commands).
+COMMAND_MODULES = [motion_cli, pose2d_cli, model_cli, serve_cli]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,13 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Motion style transfer from video to animation (Aberman et al. 2020).",
     )
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMAND_MODULES:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name == name:  # that part of the product is not built yet
-                continue
-            raise
+    for module in COMMAND_MODULES:
         module.register(subparsers)
     return parser
 

@@ -1,8 +1,10 @@
 """The work behind the endpoints: parse, track, encode, transfer. Runs on the worker pool.
 
 An :class:`Engine` holds the loaded models (the style transfer network and the 2D keypoint
-model) and the store. Every method here is blocking and CPU-bound; the routers only
-validate the form and hand prepared inputs over to a worker.
+model) and the store, and runs model/pipeline.py's steps on them. Every method here is
+blocking and CPU-bound; the routers only validate the form and hand prepared inputs over to
+a worker. Errors are domain errors (service/errors.py, motion.errors.InputError with the
+form field set); service/problems.py turns them into HTTP answers.
 """
 
 from __future__ import annotations
@@ -11,41 +13,23 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from motion import bvh
+from model import pipeline
+from model.runtime.timings import Timings
+from motion import rigs
 from motion.errors import InputError
-from service.problems import Problem, from_input_error
+from pose2d.video import probe
+from service.errors import UnknownId, UnknownStyle, UnusableInput, about_field
 from service.settings import Settings
 from service.storage import Store
 
+__all__ = ["CODE_DTYPE", "Engine", "Style", "StyleSource", "Timings", "TransferResult"]
+
 CODE_DTYPE = np.dtype("<f4")  # stored style codes: little-endian float32
-
-
-class Timings:
-    """Wall time per stage, for the Server-Timing header."""
-
-    def __init__(self):
-        self.stages: dict[str, float] = {}
-        self.detail: dict[str, float] = {}  # sub-stages, shown but not added to the total
-
-    @contextmanager
-    def stage(self, name: str):
-        start = time.perf_counter()
-        try:
-            yield
-        finally:
-            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - start
-
-    def header(self) -> str:
-        parts = [f"{name};dur={seconds * 1000:.1f}" for name, seconds in self.stages.items()]
-        parts += [f"{name};dur={seconds * 1000:.1f}" for name, seconds in self.detail.items()]
-        total = sum(self.stages.values())
-        return ", ".join([*parts, f"total;dur={total * 1000:.1f}"])
 
 
 @dataclass
@@ -106,6 +90,34 @@ class Engine:
             "untrained": bool(export.get("untrained", False)),
         })
 
+    # -- lookups (the routers call these too, to answer 404 before any upload is read) ----
+
+    def require_motion(self, motion_id: str):
+        record = self.store.get("motion", motion_id)
+        if record is None:
+            raise UnknownId(f"no stored motion with id '{motion_id}'; see GET /motions",
+                            field="motion_id")
+        return record
+
+    def require_code(self, code_id: str, field_name: str = "style_code_id"):
+        record = self.store.get("style_code", code_id)
+        if record is None:
+            raise UnknownId(f"no stored style code with id '{code_id}'; see GET /style-codes",
+                            field=field_name)
+        return record
+
+    def require_style(self, name: str) -> None:
+        if name not in self.styles:
+            raise UnknownStyle(f"no library style {name!r}; the styles are: "
+                               + ", ".join(self.styles), field="style")
+
+    def require_mix_keys(self, mix: dict[str, float]) -> None:
+        for key in mix:
+            if key != "input" and key not in self.styles and (
+                    self.store.get("style_code", key) is None):
+                raise UnknownId(f"mix names {key!r}, which is neither a library style "
+                                "(GET /styles) nor a stored style code id", field="mix")
+
     # -- content ------------------------------------------------------------------------
 
     def parse_bvh(self, data: bytes, field_name: str):
@@ -115,25 +127,17 @@ class Engine:
         return motion_facts(motion, require_rig=require_rig)
 
     def stored_motion_bytes(self, motion_id: str) -> bytes:
-        record = self.store.get("motion", motion_id)
-        if record is None:
-            raise Problem(404, f"no stored motion with id '{motion_id}'; see GET /motions",
-                          kind="unknown-id", field="motion_id")
-        return self.store.read(record)
+        return self.store.read(self.require_motion(motion_id))
 
     # -- style --------------------------------------------------------------------------
 
     def track(self, video: Path, progress: Progress = _no_progress):
-        import pose2d
-
         ticker = self._pose2d_ticker(video, progress) if progress is not _no_progress else None
         start = time.perf_counter()
         try:
-            tracks = pose2d.track_video(
-                video, model=self.keypoint_model, max_seconds=self.settings.max_video_seconds
-            )
-        except InputError as exc:
-            raise from_input_error(exc, "video") from None
+            with about_field("video"):
+                tracks = pipeline.track_video(video, self.keypoint_model,
+                                              max_seconds=self.settings.max_video_seconds)
         finally:
             if ticker:
                 ticker.set()
@@ -144,8 +148,6 @@ class Engine:
     def _pose2d_ticker(self, video: Path, progress: Progress) -> threading.Event:
         """Job progress through pose estimation, the long stage, estimated from the frame
         count and the frame rate recent videos were tracked at (pose2d reports none)."""
-        from pose2d.video import probe
-
         done = threading.Event()
         try:
             frames = probe(video, max_seconds=self.settings.max_video_seconds).frame_count
@@ -163,69 +165,56 @@ class Engine:
         return done
 
     def read_keypoints(self, path: Path, fps: float):
-        import pose2d
-
-        try:
-            tracks = pose2d.read_keypoints(path, fps=fps)
-        except InputError as exc:
-            raise from_input_error(exc, "keypoints") from None
+        with about_field("keypoints"):
+            tracks = pipeline.read_keypoints(path, fps=fps)
         seconds = len(tracks) / float(tracks.fps)
         if seconds > self.settings.max_video_seconds + 1e-6:
-            raise Problem(422, f"'keypoints' cover {seconds:.1f} s, over the limit of "
-                          f"{self.settings.max_video_seconds:g} s", kind="invalid-input",
-                          field="keypoints")
+            raise UnusableInput(f"'keypoints' cover {seconds:.1f} s, over the limit of "
+                                f"{self.settings.max_video_seconds:g} s", field="keypoints")
         if not np.any(tracks.person_found):
-            raise Problem(422, "'keypoints' hold no person in any frame", kind="invalid-input",
-                          field="keypoints")
+            raise UnusableInput("'keypoints' hold no person in any frame", field="keypoints")
         return tracks
 
     def library_code(self, name: str) -> np.ndarray:
-        if name not in self.styles:
-            raise Problem(404, f"no library style '{name}'; the styles are: "
-                          + ", ".join(self.styles), kind="unknown-style", field="style")
+        self.require_style(name)
         return np.asarray(self.stylizer.library_code(name), dtype=np.float32)
 
     def library_style(self, name: str) -> Style:
         code = self.library_code(name)
-        velocity = getattr(self.stylizer, "library_velocity", lambda _: None)(name)
+        velocity = self.stylizer.library_velocity(name)
         return Style(code, velocity, None, "library", {"style": name})
 
     def stored_code(self, code_id: str, field_name: str = "style_code_id") -> Style:
-        record = self.store.get("style_code", code_id)
-        if record is None:
-            raise Problem(404, f"no stored style code with id '{code_id}'; see GET /style-codes",
-                          kind="unknown-id", field=field_name)
+        record = self.require_code(code_id, field_name)
         code = np.frombuffer(self.store.read(record), dtype=CODE_DTYPE).astype(np.float32)
         return Style(code, record.meta.get("velocity"), record.id, record.meta.get("source", "?"))
 
     def style_from_upload(self, src: StyleSource, timings: Timings, progress: Progress) -> Style:
-        """The style of an uploaded video or style BVH, stored so it can be reused by id."""
+        """The style of an uploaded video, keypoints or style BVH, stored so it can be
+        reused by id."""
         if src.video is not None or src.keypoints is not None:
             if src.video is not None:
-                field_name, source = "video", "video"
+                field_name = source = "video"
                 with timings.stage("pose2d"):
                     progress("pose2d", 0.05)
                     tracks = self.track(src.video, progress)
             else:
-                field_name, source = "keypoints", "keypoints"
+                field_name = source = "keypoints"
                 with timings.stage("keypoints"):
                     tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
-            with timings.stage("style"):
+            with timings.stage("style"), about_field(field_name):
                 progress("style", 0.6)
-                code = self._guard(field_name, self.stylizer.style_code_from_tracks, tracks)
-                velocity = self._guard(field_name, self.stylizer.style_velocity_from_tracks,
-                                       tracks)
+                style = pipeline.style_from_tracks(self.stylizer, tracks)
             facts = {"frames": len(tracks), "fps": round(float(tracks.fps), 6),
                      "width": tracks.width, "height": tracks.height,
                      "person_frames": int(np.count_nonzero(tracks.person_found))}
-            return self._store_code(code, velocity, source, facts)
+            return self._store_code(style.code, style.velocity, source, facts)
         with timings.stage("parse_style"):
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
-        with timings.stage("style"):
+        with timings.stage("style"), about_field("style_bvh"):
             progress("style", 0.3)
-            code = self._guard("style_bvh", self.stylizer.style_code_from_motion, motion)
-            velocity = self._guard("style_bvh", self.stylizer.style_velocity_from_motion, motion)
-        return self._store_code(code, velocity, "bvh", self.motion_facts(motion))
+            style = pipeline.style_from_motion(self.stylizer, motion)
+        return self._store_code(style.code, style.velocity, "bvh", self.motion_facts(motion))
 
     def resolve_style(self, src: StyleSource, timings: Timings,
                       progress: Progress = _no_progress) -> Style:
@@ -242,29 +231,25 @@ class Engine:
             return self.library_style(src.style)
 
     def _mix(self, weights: dict[str, float], uploaded: Style | None, timings: Timings) -> Style:
-        codes, velocities, used = [], [], []
+        parts = []
         with timings.stage("mix"):
-            for key, weight in weights.items():
+            for key in weights:
                 if key == "input":
-                    part = uploaded
+                    parts.append(uploaded)
                 elif key in self.styles:
-                    part = self.library_style(key)
+                    parts.append(self.library_style(key))
                 else:
-                    part = self.stored_code(key, "mix")
-                codes.append(part.code)
-                velocities.append((part.velocity, weight))
-                used.append(key)
-            code = self.stylizer.mix(codes, [weights[k] for k in used])
-        known = [(v, w) for v, w in velocities if v is not None]
-        velocity = (sum(v * w for v, w in known) / sum(w for _, w in known)
-                    if known and sum(w for _, w in known) > 0 else None)
-        return self._store_code(code, velocity, "mix", {"mix": dict(weights)})
+                    parts.append(self.stored_code(key, "mix"))
+            mixed = pipeline.mix_styles(self.stylizer,
+                                        [pipeline.Style(p.code, p.velocity) for p in parts],
+                                        list(weights.values()))
+        return self._store_code(mixed.code, mixed.velocity, "mix", {"mix": dict(weights)})
 
     def _store_code(self, code, velocity, source: str, facts: dict) -> Style:
         code = np.asarray(code, dtype=np.float32).reshape(-1)
         if not np.isfinite(code).all():
-            raise Problem(422, "the style code computed from this input is not finite; the "
-                          "input is probably degenerate (no motion)", kind="invalid-input")
+            raise UnusableInput("the style code computed from this input is not finite; the "
+                                "input is probably degenerate (no motion)")
         velocity = None if velocity is None or not math.isfinite(velocity) else float(velocity)
         nearest = self.nearest(code)
         meta = {"source": source, "velocity": velocity, "facts": facts, "nearest_styles": nearest}
@@ -274,13 +259,6 @@ class Engine:
     def nearest(self, code, k: int = 3) -> list[dict]:
         return [{"style": name, "distance": round(float(d), 6)}
                 for name, d in self.stylizer.nearest_styles(code, k=k)]
-
-    @staticmethod
-    def _guard(field_name: str, fn, *args, **kwargs):
-        try:
-            return fn(*args, **kwargs)
-        except InputError as exc:
-            raise from_input_error(exc, field_name) from None
 
     # -- transfer -----------------------------------------------------------------------
 
@@ -293,39 +271,36 @@ class Engine:
             motion = self.parse_bvh(content, "bvh")
             facts = self.motion_facts(motion, require_rig=True)
         style = self.resolve_style(src, timings, progress)
-        with timings.stage("transfer"):
+        with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            out, info = self._guard(
-                "bvh", self.stylizer.transfer, motion, style.code, strength=strength,
-                foot_fix=foot_fix, velocity_warp=velocity_warp, style_velocity=style.velocity,
-            )
-        for stage, ms in (info.get("timings_ms") or {}).items():
-            if stage != "total" and isinstance(ms, (int, float)):
+            options = pipeline.TransferOptions(strength, foot_fix, velocity_warp)
+            out, info = pipeline.transfer(self.stylizer, motion,
+                                          pipeline.Style(style.code, style.velocity), options)
+        for stage, ms in info["timings_ms"].items():
+            if stage != "total":
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0
         with timings.stage("write"):
             progress("write", 0.95)
-            text = bvh.dumps(in_content_rig(out, motion))
-        return TransferResult(text.encode(), style, _jsonable(info), facts)
+            data = pipeline.bvh_bytes(out)
+        return TransferResult(data, style, _jsonable(info), facts)
 
 
 def parse_bvh(data: bytes, field_name: str, settings: Settings):
-    """A BVH upload as a Motion, within the configured limits; bad input is a 422 problem."""
-    try:
-        return bvh.loads(data, max_joints=settings.max_bvh_joints,
-                         max_frames=settings.max_bvh_frames)
-    except InputError as exc:
-        raise from_input_error(exc, field_name) from None
+    """A BVH upload as a Motion, within the configured limits."""
+    with about_field(field_name):
+        return pipeline.read_motion(data, max_joints=settings.max_bvh_joints,
+                                    max_frames=settings.max_bvh_frames)
 
 
 def motion_facts(motion, *, require_rig: bool = False, field_name: str = "bvh") -> dict:
-    """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is 422."""
-    from motion import rigs
-
+    """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is an
+    error (RigError), else its rig is None."""
     try:
-        rig = _rig_name(rigs.recognise(motion.skeleton))
+        rig = rigs.recognise(motion.skeleton)
     except InputError as exc:
         if require_rig:
-            raise from_input_error(exc, field_name) from None
+            exc.field = field_name
+            raise
         rig = None
     return {
         "rig": rig,
@@ -334,26 +309,6 @@ def motion_facts(motion, *, require_rig: bool = False, field_name: str = "bvh") 
         "fps": round(motion.fps, 6),
         "duration": round(motion.duration, 6),
     }
-
-
-def in_content_rig(out, content):
-    """The result in the content's own rig and frame time, whatever the model answered in."""
-    from motion import rigs
-    from motion.resample import resample
-
-    if out.skeleton.names != content.skeleton.names:
-        out = rigs.retarget(out, content.skeleton)
-    if abs(out.frame_time - content.frame_time) > 1e-9:
-        out = resample(out, content.fps)
-        out.frame_time = content.frame_time
-    return out
-
-
-def _rig_name(recognised) -> str | None:
-    """rigs.recognise may answer a name or an object with one."""
-    if recognised is None or isinstance(recognised, str):
-        return recognised
-    return getattr(recognised, "name", None) or str(recognised)
 
 
 def _jsonable(value):

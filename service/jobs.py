@@ -19,11 +19,10 @@ from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 
-from motion.errors import InputError
-from service.problems import Problem, from_input_error
+from service.problems import DOMAIN_ERRORS, Problem, problem_for
 from service.storage import Store
 
-log = logging.getLogger("stylize.service")
+log = logging.getLogger(__name__)
 
 
 class Busy(Exception):
@@ -151,8 +150,8 @@ class JobManager:
             job.state, job.stage, job.progress = "done", "done", 1.0
         except Problem as exc:
             job.error, job.state = exc.document(), "failed"
-        except InputError as exc:
-            job.error, job.state = from_input_error(exc).document(), "failed"
+        except DOMAIN_ERRORS as exc:
+            job.error, job.state = problem_for(exc).document(), "failed"
         except Exception:
             log.exception("job %s failed", job.id)
             job.error = Problem(500, "an unexpected error on the server; it has been logged",

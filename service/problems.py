@@ -16,8 +16,10 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from motion.errors import BVHError, InputError, RigError
+from pose2d.errors import VideoError
+from service.errors import NotFound, UnknownId, UnknownStyle, UnusableInput
 
-log = logging.getLogger("stylize.service")
+log = logging.getLogger(__name__)
 
 MEDIA_TYPE = "application/problem+json"
 TYPE_PREFIX = "tag:stylize,2026:problem/"
@@ -60,18 +62,29 @@ class Problem(Exception):
         )
 
 
-def from_input_error(exc: InputError, field: str | None = None) -> Problem:
-    """The problem for a user-fixable error raised by motion/, pose2d/ or model/."""
-    if isinstance(exc, BVHError):
-        kind, what = "invalid-bvh", "not a readable BVH file"
-    elif isinstance(exc, RigError):
-        kind, what = "unmappable-rig", "a rig that cannot be mapped onto the model's skeleton"
-    elif type(exc).__module__.startswith("pose2d"):
-        kind, what = "invalid-video", "a video that cannot be used"
-    else:
-        kind, what = "invalid-input", "input that cannot be used"
-    where = f"'{field}' is {what}: " if field else ""
-    return Problem(422, f"{where}{exc}", kind=kind, field=field)
+# The domain errors the engine, the stores and the packages raise, most specific first:
+# (type, status, problem type, what the form field "is"). With a `what`, the detail says
+# "'bvh' is not a readable BVH file: <message>"; without one the message is the detail.
+ERRORS: tuple[tuple[type[Exception], int, str, str | None], ...] = (
+    (BVHError, 422, "invalid-bvh", "not a readable BVH file"),
+    (RigError, 422, "unmappable-rig", "a rig that cannot be mapped onto the model's skeleton"),
+    (VideoError, 422, "invalid-video", "a video that cannot be used"),
+    (UnusableInput, 422, "invalid-input", None),
+    (InputError, 422, "invalid-input", "input that cannot be used"),
+    (UnknownStyle, 404, "unknown-style", None),
+    (UnknownId, 404, "unknown-id", None),
+)
+DOMAIN_ERRORS = (InputError, NotFound)
+
+
+def problem_for(exc: Exception) -> Problem:
+    """The problem document for a domain error (one of ERRORS)."""
+    for kind_of_error, status, kind, what in ERRORS:
+        if isinstance(exc, kind_of_error):
+            field = getattr(exc, "field", None)
+            detail = f"'{field}' is {what}: {exc}" if what and field else str(exc)
+            return Problem(status, detail, kind=kind, field=field)
+    raise TypeError(f"not a domain error: {type(exc).__name__}")
 
 
 def _validation_detail(errors) -> tuple[str, str | None]:
@@ -89,9 +102,10 @@ def install(app: FastAPI) -> None:
     async def _problem(request: Request, exc: Problem):
         return exc.response(request.url.path)
 
-    @app.exception_handler(InputError)
-    async def _input(request: Request, exc: InputError):
-        return from_input_error(exc).response(request.url.path)
+    for error in DOMAIN_ERRORS:
+        @app.exception_handler(error)
+        async def _domain(request: Request, exc: Exception):
+            return problem_for(exc).response(request.url.path)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):

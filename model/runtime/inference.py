@@ -1,15 +1,12 @@
-"""Style transfer at inference time: numpy + onnxruntime only (the service never imports torch).
+"""The trained model at inference time: numpy + onnxruntime only (the service never imports torch).
 
 `Stylizer.load()` opens the bundled model (model/bundled/: four ONNX networks, model.json,
 stats.npz and the named style library styles.json) and then:
 
 - encodes a style code z_s (144,) from a 3D motion in any rig motion.rigs maps (E_S^3D), or
-  from pose2d tracks (E_S^2D);
-- transfers a content motion with a style code: F(E_C(content) | code), with the strength
-  factor code = c_content + s (c_style - c_content) where c_content is E_S^3D of the content
-  itself, the paper's foot-contact cleanup (contacts from the content input, before the
-  warp) and its global velocity warp by V_sty / V_con (section 3.1);
-- looks up, mixes (section 5.4) and ranks named library styles.
+  from 2D style positions (E_S^2D; model/pipeline.py makes them from pose2d tracks);
+- transfers a content motion with a style code (model/runtime/transfer.py, step by step);
+- looks up, mixes (section 5.4) and ranks named library styles (model/runtime/library.py).
 
 All network work happens in the canonical rig at the model's 30 fps; the result is
 retargeted back onto the content's own skeleton and resampled to its frame time.
@@ -19,16 +16,24 @@ Bad input raises a subclass of motion.errors.InputError.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
-import onnxruntime as ort
 
 from model.runtime import representation as rep
+from model.runtime import transfer as steps
+from model.runtime.errors import ModelInputError, UnknownStyleError
+from model.runtime.library import LIBRARY_FILE, StyleLibrary
+from model.runtime.onnx import open_session
 from motion import rotations as R
-from motion.errors import InputError
+from motion.gaps import fill_gaps
+from motion.resample import resample
+from motion.rigs import CANONICAL, leg_length, to_canonical
 from motion.skeleton import Motion
+from motion.velocity import velocity_factor_positions
+
+__all__ = ["BUNDLED_DIR", "LIBRARY_FILE", "ModelInputError", "Stylizer", "UnknownStyleError",
+           "velocity_factor"]
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "bundled"
 NETWORKS = {
@@ -37,29 +42,17 @@ NETWORKS = {
     "style_encoder_2d": "style_encoder_2d.onnx",
     "decoder": "decoder.onnx",
 }
-LIBRARY_FILE = "styles.json"
-TRACKS_CLIP_STD = 3.0  # see style_code_from_tracks
+TRACKS_CLIP_STD = 3.0  # see code_2d
 # Below half a second at 30 fps the strided encoders see too little to say anything.
 MIN_FRAMES = 16
-# The warp factor is clamped: a near-static style clip (V_sty ~ 0) would otherwise freeze the
-# output, and the paper's heuristic is only meant for moderate tempo changes.
-WARP_RANGE = (0.5, 2.0)
-class ModelInputError(InputError):
-    """An input the model cannot use (too short, no visible joints, bad style code...)."""
-
-
-class UnknownStyleError(ModelInputError, KeyError):
-    """A style name that is not in the library."""
-
-    def __str__(self) -> str:  # KeyError would quote the message
-        return str(self.args[0]) if self.args else ""
+WARP_RANGE = steps.WARP_RANGE
 
 
 class Stylizer:
     """The bundled (or any exported) model, ready to encode styles and transfer motions."""
 
     def __init__(self, model_dir: Path, sessions: dict, description: dict, stats: dict,
-                 library: dict):
+                 library: StyleLibrary):
         self.model_dir = Path(model_dir)
         self.sessions = sessions
         self.description = description
@@ -71,13 +64,8 @@ class Stylizer:
         self.style2d_joints = tuple(description["style2d_joints"])
         self.joints2d = np.asarray(stats["joints2d"], dtype=np.int64)
         self.library = library
-        entries = library.get("styles", {})
-        self.styles: list[str] = sorted(entries)
-        self._codes = {k: np.asarray(v["code"], dtype=np.float32) for k, v in entries.items()}
-        self._velocities = {k: v.get("velocity") for k, v in entries.items()}
-        # E[V_2D / V_3D] of training clips under the training's random projections: a 2D view
-        # loses the depth component of every joint's speed.
-        self.velocity_2d_calibration = float(library.get("velocity_2d_calibration", 1.0))
+        self.styles: list[str] = library.names
+        self.velocity_2d_calibration = library.velocity_2d_calibration
 
     # --- loading ------------------------------------------------------------------------
 
@@ -89,19 +77,9 @@ class Stylizer:
         description = json.loads((model_dir / "model.json").read_text())
         with np.load(model_dir / "stats.npz") as z:
             stats = {k: z[k] for k in z.files}
-        options = ort.SessionOptions()
-        if threads:
-            options.intra_op_num_threads = threads
-            options.inter_op_num_threads = 1
         files = description.get("export", {}).get("files", NETWORKS)
-        sessions = {
-            name: ort.InferenceSession(str(model_dir / files[name]), options,
-                                       providers=["CPUExecutionProvider"])
-            for name in NETWORKS
-        }
-        library_path = model_dir / LIBRARY_FILE
-        library = json.loads(library_path.read_text()) if library_path.exists() else {}
-        return cls(model_dir, sessions, description, stats, library)
+        sessions = {name: open_session(model_dir / files[name], threads) for name in NETWORKS}
+        return cls(model_dir, sessions, description, stats, StyleLibrary.load(model_dir))
 
     # --- the networks, batched ----------------------------------------------------------
 
@@ -114,9 +92,6 @@ class Stylizer:
 
     def canonical(self, motion: Motion) -> Motion:
         """The motion on the canonical rig at the model's frame rate."""
-        from motion.resample import resample
-        from motion.rigs import to_canonical
-
         if not isinstance(motion, Motion):
             raise ModelInputError("expected a Motion")
         # Resample first: retargeting is per frame, and the model runs at 30 fps anyway.
@@ -166,50 +141,66 @@ class Stylizer:
                           self.stats["pos2d_std"])
         return x if clip is None else np.clip(x, -clip, clip)
 
-    # --- style codes --------------------------------------------------------------------
+    # --- style from a 3D motion (E_S^3D) -------------------------------------------------
+
+    def style_from_motion(self, motion: Motion) -> tuple[np.ndarray, float]:
+        """(E_S^3D code (144,) float32, velocity factor V) of a motion in any mapped rig,
+        from one retargeting of it."""
+        positions = self._style_positions_3d(motion)
+        return self.code_3d(positions), self.velocity(positions)
 
     def style_code_from_motion(self, motion: Motion) -> np.ndarray:
-        """E_S^3D of a 3D motion in any mapped rig: (144,) float32."""
-        canon = self.canonical(motion)
-        _, _, features = self.content_input(canon)
-        return self._code_3d(self.positions_3d(features))
+        return self.code_3d(self._style_positions_3d(motion))
 
-    def _code_3d(self, positions: np.ndarray) -> np.ndarray:
-        x = _even(self.style_input_3d(positions))
+    def style_velocity_from_motion(self, motion: Motion) -> float:
+        """V of a 3D motion (paper eq. 2): mean over frames of the fastest joint relative to
+        the root, in the facing-aligned frame, in canonical leg lengths per second."""
+        return self.velocity(self._style_positions_3d(motion))
+
+    def _style_positions_3d(self, motion: Motion) -> np.ndarray:
+        _, _, features = self.content_input(self.canonical(motion))
+        return self.positions_3d(features)
+
+    def code_3d(self, positions: np.ndarray) -> np.ndarray:
+        """E_S^3D of 3D style positions (T, J, 3)."""
+        x = steps.even_frames(self.style_input_3d(positions))
         return self.run("style_encoder_3d", positions3d=x[None])[0]
 
-    def style_code_from_tracks(self, tracks) -> np.ndarray:
-        """E_S^2D of pose2d tracks (a Tracks object, any source): (144,) float32."""
-        positions2d = self.tracks_positions(tracks)
-        # Detected keypoints can stray far outside anything the encoder saw in training (a
-        # misplaced hip, a wrist swap); bounding each channel keeps one joint from
-        # dominating the code.
-        x = _even(self.style_input_2d(positions2d, clip=TRACKS_CLIP_STD))
-        return self.run("style_encoder_2d", positions2d=x[None])[0]
+    # --- style from 2D keypoints (E_S^2D) -------------------------------------------------
 
-    def tracks_positions(self, tracks) -> np.ndarray:
-        """(T, J2, 2) 2D style input from tracks: the model's 2D joints at its frame rate,
-        gaps filled, root-relative, y up, scaled from pixels to the training's scale (the
-        training samples projection scales 0.8-1.2, so the size estimate need only be
-        roughly right)."""
-        from pose2d.joints import STYLE_JOINTS, style_input
-
-        try:
-            pixels, confidence = style_input(_without_unseen_keypoints(tracks), fps=self.fps)
-        except KeyError as exc:
-            raise ModelInputError(f"the tracks lack a joint the style encoder needs: {exc}") \
-                from exc
-        order = [STYLE_JOINTS.index(n) for n in self.style2d_joints]
-        pixels, confidence = pixels[:, order], confidence[:, order]
+    def positions_2d(self, pixels: np.ndarray, seen: np.ndarray, names) -> np.ndarray:
+        """(T, J2, 2) 2D style positions from keypoint pixels (T, len(names), 2) at the
+        model's frame rate (`seen` marks detected ones): the model's 2D joints, gaps filled,
+        root-relative, y up, scaled from pixels to the training's scale (the training
+        samples projection scales 0.8-1.2, so the size estimate need only be roughly right)."""
+        order = [list(names).index(n) for n in self.style2d_joints]
+        pixels, seen = pixels[:, order], seen[:, order]
         if len(pixels) < MIN_FRAMES:
             raise ModelInputError(
                 f"the tracks have {len(pixels)} usable frames at {self.fps:g} fps; the model "
                 f"needs at least {MIN_FRAMES}"
             )
-        pixels = _fill_gaps(pixels, confidence > 0, self.style2d_joints)
-        xy = rep.style_2d_from_tracks(pixels, self.style2d_joints,
+        filled = pixels.astype(np.float64)
+        for j, name in enumerate(self.style2d_joints):
+            if not seen[:, j].any():
+                raise ModelInputError(f"the joint {name} is never visible in the tracks")
+            filled[:, j] = fill_gaps(filled[:, j], seen[:, j], hold_ends=True)[0]
+        xy = rep.style_2d_from_tracks(filled, self.style2d_joints,
                                       float(self.stats["pos2d_scale_reference"]))
         return self.match_rig_joints(xy)
+
+    def code_2d(self, positions2d: np.ndarray) -> np.ndarray:
+        """E_S^2D of 2D style positions (T, J2, 2)."""
+        # Detected keypoints can stray far outside anything the encoder saw in training (a
+        # misplaced hip, a wrist swap); bounding each channel keeps one joint from
+        # dominating the code.
+        x = steps.even_frames(self.style_input_2d(positions2d, clip=TRACKS_CLIP_STD))
+        return self.run("style_encoder_2d", positions2d=x[None])[0]
+
+    def velocity_2d(self, positions2d: np.ndarray) -> float:
+        """V of 2D style positions in the unit of V in 3D: divided by the library's 2D/3D
+        calibration."""
+        return self.velocity(positions2d) / self.velocity_2d_calibration
 
     def match_rig_joints(self, xy: np.ndarray) -> np.ndarray:
         """Move the two 2D joints a detector cannot see where the training's rig had them.
@@ -241,18 +232,7 @@ class Stylizer:
 
     # --- velocity factors (paper eq. 2) -------------------------------------------------
 
-    def style_velocity_from_motion(self, motion: Motion) -> float:
-        """V of a 3D motion (paper eq. 2): mean over frames of the fastest joint relative to
-        the root, in the facing-aligned frame, in canonical leg lengths per second."""
-        canon = self.canonical(motion)
-        _, _, features = self.content_input(canon)
-        return self._velocity(self.positions_3d(features))
-
-    def style_velocity_from_tracks(self, tracks) -> float:
-        """V of 2D tracks in the same unit, divided by the 2D/3D calibration of the library."""
-        return self._velocity(self.tracks_positions(tracks)) / self.velocity_2d_calibration
-
-    def _velocity(self, positions: np.ndarray) -> float:
+    def velocity(self, positions: np.ndarray) -> float:
         """V of root-relative positions (T, J, 2 or 3) in the model skeleton's units. Every
         V here (content, 3D and 2D styles, the library) is measured this one way, so their
         ratios are meaningful."""
@@ -262,30 +242,19 @@ class Stylizer:
     @property
     def leg_length(self) -> float:
         """The canonical rig's leg length (motion.rigs): the unit of every V."""
-        from motion.rigs import CANONICAL, leg_length
-
         return float(leg_length(CANONICAL))
 
-    # --- the library ----------------------------------------------------------------------
+    # --- style codes and the library ----------------------------------------------------------
 
     def library_code(self, style: str) -> np.ndarray:
-        if style not in self._codes:
-            raise UnknownStyleError(
-                f"unknown style {style!r}; the library has: {', '.join(self.styles)}"
-            )
-        return self._codes[style].copy()
+        return self.library.code(style)
 
     def library_velocity(self, style: str) -> float | None:
-        """The mean velocity factor of the style's training clips (None if not recorded)."""
-        self.library_code(style)  # same error for an unknown name
-        v = self._velocities.get(style)
-        return None if v is None else float(v)
+        return self.library.velocity(style)
 
     def nearest_styles(self, code, k: int = 3) -> list[tuple[str, float]]:
         """The k library styles nearest to `code`, by Euclidean distance, nearest first."""
-        code = self._check_code(code)
-        dist = sorted((float(np.linalg.norm(code - c)), n) for n, c in self._codes.items())
-        return [(n, d) for d, n in dist[: max(0, int(k))]]
+        return self.library.nearest(self.check_code(code), k)
 
     def mix(self, codes: list[np.ndarray], weights: list[float]) -> np.ndarray:
         """Linear interpolation of style codes (section 5.4); weights are normalised to sum 1."""
@@ -294,10 +263,11 @@ class Stylizer:
         w = np.asarray(weights, dtype=np.float64)
         if not np.isfinite(w).all() or abs(w.sum()) < 1e-9:
             raise ModelInputError("mix weights must be finite and must not sum to zero")
-        stacked = np.stack([self._check_code(c) for c in codes]).astype(np.float64)
+        stacked = np.stack([self.check_code(c) for c in codes]).astype(np.float64)
         return (w[:, None] * stacked).sum(0).astype(np.float32) / np.float32(w.sum())
 
-    def _check_code(self, code) -> np.ndarray:
+    def check_code(self, code) -> np.ndarray:
+        """`code` as a (144,) float32 style code, or ModelInputError."""
         code = np.asarray(code, dtype=np.float32).reshape(-1)
         size = self.sessions["decoder"].get_inputs()[1].shape[1]
         if isinstance(size, int) and code.shape != (size,):
@@ -314,83 +284,15 @@ class Stylizer:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
 
-        velocity_warp needs `style_velocity` (V of the style input, from
-        style_velocity_from_motion / _from_tracks / library_velocity); without it the warp is
-        skipped and info says so.
+        The strength factor: code = c_content + s (c_style - c_content), c_content being
+        E_S^3D of the content itself. velocity_warp needs `style_velocity` (V of the style
+        input: style_from_motion, velocity_2d or library_velocity); without it the warp is
+        skipped and info says so. The steps: model/runtime/transfer.py.
         """
-        from motion.resample import resample
-        from motion.rigs import CANONICAL_NAMES, retarget
+        return steps.transfer(self, content, style_code, strength=strength, foot_fix=foot_fix,
+                              velocity_warp=velocity_warp, style_velocity=style_velocity)
 
-        if not np.isfinite(strength):
-            raise ModelInputError("strength must be a finite number")
-        style_code = self._check_code(style_code)
-        timings: dict[str, float] = {}
-        info: dict = {"timings_ms": timings, "strength": float(strength)}
-        clock = time.perf_counter()
-
-        def lap(stage: str) -> None:
-            nonlocal clock
-            now = time.perf_counter()
-            timings[stage] = round(1000.0 * (now - clock), 2)
-            clock = now
-
-        start = clock
-        canon = self.canonical(content)
-        lap("to_canonical")
-
-        x, yaw, features = self.content_input(canon)
-        positions = self.positions_3d(features)
-        own_code = self._code_3d(positions)
-        code = own_code + np.float32(strength) * (style_code - own_code)
-        lap("encode")
-
-        t = x.shape[1]
-        content_code = self.run("content_encoder", content=_even(x)[None])
-        y = self.run("decoder", content_code=content_code, style_code=code[None])[0][:, :t]
-        out_features = rep.denormalise(y, self.stats["content_mean"], self.stats["content_std"])
-        out = self._canonical_motion(canon, rep.rotations_from_features(out_features, yaw))
-        lap("decode")
-
-        if foot_fix:
-            out, fix_info = _fix_feet(canon, out)
-            info["foot_fix"] = fix_info
-            lap("foot_fix")
-        else:
-            info["foot_fix"] = "off"
-
-        v_con = self._velocity(positions)
-        info["velocity_content"] = v_con
-        if velocity_warp and style_velocity is not None:
-            if not (np.isfinite(style_velocity) and style_velocity > 0):
-                raise ModelInputError("style_velocity must be a positive number")
-            target = v_con + strength * (float(style_velocity) - v_con)
-            raw = target / max(v_con, 1e-9)
-            factor = float(np.clip(raw, *WARP_RANGE))
-            out = _time_warp(out, factor)
-            info.update(velocity_style=float(style_velocity), warp_factor=factor,
-                        warp_factor_unclamped=float(raw))
-            lap("velocity_warp")
-        else:
-            info["warp_factor"] = 1.0
-            info["velocity_warp"] = "off" if not velocity_warp else "skipped: no style velocity"
-
-        if content.skeleton.names != CANONICAL_NAMES:
-            out = retarget(out, content.skeleton)
-        else:
-            out = out.copy(skeleton=content.skeleton)
-        out = resample(out, content.fps)
-        if info["warp_factor"] == 1.0:
-            out = _match_length(out, content.num_frames)
-        out.frame_time = content.frame_time
-        lap("to_content_rig")
-        timings["total"] = round(1000.0 * (time.perf_counter() - start), 2)
-        info["frames_in"] = content.num_frames
-        info["frames_out"] = out.num_frames
-        if not (np.isfinite(out.rotations).all() and np.isfinite(out.root_translation).all()):
-            raise RuntimeError("transfer produced non-finite values")  # a bug, not bad input
-        return out, info
-
-    def _canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:
+    def canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:
         """`canon` with the network joints' rotations replaced by q: the inverse of
         model_rotations. Unlike rep.add_static_root it keeps the content's own skeleton and
         animated translations (a Bandai content comes back bit for bit in its rig), and the
@@ -400,93 +302,12 @@ class Stylizer:
         parent = canon.skeleton.parents[idx[0]]
         if parent >= 0:  # undo the fold of joint_Root into Hips
             q = q.copy()
-            q[:, 0] = R.multiply(R.inverse(_global_rotation(canon, parent)), q[:, 0])
+            q[:, 0] = R.multiply(R.inverse(steps.global_rotation(canon, parent)), q[:, 0])
         out.rotations[:, idx] = q
         return out
-
-
-# --- helpers ---------------------------------------------------------------------------------
 
 
 def velocity_factor(positions: np.ndarray, fps: float, unit: float, root: int = 0) -> float:
     """Paper eq. 2 (motion.velocity) of positions (T, J, 2 or 3) at `fps`, in `unit`s per
     second, relative to joint `root`."""
-    from motion.velocity import velocity_factor_positions
-
     return velocity_factor_positions(positions, 1.0 / fps, root=root, scale=unit)
-
-
-def _global_rotation(motion: Motion, joint: int) -> np.ndarray:
-    """(T, 4) global rotation of one joint (product along its chain)."""
-    chain = []
-    while joint >= 0:
-        chain.append(joint)
-        joint = motion.skeleton.parents[joint]
-    q = R.identity((motion.num_frames,))
-    for j in reversed(chain):
-        q = R.multiply(q, motion.rotations[:, j])
-    return q
-
-
-def _even(x: np.ndarray, multiple: int = 4) -> np.ndarray:
-    """(C, T) padded at the end to a multiple of 4 frames by repeating the last frame: the
-    strided convs halve T, and F doubles it back (model/CONTRACT.md)."""
-    pad = -x.shape[1] % multiple
-    return x if pad == 0 else np.concatenate([x, np.repeat(x[:, -1:], pad, axis=1)], axis=1)
-
-
-def _fill_gaps(points: np.ndarray, valid: np.ndarray, names) -> np.ndarray:
-    """Linear interpolation over time of each joint's missing frames (held at the ends)."""
-    out = points.astype(np.float64).copy()
-    frames = np.arange(len(points))
-    for j in range(points.shape[1]):
-        ok = valid[:, j]
-        if not ok.any():
-            raise ModelInputError(f"the joint {names[j]} is never visible in the tracks")
-        if not ok.all():
-            for d in range(points.shape[2]):
-                out[:, j, d] = np.interp(frames, frames[ok], points[ok, j, d])
-    return out
-
-
-def _without_unseen_keypoints(tracks):
-    """The tracks without keypoints the detector never found (e.g. the far ear in a side
-    view), so that pose2d's joint table falls back to its next recipe (the nose for the
-    head) instead of leaving that style joint empty for the whole clip."""
-    from dataclasses import replace
-
-    seen = np.isfinite(tracks.keypoints[..., 0]) & (np.nan_to_num(tracks.keypoints[..., 2]) > 0)
-    keep = np.flatnonzero(seen.any(axis=0))
-    if len(keep) == len(tracks.joints):
-        return tracks
-    return replace(tracks, joints=tuple(tracks.joints[i] for i in keep),
-                   keypoints=tracks.keypoints[:, keep])
-
-
-def _match_length(motion: Motion, frames: int) -> Motion:
-    """Crop or extend (holding the last frame) to exactly `frames` frames: the round trip
-    through 30 fps can gain or lose a frame at the end."""
-    n = motion.num_frames
-    if n == frames:
-        return motion
-    idx = np.minimum(np.arange(frames), n - 1)
-    return Motion(motion.skeleton, motion.rotations[idx], motion.root_translation[idx],
-                  motion.frame_time,
-                  None if motion.translations is None else motion.translations[idx])
-
-
-def _fix_feet(content: Motion, output: Motion) -> tuple[Motion, dict]:
-    """The paper's foot-contact cleanup with contacts from the content input."""
-    from motion.contacts import foot_contacts
-    from motion.foot_cleanup import fix_foot_contacts
-
-    contacts = foot_contacts(content)  # (T, 4): left ankle, left toes, right ankle, right toes
-    fixed = fix_foot_contacts(output, contacts)
-    return fixed, {"contact_share": [round(float(v), 3) for v in contacts.mean(axis=0)]}
-
-
-def _time_warp(motion: Motion, factor: float) -> Motion:
-    """Global velocity warp: played `factor` = V_sty / V_con times faster (motion.velocity)."""
-    from motion.velocity import time_warp
-
-    return time_warp(motion, factor)

@@ -6,6 +6,7 @@ model.cli) to build its command line, and must never import torch.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 
@@ -50,7 +51,41 @@ def cmd_train(args) -> int:
     return 0
 
 
-def register(subparsers) -> None:
+def cmd_export(args) -> int:
+    from model.training.export import export_model
+
+    record = export_model(Path(args.checkpoint), Path(args.output))
+    print(f"exported iteration {record['iteration']} to {args.output}; max |ONNX - torch| = "
+          f"{max(record['max_abs_diff_vs_torch'].values()):.2e}")
+    if args.library:
+        from model.training.library import build_library
+
+        lib = build_library(Path(args.output), Path(args.library))
+        print(f"style library: {len(lib['styles'])} styles")
+    return 0
+
+
+def cmd_evaluate(args) -> int:
+    from model.training.evaluate import evaluate
+
+    report = evaluate(Path(args.model) if args.model else None, Path(args.data),
+                      Path(args.output), run_dir=Path(args.run_dir) if args.run_dir else None,
+                      quick=args.quick,
+                      classifier_cache=Path(args.classifiers) if args.classifiers else None)
+    print(json.dumps(report["summary"], indent=1))
+    if args.model_card:
+        from model.runtime.inference import BUNDLED_DIR
+        from model.training.export import model_card
+
+        model_dir = Path(args.model) if args.model else BUNDLED_DIR
+        notes = Path(args.notes).read_text() if args.notes else ""
+        card = model_dir / "MODEL_CARD.md"
+        card.write_text(model_card(model_dir, report, notes=notes))
+        print(f"wrote {card}")
+    return 0
+
+
+def register_data_and_train(subparsers) -> None:
     data = subparsers.add_parser("data", help="prepare the training data (Bandai Namco)")
     data_sub = data.add_subparsers(dest="data_command", metavar="ACTION", required=True)
     prep = data_sub.add_parser(
@@ -71,3 +106,26 @@ def register(subparsers) -> None:
                     help="stop with a checkpoint after this much wall time")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
+
+
+def register_export_and_evaluate(subparsers) -> None:
+    ex = subparsers.add_parser("export", help="export a training checkpoint to ONNX (torch)")
+    ex.add_argument("checkpoint", help="checkpoint .pt (its folder holds model.json, stats.npz)")
+    ex.add_argument("-o", "--output", required=True, help="model folder to write")
+    ex.add_argument("--library", metavar="CACHE",
+                    help="also build the named style library from this prepared data cache")
+    ex.set_defaults(func=cmd_export)
+
+    ev = subparsers.add_parser("evaluate", help="measure a model on the held-out takes "
+                               "(JSON report + PNG figures; needs the train extra)")
+    ev.add_argument("--model", help="model folder (default: the bundled model)")
+    ev.add_argument("--data", default="cache/bandai.npz", help="prepared data cache")
+    ev.add_argument("--run-dir", dest="run_dir", help="training run folder (for loss curves)")
+    ev.add_argument("-o", "--output", default="eval", help="report folder (default eval/)")
+    ev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
+    ev.add_argument("--classifiers", help="file keeping the trained style/content classifiers "
+                    "between runs (they do not depend on the model)")
+    ev.add_argument("--model-card", dest="model_card", action="store_true",
+                    help="also write MODEL_CARD.md into the model folder from the report")
+    ev.add_argument("--notes", help="text file appended to the model card (limits, caveats)")
+    ev.set_defaults(func=cmd_evaluate)

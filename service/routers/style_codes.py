@@ -115,10 +115,7 @@ def get_style_code(
         return JSONResponse({"id": None, "code": [round(float(x), 6) for x in code],
                              "source": "library", "style": style, "created": None,
                              "nearest_styles": engine.nearest(code), "facts": {}})
-    record = state.store.get("style_code", id)
-    if record is None:
-        raise Problem(404, f"no stored style code with id '{id}'; see GET /style-codes",
-                      kind="unknown-id", field="id")
+    record = engine.require_code(id, "id")
     code = np.frombuffer(state.store.read(record), dtype=CODE_DTYPE)
     return JSONResponse(code_document(record, code))
 

@@ -18,7 +18,7 @@ from service.problems import Problem, responses
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["transfer"])
-log = logging.getLogger("stylize.service")
+log = logging.getLogger(__name__)
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
 MAX_MIX = 8
@@ -134,9 +134,8 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
         raise Problem(400, "give the content either as a 'bvh' file or as a 'motion_id', "
                       + ("not both" if both else "one of them is missing"),
                       kind="conflicting-fields" if both else "missing-field", field="bvh")
-    if form.motion_id and state.store.get("motion", form.motion_id) is None:
-        raise Problem(404, f"no stored motion with id '{form.motion_id}'; see GET /motions",
-                      kind="unknown-id", field="motion_id")
+    if form.motion_id:
+        engine.require_motion(form.motion_id)
     # Style: exactly one source; mix may combine with one upload (as "input").
     given = [f for f in STYLE_FIELDS if _present(form, f)]
     mix = parse_mix(form.mix) if _present(form, "mix") else None
@@ -150,24 +149,17 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
             raise Problem(400, 'the mix key "input" and an uploaded video, keypoints or '
                           "style_bvh go together: give both or neither", kind="conflicting-fields",
                           field="mix")
-        for key in mix:
-            if key != "input" and key not in engine.styles and (
-                    state.store.get("style_code", key) is None):
-                raise Problem(404, f"mix names {key!r}, which is neither a library style "
-                              "(GET /styles) nor a stored style code id", kind="unknown-id",
-                              field="mix")
+        engine.require_mix_keys(mix)
     elif len(given) != 1:
         raise Problem(400, "give exactly one style: a 'video', 'keypoints', a 'style_bvh', a "
                       "'style_code_id', a library 'style' or a 'mix'"
                       + (f" (got {', '.join(given)})" if given else ""),
                       kind="conflicting-fields" if given else "missing-field",
                       field=given[1] if given else "video")
-    if form.style and form.style not in engine.styles:
-        raise Problem(404, f"no library style {form.style!r}; the styles are: "
-                      + ", ".join(engine.styles), kind="unknown-style", field="style")
-    if form.style_code_id and state.store.get("style_code", form.style_code_id) is None:
-        raise Problem(404, f"no stored style code with id '{form.style_code_id}'; see "
-                      "GET /style-codes", kind="unknown-id", field="style_code_id")
+    if form.style:
+        engine.require_style(form.style)
+    if form.style_code_id:
+        engine.require_code(form.style_code_id)
 
     content = await read_bvh(form.bvh, "bvh") if form.bvh is not None else None
     style_bvh = await read_bvh(form.style_bvh, "style_bvh") if form.style_bvh else None

@@ -1,73 +1,29 @@
 """Where the service keeps what it stores: uploaded motions, style codes, job results.
 
-One small interface, :class:`Store`. Every stored thing is a *record* (kind, id, a few
-JSON facts) plus one immutable *blob* of bytes. The embedded implementation
+One small interface, :class:`Store` (service/storage/base.py). The embedded implementation
 (:class:`service.storage.local.LocalStore`) keeps records in SQLite and blobs as
 content-addressed files; a server database (PostgreSQL) for records and an object store
-for blobs fit the same five operations when one machine is not enough.
+for blobs fit the same seven operations when one machine is not enough: one more module
+and one more entry in STORES (chosen by the setting STYLIZE_STORE).
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 
-KINDS = ("motion", "style_code", "result")
+from service.storage.base import KINDS, Record, Store, StoreError
+from service.storage.local import LocalStore
+
+__all__ = ["KINDS", "STORES", "LocalStore", "Record", "Store", "StoreError", "open_store"]
+
+# name -> a factory taking the data folder
+STORES: dict[str, Callable[[Path], Store]] = {
+    "local": LocalStore,
+}
 
 
-@dataclass(frozen=True)
-class Record:
-    kind: str
-    id: str
-    digest: str  # sha256 of the blob, hex
-    size: int  # bytes
-    created: float  # unix time
-    expires: float | None = None  # unix time after which it may be purged
-    meta: dict = field(default_factory=dict)
-
-
-class StoreError(RuntimeError):
-    """The store itself failed (disk, database): a server fault, not the user's."""
-
-
-class Store(ABC):
-    @abstractmethod
-    def put(
-        self, kind: str, data: bytes, meta: dict, *, id: str | None = None,
-        expires: float | None = None,
-    ) -> Record:
-        """Store data atomically: afterwards the record and its blob both exist, or neither.
-
-        id defaults to one derived from the content, so storing the same bytes twice gives
-        the same record back (the first one's facts are kept).
-        """
-
-    @abstractmethod
-    def get(self, kind: str, id: str) -> Record | None: ...
-
-    @abstractmethod
-    def read(self, record: Record) -> bytes: ...
-
-    @abstractmethod
-    def list(self, kind: str, *, limit: int = 100, offset: int = 0) -> list[Record]:
-        """Newest first."""
-
-    @abstractmethod
-    def delete(self, kind: str, id: str) -> bool:
-        """False when there was no such record."""
-
-    @abstractmethod
-    def purge_expired(self, now: float | None = None) -> int: ...
-
-    @abstractmethod
-    def count(self, kind: str) -> int: ...
-
-    def close(self) -> None:  # noqa: B027 - optional for implementations
-        pass
-
-
-def open_store(data_dir: Path) -> Store:
-    from service.storage.local import LocalStore
-
-    return LocalStore(data_dir)
+def open_store(data_dir: Path, kind: str = "local") -> Store:
+    if kind not in STORES:
+        raise ValueError(f"unknown store {kind!r}; known: {', '.join(STORES)}")
+    return STORES[kind](data_dir)

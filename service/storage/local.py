@@ -25,7 +25,7 @@ import time
 import uuid
 from pathlib import Path
 
-from service.storage import KINDS, Record, Store, StoreError
+from service.storage.base import KINDS, Record, Store, StoreError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS records (

@@ -7,6 +7,7 @@ import sys
 import numpy as np
 import pytest
 
+from model import pipeline
 from model.runtime.inference import ModelInputError, Stylizer, UnknownStyleError
 from motion import bvh
 from motion.errors import InputError
@@ -27,15 +28,10 @@ def neutral():
 
 def test_inference_and_service_never_import_torch():
     code = (
-        "import sys, importlib\n"
-        "import model.runtime.inference, model.training.library, model.runtime.cli\n"
+        "import sys\n"
+        "import model.runtime.inference, model.pipeline, service.app\n"
         "from service.cli import build_parser\n"
         "build_parser()\n"
-        "for name in ('service.app',):\n"
-        "    try:\n"
-        "        importlib.import_module(name)\n"
-        "    except ModuleNotFoundError as exc:\n"
-        "        if exc.name != name: raise\n"
         "from model.runtime.inference import Stylizer\n"
         "Stylizer.load()\n"
         "bad = sorted(m for m in sys.modules if m == 'torch' or m.startswith('torch.'))\n"
@@ -114,9 +110,9 @@ def test_style_code_from_openpose_tracks(stylizer):
     import pose2d
 
     tracks = pose2d.read_openpose(samples_dir() / "openpose" / "27")
-    code = stylizer.style_code_from_tracks(tracks)
-    assert code.shape == (144,) and np.isfinite(code).all()
-    assert 0 < stylizer.style_velocity_from_tracks(tracks) < 20
+    style = pipeline.style_from_tracks(stylizer, tracks)
+    assert style.code.shape == (144,) and np.isfinite(style.code).all()
+    assert 0 < style.velocity < 20
 
 
 def test_library(stylizer):

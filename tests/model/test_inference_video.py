@@ -17,6 +17,7 @@ import json
 import numpy as np
 import pytest
 
+from model import pipeline
 from model.runtime.inference import Stylizer
 from model.training.data import iter_archive
 from motion import bvh
@@ -90,7 +91,8 @@ def render_tracks(motion, yaw_deg: float, fps: float = 25.0, px_per_cm: float = 
 @pytest.mark.parametrize("yaw", [0.0, 40.0, -70.0])
 def test_2d_and_3d_codes_of_the_same_clip_land_near_each_other(stylizer, clips, yaw):
     codes3d = np.stack([stylizer.style_code_from_motion(c) for c in clips])
-    codes2d = np.stack([stylizer.style_code_from_tracks(render_tracks(c, yaw)) for c in clips])
+    codes2d = np.stack([pipeline.style_from_tracks(stylizer, render_tracks(c, yaw)).code
+                        for c in clips])
     own = np.linalg.norm(codes2d - codes3d, axis=1)
     between = np.linalg.norm(codes3d[:, None] - codes3d[None], axis=-1)
     others = between[~np.eye(len(clips), dtype=bool)]
@@ -105,7 +107,7 @@ def test_the_sample_video_and_its_openpose_keypoints_give_near_codes(stylizer):
 
     video = pose2d.track_video(samples_dir() / "video" / "27_Tennage_Hooligan.mp4", threads=1)
     openpose = pose2d.read_openpose(samples_dir() / "openpose" / "27")
-    a, b = stylizer.style_code_from_tracks(video), stylizer.style_code_from_tracks(openpose)
+    a, b = (pipeline.style_from_tracks(stylizer, t).code for t in (video, openpose))
     library = np.stack([stylizer.library_code(s) for s in stylizer.styles])
     spread = np.median(np.linalg.norm(library[:, None] - library[None], axis=-1)[
         ~np.eye(len(library), dtype=bool)])

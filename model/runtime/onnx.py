@@ -1,0 +1,23 @@
+"""The one place ONNX sessions are made: the style transfer networks and keypoint models."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import onnxruntime as ort
+
+
+def default_threads() -> int:
+    return max(1, min(4, os.cpu_count() or 1))
+
+
+def open_session(path: str | Path, threads: int | None = None) -> ort.InferenceSession:
+    """A CPU session on `threads` intra-op threads (default: the CPU count, at most 4)."""
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = threads or default_threads()
+    options.inter_op_num_threads = 1
+    # Spinning workers steal the cores the decode thread and other processes need; on a
+    # shared 2-core box that made inference 2x slower when the machine was busy.
+    options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])

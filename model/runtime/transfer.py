@@ -1,0 +1,168 @@
+"""A content motion and a style code -> the stylized motion, step by step (paper section 3).
+
+    canonical        content motion -> the canonical rig at the model's 30 fps (Stylizer)
+    encode_content   -> network input, facing, 3D style input, the content's own style code
+    decode           F(E_C(content) | code) -> a canonical motion, with the content's path
+    fix_feet         the paper's foot-contact cleanup, contacts from the content input
+    warp_velocity    the global velocity warp by V_sty / V_con (eq. 2)
+    to_content_rig   back onto the content's own skeleton and frame time
+
+`transfer` runs them in that order. The steps take a Stylizer (model/runtime/inference.py)
+for its networks and statistics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.runtime import representation as rep
+from model.runtime.errors import ModelInputError
+from model.runtime.timings import Timings
+from motion import rotations as R
+from motion.contacts import foot_contacts
+from motion.foot_cleanup import fix_foot_contacts
+from motion.resample import resample
+from motion.rigs import CANONICAL_NAMES, retarget
+from motion.skeleton import Motion
+from motion.velocity import time_warp
+
+# The warp factor is clamped: a near-static style clip (V_sty ~ 0) would otherwise freeze the
+# output, and the paper's heuristic is only meant for moderate tempo changes.
+WARP_RANGE = (0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class EncodedContent:
+    canon: Motion  # the content on the canonical rig at the model's frame rate
+    x: np.ndarray  # (4J, T) normalised network input
+    yaw: np.ndarray  # (T, 4) the content's facing, put back on the output
+    positions: np.ndarray  # (T, J, 3) its 3D style input
+    own_code: np.ndarray  # (144,) E_S^3D of the content itself (for the strength factor)
+
+
+def encode_content(stylizer, canon: Motion) -> EncodedContent:
+    """What the networks need of a content already on the canonical rig."""
+    x, yaw, features = stylizer.content_input(canon)
+    positions = stylizer.positions_3d(features)
+    return EncodedContent(canon, x, yaw, positions, stylizer.code_3d(positions))
+
+
+def decode(stylizer, content: EncodedContent, style_code: np.ndarray, strength: float) -> Motion:
+    """The decoder's motion for code = c_content + strength (c_style - c_content)."""
+    code = content.own_code + np.float32(strength) * (style_code - content.own_code)
+    t = content.x.shape[1]
+    content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
+    y = stylizer.run("decoder", content_code=content_code, style_code=code[None])[0][:, :t]
+    features = rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
+    return stylizer.canonical_motion(content.canon,
+                                     rep.rotations_from_features(features, content.yaw))
+
+
+def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
+    """The output with its feet pinned where the content input's feet were planted."""
+    # (T, 4): left ankle, left toes, right ankle, right toes
+    contacts = foot_contacts(content.canon)
+    fixed = fix_foot_contacts(output, contacts)
+    return fixed, {"contact_share": [round(float(v), 3) for v in contacts.mean(axis=0)]}
+
+
+def warp_factor(content_velocity: float, style_velocity: float, strength: float
+                ) -> tuple[float, float]:
+    """(clamped, unclamped) time warp factor V_target / V_con, V_target moved by strength."""
+    if not (np.isfinite(style_velocity) and style_velocity > 0):
+        raise ModelInputError("style_velocity must be a positive number")
+    target = content_velocity + strength * (float(style_velocity) - content_velocity)
+    raw = target / max(content_velocity, 1e-9)
+    return float(np.clip(raw, *WARP_RANGE)), float(raw)
+
+
+def to_content_rig(output: Motion, content: Motion, warped: bool) -> Motion:
+    """A canonical-rig output on the content's own skeleton and frame time."""
+    if content.skeleton.names != CANONICAL_NAMES:
+        out = retarget(output, content.skeleton)
+    else:
+        out = output.copy(skeleton=content.skeleton)
+    out = resample(out, content.fps)
+    if not warped:
+        out = match_length(out, content.num_frames)
+    out.frame_time = content.frame_time
+    return out
+
+
+def transfer(stylizer, content: Motion, style_code: np.ndarray, *, strength: float = 1.0,
+             foot_fix: bool = True, velocity_warp: bool = True,
+             style_velocity: float | None = None) -> tuple[Motion, dict]:
+    """The content performed in the style of `style_code`, and an info dict (ms per stage,
+    velocity factors, ...). See Stylizer.transfer."""
+    if not np.isfinite(strength):
+        raise ModelInputError("strength must be a finite number")
+    style_code = stylizer.check_code(style_code)
+    timings = Timings()
+    info: dict = {"timings_ms": {}, "strength": float(strength)}
+
+    with timings.stage("to_canonical"):
+        canon = stylizer.canonical(content)
+    with timings.stage("encode"):
+        encoded = encode_content(stylizer, canon)
+    with timings.stage("decode"):
+        out = decode(stylizer, encoded, style_code, strength)
+
+    if foot_fix:
+        with timings.stage("foot_fix"):
+            out, info["foot_fix"] = fix_feet(encoded, out)
+    else:
+        info["foot_fix"] = "off"
+
+    v_con = stylizer.velocity(encoded.positions)
+    info["velocity_content"] = v_con
+    if velocity_warp and style_velocity is not None:
+        with timings.stage("velocity_warp"):
+            factor, raw = warp_factor(v_con, style_velocity, strength)
+            out = time_warp(out, factor)
+        info.update(velocity_style=float(style_velocity), warp_factor=factor,
+                    warp_factor_unclamped=raw)
+    else:
+        info["warp_factor"] = 1.0
+        info["velocity_warp"] = "off" if not velocity_warp else "skipped: no style velocity"
+
+    with timings.stage("to_content_rig"):
+        out = to_content_rig(out, content, warped=info["warp_factor"] != 1.0)
+    info["timings_ms"] = timings.milliseconds()
+    info["frames_in"] = content.num_frames
+    info["frames_out"] = out.num_frames
+    if not (np.isfinite(out.rotations).all() and np.isfinite(out.root_translation).all()):
+        raise RuntimeError("transfer produced non-finite values")  # a bug, not bad input
+    return out, info
+
+
+def even_frames(x: np.ndarray, multiple: int = 4) -> np.ndarray:
+    """(C, T) padded at the end to a multiple of 4 frames by repeating the last frame: the
+    strided convs halve T, and F doubles it back (model/CONTRACT.md)."""
+    pad = -x.shape[1] % multiple
+    return x if pad == 0 else np.concatenate([x, np.repeat(x[:, -1:], pad, axis=1)], axis=1)
+
+
+def match_length(motion: Motion, frames: int) -> Motion:
+    """Crop or extend (holding the last frame) to exactly `frames` frames: the round trip
+    through 30 fps can gain or lose a frame at the end."""
+    n = motion.num_frames
+    if n == frames:
+        return motion
+    idx = np.minimum(np.arange(frames), n - 1)
+    return Motion(motion.skeleton, motion.rotations[idx], motion.root_translation[idx],
+                  motion.frame_time,
+                  None if motion.translations is None else motion.translations[idx])
+
+
+def global_rotation(motion: Motion, joint: int) -> np.ndarray:
+    """(T, 4) global rotation of one joint (product along its chain)."""
+    chain = []
+    while joint >= 0:
+        chain.append(joint)
+        joint = motion.skeleton.parents[joint]
+    q = R.identity((motion.num_frames,))
+    for j in reversed(chain):
+        q = R.multiply(q, motion.rotations[:, j])
+    return q

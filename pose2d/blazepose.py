@@ -1,0 +1,44 @@
+"""The bundled keypoint model: MediaPipe BlazePose landmarks (lite / full / heavy) in ONNX."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from model.runtime.onnx import open_session
+from pose2d.detector import Prediction
+from pose2d.errors import VideoError
+from pose2d.joints import BLAZEPOSE_33
+
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+DEFAULT_VARIANT = "full"
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+class BlazePose:
+    """MediaPipe BlazePose landmark model (lite / full / heavy) converted to ONNX."""
+
+    joints = BLAZEPOSE_33
+    input_size = 256
+
+    def __init__(self, variant: str = DEFAULT_VARIANT, threads: int | None = None,
+                 model_path: str | Path | None = None):
+        path = Path(model_path) if model_path else MODELS_DIR / f"blazepose_{variant}.onnx"
+        if not path.exists():
+            raise VideoError(f"no BlazePose model {variant!r} at {path}")
+        self.name = f"blazepose_{variant}"
+        self._session = open_session(path, threads)
+        self._input = self._session.get_inputs()[0].name
+
+    def predict(self, crop_rgb: np.ndarray) -> Prediction:
+        tensor = (crop_rgb.astype(np.float32) * (1.0 / 255.0))[None]
+        landmarks, score = self._session.run(["Identity", "Identity_1"], {self._input: tensor})
+        points = landmarks.reshape(-1, 5)  # 39 x (x, y, z, visibility, presence)
+        confidence = _sigmoid(points[:33, 3])
+        keypoints = np.column_stack([points[:33, :2], confidence]).astype(np.float32)
+        # Points 33 and 34 are BlazePose's alignment pair: hip centre, top of the body circle.
+        return Prediction(keypoints, float(np.ravel(score)[0]), points[33, :2], points[34, :2])

@@ -1,0 +1,26 @@
+"""The keypoint models pose2d can track with, by name (the setting STYLIZE_KEYPOINT_MODEL).
+
+A second detector is one adapter file implementing pose2d.detector.KeypointModel, plus its
+entry here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from pose2d.blazepose import BlazePose
+from pose2d.detector import KeypointModel
+
+DEFAULT = "blazepose_full"
+
+KEYPOINT_MODELS: dict[str, Callable[[int | None], KeypointModel]] = {
+    "blazepose_full": lambda threads: BlazePose("full", threads=threads),
+    "blazepose_lite": lambda threads: BlazePose("lite", threads=threads),
+}
+
+
+def create(name: str = DEFAULT, threads: int | None = None) -> KeypointModel:
+    """The named keypoint model, its ONNX session on `threads` threads."""
+    if name not in KEYPOINT_MODELS:
+        raise ValueError(f"unknown keypoint model {name!r}; known: {', '.join(KEYPOINT_MODELS)}")
+    return KEYPOINT_MODELS[name](threads)
