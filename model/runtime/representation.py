@@ -15,7 +15,8 @@ motion.rigs (22 Bandai joints) without its static `joint_Root`, i.e. 21 joints w
   origin, i.e. joint positions relative to the root in the facing-aligned frame (+Z forward,
   +Y up), in centimetres of the canonical skeleton.
 - 2D style positions (T, J2, 2): weak-perspective projection of the 3D style positions of
-  the STYLE_2D joints: rotate by a yaw about +Y, keep (x, y), multiply by a scale.
+  the style2d joints (model.json; pose2d.joints.STYLE_JOINTS when training): rotate by a
+  yaw about +Y, keep (x, y), multiply by a scale.
 
 The networks see these transposed to channels-first (C, T) and normalised with the
 statistics saved as stats.npz: (x - mean) / std per channel.
@@ -27,17 +28,8 @@ import numpy as np
 
 from motion import rotations as R
 from motion.kinematics import facing_direction, forward_kinematics_arrays, yaw_rotation
-
-# Joints that define the facing direction (hips and shoulders), per section 3.3.
-FACING_JOINTS = ("UpperLeg_L", "UpperLeg_R", "UpperArm_L", "UpperArm_R")
-
-# The canonical joints visible in 2D (video) style inputs. pose2d.joints.STYLE_JOINTS is the
-# authority once it exists; this is the agreed fallback (same order as written there).
-FALLBACK_STYLE_2D = (
-    "Hips", "Neck", "Head",
-    "UpperArm_L", "LowerArm_L", "Hand_L", "UpperArm_R", "LowerArm_R", "Hand_R",
-    "UpperLeg_L", "LowerLeg_L", "Foot_L", "UpperLeg_R", "LowerLeg_R", "Foot_R",
-)
+from motion.rigs import FACING_JOINTS
+from motion.skeleton import Motion, Skeleton
 
 
 def drop_static_root(motion):
@@ -47,8 +39,6 @@ def drop_static_root(motion):
     training data) is folded into Hips, and Hips' world position becomes the root
     translation.
     """
-    from motion.skeleton import Motion, Skeleton
-
     sk = motion.skeleton
     if sk.names[0] != "joint_Root":
         return motion
@@ -71,8 +61,6 @@ def drop_static_root(motion):
 def add_static_root(rotations: np.ndarray, hips_position: np.ndarray, canonical, frame_time):
     """Inverse of drop_static_root: 21-joint rotations (T, 21, 4) and the Hips path (T, 3)
     -> a Motion on the canonical skeleton (joint_Root identity at the origin)."""
-    from motion.skeleton import Motion
-
     t = len(rotations)
     rots = np.concatenate([R.identity((t, 1)), rotations], axis=1)
     translations = np.broadcast_to(canonical.offsets, (t, canonical.num_joints, 3)).copy()
@@ -81,15 +69,9 @@ def add_static_root(rotations: np.ndarray, hips_position: np.ndarray, canonical,
     return Motion(canonical, rots, np.zeros((t, 3)), frame_time, translations=translations)
 
 
-def style_2d_joints() -> tuple[str, ...]:
-    try:
-        from pose2d.joints import STYLE_JOINTS
-    except ImportError:
-        return FALLBACK_STYLE_2D
-    return tuple(STYLE_JOINTS)
-
-
 def facing_indices(names) -> tuple[int, int, int, int]:
+    """Indices in `names` of the joints that define the facing (hips and shoulders, section
+    3.3)."""
     names = list(names)
     return tuple(names.index(n) for n in FACING_JOINTS)
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from model.runtime import representation as rep
 from motion.paths import REPO_ROOT, bandai_dir
+from pose2d.joints import STYLE_JOINTS
 
 ARCHIVES = ("dataset-1.tar.xz", "dataset-2.tar.xz")
 STYLE_MERGE = {"masculinity": "masculine", "old": "elderly", "tired": "exhausted"}
@@ -249,7 +250,7 @@ def prepare(
 def compute_stats(features, positions, names, config, samples=200000) -> dict:
     """Means and stds of the content features, 3D positions and 2D projections at the
     training's random yaw and scale."""
-    joints2d = [list(names).index(n) for n in rep.style_2d_joints()]
+    joints2d = [list(names).index(n) for n in STYLE_JOINTS]
     c_mean, c_std = rep.channel_stats(features)
     p_mean, p_std = rep.channel_stats(positions.reshape(len(positions), -1))
     rng = np.random.default_rng(config.split_seed)
