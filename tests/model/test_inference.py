@@ -8,17 +8,12 @@ import numpy as np
 import pytest
 
 from model import pipeline
-from model.runtime.inference import ModelInputError, Stylizer, UnknownStyleError
+from model.runtime.inference import ModelInputError, UnknownStyleError
 from motion import bvh
 from motion.errors import InputError
 from motion.paths import REPO_ROOT, samples_dir
 
 XIA = sorted((samples_dir() / "bvh").glob("xia_*.bvh"))
-
-
-@pytest.fixture(scope="module")
-def stylizer():
-    return Stylizer.load(threads=1)
 
 
 @pytest.fixture(scope="module")

@@ -18,27 +18,23 @@ import numpy as np
 import pytest
 
 from model import pipeline
-from model.runtime.inference import Stylizer
 from model.training.data import iter_archive
 from motion import bvh
 from motion.kinematics import facing_direction, forward_kinematics
-from motion.paths import REPO_ROOT, bandai_dir, samples_dir
+from motion.paths import REPO_ROOT, bandai_dir
 from motion.resample import resample
 from motion.rigs import joint_map
 
-# Held-out (model/split.json) walks of five styles.
+pytestmark = pytest.mark.video
+
+# Held-out (model/training/split.json) walks of five styles.
 CLIPS = ("dataset-1_walk_angry_002", "dataset-1_walk_old_001", "dataset-1_walk_proud_002",
          "dataset-1_walk_childish_002", "dataset-1_walk_giant_001")
 
 
 @pytest.fixture(scope="module")
-def stylizer():
-    return Stylizer.load(threads=1)
-
-
-@pytest.fixture(scope="module")
 def clips():
-    test = set(json.loads((REPO_ROOT / "model" / "split.json").read_text())["test"])
+    test = set(json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"])
     assert set(CLIPS) <= test, "the clips must be held out from training"
     archive = bandai_dir() / "dataset-1.tar.xz"
     found = {stem: bvh.loads(data) for stem, data, _ in iter_archive(archive)
@@ -102,12 +98,9 @@ def test_2d_and_3d_codes_of_the_same_clip_land_near_each_other(stylizer, clips, 
     assert np.mean(cross.argmin(axis=1) == np.arange(len(clips))) >= 0.6, cross.round(2)
 
 
-def test_the_sample_video_and_its_openpose_keypoints_give_near_codes(stylizer):
-    import pose2d
-
-    video = pose2d.track_video(samples_dir() / "video" / "27_Tennage_Hooligan.mp4", threads=1)
-    openpose = pose2d.read_openpose(samples_dir() / "openpose" / "27")
-    a, b = (pipeline.style_from_tracks(stylizer, t).code for t in (video, openpose))
+def test_the_sample_video_and_its_openpose_keypoints_give_near_codes(stylizer, sample_tracks,
+                                                                     openpose_tracks):
+    a, b = (pipeline.style_from_tracks(stylizer, t).code for t in (sample_tracks, openpose_tracks))
     library = np.stack([stylizer.library_code(s) for s in stylizer.styles])
     spread = np.median(np.linalg.norm(library[:, None] - library[None], axis=-1)[
         ~np.eye(len(library), dtype=bool)])

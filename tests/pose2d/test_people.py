@@ -14,6 +14,8 @@ from pose2d.people import (
     nearest_order,
 )
 
+pytestmark = pytest.mark.video
+
 SAMPLE = samples_dir() / "video" / "27_Tennage_Hooligan.mp4"
 SIDE = 720  # the sample's frame size
 

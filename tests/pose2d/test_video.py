@@ -7,22 +7,24 @@ import numpy as np
 import pytest
 
 from motion.paths import samples_dir
-from pose2d import STYLE_JOINTS, Tracks, read_openpose, style_input, track_video
+from pose2d import STYLE_JOINTS, Tracks, style_input, track_video
 from pose2d.compare import agreement
 from pose2d.joints import COCO_17
 from service.cli import main
+
+pytestmark = pytest.mark.video
 
 SAMPLE = samples_dir() / "video" / "27_Tennage_Hooligan.mp4"
 
 
 @pytest.fixture(scope="module")
-def tracks() -> Tracks:
-    return track_video(SAMPLE)
+def tracks(sample_tracks) -> Tracks:
+    return sample_tracks
 
 
 @pytest.fixture(scope="module")
-def openpose() -> Tracks:
-    return read_openpose(samples_dir() / "openpose" / "27")
+def openpose(openpose_tracks) -> Tracks:
+    return openpose_tracks
 
 
 def torso_length(tracks: Tracks) -> float:

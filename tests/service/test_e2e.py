@@ -21,6 +21,8 @@ from motion import bvh
 from motion.paths import samples_dir
 from service.storage.local import LocalStore
 
+pytestmark = [pytest.mark.video, pytest.mark.slow]
+
 REPO = Path(__file__).resolve().parents[2]
 SAMPLES = samples_dir()
 XIA = SAMPLES / "bvh" / "xia_neutral_16_000.bvh"

@@ -15,6 +15,8 @@ from schemathesis.checks import not_a_server_error
 from service.app import create_app
 from service.settings import Settings
 
+pytestmark = pytest.mark.slow
+
 OPENAPI = Path(__file__).resolve().parents[2] / "openapi.yaml"
 
 

@@ -24,6 +24,8 @@ from playwright.sync_api import Page, expect, sync_playwright
 from motion import bvh
 from motion.paths import samples_dir
 
+pytestmark = [pytest.mark.browser, pytest.mark.video, pytest.mark.slow]
+
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = [
     "--headless",

@@ -15,6 +15,8 @@ from motion import bvh, kinematics
 from motion.paths import samples_dir
 from tests.service.test_web import CHROMIUM, CHROMIUM_ARGS
 
+pytestmark = pytest.mark.browser
+
 BVH_JS = Path(__file__).resolve().parents[2] / "service" / "static" / "bvh.js"
 
 # Every joint animates its translation (like the Bandai rig), rotation orders differ per joint,

@@ -17,6 +17,8 @@ from motion import bvh  # noqa: E402
 from motion.paths import bandai_dir  # noqa: E402
 from motion.rigs import to_canonical  # noqa: E402
 
+pytestmark = [pytest.mark.torch, pytest.mark.slow]
+
 # Three contents x three styles (12 clips: the walks have two takes, one held out).
 WANTED = ("walk_", "bow_", "run_")
 STYLES = ("normal", "angry", "proud")

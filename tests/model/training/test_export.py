@@ -24,6 +24,8 @@ from motion.paths import bandai_dir, samples_dir  # noqa: E402
 from motion.resample import resample  # noqa: E402
 from motion.rigs import to_canonical  # noqa: E402
 
+pytestmark = pytest.mark.torch
+
 LENGTHS = (32, 34, 64, 150, 600)
 
 

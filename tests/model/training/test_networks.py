@@ -10,6 +10,8 @@ from model.training.networks import ContentEncoder, Decoder, Discriminator, Gene
 from motion import rotations as R  # noqa: E402
 from motion.kinematics import forward_kinematics_arrays  # noqa: E402
 
+pytestmark = pytest.mark.torch
+
 CFG = Config()
 C_IN, P3, P2, S = 84, 63, 34, 16
 

@@ -12,6 +12,8 @@ from model.training.config import Config  # noqa: E402
 from model.training.data import load, make_split, merged_style, parse_name, prepare  # noqa: E402
 from motion import rotations as R  # noqa: E402
 
+pytestmark = [pytest.mark.torch, pytest.mark.slow]
+
 
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory):

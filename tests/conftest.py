@@ -1,0 +1,69 @@
+"""Fixtures shared by the whole suite, built once per session, and the markers.
+
+Markers (registered in pyproject.toml):
+    torch    needs the `train` extra (PyTorch)
+    video    runs the keypoint model on a video
+    browser  drives headless Chromium
+    slow     takes more than a few seconds on its own (servers, training, fuzzing)
+`pytest -m "not torch and not browser"` is the quick run; ./scripts/test.sh runs everything.
+
+A test whose shared input (STYLIZE_SHARED_DIR) or dependency is missing fails; nothing here
+skips.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from motion.paths import samples_dir
+
+SAMPLES = samples_dir()
+SAMPLE_VIDEO = SAMPLES / "video" / "27_Tennage_Hooligan.mp4"
+SAMPLE_OPENPOSE = SAMPLES / "openpose" / "27"
+XIA_NEUTRAL = SAMPLES / "bvh" / "xia_neutral_16_000.bvh"
+XIA_ANGRY = SAMPLES / "bvh" / "xia_angry_13_000.bvh"
+
+
+def shared(path: Path) -> Path:
+    """`path` under the shared data, or a failed test that says how to get it."""
+    if not path.exists():
+        pytest.fail(f"shared input {path} not found: set STYLIZE_SHARED_DIR")
+    return path
+
+
+@pytest.fixture(scope="session")
+def stylizer():
+    """The bundled model, loaded once."""
+    from model.runtime.inference import Stylizer
+
+    return Stylizer.load(threads=1)
+
+
+@pytest.fixture(scope="session")
+def sample_tracks():
+    """pose2d's tracks of the sample video, tracked once."""
+    from pose2d import track_video
+
+    return track_video(shared(SAMPLE_VIDEO))
+
+
+@pytest.fixture(scope="session")
+def openpose_tracks():
+    """The sample clip's OpenPose BODY_25 keypoints."""
+    from pose2d import read_openpose
+
+    return read_openpose(shared(SAMPLE_OPENPOSE))
+
+
+TRAINING_TESTS = Path(__file__).resolve().parent / "model" / "training"
+
+
+def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
+    """With -m "not torch" the training tests are not even imported, so the quick run also
+    works where the train extra (torch) is not installed."""
+    markexpr = config.option.markexpr or ""
+    if "not torch" in markexpr and TRAINING_TESTS in (collection_path, *collection_path.parents):
+        return True
+    return None
