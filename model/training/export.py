@@ -11,7 +11,7 @@
 
 N and T are dynamic axes, opset 17. The export is checked against torch on random inputs of
 several lengths before anything is written, and the largest difference is recorded in
-model.json. Needs torch and onnx (the `train` extra); model/inference.py needs neither.
+model.json. Needs torch and onnx (the `train` extra); model/runtime/inference.py needs neither.
 """
 
 from __future__ import annotations
@@ -276,7 +276,7 @@ def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None
         "AdaIN MLP (`decoder.onnx`). `model.json` and `stats.npz` hold the configuration, joint "
         "lists and normalisation statistics (see `model/CONTRACT.md`); `styles.json` is the "
         "named style library (the mean E_S^3D code of each training style's training windows). "
-        "Inference: `model/inference.py` (numpy + onnxruntime).",
+        "Inference: `model/runtime/inference.py` (numpy + onnxruntime).",
         "",
         "## Data and license",
         "Trained on the **Bandai Namco Research Motion datasets 1 and 2** (Kobayashi et al. "
@@ -287,18 +287,18 @@ def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None
         "trained on them and is therefore for **non-commercial use only, with attribution** to "
         "Bandai Namco Research Inc. (the same terms apply to outputs you redistribute).",
         "",
-        f"- styles ({len(desc.get('styles', []))}, merged vocabulary, `model/data.py`): "
+        f"- styles ({len(desc.get('styles', []))}, merged vocabulary, `model/training/data.py`): "
         + ", ".join(desc.get("styles", [])),
         f"- merged synonyms: {desc.get('style_merge', {})}",
         f"- contents: {len(desc.get('contents', []))}; rig: the 21 body joints of the Bandai rig "
         f"(root Hips), {desc.get('fps')} fps, windows of {desc.get('window')} frames, step "
         f"{desc.get('step')}",
-        "- split: `model/split.json` (about 10% of the takes of every (style, content) pair held "
-        "out, fixed seed); every number below is on the held-out takes.",
+        "- split: `model/training/split.json` (about 10% of the takes of every (style, content) "
+        "pair held out, fixed seed); every number below is on the held-out takes.",
         "",
         "## Training",
         f"- checkpoint: iteration {export.get('iteration')} (`{export.get('checkpoint')}`)",
-        "- config (`model/config.py` defaults unless listed in the run's config.json): "
+        "- config (`model/training/config.py` defaults unless listed in the run's config.json): "
         + ", ".join(f"{k}={cfg[k]}" for k in (
             "batch_size", "iterations", "lr", "lr_dis", "weight_decay", "alpha_adv",
             "alpha_reg", "alpha_joint", "alpha_trip", "triplet_margin", "num_projections",

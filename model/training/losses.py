@@ -67,7 +67,7 @@ def weak_perspective(positions: torch.Tensor, yaw: torch.Tensor, scale: torch.Te
     """P(n; p): (N, T, J, 3) -> (N, T, J, 2): yaw about +Y, drop depth, scale.
 
     Pitch and roll are 0; the local Z axis is the clip's forward direction, which the
-    facing-aligned style positions already are (model/representation.py).
+    facing-aligned style positions already are (model/runtime/representation.py).
     """
     c = torch.cos(yaw)[:, None, None]
     s = torch.sin(yaw)[:, None, None]
