@@ -652,3 +652,8 @@ def test_models_that_fail_to_load_leave_health_up_and_say_why(tmp_path, xia_byte
         assert c.get("/version").json()["ready"] is False
         # Storing motions needs no model.
         assert c.post("/motions", files={"bvh": ("w.bvh", xia_bytes)}).status_code == 201
+
+
+def test_only_the_page_is_served_from_static(client):
+    assert client.get("/static/app.js").status_code == 200
+    assert_problem(client.get("/static/API_NEEDS.md"), 404)
