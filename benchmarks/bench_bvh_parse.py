@@ -45,8 +45,10 @@ def main() -> None:
     text = data.decode("utf-8")
     megabytes = len(data) / 1e6
     motion = bvh.loads(data)
-    print(f"file: {name} ({megabytes:.2f} MB, {motion.num_frames} frames, "
-          f"{motion.skeleton.num_joints} joints)")
+    print(
+        f"file: {name} ({megabytes:.2f} MB, {motion.num_frames} frames, "
+        f"{motion.skeleton.num_joints} joints)"
+    )
 
     ours = best_time(lambda: bvh.loads(data), args.repeat)
     theirs = best_time(lambda: pypi_bvh.Bvh(text), args.repeat)

@@ -71,11 +71,15 @@ def main() -> None:
     if args.heavy:
         variants["heavy"] = BlazePose("heavy", model_path=args.heavy)
     reference = read_openpose(samples_dir() / "openpose" / "27")
-    print(f"clip: {SAMPLE.name}, {probe(SAMPLE).frame_count} frames 720x720, "
-          f"median of {args.repeats} runs, {os.cpu_count()} CPUs, "
-          f"load average before: {os.getloadavg()[0]:.2f}")
-    print(f"{'variant':8} {'decode fps':>11} {'pipeline fps':>13} {'ratio':>6} "
-          f"{'PCK@0.2':>8} {'mean px':>8}")
+    print(
+        f"clip: {SAMPLE.name}, {probe(SAMPLE).frame_count} frames 720x720, "
+        f"median of {args.repeats} runs, {os.cpu_count()} CPUs, "
+        f"load average before: {os.getloadavg()[0]:.2f}"
+    )
+    print(
+        f"{'variant':8} {'decode fps':>11} {'pipeline fps':>13} {'ratio':>6} "
+        f"{'PCK@0.2':>8} {'mean px':>8}"
+    )
     for name, model in variants.items():
         pipeline_fps(model)  # warm-up: first-run allocations
         CountingHog.calls = 0
@@ -86,11 +90,15 @@ def main() -> None:
             pipeline.append(fps)
         d, p = statistics.median(decode), statistics.median(pipeline)
         result = agreement(tracks, reference)
-        print(f"{name:8} {d:11.1f} {p:13.1f} {p / d:6.2f} {result.pck:8.3f} "
-              f"{result.mean_error:8.2f}   (person detector calls per clip: "
-              f"{CountingHog.calls / args.repeats:g})")
-    print(f"person detector (HOG, frame shrunk to {HogPeopleDetector().height} px high): "
-          f"{detector_ms(args.repeats):.1f} ms a call, median of {args.repeats}")
+        print(
+            f"{name:8} {d:11.1f} {p:13.1f} {p / d:6.2f} {result.pck:8.3f} "
+            f"{result.mean_error:8.2f}   (person detector calls per clip: "
+            f"{CountingHog.calls / args.repeats:g})"
+        )
+    print(
+        f"person detector (HOG, frame shrunk to {HogPeopleDetector().height} px high): "
+        f"{detector_ms(args.repeats):.1f} ms a call, median of {args.repeats}"
+    )
     print(f"load average after: {os.getloadavg()[0]:.2f} (other processes share these cores)")
 
 

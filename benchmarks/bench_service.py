@@ -49,7 +49,8 @@ def four_second_bvh() -> bytes:
     if motion.num_frames < frames:
         raise SystemExit(f"{CLIP} has only {motion.num_frames} frames")
     cut = motion.copy(
-        rotations=motion.rotations[:frames], root_translation=motion.root_translation[:frames],
+        rotations=motion.rotations[:frames],
+        root_translation=motion.root_translation[:frames],
         translations=None if motion.translations is None else motion.translations[:frames],
     )
     return bvh.dumps(cut).encode()
@@ -67,9 +68,21 @@ def start_server(data_dir: Path, log) -> tuple[subprocess.Popen, str, dict]:
     script = Path(sys.executable).with_name("stylize")
     command = [str(script)] if script.exists() else [sys.executable, "-m", "service.cli"]
     start = time.perf_counter()
-    proc = subprocess.Popen([*command, "serve", "--port", str(port), "--data-dir",
-                             str(data_dir), "--log-level", "warning"],
-                            cwd=REPO, stdout=log, stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [
+            *command,
+            "serve",
+            "--port",
+            str(port),
+            "--data-dir",
+            str(data_dir),
+            "--log-level",
+            "warning",
+        ],
+        cwd=REPO,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     listening = None
     while time.perf_counter() - start < 120:
         if proc.poll() is not None:
@@ -79,8 +92,15 @@ def start_server(data_dir: Path, log) -> tuple[subprocess.Popen, str, dict]:
             listening = listening or time.perf_counter() - start
             if r.status_code == 200:
                 ready = time.perf_counter() - start
-                return proc, url, {"listening_s": round(listening, 3), "ready_s": round(ready, 3),
-                                   "models_loaded_s": r.json().get("ready_seconds")}
+                return (
+                    proc,
+                    url,
+                    {
+                        "listening_s": round(listening, 3),
+                        "ready_s": round(ready, 3),
+                        "models_loaded_s": r.json().get("ready_seconds"),
+                    },
+                )
         except httpx.TransportError:
             pass
         time.sleep(0.01)
@@ -98,8 +118,7 @@ def server_timing(header: str) -> dict[str, float]:
 
 def transfer(http: httpx.Client, content: bytes, video: bytes) -> tuple[float, dict]:
     start = time.perf_counter()
-    r = http.post("/transfer", files={"bvh": ("walk.bvh", content),
-                                      "video": ("clip.mp4", video)})
+    r = http.post("/transfer", files={"bvh": ("walk.bvh", content), "video": ("clip.mp4", video)})
     elapsed = time.perf_counter() - start
     if r.status_code != 200:
         raise SystemExit(f"POST /transfer answered {r.status_code}: {r.text[:500]}")
@@ -108,9 +127,11 @@ def transfer(http: httpx.Client, content: bytes, video: bytes) -> tuple[float, d
 
 def percentiles(values: list[float]) -> dict:
     a = np.asarray(values)
-    return {"p50": round(float(np.percentile(a, 50)), 3),
-            "p95": round(float(np.percentile(a, 95)), 3),
-            "mean": round(float(a.mean()), 3)}
+    return {
+        "p50": round(float(np.percentile(a, 50)), 3),
+        "p95": round(float(np.percentile(a, 95)), 3),
+        "mean": round(float(a.mean()), 3),
+    }
 
 
 def peak_rss_mib(pid: int) -> float:
@@ -128,8 +149,11 @@ def main() -> int:
     args = parser.parse_args()
 
     content, video = four_second_bvh(), VIDEO.read_bytes()
-    results: dict = {"machine": f"{os.cpu_count()} CPUs", "requests": args.requests,
-                     "clients": args.clients}
+    results: dict = {
+        "machine": f"{os.cpu_count()} CPUs",
+        "requests": args.requests,
+        "clients": args.clients,
+    }
     with tempfile.TemporaryDirectory() as tmp:
         log = open(Path(tmp) / "serve.log", "wb")  # noqa: SIM115
         proc, url, startup = start_server(Path(tmp) / "data", log)
@@ -143,9 +167,10 @@ def main() -> int:
                     latencies.append(elapsed)
                     for name, seconds in timing.items():
                         stages.setdefault(name, []).append(seconds)
-                results["sequential"] = {"latency_s": percentiles(latencies),
-                                         "stages_s": {k: percentiles(v)
-                                                      for k, v in stages.items()}}
+                results["sequential"] = {
+                    "latency_s": percentiles(latencies),
+                    "stages_s": {k: percentiles(v) for k, v in stages.items()},
+                }
 
             per_client = max(1, args.requests // args.clients)
             concurrent_latencies, lock = [], threading.Lock()
@@ -165,7 +190,8 @@ def main() -> int:
                 t.join()
             wall = time.perf_counter() - start
             results["concurrent"] = {
-                "requests": len(concurrent_latencies), "wall_s": round(wall, 3),
+                "requests": len(concurrent_latencies),
+                "wall_s": round(wall, 3),
                 "throughput_rps": round(len(concurrent_latencies) / wall, 3),
                 "latency_s": percentiles(concurrent_latencies),
             }
@@ -178,13 +204,17 @@ def main() -> int:
     seq = results["sequential"]
     print(f"machine: {results['machine']}")
     print(f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s")
-    print(f"POST /transfer x{args.requests}: p50 {seq['latency_s']['p50']} s, "
-          f"p95 {seq['latency_s']['p95']} s")
+    print(
+        f"POST /transfer x{args.requests}: p50 {seq['latency_s']['p50']} s, "
+        f"p95 {seq['latency_s']['p95']} s"
+    )
     for name, p in seq["stages_s"].items():
         print(f"  {name:28s} p50 {p['p50']:.3f} s  p95 {p['p95']:.3f} s")
     conc = results["concurrent"]
-    print(f"{args.clients} clients: {conc['throughput_rps']} req/s over {conc['requests']} "
-          f"requests, latency p50 {conc['latency_s']['p50']} s, p95 {conc['latency_s']['p95']} s")
+    print(
+        f"{args.clients} clients: {conc['throughput_rps']} req/s over {conc['requests']} "
+        f"requests, latency p50 {conc['latency_s']['p50']} s, p95 {conc['latency_s']['p95']} s"
+    )
     print(f"peak RSS: {results['peak_rss_mib']} MiB")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1) + "\n")

@@ -20,8 +20,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, nargs="+", default=[32])
     ap.add_argument("--threads", type=int, nargs="+", default=[1])
-    ap.add_argument("--precision", nargs="+", default=["fp32", "auto"],
-                    help="fp32, bf16 or auto (Config.precision); the first is the baseline")
+    ap.add_argument(
+        "--precision",
+        nargs="+",
+        default=["fp32", "auto"],
+        help="fp32, bf16 or auto (Config.precision); the first is the baseline",
+    )
     ap.add_argument("--iterations", type=int, default=10, help="per round")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cache", default="cache/bandai.npz")
@@ -38,8 +42,9 @@ def main() -> None:
     trainers = {}
     for threads, batch, precision in settings:
         torch.set_num_threads(threads)
-        trainer = Trainer(Config(batch_size=batch, num_threads=threads, precision=precision),
-                          prepared)
+        trainer = Trainer(
+            Config(batch_size=batch, num_threads=threads, precision=precision), prepared
+        )
         for _ in range(3):  # warm-up
             trainer.step()
         trainers[(threads, batch, precision)] = trainer
@@ -55,8 +60,10 @@ def main() -> None:
     for key in settings:
         per_it = seconds[key] / (args.rounds * args.iterations)
         threads, batch, precision = key
-        print(f"threads={threads} batch={batch} precision={precision}: {per_it:.3f} s/it, "
-              f"{1 / per_it:.2f} it/s, {base / seconds[key]:.2f}x the first")
+        print(
+            f"threads={threads} batch={batch} precision={precision}: {per_it:.3f} s/it, "
+            f"{1 / per_it:.2f} it/s, {base / seconds[key]:.2f}x the first"
+        )
 
 
 if __name__ == "__main__":

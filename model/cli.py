@@ -26,7 +26,8 @@ def _style(stylizer, args) -> tuple:
         names = [n.strip() for n in args.style_name.split("+")]
         styles = [pipeline.library_style(stylizer, n) for n in names]
         return pipeline.mix_styles(stylizer, styles, [1.0] * len(styles)), {
-            "style_name": args.style_name}
+            "style_name": args.style_name
+        }
     if getattr(args, "style", None) or getattr(args, "bvh", None):
         path = args.style if getattr(args, "style", None) else args.bvh
         return pipeline.style_from_motion(stylizer, pipeline.load_motion(path)), {"bvh": str(path)}
@@ -43,12 +44,17 @@ def cmd_transfer(args) -> int:
     stylizer = _stylizer(args)
     content = pipeline.load_motion(args.content)
     style, _ = _style(stylizer, args)
-    options = pipeline.TransferOptions(strength=args.strength, foot_fix=not args.no_foot_fix,
-                                       velocity_warp=not args.no_velocity_warp)
+    options = pipeline.TransferOptions(
+        strength=args.strength,
+        foot_fix=not args.no_foot_fix,
+        velocity_warp=not args.no_velocity_warp,
+    )
     out, info = pipeline.transfer(stylizer, content, style, options)
     pipeline.save_bvh(out, args.output)
-    print(f"wrote {args.output}: {out.num_frames} frames at {out.fps:.3g} fps "
-          f"(warp x{info['warp_factor']:.2f}, {info['timings_ms']['total']:.0f} ms)")
+    print(
+        f"wrote {args.output}: {out.num_frames} frames at {out.fps:.3g} fps "
+        f"(warp x{info['warp_factor']:.2f}, {info['timings_ms']['total']:.0f} ms)"
+    )
     if args.info:
         Path(args.info).write_text(json.dumps(info, indent=1, default=float) + "\n")
     return 0
@@ -76,21 +82,39 @@ def cmd_style_code(args) -> int:
 def register(subparsers) -> None:
     """The model's subcommands, in --help order: training first, then inference."""
     training_cli.register_data_and_train(subparsers)
-    tr = subparsers.add_parser("transfer", help="stylize a BVH motion with a style from a "
-                               "BVH, a video, 2D tracks or the named style library")
+    tr = subparsers.add_parser(
+        "transfer",
+        help="stylize a BVH motion with a style from a "
+        "BVH, a video, 2D tracks or the named style library",
+    )
     tr.add_argument("--content", required=True, help="content BVH (any rig motion/ maps)")
     src = tr.add_mutually_exclusive_group(required=True)
     src.add_argument("--style", help="style example BVH")
     src.add_argument("--video", help="style example video (2D keypoints via pose2d)")
     src.add_argument("--tracks", help="style example 2D tracks JSON / OpenPose folder / COCO")
-    src.add_argument("--style-name", dest="style_name",
-                     help="a library style, or several joined by '+' to mix them equally")
-    tr.add_argument("--strength", type=float, default=1.0,
-                    help="0 keeps the content's own style, 1 the target's (default 1)")
-    tr.add_argument("--no-foot-fix", dest="no_foot_fix", action="store_true",
-                    help="skip the foot-contact cleanup")
-    tr.add_argument("--no-velocity-warp", dest="no_velocity_warp", action="store_true",
-                    help="skip the global velocity warp")
+    src.add_argument(
+        "--style-name",
+        dest="style_name",
+        help="a library style, or several joined by '+' to mix them equally",
+    )
+    tr.add_argument(
+        "--strength",
+        type=float,
+        default=1.0,
+        help="0 keeps the content's own style, 1 the target's (default 1)",
+    )
+    tr.add_argument(
+        "--no-foot-fix",
+        dest="no_foot_fix",
+        action="store_true",
+        help="skip the foot-contact cleanup",
+    )
+    tr.add_argument(
+        "--no-velocity-warp",
+        dest="no_velocity_warp",
+        action="store_true",
+        help="skip the global velocity warp",
+    )
     tr.add_argument("-o", "--output", required=True, help="output BVH (content's rig)")
     tr.add_argument("--info", help="also write the timings and factors as JSON here")
     tr.add_argument("--model", help="model folder (default: the bundled model)")

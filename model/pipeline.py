@@ -48,8 +48,9 @@ class TransferOptions:
 # --- inputs ---------------------------------------------------------------------------------
 
 
-def read_motion(data: bytes, *, max_joints: int = bvh.MAX_JOINTS,
-                max_frames: int = bvh.MAX_FRAMES) -> Motion:
+def read_motion(
+    data: bytes, *, max_joints: int = bvh.MAX_JOINTS, max_frames: int = bvh.MAX_FRAMES
+) -> Motion:
     return bvh.loads(data, max_joints=max_joints, max_frames=max_frames)
 
 
@@ -57,8 +58,9 @@ def load_motion(path: Path) -> Motion:
     return bvh.load(path)
 
 
-def track_video(video: Path, detector: KeypointModel | None = None,
-                max_seconds: float = DEFAULT_MAX_SECONDS) -> Tracks:
+def track_video(
+    video: Path, detector: KeypointModel | None = None, max_seconds: float = DEFAULT_MAX_SECONDS
+) -> Tracks:
     """2D keypoints of the main person, per video frame (default: the bundled BlazePose)."""
     return pose2d.track_video(video, model=detector, max_seconds=max_seconds)
 
@@ -73,11 +75,9 @@ def read_keypoints(path: Path, fps: float = 30.0) -> Tracks:
 def style_from_tracks(stylizer: Stylizer, tracks: Tracks) -> Style:
     """E_S^2D code and velocity factor of 2D tracks from any source."""
     try:
-        pixels, confidence = pose2d.style_input(_without_unseen_keypoints(tracks),
-                                                fps=stylizer.fps)
+        pixels, confidence = pose2d.style_input(_without_unseen_keypoints(tracks), fps=stylizer.fps)
     except KeyError as exc:
-        raise ModelInputError(f"the tracks lack a joint the style encoder needs: {exc}") \
-            from exc
+        raise ModelInputError(f"the tracks lack a joint the style encoder needs: {exc}") from exc
     positions = stylizer.positions_2d(pixels, confidence > 0, STYLE_JOINTS)
     return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
 
@@ -95,8 +95,9 @@ def library_style(stylizer: Stylizer, name: str) -> Style:
 def mix_styles(stylizer: Stylizer, styles: list[Style], weights: list[float]) -> Style:
     """The weighted mix of styles (section 5.4); V is the weighted mean of the known ones."""
     code = stylizer.mix([s.code for s in styles], weights)
-    known = [(s.velocity, w) for s, w in zip(styles, weights, strict=True)
-             if s.velocity is not None]
+    known = [
+        (s.velocity, w) for s, w in zip(styles, weights, strict=True) if s.velocity is not None
+    ]
     total = sum(w for _, w in known)
     velocity = sum(v * w for v, w in known) / total if known and total > 0 else None
     return Style(code, velocity)
@@ -105,13 +106,19 @@ def mix_styles(stylizer: Stylizer, styles: list[Style], weights: list[float]) ->
 # --- transfer -------------------------------------------------------------------------------
 
 
-def transfer(stylizer: Stylizer, content: Motion, style: Style,
-             options: TransferOptions = TransferOptions()) -> tuple[Motion, dict]:
+def transfer(
+    stylizer: Stylizer, content: Motion, style: Style, options: TransferOptions = TransferOptions()
+) -> tuple[Motion, dict]:
     """The content performed in the style, in its own rig and frame time, and an info dict
     (ms per step, velocity factors, warp factor, foot contacts)."""
-    return stylizer.transfer(content, style.code, strength=options.strength,
-                             foot_fix=options.foot_fix, velocity_warp=options.velocity_warp,
-                             style_velocity=style.velocity)
+    return stylizer.transfer(
+        content,
+        style.code,
+        strength=options.strength,
+        foot_fix=options.foot_fix,
+        velocity_warp=options.velocity_warp,
+        style_velocity=style.velocity,
+    )
 
 
 # --- output ---------------------------------------------------------------------------------
@@ -133,5 +140,6 @@ def _without_unseen_keypoints(tracks: Tracks) -> Tracks:
     keep = np.flatnonzero(seen.any(axis=0))
     if len(keep) == len(tracks.joints):
         return tracks
-    return replace(tracks, joints=tuple(tracks.joints[i] for i in keep),
-                   keypoints=tracks.keypoints[:, keep])
+    return replace(
+        tracks, joints=tuple(tracks.joints[i] for i in keep), keypoints=tracks.keypoints[:, keep]
+    )

@@ -429,8 +429,12 @@ def dumps(motion: Motion) -> str:
         pad = "\t" * depth
         if action == "close":
             if j in sk.end_sites:
-                out += [f"{pad}\tEnd Site", f"{pad}\t{{", f"{pad}\t\tOFFSET {vec(sk.end_sites[j])}",
-                        f"{pad}\t}}"]
+                out += [
+                    f"{pad}\tEnd Site",
+                    f"{pad}\t{{",
+                    f"{pad}\t\tOFFSET {vec(sk.end_sites[j])}",
+                    f"{pad}\t}}",
+                ]
             out.append(f"{pad}}}")
             continue
         order.append(j)

@@ -27,8 +27,12 @@ def register(subparsers) -> None:
 
     info = actions.add_parser("info", help="rig, joints, frames, fps, units, foot contacts")
     info.add_argument("file", type=Path, metavar="FILE")
-    info.add_argument("--name-map", type=Path, metavar="JSON",
-                      help="JSON {canonical joint: your joint} for a rig not recognised by name")
+    info.add_argument(
+        "--name-map",
+        type=Path,
+        metavar="JSON",
+        help="JSON {canonical joint: your joint} for a rig not recognised by name",
+    )
     info.set_defaults(func=_info)
 
     convert = actions.add_parser("convert", help="read and write again, optionally resampled")
@@ -41,11 +45,19 @@ def register(subparsers) -> None:
         "retarget", help="move the motion onto the canonical rig or onto another BVH's rig"
     )
     retarget.add_argument("input", type=Path, metavar="IN")
-    retarget.add_argument("--to", required=True, metavar="canonical|RIG.bvh",
-                          help="'canonical', or a BVH file whose rig the motion goes onto")
+    retarget.add_argument(
+        "--to",
+        required=True,
+        metavar="canonical|RIG.bvh",
+        help="'canonical', or a BVH file whose rig the motion goes onto",
+    )
     retarget.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
-    retarget.add_argument("--name-map", type=Path, metavar="JSON",
-                          help="JSON {canonical joint: rig joint} for a rig not recognised")
+    retarget.add_argument(
+        "--name-map",
+        type=Path,
+        metavar="JSON",
+        help="JSON {canonical joint: rig joint} for a rig not recognised",
+    )
     retarget.set_defaults(func=_retarget)
 
 
@@ -131,4 +143,3 @@ def _retarget(args) -> int:
     bvh.save(result, args.output)
     print(f"wrote {args.output} ({result.skeleton.num_joints} joints, {result.num_frames} frames)")
     return 0
-

@@ -32,7 +32,10 @@ def foot_contacts(
 
 
 def contacts_from_positions(
-    feet: np.ndarray, frame_time: float, unit: float, height: float = HEIGHT,
+    feet: np.ndarray,
+    frame_time: float,
+    unit: float,
+    height: float = HEIGHT,
     speed: float = SPEED,
 ) -> np.ndarray:
     """(T, F) bool contacts of foot joint positions (T, F, 3), Y up, thresholds in `unit`s."""

@@ -59,10 +59,10 @@ def fix_foot_contacts(
             offset[use], weight[use] = toe_offset[use], toe_weight[use]
         goal = path + offset
         touched = weight > 0
-        bend = R.rotate(glob[:, hip], np.broadcast_to(_hinge(skeleton, hip, knee, ankle),
-                                                      (n, 3)))
-        thigh, shin = two_bone_ik(positions[:, hip], positions[:, knee], path, goal,
-                                  glob[:, hip], glob[:, knee], bend)
+        bend = R.rotate(glob[:, hip], np.broadcast_to(_hinge(skeleton, hip, knee, ankle), (n, 3)))
+        thigh, shin = two_bone_ik(
+            positions[:, hip], positions[:, knee], path, goal, glob[:, hip], glob[:, knee], bend
+        )
         rot = out.rotations
         new_hip = R.multiply(R.inverse(glob[:, parents[hip]]), thigh)
         new_knee = R.multiply(R.inverse(thigh), shin)
@@ -74,8 +74,9 @@ def fix_foot_contacts(
             # as much of that turn as the toes' weight says (all of it during the contact).
             toe_pin = positions[:, toes] + toe_offset
             positions, glob = forward_kinematics(out)
-            turn = R.between(positions[:, toes] - positions[:, ankle],
-                             toe_pin - positions[:, ankle])
+            turn = R.between(
+                positions[:, toes] - positions[:, ankle], toe_pin - positions[:, ankle]
+            )
             turn = R.slerp(R.identity((n,)), turn, toe_weight[:, None])
             foot = R.multiply(turn, glob[:, ankle])
             down = toe_weight > 0

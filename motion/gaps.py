@@ -16,8 +16,9 @@ def runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def fill_gaps(values: np.ndarray, valid: np.ndarray, max_gap: int | None = None,
-              hold_ends: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def fill_gaps(
+    values: np.ndarray, valid: np.ndarray, max_gap: int | None = None, hold_ends: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """values (T, ...) with the frames where `valid` (T,) is False filled in.
 
     A gap between two valid frames is interpolated linearly; a gap at either end is held at

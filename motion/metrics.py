@@ -42,8 +42,12 @@ class Figures:
     lean_deg: float
 
     def as_dict(self) -> dict:
-        return {"frames_30fps": self.frames_30fps, "hf": self.hf, "accel": self.accel,
-                "lean_deg": self.lean_deg}
+        return {
+            "frames_30fps": self.frames_30fps,
+            "hf": self.hf,
+            "accel": self.accel,
+            "lean_deg": self.lean_deg,
+        }
 
 
 def find_joint(names, key: str) -> int:
@@ -98,8 +102,9 @@ def figures_of_local(loc: np.ndarray, names, rate: float = FPS) -> Figures:
     acc = np.linalg.norm(np.diff(loc, 2, axis=0), axis=-1) * rate**2
     spine = loc[:, find_joint(names, "neck")] - loc[:, find_joint(names, "hips")]
     lean = np.degrees(np.arctan2(spine[:, 2], spine[:, 1])).mean()
-    return Figures(len(loc), float(e[f > HF_CUTOFF_HZ].sum() / e.sum()), float(acc.mean()),
-                   float(lean))
+    return Figures(
+        len(loc), float(e[f > HF_CUTOFF_HZ].sum() / e.sum()), float(acc.mean()), float(lean)
+    )
 
 
 def motion_local(motion: Motion, rate: float = FPS) -> np.ndarray:

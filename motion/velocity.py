@@ -62,9 +62,7 @@ def time_warp(motion: Motion, factor: float) -> Motion:
     rotations = _spline(R.make_continuous(motion.rotations), times)
     rotations = R.normalize(rotations)
     root = _spline(motion.root_translation, times)
-    translations = (
-        None if motion.translations is None else _spline(motion.translations, times)
-    )
+    translations = None if motion.translations is None else _spline(motion.translations, times)
     if translations is not None:
         translations[:, 0] = root
     return Motion(motion.skeleton, rotations, root, motion.frame_time, translations)

@@ -16,6 +16,12 @@ from pose2d.tracking import track_video
 from pose2d.tracks import Tracks
 
 __all__ = [
-    "STYLE_JOINTS", "Tracks", "VideoError", "read_coco", "read_keypoints", "read_openpose",
-    "style_input", "track_video",
+    "STYLE_JOINTS",
+    "Tracks",
+    "VideoError",
+    "read_coco",
+    "read_keypoints",
+    "read_openpose",
+    "style_input",
+    "track_video",
 ]

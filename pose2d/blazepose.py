@@ -25,8 +25,12 @@ class BlazePose:
     joints = BLAZEPOSE_33
     input_size = 256
 
-    def __init__(self, variant: str = DEFAULT_VARIANT, threads: int | None = None,
-                 model_path: str | Path | None = None):
+    def __init__(
+        self,
+        variant: str = DEFAULT_VARIANT,
+        threads: int | None = None,
+        model_path: str | Path | None = None,
+    ):
         path = Path(model_path) if model_path else MODELS_DIR / f"blazepose_{variant}.onnx"
         if not path.exists():
             raise VideoError(f"no BlazePose model {variant!r} at {path}")

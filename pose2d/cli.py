@@ -21,15 +21,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, help="tracks JSON to write")
     parser.add_argument("--preview", type=Path, help="also write an mp4 with the skeleton drawn")
     parser.add_argument("--variant", choices=["full", "lite"], default="full")
-    parser.add_argument("--smoothing", choices=["gaussian", "one_euro", "none"],
-                        default="gaussian")
+    parser.add_argument("--smoothing", choices=["gaussian", "one_euro", "none"], default="gaussian")
     parser.add_argument("--max-seconds", type=float, default=DEFAULT_MAX_SECONDS)
-    parser.add_argument("--max-side", type=int, default=DEFAULT_MAX_SIDE,
-                        help="largest accepted frame side in pixels")
-    parser.add_argument("--keypoints", action="store_true",
-                        help="VIDEO is OpenPose / COCO keypoints, not a video")
-    parser.add_argument("--fps", type=float, default=30.0,
-                        help="frame rate of --keypoints input (default 30)")
+    parser.add_argument(
+        "--max-side",
+        type=int,
+        default=DEFAULT_MAX_SIDE,
+        help="largest accepted frame side in pixels",
+    )
+    parser.add_argument(
+        "--keypoints", action="store_true", help="VIDEO is OpenPose / COCO keypoints, not a video"
+    )
+    parser.add_argument(
+        "--fps", type=float, default=30.0, help="frame rate of --keypoints input (default 30)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -41,12 +46,19 @@ def run(args: argparse.Namespace) -> int:
     if args.keypoints:
         tracks = read_keypoints(args.video, fps=args.fps)
     else:
-        tracks = track_video(args.video, variant=args.variant, smoothing=args.smoothing,
-                             max_seconds=args.max_seconds, max_side=args.max_side)
+        tracks = track_video(
+            args.video,
+            variant=args.variant,
+            smoothing=args.smoothing,
+            max_seconds=args.max_seconds,
+            max_side=args.max_side,
+        )
     tracks.save(args.output)
     found = int(tracks.person_found.sum())
-    print(f"{args.output}: {len(tracks)} frames at {tracks.fps:.3f} fps, person in {found}",
-          file=sys.stderr)
+    print(
+        f"{args.output}: {len(tracks)} frames at {tracks.fps:.3f} fps, person in {found}",
+        file=sys.stderr,
+    )
     if args.preview:
         if args.keypoints:
             print("--preview needs a video; skipped for --keypoints input", file=sys.stderr)

@@ -17,9 +17,19 @@ from pose2d.tracks import Tracks
 
 # The 13 joints BlazePose, OpenPose BODY_25 and COCO-17 all have.
 COMMON_13 = (
-    "nose", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
-    "left_wrist", "right_wrist", "left_hip", "right_hip", "left_knee", "right_knee",
-    "left_ankle", "right_ankle",
+    "nose",
+    "left_shoulder",
+    "right_shoulder",
+    "left_elbow",
+    "right_elbow",
+    "left_wrist",
+    "right_wrist",
+    "left_hip",
+    "right_hip",
+    "left_knee",
+    "right_knee",
+    "left_ankle",
+    "right_ankle",
 )
 
 
@@ -43,7 +53,7 @@ def _xy(tracks: Tracks, names: tuple[str, ...]) -> np.ndarray:
 
 def _aligned(ours: np.ndarray, reference: np.ndarray, offset: int):
     start, stop = max(0, -offset), min(len(ours), len(reference) - offset)
-    return ours[start:stop], reference[start + offset:stop + offset]
+    return ours[start:stop], reference[start + offset : stop + offset]
 
 
 def _fit(ours: np.ndarray, reference: np.ndarray):
@@ -55,8 +65,13 @@ def _fit(ours: np.ndarray, reference: np.ndarray):
     return scale, o_mean - scale * r_mean
 
 
-def agreement(ours: Tracks, reference: Tracks, alpha: float = 0.2, max_offset: int = 10,
-              joints: tuple[str, ...] = COMMON_13) -> Agreement:
+def agreement(
+    ours: Tracks,
+    reference: Tracks,
+    alpha: float = 0.2,
+    max_offset: int = 10,
+    joints: tuple[str, ...] = COMMON_13,
+) -> Agreement:
     a, b = _xy(ours, joints), _xy(reference, joints)
     best = None
     for offset in range(-max_offset, max_offset + 1):

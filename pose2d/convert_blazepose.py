@@ -54,8 +54,17 @@ def convert(tflite: Path, onnx_path: Path) -> None:
 
     raw = onnx_path.with_suffix(".raw.onnx")
     subprocess.run(
-        [sys.executable, "-m", "tf2onnx.convert", "--tflite", str(tflite),
-         "--output", str(raw), "--opset", "17"],
+        [
+            sys.executable,
+            "-m",
+            "tf2onnx.convert",
+            "--tflite",
+            str(tflite),
+            "--output",
+            str(raw),
+            "--opset",
+            "17",
+        ],
         check=True,
     )
     onnx.utils.extract_model(str(raw), str(onnx_path), ["input_1"], KEPT_OUTPUTS)

@@ -34,8 +34,13 @@ def gaussian_smooth(keypoints: np.ndarray, sigma: float) -> np.ndarray:
     return smoothed
 
 
-def one_euro_smooth(keypoints: np.ndarray, times: np.ndarray, min_cutoff: float = 1.0,
-                    beta: float = 0.01, d_cutoff: float = 1.0) -> np.ndarray:
+def one_euro_smooth(
+    keypoints: np.ndarray,
+    times: np.ndarray,
+    min_cutoff: float = 1.0,
+    beta: float = 0.01,
+    d_cutoff: float = 1.0,
+) -> np.ndarray:
     """One-Euro filter (Casiez et al. 2012) of x, y, restarted at each segment.
 
     Cut-offs in Hz; beta trades lag for jitter (higher follows fast motion more closely).

@@ -39,8 +39,9 @@ def _follow_one(people: list[list[np.ndarray]]) -> list[np.ndarray | None]:
             continue
         centres = [np.nanmean(p[:, :2], axis=0) for p in candidates]
         if last_centre is None:
-            extents = [np.nanprod(np.nanmax(p[:, :2], 0) - np.nanmin(p[:, :2], 0))
-                       for p in candidates]
+            extents = [
+                np.nanprod(np.nanmax(p[:, :2], 0) - np.nanmin(p[:, :2], 0)) for p in candidates
+            ]
             pick = int(np.nanargmax(extents))
         else:
             pick = int(np.nanargmin([np.hypot(*(c - last_centre)) for c in centres]))
@@ -49,8 +50,14 @@ def _follow_one(people: list[list[np.ndarray]]) -> list[np.ndarray | None]:
     return chosen
 
 
-def _tracks(rows: list[np.ndarray | None], joints: tuple[str, ...], fps: float, model: str,
-            width: int | None, height: int | None) -> Tracks:
+def _tracks(
+    rows: list[np.ndarray | None],
+    joints: tuple[str, ...],
+    fps: float,
+    model: str,
+    width: int | None,
+    height: int | None,
+) -> Tracks:
     if not any(row is not None for row in rows):
         raise VideoError("no person in any frame of the keypoint files")
     missing = np.full((len(joints), 3), np.nan, np.float32)
@@ -59,9 +66,17 @@ def _tracks(rows: list[np.ndarray | None], joints: tuple[str, ...], fps: float, 
     width = width or int(np.ceil(np.nanmax(keypoints[:, :, 0])))
     height = height or int(np.ceil(np.nanmax(keypoints[:, :, 1])))
     found = np.array([row is not None for row in rows])
-    return Tracks(fps=fps, width=width, height=height, model=model, joints=joints,
-                  keypoints=keypoints, person_found=found,
-                  interpolated=np.zeros(len(rows), bool), times=np.arange(len(rows)) / fps)
+    return Tracks(
+        fps=fps,
+        width=width,
+        height=height,
+        model=model,
+        joints=joints,
+        keypoints=keypoints,
+        person_found=found,
+        interpolated=np.zeros(len(rows), bool),
+        times=np.arange(len(rows)) / fps,
+    )
 
 
 def _openpose_documents(path: Path) -> list[tuple[str, bytes]]:
@@ -70,15 +85,15 @@ def _openpose_documents(path: Path) -> list[tuple[str, bytes]]:
         return [(p.name, p.read_bytes()) for p in files]
     try:
         with zipfile.ZipFile(path) as archive:
-            names = sorted((n for n in archive.namelist() if n.endswith(".json")),
-                           key=_natural_key)
+            names = sorted((n for n in archive.namelist() if n.endswith(".json")), key=_natural_key)
             return [(name, archive.read(name)) for name in names]
     except zipfile.BadZipFile as exc:
         raise VideoError(f"not a zip of OpenPose JSON files: {path.name}") from exc
 
 
-def read_openpose(path: str | Path, fps: float = 30.0, width: int | None = None,
-                  height: int | None = None) -> Tracks:
+def read_openpose(
+    path: str | Path, fps: float = 30.0, width: int | None = None, height: int | None = None
+) -> Tracks:
     """OpenPose BODY_25 output (one JSON per frame, in a folder or a zip) as Tracks.
 
     Files are ordered by name (numbers compared as numbers). With several people in a frame
@@ -94,15 +109,17 @@ def read_openpose(path: str | Path, fps: float = 30.0, width: int | None = None,
     for name, raw in documents:
         try:
             document = json.loads(raw)
-            people.append([_as_points(person["pose_keypoints_2d"], 25, name)
-                           for person in document["people"]])
+            people.append(
+                [_as_points(person["pose_keypoints_2d"], 25, name) for person in document["people"]]
+            )
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise VideoError(f"{name}: not an OpenPose JSON file ({exc})") from exc
     return _tracks(_follow_one(people), OPENPOSE_BODY_25, fps, "openpose_body25", width, height)
 
 
-def read_coco(path: str | Path, fps: float = 30.0, width: int | None = None,
-              height: int | None = None) -> Tracks:
+def read_coco(
+    path: str | Path, fps: float = 30.0, width: int | None = None, height: int | None = None
+) -> Tracks:
     """COCO-17 person keypoints as Tracks, one frame per image, images ordered by id.
 
     Accepts a results list ``[{"image_id", "keypoints": [51 numbers], ...}]`` or a dataset
@@ -116,8 +133,13 @@ def read_coco(path: str | Path, fps: float = 30.0, width: int | None = None,
     return coco_to_tracks(document, fps, width, height, path.name)
 
 
-def coco_to_tracks(document, fps: float = 30.0, width: int | None = None,
-                   height: int | None = None, source: str = "COCO JSON") -> Tracks:
+def coco_to_tracks(
+    document,
+    fps: float = 30.0,
+    width: int | None = None,
+    height: int | None = None,
+    source: str = "COCO JSON",
+) -> Tracks:
     annotations = document.get("annotations") if isinstance(document, dict) else document
     if not isinstance(annotations, list):
         raise VideoError(f"{source}: expected a list of COCO keypoint annotations")
@@ -126,8 +148,7 @@ def coco_to_tracks(document, fps: float = 30.0, width: int | None = None,
         image_ids = sorted({a["image_id"] for a in annotations} | {i["id"] for i in images})
         by_image: dict = {image_id: [] for image_id in image_ids}
         for annotation in annotations:
-            by_image[annotation["image_id"]].append(
-                _as_points(annotation["keypoints"], 17, source))
+            by_image[annotation["image_id"]].append(_as_points(annotation["keypoints"], 17, source))
     except (KeyError, TypeError) as exc:
         raise VideoError(f"{source}: not COCO keypoint annotations ({exc})") from exc
     if images and width is None:

@@ -17,8 +17,9 @@ INTERPOLATED_COLOUR = (160, 160, 160)
 MIN_DRAWN_CONFIDENCE = 0.05
 
 
-def draw_skeleton(frame: np.ndarray, points: np.ndarray, joints: tuple[str, ...],
-                  colour: tuple[int, int, int]) -> None:
+def draw_skeleton(
+    frame: np.ndarray, points: np.ndarray, joints: tuple[str, ...], colour: tuple[int, int, int]
+) -> None:
     """Draw bones and joints of one frame's (K, 3) keypoints onto `frame` in place."""
     thickness = max(2, round(max(frame.shape[:2]) / 300))
     index = {name: i for i, name in enumerate(joints)}
@@ -32,8 +33,9 @@ def draw_skeleton(frame: np.ndarray, points: np.ndarray, joints: tuple[str, ...]
         cv2.circle(frame, (round(x), round(y)), thickness + 1, (255, 255, 255), -1, cv2.LINE_AA)
 
 
-def write_preview(video: str | Path, tracks: Tracks, out: str | Path,
-                  max_seconds: float = DEFAULT_MAX_SECONDS) -> int:
+def write_preview(
+    video: str | Path, tracks: Tracks, out: str | Path, max_seconds: float = DEFAULT_MAX_SECONDS
+) -> int:
     """Write `out` (mp4) with the skeleton over every frame; returns the frames written."""
     info = probe(video, max_seconds=max_seconds)
     writer = None
@@ -49,8 +51,16 @@ def write_preview(video: str | Path, tracks: Tracks, out: str | Path,
                 colour = INTERPOLATED_COLOUR if tracks.interpolated[i] else FOUND_COLOUR
                 draw_skeleton(frame, tracks.keypoints[i], tracks.joints, colour)
             else:
-                cv2.putText(frame, "no person", (20, 40), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
-                            (0, 0, 255), 2, cv2.LINE_AA)
+                cv2.putText(
+                    frame,
+                    "no person",
+                    (20, 40),
+                    cv2.FONT_HERSHEY_SIMPLEX,
+                    1.0,
+                    (0, 0, 255),
+                    2,
+                    cv2.LINE_AA,
+                )
             writer.write(frame)
             written += 1
     finally:

@@ -49,8 +49,11 @@ class Roi:
         """The region resampled to size x size (black outside the frame), and crop->source map."""
         to_source = self.crop_to_source(size)
         pixels = cv2.warpAffine(
-            frame, to_source, (size, size),
-            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_CONSTANT,
+            frame,
+            to_source,
+            (size, size),
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
         )
         return pixels, to_source
 

@@ -49,8 +49,15 @@ class RoiTracker:
     been missing for more than `patience` frames, after which the start rule applies again.
     """
 
-    def __init__(self, model: KeypointModel, width: int, height: int, min_score: float = MIN_SCORE,
-                 people: PersonDetector | None = None, patience: int = 12):
+    def __init__(
+        self,
+        model: KeypointModel,
+        width: int,
+        height: int,
+        min_score: float = MIN_SCORE,
+        people: PersonDetector | None = None,
+        patience: int = 12,
+    ):
         self.model = model
         self.min_score = min_score
         self.people = people if people is not None else NoPeopleDetector()
@@ -185,6 +192,13 @@ def track_video(
     elif smoothing == "one_euro":
         keypoints = one_euro_smooth(keypoints, times)
     return Tracks(
-        fps=info.fps, width=width, height=height, model=model.name, joints=model.joints,
-        keypoints=keypoints, person_found=found, interpolated=interpolated, times=times,
+        fps=info.fps,
+        width=width,
+        height=height,
+        model=model.name,
+        joints=model.joints,
+        keypoints=keypoints,
+        person_found=found,
+        interpolated=interpolated,
+        times=times,
     )

@@ -131,8 +131,11 @@ class Tracks:
             frames = data["frames"]
             nan_frame = np.full((len(joints), 3), np.nan)
             keypoints = np.array(
-                [nan_frame if f is None else np.asarray(f, float).reshape(len(joints), 3)
-                 for f in frames], np.float32,
+                [
+                    nan_frame if f is None else np.asarray(f, float).reshape(len(joints), 3)
+                    for f in frames
+                ],
+                np.float32,
             ).reshape(len(frames), len(joints), 3)
             absent = (keypoints == 0).all(axis=2)
             keypoints[absent, :2] = np.nan
@@ -145,10 +148,12 @@ class Tracks:
                 model=str(data.get("model", "unknown")),
                 joints=joints,
                 keypoints=keypoints,
-                person_found=np.array(data.get("person_found", [f is not None for f in frames]),
-                                      bool).reshape(count),
-                interpolated=np.array(data.get("interpolated", [False] * count),
-                                      bool).reshape(count),
+                person_found=np.array(
+                    data.get("person_found", [f is not None for f in frames]), bool
+                ).reshape(count),
+                interpolated=np.array(data.get("interpolated", [False] * count), bool).reshape(
+                    count
+                ),
                 times=np.array(data.get("times", np.arange(count) / fps), float).reshape(count),
             )
         except (KeyError, TypeError, ValueError) as exc:

@@ -51,8 +51,9 @@ def _open(path: Path) -> cv2.VideoCapture:
     return capture
 
 
-def probe(path: str | Path, max_seconds: float = DEFAULT_MAX_SECONDS,
-          max_side: int = DEFAULT_MAX_SIDE) -> VideoInfo:
+def probe(
+    path: str | Path, max_seconds: float = DEFAULT_MAX_SECONDS, max_side: int = DEFAULT_MAX_SIDE
+) -> VideoInfo:
     """Read the header and enforce the limits; raises VideoError."""
     path = Path(path)
     capture = _open(path)
@@ -80,8 +81,9 @@ def probe(path: str | Path, max_seconds: float = DEFAULT_MAX_SECONDS,
     return info
 
 
-def frames(info: VideoInfo, max_seconds: float = DEFAULT_MAX_SECONDS,
-           prefetch: int = 8) -> Iterator[tuple[float, np.ndarray]]:
+def frames(
+    info: VideoInfo, max_seconds: float = DEFAULT_MAX_SECONDS, prefetch: int = 8
+) -> Iterator[tuple[float, np.ndarray]]:
     """Yield (timestamp s, BGR frame) for every frame, decoded ahead on a worker thread.
 
     Raises VideoError when nothing decodes, when far fewer frames decode than the header

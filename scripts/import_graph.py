@@ -94,8 +94,11 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 
 
 def torch_importers() -> list[str]:
-    return sorted(name for name, path in modules().items()
-                  if any(m == "torch" or m.startswith("torch.") for m in imports_of(name, path)))
+    return sorted(
+        name
+        for name, path in modules().items()
+        if any(m == "torch" or m.startswith("torch.") for m in imports_of(name, path))
+    )
 
 
 def package_of(name: str) -> str:

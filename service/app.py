@@ -50,8 +50,9 @@ def load_engine(settings: Settings, store: Store) -> Engine:
     # Side by side: creating ONNX sessions is mostly native code that releases the GIL.
     with ThreadPoolExecutor(2) as pool:
         stylizer = pool.submit(Stylizer.load, settings.model_dir, settings.onnx_threads)
-        keypoints = pool.submit(keypoint_models.create, settings.keypoint_model,
-                                settings.onnx_threads)
+        keypoints = pool.submit(
+            keypoint_models.create, settings.keypoint_model, settings.onnx_threads
+        )
         return Engine(settings, store, stylizer.result(), keypoints.result())
 
 
@@ -65,9 +66,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store = open_store(settings.data_dir, settings.store)
         settings.tmp_dir.mkdir(parents=True, exist_ok=True)
         pool = WorkerPool(settings.workers, settings.queue_length)
-        state = AppState(settings, store, pool, JobManager(pool, store,
-                                                           settings.job_result_ttl_seconds),
-                         metrics, started=started)
+        state = AppState(
+            settings,
+            store,
+            pool,
+            JobManager(pool, store, settings.job_result_ttl_seconds),
+            metrics,
+            started=started,
+        )
         app.state.stylize = state
 
         def load() -> None:
@@ -119,9 +125,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             allow_origins=settings.cors_origins,
             allow_methods=["GET", "POST", "DELETE"],
             allow_headers=["Content-Type", "X-API-Key"],
-            expose_headers=["Content-Disposition", "Server-Timing", "X-Style-Code-Id",
-                            "X-Style-Source", "X-Style", "X-Content-Rig", "Location",
-                            "Retry-After"],
+            expose_headers=[
+                "Content-Disposition",
+                "Server-Timing",
+                "X-Style-Code-Id",
+                "X-Style-Source",
+                "X-Style",
+                "X-Content-Rig",
+                "Location",
+                "Retry-After",
+            ],
         )
     _add_problem_schema(app)
     return app
@@ -172,7 +185,8 @@ def _install_docs(app: FastAPI) -> None:
     @app.get("/docs", include_in_schema=False)
     def docs():
         return get_swagger_ui_html(
-            openapi_url="openapi.json", title=app.title,
+            openapi_url="openapi.json",
+            title=app.title,
             swagger_js_url=assets + "swagger-ui-bundle.js",
             swagger_css_url=assets + "swagger-ui.css",
             swagger_favicon_url=assets + "favicon-32x32.png",

@@ -44,28 +44,42 @@ def get_engine(state: StateDep) -> Engine:
         return state.engine
     if state.load_error:
         raise Problem(503, f"the models failed to load: {state.load_error}", kind="not-ready")
-    raise Problem(503, "the models are still loading; retry in a moment", kind="not-ready",
-                  headers={"Retry-After": "2"})
+    raise Problem(
+        503,
+        "the models are still loading; retry in a moment",
+        kind="not-ready",
+        headers={"Retry-After": "2"},
+    )
 
 
 EngineDep = Annotated[Engine, Depends(get_engine)]
 
 API_KEY_HEADER = "X-API-Key"
-_api_key_scheme = APIKeyHeader(name=API_KEY_HEADER, auto_error=False,
-                               description="Required when the server sets STYLIZE_API_KEY.")
+_api_key_scheme = APIKeyHeader(
+    name=API_KEY_HEADER,
+    auto_error=False,
+    description="Required when the server sets STYLIZE_API_KEY.",
+)
 
 
-def require_api_key(key: Annotated[str | None, Depends(_api_key_scheme)], state: StateDep
-                    ) -> None:
+def require_api_key(key: Annotated[str | None, Depends(_api_key_scheme)], state: StateDep) -> None:
     expected = state.settings.api_key
     if not expected:
         return
     if key is None:
-        raise Problem(401, f"this server needs an API key in the {API_KEY_HEADER} header",
-                      kind="unauthorized", headers={"WWW-Authenticate": API_KEY_HEADER})
+        raise Problem(
+            401,
+            f"this server needs an API key in the {API_KEY_HEADER} header",
+            kind="unauthorized",
+            headers={"WWW-Authenticate": API_KEY_HEADER},
+        )
     if not hmac.compare_digest(key.encode(), expected.encode()):
-        raise Problem(401, f"the API key in {API_KEY_HEADER} is not valid", kind="unauthorized",
-                      headers={"WWW-Authenticate": API_KEY_HEADER})
+        raise Problem(
+            401,
+            f"the API key in {API_KEY_HEADER} is not valid",
+            kind="unauthorized",
+            headers={"WWW-Authenticate": API_KEY_HEADER},
+        )
 
 
 FORM_TYPES = ("multipart/form-data", "application/x-www-form-urlencoded")
@@ -76,5 +90,8 @@ def require_multipart(request: Request) -> None:
     content_type = request.headers.get("content-type", "")
     if content_type.split(";")[0].strip().lower() not in FORM_TYPES:
         got = content_type.split(";")[0] or "no Content-Type"
-        raise Problem(415, f"send multipart/form-data (got {got}); e.g. curl -F bvh=@walk.bvh",
-                      kind="not-multipart")
+        raise Problem(
+            415,
+            f"send multipart/form-data (got {got}); e.g. curl -F bvh=@walk.bvh",
+            kind="not-multipart",
+        )

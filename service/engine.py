@@ -81,42 +81,54 @@ class Engine:
     def model_info(self) -> dict:
         description = getattr(self.stylizer, "description", None) or {}
         export = description.get("export", {})
-        return _jsonable({
-            "styles": len(self.styles),
-            "keypoints": getattr(self.keypoint_model, "name", None),
-            "format": description.get("format"),
-            "fps": description.get("fps"),
-            "iteration": export.get("iteration"),
-            "untrained": bool(export.get("untrained", False)),
-        })
+        return _jsonable(
+            {
+                "styles": len(self.styles),
+                "keypoints": getattr(self.keypoint_model, "name", None),
+                "format": description.get("format"),
+                "fps": description.get("fps"),
+                "iteration": export.get("iteration"),
+                "untrained": bool(export.get("untrained", False)),
+            }
+        )
 
     # -- lookups (the routers call these too, to answer 404 before any upload is read) ----
 
     def require_motion(self, motion_id: str):
         record = self.store.get("motion", motion_id)
         if record is None:
-            raise UnknownId(f"no stored motion with id '{motion_id}'; see GET /motions",
-                            field="motion_id")
+            raise UnknownId(
+                f"no stored motion with id '{motion_id}'; see GET /motions", field="motion_id"
+            )
         return record
 
     def require_code(self, code_id: str, field_name: str = "style_code_id"):
         record = self.store.get("style_code", code_id)
         if record is None:
-            raise UnknownId(f"no stored style code with id '{code_id}'; see GET /style-codes",
-                            field=field_name)
+            raise UnknownId(
+                f"no stored style code with id '{code_id}'; see GET /style-codes", field=field_name
+            )
         return record
 
     def require_style(self, name: str) -> None:
         if name not in self.styles:
-            raise UnknownStyle(f"no library style {name!r}; the styles are: "
-                               + ", ".join(self.styles), field="style")
+            raise UnknownStyle(
+                f"no library style {name!r}; the styles are: " + ", ".join(self.styles),
+                field="style",
+            )
 
     def require_mix_keys(self, mix: dict[str, float]) -> None:
         for key in mix:
-            if key != "input" and key not in self.styles and (
-                    self.store.get("style_code", key) is None):
-                raise UnknownId(f"mix names {key!r}, which is neither a library style "
-                                "(GET /styles) nor a stored style code id", field="mix")
+            if (
+                key != "input"
+                and key not in self.styles
+                and (self.store.get("style_code", key) is None)
+            ):
+                raise UnknownId(
+                    f"mix names {key!r}, which is neither a library style "
+                    "(GET /styles) nor a stored style code id",
+                    field="mix",
+                )
 
     # -- content ------------------------------------------------------------------------
 
@@ -136,8 +148,9 @@ class Engine:
         start = time.perf_counter()
         try:
             with about_field("video"):
-                tracks = pipeline.track_video(video, self.keypoint_model,
-                                              max_seconds=self.settings.max_video_seconds)
+                tracks = pipeline.track_video(
+                    video, self.keypoint_model, max_seconds=self.settings.max_video_seconds
+                )
         finally:
             if ticker:
                 ticker.set()
@@ -169,8 +182,11 @@ class Engine:
             tracks = pipeline.read_keypoints(path, fps=fps)
         seconds = len(tracks) / float(tracks.fps)
         if seconds > self.settings.max_video_seconds + 1e-6:
-            raise UnusableInput(f"'keypoints' cover {seconds:.1f} s, over the limit of "
-                                f"{self.settings.max_video_seconds:g} s", field="keypoints")
+            raise UnusableInput(
+                f"'keypoints' cover {seconds:.1f} s, over the limit of "
+                f"{self.settings.max_video_seconds:g} s",
+                field="keypoints",
+            )
         if not np.any(tracks.person_found):
             raise UnusableInput("'keypoints' hold no person in any frame", field="keypoints")
         return tracks
@@ -205,9 +221,13 @@ class Engine:
             with timings.stage("style"), about_field(field_name):
                 progress("style", 0.6)
                 style = pipeline.style_from_tracks(self.stylizer, tracks)
-            facts = {"frames": len(tracks), "fps": round(float(tracks.fps), 6),
-                     "width": tracks.width, "height": tracks.height,
-                     "person_frames": int(np.count_nonzero(tracks.person_found))}
+            facts = {
+                "frames": len(tracks),
+                "fps": round(float(tracks.fps), 6),
+                "width": tracks.width,
+                "height": tracks.height,
+                "person_frames": int(np.count_nonzero(tracks.person_found)),
+            }
             return self._store_code(style.code, style.velocity, source, facts)
         with timings.stage("parse_style"):
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
@@ -216,8 +236,9 @@ class Engine:
             style = pipeline.style_from_motion(self.stylizer, motion)
         return self._store_code(style.code, style.velocity, "bvh", self.motion_facts(motion))
 
-    def resolve_style(self, src: StyleSource, timings: Timings,
-                      progress: Progress = _no_progress) -> Style:
+    def resolve_style(
+        self, src: StyleSource, timings: Timings, progress: Progress = _no_progress
+    ) -> Style:
         uploaded = None
         if src.video is not None or src.keypoints is not None or src.style_bvh is not None:
             uploaded = self.style_from_upload(src, timings, progress)
@@ -240,16 +261,20 @@ class Engine:
                     parts.append(self.library_style(key))
                 else:
                     parts.append(self.stored_code(key, "mix"))
-            mixed = pipeline.mix_styles(self.stylizer,
-                                        [pipeline.Style(p.code, p.velocity) for p in parts],
-                                        list(weights.values()))
+            mixed = pipeline.mix_styles(
+                self.stylizer,
+                [pipeline.Style(p.code, p.velocity) for p in parts],
+                list(weights.values()),
+            )
         return self._store_code(mixed.code, mixed.velocity, "mix", {"mix": dict(weights)})
 
     def _store_code(self, code, velocity, source: str, facts: dict) -> Style:
         code = np.asarray(code, dtype=np.float32).reshape(-1)
         if not np.isfinite(code).all():
-            raise UnusableInput("the style code computed from this input is not finite; the "
-                                "input is probably degenerate (no motion)")
+            raise UnusableInput(
+                "the style code computed from this input is not finite; the "
+                "input is probably degenerate (no motion)"
+            )
         velocity = None if velocity is None or not math.isfinite(velocity) else float(velocity)
         nearest = self.nearest(code)
         meta = {"source": source, "velocity": velocity, "facts": facts, "nearest_styles": nearest}
@@ -257,14 +282,23 @@ class Engine:
         return Style(code, velocity, record.id, source, facts)
 
     def nearest(self, code, k: int = 3) -> list[dict]:
-        return [{"style": name, "distance": round(float(d), 6)}
-                for name, d in self.stylizer.nearest_styles(code, k=k)]
+        return [
+            {"style": name, "distance": round(float(d), 6)}
+            for name, d in self.stylizer.nearest_styles(code, k=k)
+        ]
 
     # -- transfer -----------------------------------------------------------------------
 
     def transfer(
-        self, content: bytes, src: StyleSource, *, strength: float, foot_fix: bool,
-        velocity_warp: bool, timings: Timings, progress: Progress = _no_progress,
+        self,
+        content: bytes,
+        src: StyleSource,
+        *,
+        strength: float,
+        foot_fix: bool,
+        velocity_warp: bool,
+        timings: Timings,
+        progress: Progress = _no_progress,
     ) -> TransferResult:
         with timings.stage("parse"):
             progress("parse", 0.01)
@@ -274,8 +308,9 @@ class Engine:
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
             options = pipeline.TransferOptions(strength, foot_fix, velocity_warp)
-            out, info = pipeline.transfer(self.stylizer, motion,
-                                          pipeline.Style(style.code, style.velocity), options)
+            out, info = pipeline.transfer(
+                self.stylizer, motion, pipeline.Style(style.code, style.velocity), options
+            )
         for stage, ms in info["timings_ms"].items():
             if stage != "total":
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0
@@ -288,8 +323,9 @@ class Engine:
 def parse_bvh(data: bytes, field_name: str, settings: Settings):
     """A BVH upload as a Motion, within the configured limits."""
     with about_field(field_name):
-        return pipeline.read_motion(data, max_joints=settings.max_bvh_joints,
-                                    max_frames=settings.max_bvh_frames)
+        return pipeline.read_motion(
+            data, max_joints=settings.max_bvh_joints, max_frames=settings.max_bvh_frames
+        )
 
 
 def motion_facts(motion, *, require_rig: bool = False, field_name: str = "bvh") -> dict:

@@ -154,8 +154,9 @@ class JobManager:
             job.error, job.state = problem_for(exc).document(), "failed"
         except Exception:
             log.exception("job %s failed", job.id)
-            job.error = Problem(500, "an unexpected error on the server; it has been logged",
-                                kind="internal").document()
+            job.error = Problem(
+                500, "an unexpected error on the server; it has been logged", kind="internal"
+            ).document()
             job.state = "failed"
         finally:
             job.finished = time.time()
@@ -172,8 +173,15 @@ class JobManager:
         record = self.store.get("result", job_id)
         if record is None:
             return None
-        return Job(id=job_id, state="done", stage="done", progress=1.0, created=record.created,
-                   finished=record.created, expires=record.expires)
+        return Job(
+            id=job_id,
+            state="done",
+            stage="done",
+            progress=1.0,
+            created=record.created,
+            finished=record.created,
+            expires=record.expires,
+        )
 
     def purge(self) -> None:
         """Forget jobs past their expiry and delete expired results."""

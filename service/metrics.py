@@ -14,25 +14,33 @@ class Metrics:
     def __init__(self):
         self.registry = CollectorRegistry()
         self.requests = Counter(
-            "stylize_http_requests", "HTTP requests answered", ["method", "route", "status"],
+            "stylize_http_requests",
+            "HTTP requests answered",
+            ["method", "route", "status"],
             registry=self.registry,
         )
         self.latency = Histogram(
-            "stylize_http_request_seconds", "HTTP request latency", ["method", "route"],
+            "stylize_http_request_seconds",
+            "HTTP request latency",
+            ["method", "route"],
             buckets=(0.005, 0.02, 0.1, 0.25, 0.5, 1, 2, 4, 8, 16, 32, 64),
             registry=self.registry,
         )
         self.stage = Histogram(
-            "stylize_stage_seconds", "time per processing stage", ["stage"],
+            "stylize_stage_seconds",
+            "time per processing stage",
+            ["stage"],
             buckets=(0.01, 0.05, 0.1, 0.25, 0.5, 1, 2, 4, 8, 16, 32),
             registry=self.registry,
         )
         self.queue_depth = Gauge(
-            "stylize_worker_tasks", "tasks running or queued on the worker pool",
+            "stylize_worker_tasks",
+            "tasks running or queued on the worker pool",
             registry=self.registry,
         )
         self.rejected = Counter(
-            "stylize_rejected_busy", "requests answered 503 because the queue was full",
+            "stylize_rejected_busy",
+            "requests answered 503 because the queue was full",
             registry=self.registry,
         )
 
@@ -69,6 +77,4 @@ class MetricsMiddleware:
             route = scope.get("route")
             path = getattr(route, "path", None) or "unmatched"
             self.metrics.requests.labels(scope["method"], path, str(status[0])).inc()
-            self.metrics.latency.labels(scope["method"], path).observe(
-                time.perf_counter() - start
-            )
+            self.metrics.latency.labels(scope["method"], path).observe(time.perf_counter() - start)

@@ -29,8 +29,15 @@ class Problem(Exception):
     """Raise anywhere in a request to answer with this problem document."""
 
     def __init__(
-        self, status: int, detail: str, *, kind: str | None = None, title: str | None = None,
-        field: str | None = None, headers: dict[str, str] | None = None, **extra,
+        self,
+        status: int,
+        detail: str,
+        *,
+        kind: str | None = None,
+        title: str | None = None,
+        field: str | None = None,
+        headers: dict[str, str] | None = None,
+        **extra,
     ):
         super().__init__(detail)
         self.status = status
@@ -57,7 +64,9 @@ class Problem(Exception):
 
     def response(self, instance: str | None = None) -> JSONResponse:
         return JSONResponse(
-            self.document(instance), status_code=self.status, headers=self.headers,
+            self.document(instance),
+            status_code=self.status,
+            headers=self.headers,
             media_type=MEDIA_TYPE,
         )
 
@@ -103,6 +112,7 @@ def install(app: FastAPI) -> None:
         return exc.response(request.url.path)
 
     for error in DOMAIN_ERRORS:
+
         @app.exception_handler(error)
         async def _domain(request: Request, exc: Exception):
             return problem_for(exc).response(request.url.path)
@@ -110,9 +120,7 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError):
         detail, field = _validation_detail(exc.errors())
-        return Problem(422, detail, kind="invalid-field", field=field).response(
-            request.url.path
-        )
+        return Problem(422, detail, kind="invalid-field", field=field).response(request.url.path)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
@@ -122,7 +130,9 @@ def install(app: FastAPI) -> None:
         elif exc.status_code == 405:
             detail = f"{request.method} is not supported on {request.url.path}; see /docs"
         return Problem(
-            exc.status_code, detail, kind=getattr(exc, "kind", None),
+            exc.status_code,
+            detail,
+            kind=getattr(exc, "kind", None),
             headers=getattr(exc, "headers", None),
         ).response(request.url.path)
 

@@ -7,19 +7,27 @@ import argparse
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "serve", help="run the HTTP service (bundled models, embedded store)",
+        "serve",
+        help="run the HTTP service (bundled models, embedded store)",
         description="Run the HTTP service. Settings come from STYLIZE_* environment variables "
         "(STYLIZE_DATA_DIR, STYLIZE_MODEL_DIR, STYLIZE_MAX_UPLOAD_BYTES, STYLIZE_API_KEY, "
         "STYLIZE_CORS_ORIGINS, STYLIZE_WORKERS, ...); options here override them.",
     )
-    parser.add_argument("--host", default="127.0.0.1",
-                        help="address to listen on (default 127.0.0.1; 0.0.0.0 for all)")
+    parser.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default 127.0.0.1; 0.0.0.0 for all)",
+    )
     parser.add_argument("--port", type=int, default=8000, help="port (default 8000)")
-    parser.add_argument("--data-dir", default=None,
-                        help="where stored motions, style codes and results live "
-                        "(default $STYLIZE_DATA_DIR or ~/.local/share/stylize)")
-    parser.add_argument("--log-level", default="info",
-                        choices=["critical", "error", "warning", "info", "debug"])
+    parser.add_argument(
+        "--data-dir",
+        default=None,
+        help="where stored motions, style codes and results live "
+        "(default $STYLIZE_DATA_DIR or ~/.local/share/stylize)",
+    )
+    parser.add_argument(
+        "--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"]
+    )
     parser.set_defaults(func=serve)
 
 
@@ -39,8 +47,12 @@ def serve(args: argparse.Namespace) -> int:
         print(f"stylize: error: {exc}", flush=True)
         return 2
     app = create_app(settings)
-    print(f"stylize: serving on http://{args.host}:{args.port} (docs at /docs), "
-          f"data in {settings.data_dir}", flush=True)
-    uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level,
-                timeout_graceful_shutdown=10)
+    print(
+        f"stylize: serving on http://{args.host}:{args.port} (docs at /docs), "
+        f"data in {settings.data_dir}",
+        flush=True,
+    )
+    uvicorn.run(
+        app, host=args.host, port=args.port, log_level=args.log_level, timeout_graceful_shutdown=10
+    )
     return 0

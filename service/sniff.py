@@ -28,6 +28,11 @@ def sniff(head: bytes) -> str:
 
 
 DESCRIPTIONS = {
-    "video": "a video", "bvh": "a BVH file", "json": "JSON", "zip": "a zip archive",
-    "image": "an image", "empty": "empty", "unknown": "not a recognised file type",
+    "video": "a video",
+    "bvh": "a BVH file",
+    "json": "JSON",
+    "zip": "a zip archive",
+    "image": "an image",
+    "empty": "empty",
+    "unknown": "not a recognised file type",
 }

@@ -18,8 +18,12 @@ SNIFF_BYTES = 64
 
 
 def _wrong_type(field: str, got: str, wanted: str, hint: str = "") -> Problem:
-    return Problem(415, f"'{field}' should be {wanted} but its content is {DESCRIPTIONS[got]}"
-                   + hint, kind="wrong-file-type", field=field)
+    return Problem(
+        415,
+        f"'{field}' should be {wanted} but its content is {DESCRIPTIONS[got]}" + hint,
+        kind="wrong-file-type",
+        field=field,
+    )
 
 
 def _hint(got: str) -> str:
@@ -46,8 +50,9 @@ async def save_video(upload: UploadFile, field: str, tmp_root: Path) -> Path:
     if kind != "video":
         raise _wrong_type(field, kind, f"a video ({VIDEO_FORMATS})", _hint(kind))
     # The name appears in pose2d's messages.
-    return await _copy(upload, head, Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root))
-                       / "uploaded-video")
+    return await _copy(
+        upload, head, Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root)) / "uploaded-video"
+    )
 
 
 MAX_UNZIPPED_BYTES = 500 * 1024 * 1024  # a zip of keypoint JSON files, unpacked
@@ -58,8 +63,12 @@ async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path
     head = await upload.read(SNIFF_BYTES)
     kind = sniff(head)
     if kind not in ("zip", "json"):
-        raise _wrong_type(field, kind, "keypoints: a zip of OpenPose JSON files, or a tracks "
-                          "or COCO-17 JSON file", _hint(kind))
+        raise _wrong_type(
+            field,
+            kind,
+            "keypoints: a zip of OpenPose JSON files, or a tracks or COCO-17 JSON file",
+            _hint(kind),
+        )
     folder = Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root))
     path = await _copy(upload, head, folder / f"keypoints.{kind}")
     if kind == "zip":
@@ -70,12 +79,18 @@ async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path
                 unpacked = sum(info.file_size for info in archive.infolist())
         except zipfile.BadZipFile:
             shutil.rmtree(folder, ignore_errors=True)
-            raise Problem(422, f"'{field}' is not a readable zip archive", kind="invalid-input",
-                          field=field) from None
+            raise Problem(
+                422, f"'{field}' is not a readable zip archive", kind="invalid-input", field=field
+            ) from None
         if unpacked > MAX_UNZIPPED_BYTES:  # a zip bomb, or far more than a 60 s clip needs
             shutil.rmtree(folder, ignore_errors=True)
-            raise Problem(413, f"'{field}' unpacks to {unpacked / 1e6:.0f} MB, over the limit "
-                          f"of {MAX_UNZIPPED_BYTES / 1e6:.0f} MB", kind="too-large", field=field)
+            raise Problem(
+                413,
+                f"'{field}' unpacks to {unpacked / 1e6:.0f} MB, over the limit "
+                f"of {MAX_UNZIPPED_BYTES / 1e6:.0f} MB",
+                kind="too-large",
+                field=field,
+            )
     return path
 
 
@@ -112,9 +127,18 @@ async def check_fields(request: Request, allowed: set[str]) -> None:
     names = list(form.keys())
     unknown = sorted(set(names) - allowed)
     if unknown:
-        raise Problem(400, f"unknown field(s) {', '.join(map(repr, unknown))}; the fields are: "
-                      + ", ".join(sorted(allowed)), kind="unknown-field", field=unknown[0])
+        raise Problem(
+            400,
+            f"unknown field(s) {', '.join(map(repr, unknown))}; the fields are: "
+            + ", ".join(sorted(allowed)),
+            kind="unknown-field",
+            field=unknown[0],
+        )
     repeated = sorted({n for n in names if len(form.getlist(n)) > 1})
     if repeated:
-        raise Problem(400, f"field {repeated[0]!r} is given more than once", kind="repeated-field",
-                      field=repeated[0])
+        raise Problem(
+            400,
+            f"field {repeated[0]!r} is given more than once",
+            kind="repeated-field",
+            field=repeated[0],
+        )

@@ -27,8 +27,10 @@ def test_torch_only_under_model_training():
 def test_only_training_imports_training():
     edges = import_graph.graph()
     users = sorted(
-        a for a, targets in edges.items()
-        if not a.startswith("model.training") and a not in COMMAND_LINES
+        a
+        for a, targets in edges.items()
+        if not a.startswith("model.training")
+        and a not in COMMAND_LINES
         and any(t.startswith("model.training") for t in targets)
     )
     assert users == []

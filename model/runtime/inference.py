@@ -32,8 +32,14 @@ from motion.rigs import CANONICAL, leg_length, to_canonical
 from motion.skeleton import Motion
 from motion.velocity import velocity_factor_positions
 
-__all__ = ["BUNDLED_DIR", "LIBRARY_FILE", "ModelInputError", "Stylizer", "UnknownStyleError",
-           "velocity_factor"]
+__all__ = [
+    "BUNDLED_DIR",
+    "LIBRARY_FILE",
+    "ModelInputError",
+    "Stylizer",
+    "UnknownStyleError",
+    "velocity_factor",
+]
 
 BUNDLED_DIR = Path(__file__).resolve().parent.parent / "bundled"
 NETWORKS = {
@@ -51,8 +57,9 @@ WARP_RANGE = steps.WARP_RANGE
 class Stylizer:
     """The bundled (or any exported) model, ready to encode styles and transfer motions."""
 
-    def __init__(self, model_dir: Path, sessions: dict, description: dict, stats: dict,
-                 library: StyleLibrary):
+    def __init__(
+        self, model_dir: Path, sessions: dict, description: dict, stats: dict, library: StyleLibrary
+    ):
         self.model_dir = Path(model_dir)
         self.sessions = sessions
         self.description = description
@@ -121,7 +128,10 @@ class Stylizer:
     def content_input(self, canon: Motion) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(network input (4J, T), facing yaw (T, 4), content features (T, 4J))."""
         features, yaw = rep.content_features(
-            self.model_rotations(canon), self.parents, self.offsets, self.joints,
+            self.model_rotations(canon),
+            self.parents,
+            self.offsets,
+            self.joints,
             reference=self.stats.get("content_reference"),
         )
         x = rep.normalise(features, self.stats["content_mean"], self.stats["content_std"])
@@ -132,13 +142,17 @@ class Stylizer:
         return rep.positions_3d(features, self.parents, self.offsets)
 
     def style_input_3d(self, positions: np.ndarray) -> np.ndarray:
-        return rep.normalise(positions.reshape(len(positions), -1), self.stats["pos3d_mean"],
-                             self.stats["pos3d_std"])
+        return rep.normalise(
+            positions.reshape(len(positions), -1), self.stats["pos3d_mean"], self.stats["pos3d_std"]
+        )
 
     def style_input_2d(self, positions2d: np.ndarray, clip: float | None = None) -> np.ndarray:
         """Normalised 2D style input; `clip` bounds each channel to +-clip training stds."""
-        x = rep.normalise(positions2d.reshape(len(positions2d), -1), self.stats["pos2d_mean"],
-                          self.stats["pos2d_std"])
+        x = rep.normalise(
+            positions2d.reshape(len(positions2d), -1),
+            self.stats["pos2d_mean"],
+            self.stats["pos2d_std"],
+        )
         return x if clip is None else np.clip(x, -clip, clip)
 
     # --- style from a 3D motion (E_S^3D) -------------------------------------------------
@@ -185,8 +199,9 @@ class Stylizer:
             if not seen[:, j].any():
                 raise ModelInputError(f"the joint {name} is never visible in the tracks")
             filled[:, j] = fill_gaps(filled[:, j], seen[:, j], hold_ends=True)[0]
-        xy = rep.style_2d_from_tracks(filled, self.style2d_joints,
-                                      float(self.stats["pos2d_scale_reference"]))
+        xy = rep.style_2d_from_tracks(
+            filled, self.style2d_joints, float(self.stats["pos2d_scale_reference"])
+        )
         return self.match_rig_joints(xy)
 
     def code_2d(self, positions2d: np.ndarray) -> np.ndarray:
@@ -221,13 +236,15 @@ class Stylizer:
         def midpoint(a, b, of):
             return 0.5 * (of[:, names.index(a)] + of[:, names.index(b)])
 
-        hips = midpoint("UpperLeg_L", "UpperLeg_R", xy) - midpoint("UpperLeg_L", "UpperLeg_R",
-                                                                    mean[None])
+        hips = midpoint("UpperLeg_L", "UpperLeg_R", xy) - midpoint(
+            "UpperLeg_L", "UpperLeg_R", mean[None]
+        )
         out = xy - hips[:, None]
         out[:, names.index("Hips")] = 0.0
         neck = names.index("Neck")
         out[:, neck] = midpoint("UpperArm_L", "UpperArm_R", out) + (
-            mean[neck] - midpoint("UpperArm_L", "UpperArm_R", mean[None]))
+            mean[neck] - midpoint("UpperArm_L", "UpperArm_R", mean[None])
+        )
         return out.astype(np.float32)
 
     # --- velocity factors (paper eq. 2) -------------------------------------------------
@@ -278,11 +295,18 @@ class Stylizer:
 
     # --- transfer -------------------------------------------------------------------------
 
-    def transfer(self, content: Motion, style_code: np.ndarray, *, strength: float = 1.0,
-                 foot_fix: bool = True, velocity_warp: bool = True,
-                 style_velocity: float | None = None,
-                 residual: float = steps.CONTENT_RESIDUAL,
-                 stages: dict[str, Motion] | None = None) -> tuple[Motion, dict]:
+    def transfer(
+        self,
+        content: Motion,
+        style_code: np.ndarray,
+        *,
+        strength: float = 1.0,
+        foot_fix: bool = True,
+        velocity_warp: bool = True,
+        style_velocity: float | None = None,
+        residual: float = steps.CONTENT_RESIDUAL,
+        stages: dict[str, Motion] | None = None,
+    ) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
 
@@ -294,9 +318,17 @@ class Stylizer:
         the content). stages: filled with the motion after each step. The steps:
         model/runtime/transfer.py.
         """
-        return steps.transfer(self, content, style_code, strength=strength, foot_fix=foot_fix,
-                              velocity_warp=velocity_warp, style_velocity=style_velocity,
-                              residual=residual, stages=stages)
+        return steps.transfer(
+            self,
+            content,
+            style_code,
+            strength=strength,
+            foot_fix=foot_fix,
+            velocity_warp=velocity_warp,
+            style_velocity=style_velocity,
+            residual=residual,
+            stages=stages,
+        )
 
     def canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:
         """`canon` with the network joints' rotations replaced by q: the inverse of

@@ -83,7 +83,10 @@ def facing_yaw(positions: np.ndarray, names) -> np.ndarray:
 
 
 def content_features(
-    rotations: np.ndarray, parents: np.ndarray, offsets: np.ndarray, names,
+    rotations: np.ndarray,
+    parents: np.ndarray,
+    offsets: np.ndarray,
+    names,
     reference: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Content features (T, 4J) float32 and the per-frame facing yaw (T, 4) they remove.
@@ -160,11 +163,26 @@ def body_scale_2d(xy: np.ndarray, names) -> float:
     near-vertical segments. Inference divides the training value (stats
     `pos2d_scale_reference`) by this to bring tracks in pixels to the training scale."""
     names = list(names)
-    i = {n: names.index(n) for n in ("Hips", "Neck", "UpperLeg_L", "LowerLeg_L", "Foot_L",
-                                     "UpperLeg_R", "LowerLeg_R", "Foot_R")}
+    i = {
+        n: names.index(n)
+        for n in (
+            "Hips",
+            "Neck",
+            "UpperLeg_L",
+            "LowerLeg_L",
+            "Foot_L",
+            "UpperLeg_R",
+            "LowerLeg_R",
+            "Foot_R",
+        )
+    }
     seg = lambda a, b: np.linalg.norm(xy[..., i[a], :] - xy[..., i[b], :], axis=-1)  # noqa: E731
-    legs = 0.5 * (seg("UpperLeg_L", "LowerLeg_L") + seg("LowerLeg_L", "Foot_L")
-                  + seg("UpperLeg_R", "LowerLeg_R") + seg("LowerLeg_R", "Foot_R"))
+    legs = 0.5 * (
+        seg("UpperLeg_L", "LowerLeg_L")
+        + seg("LowerLeg_L", "Foot_L")
+        + seg("UpperLeg_R", "LowerLeg_R")
+        + seg("LowerLeg_R", "Foot_R")
+    )
     return float(np.median(seg("Hips", "Neck") + legs))
 
 

@@ -53,12 +53,18 @@ def encode_content(stylizer, canon: Motion) -> EncodedContent:
     """What the networks need of a content already on the canonical rig."""
     x, yaw, features = stylizer.content_input(canon)
     positions = stylizer.positions_3d(features)
-    return EncodedContent(canon, x, yaw, positions, rep.rotations_from_features(features),
-                          stylizer.code_3d(positions))
+    return EncodedContent(
+        canon, x, yaw, positions, rep.rotations_from_features(features), stylizer.code_3d(positions)
+    )
 
 
-def decode(stylizer, content: EncodedContent, style_code: np.ndarray, strength: float,
-           residual: float = CONTENT_RESIDUAL) -> Motion:
+def decode(
+    stylizer,
+    content: EncodedContent,
+    style_code: np.ndarray,
+    strength: float,
+    residual: float = CONTENT_RESIDUAL,
+) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
     residual in [0, 1]: how much of the decoder's reconstruction error to take out. The
@@ -77,7 +83,8 @@ def decode(stylizer, content: EncodedContent, style_code: np.ndarray, strength: 
     def rotations(z: np.ndarray) -> np.ndarray:  # (T, J, 4), root facing +Z
         y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
         return rep.rotations_from_features(
-            rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"]))
+            rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
+        )
 
     q = rotations(code)
     if residual > 0:
@@ -97,8 +104,9 @@ def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
     return fixed, {"contact_share": [round(float(v), 3) for v in contacts.mean(axis=0)]}
 
 
-def warp_factor(content_velocity: float, style_velocity: float, strength: float
-                ) -> tuple[float, float]:
+def warp_factor(
+    content_velocity: float, style_velocity: float, strength: float
+) -> tuple[float, float]:
     """(clamped, unclamped) time warp factor V_target / V_con, V_target moved by strength."""
     if not (np.isfinite(style_velocity) and style_velocity > 0):
         raise ModelInputError("style_velocity must be a positive number")
@@ -123,10 +131,18 @@ def to_content_rig(output: Motion, content: Motion, warped: bool, keep=None) -> 
     return out
 
 
-def transfer(stylizer, content: Motion, style_code: np.ndarray, *, strength: float = 1.0,
-             foot_fix: bool = True, velocity_warp: bool = True,
-             style_velocity: float | None = None, residual: float = CONTENT_RESIDUAL,
-             stages: dict[str, Motion] | None = None) -> tuple[Motion, dict]:
+def transfer(
+    stylizer,
+    content: Motion,
+    style_code: np.ndarray,
+    *,
+    strength: float = 1.0,
+    foot_fix: bool = True,
+    velocity_warp: bool = True,
+    style_velocity: float | None = None,
+    residual: float = CONTENT_RESIDUAL,
+    stages: dict[str, Motion] | None = None,
+) -> tuple[Motion, dict]:
     """The content performed in the style of `style_code`, and an info dict (ms per stage,
     velocity factors, ...). See Stylizer.transfer. `stages`, when given, receives the motion
     after each step (the per-stage quality table of model/README.md)."""
@@ -160,8 +176,9 @@ def transfer(stylizer, content: Motion, style_code: np.ndarray, *, strength: flo
             factor, raw = warp_factor(v_con, style_velocity, strength)
             out = time_warp(out, factor)
         keep("velocity_warp", out)
-        info.update(velocity_style=float(style_velocity), warp_factor=factor,
-                    warp_factor_unclamped=raw)
+        info.update(
+            velocity_style=float(style_velocity), warp_factor=factor, warp_factor_unclamped=raw
+        )
     else:
         info["warp_factor"] = 1.0
         info["velocity_warp"] = "off" if not velocity_warp else "skipped: no style velocity"
@@ -190,9 +207,13 @@ def match_length(motion: Motion, frames: int) -> Motion:
     if n == frames:
         return motion
     idx = np.minimum(np.arange(frames), n - 1)
-    return Motion(motion.skeleton, motion.rotations[idx], motion.root_translation[idx],
-                  motion.frame_time,
-                  None if motion.translations is None else motion.translations[idx])
+    return Motion(
+        motion.skeleton,
+        motion.rotations[idx],
+        motion.root_translation[idx],
+        motion.frame_time,
+        None if motion.translations is None else motion.translations[idx],
+    )
 
 
 def global_rotation(motion: Motion, joint: int) -> np.ndarray:

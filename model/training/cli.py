@@ -55,8 +55,10 @@ def cmd_export(args) -> int:
     from model.training.export import export_model
 
     record = export_model(Path(args.checkpoint), Path(args.output))
-    print(f"exported iteration {record['iteration']} to {args.output}; max |ONNX - torch| = "
-          f"{max(record['max_abs_diff_vs_torch'].values()):.2e}")
+    print(
+        f"exported iteration {record['iteration']} to {args.output}; max |ONNX - torch| = "
+        f"{max(record['max_abs_diff_vs_torch'].values()):.2e}"
+    )
     if args.library:
         from model.training.library import build_library
 
@@ -68,10 +70,14 @@ def cmd_export(args) -> int:
 def cmd_evaluate(args) -> int:
     from model.training.evaluate import evaluate
 
-    report = evaluate(Path(args.model) if args.model else None, Path(args.data),
-                      Path(args.output), run_dir=Path(args.run_dir) if args.run_dir else None,
-                      quick=args.quick,
-                      classifier_cache=Path(args.classifiers) if args.classifiers else None)
+    report = evaluate(
+        Path(args.model) if args.model else None,
+        Path(args.data),
+        Path(args.output),
+        run_dir=Path(args.run_dir) if args.run_dir else None,
+        quick=args.quick,
+        classifier_cache=Path(args.classifiers) if args.classifiers else None,
+    )
     print(json.dumps(report["summary"], indent=1))
     if args.model_card:
         from model.runtime.inference import BUNDLED_DIR
@@ -102,8 +108,12 @@ def register_data_and_train(subparsers) -> None:
     tr.add_argument("--iterations", type=int, help="override the config's iteration count")
     tr.add_argument("--batch-size", dest="batch_size", type=int)
     tr.add_argument("--device", help="auto, cpu or cuda")
-    tr.add_argument("--time-limit-minutes", dest="time_limit_minutes", type=float,
-                    help="stop with a checkpoint after this much wall time")
+    tr.add_argument(
+        "--time-limit-minutes",
+        dest="time_limit_minutes",
+        type=float,
+        help="stop with a checkpoint after this much wall time",
+    )
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
 
@@ -112,20 +122,33 @@ def register_export_and_evaluate(subparsers) -> None:
     ex = subparsers.add_parser("export", help="export a training checkpoint to ONNX (torch)")
     ex.add_argument("checkpoint", help="checkpoint .pt (its folder holds model.json, stats.npz)")
     ex.add_argument("-o", "--output", required=True, help="model folder to write")
-    ex.add_argument("--library", metavar="CACHE",
-                    help="also build the named style library from this prepared data cache")
+    ex.add_argument(
+        "--library",
+        metavar="CACHE",
+        help="also build the named style library from this prepared data cache",
+    )
     ex.set_defaults(func=cmd_export)
 
-    ev = subparsers.add_parser("evaluate", help="measure a model on the held-out takes "
-                               "(JSON report + PNG figures; needs the train extra)")
+    ev = subparsers.add_parser(
+        "evaluate",
+        help="measure a model on the held-out takes "
+        "(JSON report + PNG figures; needs the train extra)",
+    )
     ev.add_argument("--model", help="model folder (default: the bundled model)")
     ev.add_argument("--data", default="cache/bandai.npz", help="prepared data cache")
     ev.add_argument("--run-dir", dest="run_dir", help="training run folder (for loss curves)")
     ev.add_argument("-o", "--output", default="eval", help="report folder (default eval/)")
     ev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
-    ev.add_argument("--classifiers", help="file keeping the trained style/content classifiers "
-                    "between runs (they do not depend on the model)")
-    ev.add_argument("--model-card", dest="model_card", action="store_true",
-                    help="also write MODEL_CARD.md into the model folder from the report")
+    ev.add_argument(
+        "--classifiers",
+        help="file keeping the trained style/content classifiers "
+        "between runs (they do not depend on the model)",
+    )
+    ev.add_argument(
+        "--model-card",
+        dest="model_card",
+        action="store_true",
+        help="also write MODEL_CARD.md into the model folder from the report",
+    )
     ev.add_argument("--notes", help="text file appended to the model card (limits, caveats)")
     ev.set_defaults(func=cmd_evaluate)

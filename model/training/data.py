@@ -134,7 +134,10 @@ def make_split(clips: list[dict], fraction: float, seed: int) -> dict:
 
 
 def prepare(
-    config, shared: Path | None = None, out: Path | None = None, limit: int | None = None,
+    config,
+    shared: Path | None = None,
+    out: Path | None = None,
+    limit: int | None = None,
     progress: bool = True,
 ) -> Path:
     """Build the cache npz (and model/split.json if absent). Returns the cache path.
@@ -176,10 +179,17 @@ def prepare(
             )
             feats.append(f)
             ds, content, style, take = parse_name(stem)
-            clips.append({
-                "name": stem, "dataset": ds, "content": content, "style_original": style,
-                "style": merged_style(style), "take": take, "frames": int(len(f)),
-            })
+            clips.append(
+                {
+                    "name": stem,
+                    "dataset": ds,
+                    "content": content,
+                    "style_original": style,
+                    "style": merged_style(style),
+                    "take": take,
+                    "frames": int(len(f)),
+                }
+            )
         bar.close()
         # Cross-check the file names against the JSON labels.
         for c in clips:
@@ -202,9 +212,9 @@ def prepare(
     starts = np.cumsum([0] + [c["frames"] for c in clips])
     features = np.concatenate(feats)
     del feats
-    train_frames = np.concatenate([
-        np.arange(starts[i], starts[i + 1]) for i, c in enumerate(clips) if c["name"] not in test
-    ])
+    train_frames = np.concatenate(
+        [np.arange(starts[i], starts[i + 1]) for i, c in enumerate(clips) if c["name"] not in test]
+    )
     # Quaternion signs: one fixed hemisphere per joint, from the training frames' average.
     n_joints = len(skeleton.names)
     sample = np.random.default_rng(config.split_seed).choice(train_frames, 100000)
@@ -212,10 +222,12 @@ def prepare(
     features = rep.align_hemisphere(
         features.reshape(-1, n_joints, 4), reference.astype(np.float32)
     ).reshape(len(features), -1)
-    positions = np.concatenate([
-        rep.positions_3d(features[a:b], skeleton.parents, skeleton.offsets)
-        for a, b in zip(starts[:-1], starts[1:], strict=True)
-    ])
+    positions = np.concatenate(
+        [
+            rep.positions_3d(features[a:b], skeleton.parents, skeleton.offsets)
+            for a, b in zip(starts[:-1], starts[1:], strict=True)
+        ]
+    )
 
     # Windows: (clip, first frame) of every T-frame window, step `step`.
     windows = []
@@ -226,22 +238,32 @@ def prepare(
     is_test = np.array([w[2] for w in windows], dtype=bool)
 
     # Normalisation statistics from the training frames only.
-    stats = compute_stats(features[train_frames], positions[train_frames], skeleton.names,
-                          config)
+    stats = compute_stats(features[train_frames], positions[train_frames], skeleton.names, config)
     stats["content_reference"] = reference.astype(np.float32)
 
     meta = {
-        "version": CACHE_VERSION, "clips": clips, "styles": style_vocab,
-        "contents": content_vocab, "style_merge": STYLE_MERGE,
-        "joints": list(skeleton.names), "window": config.window, "step": config.step,
+        "version": CACHE_VERSION,
+        "clips": clips,
+        "styles": style_vocab,
+        "contents": content_vocab,
+        "style_merge": STYLE_MERGE,
+        "joints": list(skeleton.names),
+        "window": config.window,
+        "step": config.step,
         "fps": config.fps,
     }
     np.savez(
-        out, meta=json.dumps(meta), features=features, positions=positions,
-        clip_starts=starts, windows=win, window_is_test=is_test,
+        out,
+        meta=json.dumps(meta),
+        features=features,
+        positions=positions,
+        clip_starts=starts,
+        windows=win,
+        window_is_test=is_test,
         style_index=np.array([style_vocab.index(c["style"]) for c in clips]),
         content_index=np.array([content_vocab.index(c["content"]) for c in clips]),
-        parents=skeleton.parents, offsets=skeleton.offsets,
+        parents=skeleton.parents,
+        offsets=skeleton.offsets,
         **{f"stats_{k}": v for k, v in stats.items()},
     )
     return out
@@ -267,9 +289,12 @@ def compute_stats(features, positions, names, config, samples=200000) -> dict:
         "pos2d_scale_reference": np.float32(
             rep.body_scale_2d(proj / scale[:, None, None], names2d)
         ),
-        "content_mean": c_mean, "content_std": c_std,
-        "pos3d_mean": p_mean, "pos3d_std": p_std,
-        "pos2d_mean": q_mean, "pos2d_std": q_std,
+        "content_mean": c_mean,
+        "content_std": c_std,
+        "pos3d_mean": p_mean,
+        "pos3d_std": p_std,
+        "pos2d_mean": q_mean,
+        "pos2d_std": q_std,
         "joints2d": np.array(joints2d),
     }
 
@@ -304,10 +329,18 @@ def load(path: Path | str) -> Prepared:
     meta = json.loads(str(z["meta"]))
     if meta.get("version") != CACHE_VERSION:
         raise ValueError(f"{path}: stale cache, run `stylize data prepare` again")
-    stats = {k[len("stats_"):]: z[k] for k in z.files if k.startswith("stats_")}
+    stats = {k[len("stats_") :]: z[k] for k in z.files if k.startswith("stats_")}
     return Prepared(
-        meta, z["features"], z["positions"], z["windows"], z["window_is_test"],
-        z["style_index"], z["content_index"], z["parents"], z["offsets"], stats,
+        meta,
+        z["features"],
+        z["positions"],
+        z["windows"],
+        z["window_is_test"],
+        z["style_index"],
+        z["content_index"],
+        z["parents"],
+        z["offsets"],
+        stats,
     )
 
 

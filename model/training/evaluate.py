@@ -40,10 +40,14 @@ from model.runtime.transfer import CONTENT_RESIDUAL
 # Targets of issue 10, as (direction, value): "max" for figures that must stay at or below
 # the value, "min" for at or above; the added lean must reach the value for every leaning style.
 TARGETS = {
-    "style_accuracy_3d": ("min", 0.85), "style_accuracy_2d": ("min", 0.60),
-    "retrieval_2d": ("min", 0.80), "content_mpjpe_cm": ("max", 3.0),
-    "content_classifier_transfer": ("min", 0.60), "hf_ratio": ("max", 1.5),
-    "xia_strength_0_lean_change_deg": ("max", 6.0), "xia_strength_0_mpjpe_h": ("max", 0.04),
+    "style_accuracy_3d": ("min", 0.85),
+    "style_accuracy_2d": ("min", 0.60),
+    "retrieval_2d": ("min", 0.80),
+    "content_mpjpe_cm": ("max", 3.0),
+    "content_classifier_transfer": ("min", 0.60),
+    "hf_ratio": ("max", 1.5),
+    "xia_strength_0_lean_change_deg": ("max", 6.0),
+    "xia_strength_0_mpjpe_h": ("max", 0.04),
     "upright_walk_added_lean_deg": ("min", 10.0),
 }
 
@@ -120,14 +124,16 @@ def _batched(fn, *arrays, batch=256):
 
 
 def codes_3d(w: Windows, rows) -> np.ndarray:
-    return _batched(lambda p: w.s.run("style_encoder_3d", positions3d=w.pos3d_input(p)),
-                    w.positions(rows))
+    return _batched(
+        lambda p: w.s.run("style_encoder_3d", positions3d=w.pos3d_input(p)), w.positions(rows)
+    )
 
 
 def codes_2d(w: Windows, rows, rng, tracks_format: bool = False) -> np.ndarray:
-    return _batched(lambda p: w.s.run("style_encoder_2d",
-                                      positions2d=w.pos2d_input(p, rng, tracks_format)),
-                    w.positions(rows))
+    return _batched(
+        lambda p: w.s.run("style_encoder_2d", positions2d=w.pos2d_input(p, rng, tracks_format)),
+        w.positions(rows),
+    )
 
 
 def transfer_positions(w: Windows, content_rows, codes, residual: float = 0.0) -> np.ndarray:
@@ -166,15 +172,24 @@ def _classifier_net(channels: int, num_classes: int):
     from torch import nn
 
     return nn.Sequential(
-        nn.Conv1d(channels, 48, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(48, 64, 5, padding=2), nn.LeakyReLU(0.2), nn.MaxPool1d(2),
-        nn.Conv1d(64, 64, 3, padding=1), nn.LeakyReLU(0.2),
-        nn.AdaptiveAvgPool1d(1), nn.Flatten(), nn.Dropout(0.3), nn.Linear(64, num_classes),
+        nn.Conv1d(channels, 48, 5, padding=2),
+        nn.LeakyReLU(0.2),
+        nn.MaxPool1d(2),
+        nn.Conv1d(48, 64, 5, padding=2),
+        nn.LeakyReLU(0.2),
+        nn.MaxPool1d(2),
+        nn.Conv1d(64, 64, 3, padding=1),
+        nn.LeakyReLU(0.2),
+        nn.AdaptiveAvgPool1d(1),
+        nn.Flatten(),
+        nn.Dropout(0.3),
+        nn.Linear(64, num_classes),
     )
 
 
-def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations: int,
-                     seed: int = 0) -> dict:
+def train_classifier(
+    x: np.ndarray, y: np.ndarray, num_classes: int, iterations: int, seed: int = 0
+) -> dict:
     """A small conv net on (N, T, J, 3) positions, class-balanced sampling: its state."""
     import torch
     from torch import nn
@@ -200,8 +215,13 @@ def train_classifier(x: np.ndarray, y: np.ndarray, num_classes: int, iterations:
         opt.zero_grad()
         loss.backward()
         opt.step()
-    return {"mean": mean, "std": std, "channels": channels, "num_classes": num_classes,
-            "net": net.state_dict()}
+    return {
+        "mean": mean,
+        "std": std,
+        "channels": channels,
+        "num_classes": num_classes,
+        "net": net.state_dict(),
+    }
 
 
 def classifier(state: dict):
@@ -222,16 +242,18 @@ def classifier(state: dict):
     return predict
 
 
-def cached_classifier(path: Path | None, key: str, x_rows, w, labels, num_classes: int,
-                      iterations: int, seed: int):
+def cached_classifier(
+    path: Path | None, key: str, x_rows, w, labels, num_classes: int, iterations: int, seed: int
+):
     """The classifier for `key`, trained once and kept in `path` (it shares nothing with the
     model, so every model evaluated on one cache is judged by the same classifier)."""
     import torch
 
     store = torch.load(path, weights_only=False) if path and Path(path).exists() else {}
     if key not in store:
-        store[key] = train_classifier(w.positions(x_rows), labels[x_rows], num_classes,
-                                      iterations, seed)
+        store[key] = train_classifier(
+            w.positions(x_rows), labels[x_rows], num_classes, iterations, seed
+        )
         if path:
             torch.save(store, path)
     return classifier(store[key])
@@ -240,9 +262,12 @@ def cached_classifier(path: Path | None, key: str, x_rows, w, labels, num_classe
 def _accuracy(pred, truth) -> dict:
     pred, truth = np.asarray(pred), np.asarray(truth)
     per_class = {int(c): float(np.mean(pred[truth == c] == c)) for c in np.unique(truth)}
-    return {"accuracy": float(np.mean(pred == truth)),
-            "balanced_accuracy": float(np.mean(list(per_class.values()))),
-            "n": int(len(truth)), "per_class": per_class}
+    return {
+        "accuracy": float(np.mean(pred == truth)),
+        "balanced_accuracy": float(np.mean(list(per_class.values()))),
+        "n": int(len(truth)),
+        "per_class": per_class,
+    }
 
 
 def _named(acc: dict, names) -> dict:
@@ -285,10 +310,19 @@ def library_codes(stylizer: Stylizer, w: Windows, styles) -> np.ndarray:
     return np.stack(out)
 
 
-def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepared=None,
-             run_dir: Path | None = None, quick: bool = False, seed: int = 0,
-             skating_clips: list | None = None, threads: int = 2,
-             classifier_cache: Path | None = None) -> dict:
+def evaluate(
+    model_dir: Path | None,
+    cache: Path | None,
+    out_dir: Path,
+    *,
+    prepared=None,
+    run_dir: Path | None = None,
+    quick: bool = False,
+    seed: int = 0,
+    skating_clips: list | None = None,
+    threads: int = 2,
+    classifier_cache: Path | None = None,
+) -> dict:
     """Run items 1-5 and write out_dir/report.json and the figures; returns the report."""
     import torch
 
@@ -309,17 +343,20 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     train_rows = np.flatnonzero(~w.test)
     test_rows = np.flatnonzero(w.test)
     cap = rng.permutation(train_rows)[: (4000 if quick else 60000)]
-    report: dict = {"model": str(stylizer.model_dir),
-                    "model_export": stylizer.description.get("export", {}),
-                    "windows": {"train": int(len(train_rows)), "test": int(len(test_rows)),
-                                "T": w.T},
-                    "seed": seed, "quick": quick}
+    report: dict = {
+        "model": str(stylizer.model_dir),
+        "model_export": stylizer.description.get("export", {}),
+        "windows": {"train": int(len(train_rows)), "test": int(len(test_rows)), "T": w.T},
+        "seed": seed,
+        "quick": quick,
+    }
 
     # 1. Style classifier and style accuracy of transfer outputs.
     _say(started, "style classifier")
     ident = _cache_identity(prepared, iters, seed, len(cap))
-    style_clf = cached_classifier(classifier_cache, f"style-{ident}", cap, w, w.style,
-                                  len(styles), iters, seed)
+    style_clf = cached_classifier(
+        classifier_cache, f"style-{ident}", cap, w, w.style, len(styles), iters, seed
+    )
     real = _accuracy(style_clf(w.positions(test_rows)), w.style[test_rows])
     c_rows, s_rows = _pairs(w, n_pairs, rng, same_style=False)
     out3d = transfer_positions(w, c_rows, codes_3d(w, s_rows))
@@ -331,9 +368,11 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     kept = float(np.mean(style_clf(out3d) == w.style[c_rows]))
     report["style_accuracy"] = {
         "classifier_on_real_test": _named(real, styles),
-        "transfer_3d": _named(acc3d, styles), "transfer_2d": _named(acc2d, styles),
+        "transfer_3d": _named(acc3d, styles),
+        "transfer_2d": _named(acc2d, styles),
         "transfer_3d_labelled_as_source_style": kept,
-        "pairs": int(n_pairs), "classifier_iterations": iters,
+        "pairs": int(n_pairs),
+        "classifier_iterations": iters,
     }
 
     # 2. Content preservation.
@@ -343,26 +382,37 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     recon = transfer_positions(w, cs_rows, codes_3d(w, cs_rows))
     truth = w.positions(cs_rows)
     mpjpe = lambda a, b: float(np.linalg.norm(a - b, axis=-1).mean())  # noqa: E731
-    content_clf = cached_classifier(classifier_cache, f"content-{ident}", cap, w, w.content,
-                                    len(contents), iters, seed)
+    content_clf = cached_classifier(
+        classifier_cache, f"content-{ident}", cap, w, w.content, len(contents), iters, seed
+    )
     content_pred = content_clf(out3d)
     train_clips = np.unique(w.clip[train_rows])
-    pairs = set(zip(prepared.content_index[train_clips].tolist(),
-                    prepared.style_index[train_clips].tolist(), strict=True))
-    seen = np.array([(int(c), int(t)) in pairs
-                     for c, t in zip(w.content[c_rows], target, strict=True)])
+    pairs = set(
+        zip(
+            prepared.content_index[train_clips].tolist(),
+            prepared.style_index[train_clips].tolist(),
+            strict=True,
+        )
+    )
+    seen = np.array(
+        [(int(c), int(t)) in pairs for c, t in zip(w.content[c_rows], target, strict=True)]
+    )
     report["content_preservation"] = {
         "mpjpe_cm_same_style_input": mpjpe(same, truth),
         "mpjpe_cm_reconstruction": mpjpe(recon, truth),
         "mpjpe_cm_cross_style_3d": mpjpe(out3d, w.positions(c_rows)),
         "content_classifier_on_real_test": _named(
-            _accuracy(content_clf(w.positions(test_rows)), w.content[test_rows]), contents),
+            _accuracy(content_clf(w.positions(test_rows)), w.content[test_rows]), contents
+        ),
         "content_classifier_on_transfer_3d": _named(
-            _accuracy(content_pred, w.content[c_rows]), contents),
+            _accuracy(content_pred, w.content[c_rows]), contents
+        ),
         # The classifier only knows each content in the styles it was captured in: restricted
         # to outputs whose (content, target style) pair exists among the training clips.
         "content_classifier_on_transfer_3d_seen_pairs": _named(
-            _accuracy(content_pred[seen], w.content[c_rows][seen]), contents) if seen.any()
+            _accuracy(content_pred[seen], w.content[c_rows][seen]), contents
+        )
+        if seen.any()
         else {"accuracy": None},
         "seen_pairs_share": float(seen.mean()),
     }
@@ -378,7 +428,8 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
         "mpjpe_cm_same_style_input": mpjpe(same_r, truth),
         "mpjpe_cm_cross_style_3d": mpjpe(out3d_r, w.positions(c_rows)),
         "content_classifier_on_transfer_3d": _named(
-            _accuracy(content_clf(out3d_r), w.content[c_rows]), contents),
+            _accuracy(content_clf(out3d_r), w.content[c_rows]), contents
+        ),
     }
 
     # 3. Joint embedding: 2D codes against per-style mean 3D codes.
@@ -395,23 +446,31 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
         "retrieval_3d": _named(_accuracy(nearest(z3), w.style[sample]), styles),
         "mean_distance_2d_to_3d_same_window": float(np.linalg.norm(z2 - z3, axis=1).mean()),
         "mean_distance_2d_tracks_format_to_3d_same_window": float(
-            np.linalg.norm(z2t - z3, axis=1).mean()),
+            np.linalg.norm(z2t - z3, axis=1).mean()
+        ),
         "mean_distance_3d_to_random_other_window": float(
-            np.linalg.norm(z3 - z3[rng.permutation(len(z3))], axis=1).mean()),
+            np.linalg.norm(z3 - z3[rng.permutation(len(z3))], axis=1).mean()
+        ),
     }
 
     # 4. Foot skating with and without the cleanup.
     _say(started, "foot skating")
-    report["foot_skating"] = foot_skating(stylizer, prepared, rng, skating_clips,
-                                          4 if quick else 24)
+    report["foot_skating"] = foot_skating(
+        stylizer, prepared, rng, skating_clips, 4 if quick else 24
+    )
 
     # 5. Figures.
     _say(started, "figures")
     methods = ("pca",) if quick else ("pca", "tsne")
-    fig_rows = np.concatenate([rng.permutation(np.flatnonzero(w.style[sample] == s))[:150]
-                               for s in np.unique(w.style[sample])])
-    report["figures"] = figures(w, sample[fig_rows], z3[fig_rows], z2[fig_rows], styles,
-                                contents, out_dir, run_dir, methods)
+    fig_rows = np.concatenate(
+        [
+            rng.permutation(np.flatnonzero(w.style[sample] == s))[:150]
+            for s in np.unique(w.style[sample])
+        ]
+    )
+    report["figures"] = figures(
+        w, sample[fig_rows], z3[fig_rows], z2[fig_rows], styles, contents, out_dir, run_dir, methods
+    )
 
     # 6. What a user sees: whole clips through the whole transfer (model/user_view.py).
     _say(started, "whole clips (what a user sees)")
@@ -422,12 +481,24 @@ def evaluate(model_dir: Path | None, cache: Path | None, out_dir: Path, *, prepa
     whole = held_out_clips(prepared, 2 if quick else 12)
     whole += held_out_clips(prepared, 1 if quick else 4, upright_walks=True)
     xia = [(f.stem, load_bvh(f)) for f in sorted((samples_dir() / "bvh").glob("xia_*.bvh"))]
-    report["user_view"] = evaluate_user_view(stylizer, whole, xia, out_dir,
-                                             residual=CONTENT_RESIDUAL,
-                                             styles_per_clip=1 if quick else 3, seed=seed)
+    report["user_view"] = evaluate_user_view(
+        stylizer,
+        whole,
+        xia,
+        out_dir,
+        residual=CONTENT_RESIDUAL,
+        styles_per_clip=1 if quick else 3,
+        seed=seed,
+    )
     report["user_view_network_alone"] = evaluate_user_view(
-        stylizer, whole, xia, out_dir / "network_alone", residual=0.0,
-        styles_per_clip=1 if quick else 3, seed=seed)
+        stylizer,
+        whole,
+        xia,
+        out_dir / "network_alone",
+        residual=0.0,
+        styles_per_clip=1 if quick else 3,
+        seed=seed,
+    )
 
     report["summary"] = _summary(report)
     report["seconds"] = round(time.time() - started, 1)
@@ -442,41 +513,51 @@ def _summary(r: dict) -> dict:
         "style_accuracy_2d": r["style_accuracy"]["transfer_2d"]["accuracy"],
         "content_mpjpe_cm": r["content_preservation"]["mpjpe_cm_same_style_input"],
         "content_classifier_transfer": r["content_preservation"][
-            "content_classifier_on_transfer_3d"]["accuracy"],
+            "content_classifier_on_transfer_3d"
+        ]["accuracy"],
         "content_classifier_transfer_seen_pairs": r["content_preservation"][
-            "content_classifier_on_transfer_3d_seen_pairs"]["accuracy"],
+            "content_classifier_on_transfer_3d_seen_pairs"
+        ]["accuracy"],
         "content_classifier_real_test": r["content_preservation"][
-            "content_classifier_on_real_test"]["accuracy"],
+            "content_classifier_on_real_test"
+        ]["accuracy"],
         "retrieval_2d": r["joint_embedding"]["retrieval_2d"]["accuracy"],
         "retrieval_2d_tracks_format": r["joint_embedding"]["retrieval_2d_tracks_format"][
-            "accuracy"],
+            "accuracy"
+        ],
         "foot_skating_cm_s_raw": r["foot_skating"].get("output_without_cleanup"),
         "foot_skating_cm_s_cleaned": r["foot_skating"].get("output_with_cleanup"),
         "residual_style_accuracy_3d": r["residual"]["style_accuracy_transfer_3d"]["accuracy"],
         "residual_content_mpjpe_cm": r["residual"]["mpjpe_cm_same_style_input"],
-        "residual_content_classifier_transfer": r["residual"][
-            "content_classifier_on_transfer_3d"]["accuracy"],
+        "residual_content_classifier_transfer": r["residual"]["content_classifier_on_transfer_3d"][
+            "accuracy"
+        ],
     }
     for key, part in (("", "user_view"), ("network_alone_", "user_view_network_alone")):
         view = r[part]
         upright = view["upright_walks"] or {}
-        values.update({
-            f"{key}hf_ratio": view["held_out"]["hf_ratio"],
-            f"{key}accel_ratio": view["held_out"]["accel_ratio"],
-            f"{key}xia_hf_ratio": view["xia_samples"]["hf_ratio"],
-            f"{key}xia_strength_0_lean_change_deg": view["xia_samples"][
-                "strength_0_lean_change_deg"],
-            f"{key}xia_strength_0_mpjpe_h": view["xia_samples"]["strength_0_mpjpe_h"],
-            f"{key}upright_walk_added_lean_deg": {
-                s: v["added_lean_deg"]
-                for s, v in upright.get("lean_per_target_style", {}).items()},
-        })
+        values.update(
+            {
+                f"{key}hf_ratio": view["held_out"]["hf_ratio"],
+                f"{key}accel_ratio": view["held_out"]["accel_ratio"],
+                f"{key}xia_hf_ratio": view["xia_samples"]["hf_ratio"],
+                f"{key}xia_strength_0_lean_change_deg": view["xia_samples"][
+                    "strength_0_lean_change_deg"
+                ],
+                f"{key}xia_strength_0_mpjpe_h": view["xia_samples"]["strength_0_mpjpe_h"],
+                f"{key}upright_walk_added_lean_deg": {
+                    s: v["added_lean_deg"]
+                    for s, v in upright.get("lean_per_target_style", {}).items()
+                },
+            }
+        )
     met = {}
     for k, (direction, target) in TARGETS.items():
         value = values[k]
-        worst = (min(value.values(), default=None) if isinstance(value, dict) else value)
-        met[k] = None if worst is None else (
-            worst <= target if direction == "max" else worst >= target)
+        worst = min(value.values(), default=None) if isinstance(value, dict) else value
+        met[k] = (
+            None if worst is None else (worst <= target if direction == "max" else worst >= target)
+        )
     return {"values": values, "targets": {k: list(v) for k, v in TARGETS.items()}, "met": met}
 
 
@@ -485,8 +566,13 @@ def _cache_identity(prepared, iterations: int, seed: int, rows: int) -> str:
     import hashlib
 
     h = hashlib.sha256()
-    for a in (prepared.windows, prepared.window_is_test, prepared.style_index,
-              prepared.content_index, prepared.stats["pos3d_mean"]):
+    for a in (
+        prepared.windows,
+        prepared.window_is_test,
+        prepared.style_index,
+        prepared.content_index,
+        prepared.stats["pos3d_mean"],
+    ):
         h.update(np.ascontiguousarray(a).tobytes())
     return f"{h.hexdigest()[:16]}-{iterations}-{seed}-{rows}"
 
@@ -504,8 +590,10 @@ def _check_same_representation(stylizer: Stylizer, prepared) -> None:
     for key in ("content_mean", "content_std", "pos3d_mean", "pos3d_std"):
         a, b = np.asarray(stylizer.stats[key]), np.asarray(prepared.stats[key])
         if a.shape != b.shape or not np.allclose(a, b, atol=1e-4):
-            raise ValueError(f"the data cache's {key} differs from the model's: "
-                             "evaluate a model on the cache it was trained from")
+            raise ValueError(
+                f"the data cache's {key} differs from the model's: "
+                "evaluate a model on the cache it was trained from"
+            )
 
 
 # --- 4. foot skating --------------------------------------------------------------------------
@@ -520,9 +608,11 @@ def held_out_clips(prepared, limit: int, upright_walks: bool = False) -> list:
     from motion.paths import bandai_dir
 
     flags = _clip_is_test(prepared)
-    test = {c["name"] for c, t in zip(prepared.meta["clips"], flags, strict=True) if t
-            and (not upright_walks or (c["content"].startswith("walk")
-                                       and c["style"] == "normal"))}
+    test = {
+        c["name"]
+        for c, t in zip(prepared.meta["clips"], flags, strict=True)
+        if t and (not upright_walks or (c["content"].startswith("walk") and c["style"] == "normal"))
+    }
     per_archive = max(1, limit // len(ARCHIVES))
     clips = []
     for archive in ARCHIVES:
@@ -569,16 +659,19 @@ def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
             out, _ = stylizer.transfer(motion, code, foot_fix=fix, velocity_warp=False)
             rows[key].append(skate(out))
     result = {k: float(np.mean(v)) for k, v in rows.items()}
-    result.update(unit="cm/s (Bandai rig), mean horizontal foot speed during content contacts",
-                  clips=[n for n, _ in clips])
+    result.update(
+        unit="cm/s (Bandai rig), mean horizontal foot speed during content contacts",
+        clips=[n for n, _ in clips],
+    )
     return result
 
 
 # --- 5. figures -------------------------------------------------------------------------------
 
 
-def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
-            methods=("pca", "tsne")) -> dict:
+def figures(
+    w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir, methods=("pca", "tsne")
+) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -589,8 +682,9 @@ def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
     from sklearn.neighbors import KNeighborsClassifier
 
     labels = w.style[rows]
-    content_codes = _batched(lambda x: w.s.run("content_encoder", content=x),
-                             w.content_input(rows)).reshape(len(rows), -1)
+    content_codes = _batched(
+        lambda x: w.s.run("content_encoder", content=x), w.content_input(rows)
+    ).reshape(len(rows), -1)
     cmap = plt.get_cmap("tab20")
     out = {}
 
@@ -618,9 +712,8 @@ def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
         fig, ax = plt.subplots(figsize=(8, 7))
         for s in np.unique(labels):
             m = labels == s
-            ax.scatter(*both[: len(z3)][m].T, s=10, color=cmap(s % 20), marker="o",
-                       label=styles[s])
-            ax.scatter(*both[len(z3):][m].T, s=14, color=cmap(s % 20), marker="x")
+            ax.scatter(*both[: len(z3)][m].T, s=10, color=cmap(s % 20), marker="o", label=styles[s])
+            ax.scatter(*both[len(z3) :][m].T, s=14, color=cmap(s % 20), marker="x")
         ax.set_title(f"style codes ({method.upper()}): o = E_S^3D, x = E_S^2D of a projection")
         ax.legend(fontsize=7, markerscale=1.5, ncol=2)
         fig.tight_layout()
@@ -637,8 +730,12 @@ def figures(w: Windows, rows, z3, z2, styles, contents, out_dir: Path, run_dir,
         cl = w.content[rows]
         for c in np.unique(cl):
             m = cl == c
-            axes[1].scatter(*emb[m].T, s=8, color=plt.get_cmap("gist_ncar")(c / max(1, cl.max())),
-                            label=contents[c])
+            axes[1].scatter(
+                *emb[m].T,
+                s=8,
+                color=plt.get_cmap("gist_ncar")(c / max(1, cl.max())),
+                label=contents[c],
+            )
         axes[1].set_title("content codes by content")
         axes[1].legend(fontsize=6, ncol=3)
         fig.tight_layout()

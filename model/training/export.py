@@ -56,16 +56,38 @@ def _graphs(gen, dims: dict):
         content_code = gen.content_encoder(content)
         style_code = gen.style_encoder_3d(positions3d)
     return [
-        ("content_encoder", gen.content_encoder, (content,),
-         ["content"], ["content_code"], {"content": batch_time, "content_code": {0: "N", 2: "T2"}}),
-        ("style_encoder_3d", gen.style_encoder_3d, (positions3d,),
-         ["positions3d"], ["style_code"], {"positions3d": batch_time, "style_code": batch}),
-        ("style_encoder_2d", gen.style_encoder_2d, (torch.randn(1, dims["pos2d_channels"], t),),
-         ["positions2d"], ["style_code"], {"positions2d": batch_time, "style_code": batch}),
-        ("decoder", DecoderGraph(gen.decoder),
-         (content_code, style_code),
-         ["content_code", "style_code"], ["rotations"],
-         {"content_code": {0: "N", 2: "T2"}, "style_code": batch, "rotations": batch_time}),
+        (
+            "content_encoder",
+            gen.content_encoder,
+            (content,),
+            ["content"],
+            ["content_code"],
+            {"content": batch_time, "content_code": {0: "N", 2: "T2"}},
+        ),
+        (
+            "style_encoder_3d",
+            gen.style_encoder_3d,
+            (positions3d,),
+            ["positions3d"],
+            ["style_code"],
+            {"positions3d": batch_time, "style_code": batch},
+        ),
+        (
+            "style_encoder_2d",
+            gen.style_encoder_2d,
+            (torch.randn(1, dims["pos2d_channels"], t),),
+            ["positions2d"],
+            ["style_code"],
+            {"positions2d": batch_time, "style_code": batch},
+        ),
+        (
+            "decoder",
+            DecoderGraph(gen.decoder),
+            (content_code, style_code),
+            ["content_code", "style_code"],
+            ["rotations"],
+            {"content_code": {0: "N", 2: "T2"}, "style_code": batch, "rotations": batch_time},
+        ),
     ]
 
 
@@ -83,14 +105,26 @@ def export_generator(gen, dims: dict, out_dir: Path) -> None:
         warnings.simplefilter("ignore")
         for name, module, args, inputs, outputs, axes in _graphs(gen, dims):
             torch.onnx.export(
-                module, args, str(out_dir / FILES[name]), input_names=inputs,
-                output_names=outputs, dynamic_axes=axes, opset_version=OPSET, dynamo=False,
+                module,
+                args,
+                str(out_dir / FILES[name]),
+                input_names=inputs,
+                output_names=outputs,
+                dynamic_axes=axes,
+                opset_version=OPSET,
+                dynamo=False,
                 do_constant_folding=True,
             )
 
 
-def compare_with_torch(gen, dims: dict, model_dir: Path, lengths=CHECK_LENGTHS,
-                       inputs: dict | None = None, seed: int = 0) -> dict:
+def compare_with_torch(
+    gen,
+    dims: dict,
+    model_dir: Path,
+    lengths=CHECK_LENGTHS,
+    inputs: dict | None = None,
+    seed: int = 0,
+) -> dict:
     """Largest |ONNX - torch| per network over random inputs (or given `inputs`) per length.
 
     inputs: optional {"content": [(C, T) arrays], "positions3d": [...], "positions2d": [...]}
@@ -100,8 +134,10 @@ def compare_with_torch(gen, dims: dict, model_dir: Path, lengths=CHECK_LENGTHS,
     import torch
 
     rng = np.random.default_rng(seed)
-    sessions = {k: ort.InferenceSession(str(model_dir / f), providers=["CPUExecutionProvider"])
-                for k, f in FILES.items()}
+    sessions = {
+        k: ort.InferenceSession(str(model_dir / f), providers=["CPUExecutionProvider"])
+        for k, f in FILES.items()
+    }
     worst = dict.fromkeys(FILES, 0.0)
 
     def check(name, module, feed):
@@ -163,8 +199,9 @@ def real_inputs(model_dir: Path, lengths=CHECK_LENGTHS, seed: int = 0) -> dict:
     return inputs
 
 
-def export_model(checkpoint: Path, out_dir: Path, run_dir: Path | None = None,
-                 tolerance: float = 1e-4) -> dict:
+def export_model(
+    checkpoint: Path, out_dir: Path, run_dir: Path | None = None, tolerance: float = 1e-4
+) -> dict:
     """Export a training checkpoint (and its run's model.json + stats.npz) to out_dir.
 
     The files are written to a temporary folder first and moved into place only after the
@@ -226,38 +263,53 @@ def export_untrained(out_dir: Path, clips: list, seed: int = 0) -> dict:
     rotations = [c.rotations for c in clips]
     names, parents, offsets = list(skeleton.names), skeleton.parents, skeleton.offsets
     if names[0] == "joint_Root":  # the contract's 21-joint rig: Hips is the root
-        rotations = [np.concatenate([R.multiply(q[:, :1], q[:, 1:2]), q[:, 2:]], axis=1)
-                     for q in rotations]
+        rotations = [
+            np.concatenate([R.multiply(q[:, :1], q[:, 1:2]), q[:, 2:]], axis=1) for q in rotations
+        ]
         names, parents, offsets = names[1:], np.maximum(parents[1:] - 1, -1), offsets[1:]
     feats = [rep.content_features(q, parents, offsets, names)[0] for q in rotations]
     reference = rep.average_rotations(np.concatenate(feats).reshape(-1, len(names), 4))
-    feats = [rep.content_features(q, parents, offsets, names, reference=reference)[0]
-             for q in rotations]
+    feats = [
+        rep.content_features(q, parents, offsets, names, reference=reference)[0] for q in rotations
+    ]
     features = np.concatenate(feats)
     positions = rep.positions_3d(features, parents, offsets)
     stats = compute_stats(features, positions, names, cfg)
     stats["content_reference"] = reference.astype(np.float32)
     joints2d = [names[i] for i in stats["joints2d"]]
-    dims = {"content_channels": 4 * len(names), "pos3d_channels": 3 * len(names),
-            "pos2d_channels": 2 * len(joints2d), "num_styles": 1}
+    dims = {
+        "content_channels": 4 * len(names),
+        "pos3d_channels": 3 * len(names),
+        "pos2d_channels": 2 * len(joints2d),
+        "num_styles": 1,
+    }
     torch.manual_seed(seed)
     gen = Generator(dims["content_channels"], dims["pos3d_channels"], dims["pos2d_channels"], cfg)
     out_dir = Path(out_dir)
     export_generator(gen, dims, out_dir)
     description = {
-        "format": "stylize-model/1", "config": cfg.to_dict(), "dims": dims, "fps": cfg.fps,
-        "window": cfg.window, "step": cfg.step, "rotation_joints": names,
-        "position_joints": names, "style2d_joints": joints2d,
-        "parents": [int(p) for p in parents], "styles": ["untrained"],
-        "stats": "stats.npz", "export": {"opset": OPSET, "files": FILES, "untrained": True},
+        "format": "stylize-model/1",
+        "config": cfg.to_dict(),
+        "dims": dims,
+        "fps": cfg.fps,
+        "window": cfg.window,
+        "step": cfg.step,
+        "rotation_joints": names,
+        "position_joints": names,
+        "style2d_joints": joints2d,
+        "parents": [int(p) for p in parents],
+        "styles": ["untrained"],
+        "stats": "stats.npz",
+        "export": {"opset": OPSET, "files": FILES, "untrained": True},
     }
     (out_dir / "model.json").write_text(json.dumps(description, indent=1) + "\n")
     np.savez(out_dir / "stats.npz", parents=parents, offsets=offsets, **stats)
     return {"generator": gen, "dims": dims}
 
 
-def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None,
-               notes: str = "") -> str:
+def model_card(
+    model_dir: Path, report: dict | None, run_log: Path | None = None, notes: str = ""
+) -> str:
     """MODEL_CARD.md text for an exported model folder: data and license, the training
     config, the export check, and the evaluation report's numbers (as measured)."""
     model_dir = Path(model_dir)
@@ -299,28 +351,56 @@ def model_card(model_dir: Path, report: dict | None, run_log: Path | None = None
         "## Training",
         f"- checkpoint: iteration {export.get('iteration')} (`{export.get('checkpoint')}`)",
         "- config (`model/training/config.py` defaults unless listed in the run's config.json): "
-        + ", ".join(f"{k}={cfg[k]}" for k in (
-            "batch_size", "iterations", "lr", "lr_dis", "weight_decay", "alpha_adv",
-            "alpha_reg", "alpha_joint", "alpha_trip", "triplet_margin", "num_projections",
-            "yaw_range_deg", "scale_range", "content_channels", "style_channels", "mlp_dims",
-            "seed", "device") if k in cfg),
+        + ", ".join(
+            f"{k}={cfg[k]}"
+            for k in (
+                "batch_size",
+                "iterations",
+                "lr",
+                "lr_dis",
+                "weight_decay",
+                "alpha_adv",
+                "alpha_reg",
+                "alpha_joint",
+                "alpha_trip",
+                "triplet_margin",
+                "num_projections",
+                "yaw_range_deg",
+                "scale_range",
+                "content_channels",
+                "style_channels",
+                "mlp_dims",
+                "seed",
+                "device",
+            )
+            if k in cfg
+        ),
     ]
     if run_log:
         lines.append(f"- training log: {run_log}")
     diffs = export.get("max_abs_diff_vs_torch", {})
     if diffs:
-        lines += ["", "## Export check",
-                  "Largest |ONNX - torch| over random inputs of T = "
-                  f"{export.get('checked_lengths')}: "
-                  + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items())]
+        lines += [
+            "",
+            "## Export check",
+            "Largest |ONNX - torch| over random inputs of T = "
+            f"{export.get('checked_lengths')}: "
+            + ", ".join(f"{k} {v:.1e}" for k, v in diffs.items()),
+        ]
         real = export.get("max_abs_diff_vs_torch_real_inputs")
         if real:
-            lines[-1] += (f"; on real inputs ({export.get('real_inputs')}): "
-                          + ", ".join(f"{k} {v:.1e}" for k, v in real.items()))
+            lines[-1] += f"; on real inputs ({export.get('real_inputs')}): " + ", ".join(
+                f"{k} {v:.1e}" for k, v in real.items()
+            )
     if report:
-        lines += ["", "## Evaluation (`stylize evaluate`, held-out takes)", "",
-                  *evaluation_table(report["summary"]),
-                  "", "Full report: `eval/report.json`; figures and filmstrips in `eval/`."]
+        lines += [
+            "",
+            "## Evaluation (`stylize evaluate`, held-out takes)",
+            "",
+            *evaluation_table(report["summary"]),
+            "",
+            "Full report: `eval/report.json`; figures and filmstrips in `eval/`.",
+        ]
     if notes:
         lines += ["", notes.strip()]
     return "\n".join(lines) + "\n"
@@ -337,8 +417,10 @@ CARD_ROWS = (
     ("content classifier on real test windows (upper bound)", "content_classifier_real_test"),
     ("content classifier on cross-style outputs", "content_classifier_transfer"),
     ("same, with the content residual", "residual_content_classifier_transfer"),
-    ("same, (content, target style) pairs present in training",
-     "content_classifier_transfer_seen_pairs"),
+    (
+        "same, (content, target style) pairs present in training",
+        "content_classifier_transfer_seen_pairs",
+    ),
     ("2D-to-3D style retrieval, top-1", "retrieval_2d"),
     ("same, 2D in a detector's track format", "retrieval_2d_tracks_format"),
     ("foot skating without cleanup (cm/s)", "foot_skating_cm_s_raw"),

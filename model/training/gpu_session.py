@@ -23,8 +23,14 @@ MAX_MINUTES = 9.0
 log = logging.getLogger(__name__)
 
 
-def run_session(source: Path, out: Path, minutes: float, cache: Path, device: str = "cuda",
-                iterations: int | None = None) -> int:
+def run_session(
+    source: Path,
+    out: Path,
+    minutes: float,
+    cache: Path,
+    device: str = "cuda",
+    iterations: int | None = None,
+) -> int:
     """Resume `source` in `out` for `minutes`; returns the iteration reached."""
     import torch
 
@@ -52,8 +58,13 @@ def run_session(source: Path, out: Path, minutes: float, cache: Path, device: st
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--from", dest="source", type=Path, required=True,
-                    help="run folder holding config.json and checkpoint.pt")
+    ap.add_argument(
+        "--from",
+        dest="source",
+        type=Path,
+        required=True,
+        help="run folder holding config.json and checkpoint.pt",
+    )
     ap.add_argument("--out", type=Path, required=True, help="folder for the new checkpoint")
     ap.add_argument("--minutes", type=float, default=8.0, help=f"at most {MAX_MINUTES:g}")
     ap.add_argument("--cache", type=Path, default=Path("cache/bandai.npz"))
@@ -61,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, help="override the run's iteration count")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    reached = run_session(args.source, args.out, args.minutes, args.cache, args.device,
-                          args.iterations)
+    reached = run_session(
+        args.source, args.out, args.minutes, args.cache, args.device, args.iterations
+    )
     print(f"checkpoint at iteration {reached} in {args.out / 'checkpoint.pt'}")
     return 0
 

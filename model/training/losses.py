@@ -41,8 +41,9 @@ def feature_matching(fake_features, target_labels, real_features, real_labels, n
     supply at least one per target style). Real features are constants for G.
     """
     real_features = real_features.detach()
-    sums = torch.zeros(num_styles, real_features.shape[1], dtype=real_features.dtype,
-                       device=real_features.device).index_add_(0, real_labels, real_features)
+    sums = torch.zeros(
+        num_styles, real_features.shape[1], dtype=real_features.dtype, device=real_features.device
+    ).index_add_(0, real_labels, real_features)
     counts = torch.bincount(real_labels, minlength=num_styles).clamp_min(1)
     means = sums / counts[:, None].to(sums.dtype)
     return (fake_features - means[target_labels]).abs().mean()

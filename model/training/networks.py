@@ -62,8 +62,11 @@ class ResBlock(nn.Module):
         super().__init__()
         make = (lambda: AdaIN(channels)) if norm == "adain" else InstanceNorm
         self.body = nn.Sequential(
-            conv(channels, channels, kernel), make(), nn.LeakyReLU(slope),
-            conv(channels, channels, kernel), make(),
+            conv(channels, channels, kernel),
+            make(),
+            nn.LeakyReLU(slope),
+            conv(channels, channels, kernel),
+            make(),
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -152,8 +155,10 @@ class ActFirstResBlock(nn.Module):
         super().__init__()
         hidden = min(c_in, c_out)
         self.body = nn.Sequential(
-            nn.LeakyReLU(slope), conv(c_in, hidden, kernel),
-            nn.LeakyReLU(slope), conv(hidden, c_out, kernel),
+            nn.LeakyReLU(slope),
+            conv(c_in, hidden, kernel),
+            nn.LeakyReLU(slope),
+            conv(hidden, c_out, kernel),
         )
         self.shortcut = nn.Conv1d(c_in, c_out, 1, bias=False) if c_in != c_out else nn.Identity()
 
@@ -176,9 +181,14 @@ class Discriminator(nn.Module):
         chans = [in_channels] + list(cfg.disc_channels)
         for a, b in zip(chans[:-1], chans[1:], strict=True):
             layers += [
-                ActFirstResBlock(a, a, k, s), ActFirstResBlock(a, b, k, s),
-                nn.AvgPool1d(cfg.disc_pool, cfg.disc_pool_stride, padding=cfg.disc_pool // 2,
-                             count_include_pad=False),
+                ActFirstResBlock(a, a, k, s),
+                ActFirstResBlock(a, b, k, s),
+                nn.AvgPool1d(
+                    cfg.disc_pool,
+                    cfg.disc_pool_stride,
+                    padding=cfg.disc_pool // 2,
+                    count_include_pad=False,
+                ),
             ]
         layers += [ActFirstResBlock(chans[-1], chans[-1], k, s) for _ in range(2)]
         self.body = nn.Sequential(*layers)

@@ -145,8 +145,9 @@ class Trainer:
     # --- representations ----------------------------------------------------------------
     def window(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
         """Content features (B, T, 4J) and 3D positions (B, T, J, 3) of windows idx."""
-        frames = torch.as_tensor(self.starts[idx][:, None] + np.arange(self.cfg.window),
-                                 device=self.device)
+        frames = torch.as_tensor(
+            self.starts[idx][:, None] + np.arange(self.cfg.window), device=self.device
+        )
         return self.features[frames], self.positions[frames]
 
     def norm_content(self, f):  # (B, T, 4J) -> (B, 4J, T)
@@ -213,7 +214,7 @@ class Trainer:
             z, z3, z2 = self.encode_style(torch.cat([p_m, p_n, p_x]))
             code = self.gen.content_encoder(m)
             # Decode twice: with the same-style code (eq. 3) and with the target style's.
-            out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z[b:2 * b], z[2 * b:]]))
+            out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z[b : 2 * b], z[2 * b :]]))
         z, z3, z2, out = z.float(), z3.float(), z2.float(), out.float()
         z_m, z_n, z_x = z.split(b)
         out_pos = self.norm_pos3d(self.fk(self.rotations(out)))
@@ -243,8 +244,13 @@ class Trainer:
         loss_reg = L.feature_matching(fake_feat, t, real_feat, t, self.dims["num_styles"])
         loss_joint = L.joint_embedding(z3, z2)
         loss_trip = L.triplet(z_m, z_n, z_x, cfg.triplet_margin)
-        total = (loss_con + cfg.alpha_adv * loss_adv + cfg.alpha_reg * loss_reg
-                 + cfg.alpha_joint * loss_joint + cfg.alpha_trip * loss_trip)
+        total = (
+            loss_con
+            + cfg.alpha_adv * loss_adv
+            + cfg.alpha_reg * loss_reg
+            + cfg.alpha_joint * loss_joint
+            + cfg.alpha_trip * loss_trip
+        )
         self.opt_gen.zero_grad(set_to_none=True)
         total.backward()
         self.opt_gen.step()
@@ -321,7 +327,7 @@ def plot_losses(log_path: Path, out_path: Path) -> None:
         ax.plot(it, y, lw=0.6, alpha=0.4)
         if len(y) >= 20:  # a running mean to read the trend
             k = max(5, len(y) // 50)
-            ax.plot(it[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.5)
+            ax.plot(it[k - 1 :], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.5)
         ax.set_title(name)
         ax.set_xlabel("iteration")
     axes.flat[-1].axis("off")
@@ -330,8 +336,13 @@ def plot_losses(log_path: Path, out_path: Path) -> None:
     plt.close(fig)
 
 
-def train(cfg: Config, prepared: Prepared, resume: bool = False, progress: bool = True,
-          run_dir: Path | None = None) -> Trainer:
+def train(
+    cfg: Config,
+    prepared: Prepared,
+    resume: bool = False,
+    progress: bool = True,
+    run_dir: Path | None = None,
+) -> Trainer:
     from tqdm import tqdm
 
     torch.set_num_threads(cfg.num_threads)
@@ -357,8 +368,13 @@ def train(cfg: Config, prepared: Prepared, resume: bool = False, progress: bool 
         w.writerows(rows)
     elapsed0 = float(rows[-1]["elapsed_s"]) if rows else 0.0
 
-    bar = tqdm(total=cfg.iterations, initial=trainer.iteration, disable=not progress,
-               mininterval=10, dynamic_ncols=True)
+    bar = tqdm(
+        total=cfg.iterations,
+        initial=trainer.iteration,
+        disable=not progress,
+        mininterval=10,
+        dynamic_ncols=True,
+    )
     sums = dict.fromkeys(LOSS_NAMES, 0.0)
     count, t_start, t_log = 0, time.time(), time.time()
     while trainer.iteration < cfg.iterations:
@@ -371,8 +387,11 @@ def train(cfg: Config, prepared: Prepared, resume: bool = False, progress: bool 
         if it % cfg.log_every == 0 or it == cfg.iterations:
             now = time.time()
             row = {k: round(sums[k] / count, 6) for k in LOSS_NAMES}
-            row.update(iteration=it, elapsed_s=round(elapsed0 + now - t_start, 2),
-                       it_per_s=round(count / max(now - t_log, 1e-9), 3))
+            row.update(
+                iteration=it,
+                elapsed_s=round(elapsed0 + now - t_start, 2),
+                it_per_s=round(count / max(now - t_log, 1e-9), 3),
+            )
             with open(log_path, "a", newline="") as fh:
                 csv.DictWriter(fh, fieldnames=fields).writerow(row)
             bar.set_postfix({k: f"{row[k]:.3f}" for k in LOSS_NAMES[1:]})

@@ -28,10 +28,16 @@ LEANING_STYLES = ("elderly", "sad", "exhausted")
 FILMSTRIP_FRAMES = 8
 
 
-def transfer(stylizer, content: Motion, style: str, strength: float = 1.0,
-             residual: float = 1.0) -> Motion:
-    out, _ = stylizer.transfer(content, stylizer.library_code(style), strength=strength,
-                               velocity_warp=False, residual=residual)
+def transfer(
+    stylizer, content: Motion, style: str, strength: float = 1.0, residual: float = 1.0
+) -> Motion:
+    out, _ = stylizer.transfer(
+        content,
+        stylizer.library_code(style),
+        strength=strength,
+        velocity_warp=False,
+        residual=residual,
+    )
     return out
 
 
@@ -41,15 +47,25 @@ def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, residual: float
     for name, content in clips:
         before = M.figures(content)
         for style in [*styles, None]:
-            out = transfer(stylizer, content, style or styles[0],
-                           strength=0.0 if style is None else 1.0, residual=residual)
+            out = transfer(
+                stylizer,
+                content,
+                style or styles[0],
+                strength=0.0 if style is None else 1.0,
+                residual=residual,
+            )
             after = M.figures(out)
-            rows.append({
-                "clip": name, "style": style, "strength": 0.0 if style is None else 1.0,
-                "content": before.as_dict(), "output": after.as_dict(),
-                "added_lean_deg": after.lean_deg - before.lean_deg,
-                "mpjpe_h": M.mpjpe(content, out),
-            })
+            rows.append(
+                {
+                    "clip": name,
+                    "style": style,
+                    "strength": 0.0 if style is None else 1.0,
+                    "content": before.as_dict(),
+                    "output": after.as_dict(),
+                    "added_lean_deg": after.lean_deg - before.lean_deg,
+                    "mpjpe_h": M.mpjpe(content, out),
+                }
+            )
     return rows
 
 
@@ -62,26 +78,38 @@ def summarise(rows: list[dict]) -> dict:
     per_style = {}
     for style in sorted({r["style"] for r in styled}):
         sel = [r for r in styled if r["style"] == style]
-        per_style[style] = {"lean_deg": mean([r["output"]["lean_deg"] for r in sel]),
-                            "added_lean_deg": mean([r["added_lean_deg"] for r in sel])}
+        per_style[style] = {
+            "lean_deg": mean([r["output"]["lean_deg"] for r in sel]),
+            "added_lean_deg": mean([r["added_lean_deg"] for r in sel]),
+        }
     return {
-        "hf_outputs": mean([r["output"]["hf"] for r in styled]), "hf_inputs": hf_in,
+        "hf_outputs": mean([r["output"]["hf"] for r in styled]),
+        "hf_inputs": hf_in,
         "hf_ratio": mean([r["output"]["hf"] for r in styled]) / max(hf_in, 1e-12),
-        "accel_outputs": mean([r["output"]["accel"] for r in styled]), "accel_inputs": acc_in,
+        "accel_outputs": mean([r["output"]["accel"] for r in styled]),
+        "accel_inputs": acc_in,
         "accel_ratio": mean([r["output"]["accel"] for r in styled]) / max(acc_in, 1e-12),
         "lean_per_target_style": per_style,
         "strength_0_lean_change_deg": mean([abs(r["added_lean_deg"]) for r in kept]),
-        "strength_0_lean_change_deg_max": max((abs(r["added_lean_deg"]) for r in kept),
-                                              default=None),
+        "strength_0_lean_change_deg_max": max(
+            (abs(r["added_lean_deg"]) for r in kept), default=None
+        ),
         "strength_0_mpjpe_h": mean([r["mpjpe_h"] for r in kept]),
         "strength_0_mpjpe_h_max": max((r["mpjpe_h"] for r in kept), default=None),
-        "pairs": len(styled), "clips": len(kept),
+        "pairs": len(styled),
+        "clips": len(kept),
     }
 
 
-def evaluate_user_view(stylizer, held_out: list[tuple[str, Motion]],
-                       xia: list[tuple[str, Motion]], out_dir: Path, residual: float = 1.0,
-                       styles_per_clip: int = 3, seed: int = 0) -> dict:
+def evaluate_user_view(
+    stylizer,
+    held_out: list[tuple[str, Motion]],
+    xia: list[tuple[str, Motion]],
+    out_dir: Path,
+    residual: float = 1.0,
+    styles_per_clip: int = 3,
+    seed: int = 0,
+) -> dict:
     """The report's part 6 (see the module docstring); filmstrips go to out_dir."""
     rng = np.random.default_rng(seed)
     library = list(stylizer.styles)
@@ -112,8 +140,12 @@ def evaluate_user_view(stylizer, held_out: list[tuple[str, Motion]],
     pairs += [(clip, "sad" if "sad" in library else library[0]) for clip in xia[:3]]
     for (name, content), style in pairs:
         path = out_dir / f"filmstrip_{name}_{style}.png"
-        filmstrip(content, transfer(stylizer, content, style, residual=residual), path,
-                  f"{name} -> {style}")
+        filmstrip(
+            content,
+            transfer(stylizer, content, style, residual=residual),
+            path,
+            f"{name} -> {style}",
+        )
         strips.append(path.name)
     report["filmstrips"] = strips
     return report
@@ -141,16 +173,22 @@ def filmstrip(content: Motion, output: Motion, path: Path, title: str) -> None:
     n = min(len(v) for v in views)
     frames = np.linspace(0, n - 1, FILMSTRIP_FRAMES).round().astype(int)
     fig, axes = plt.subplots(2, FILMSTRIP_FRAMES, figsize=(2 * FILMSTRIP_FRAMES, 4.6))
-    for row, (view, motion, label) in enumerate(zip(views, (content, output),
-                                                    ("content", "output"), strict=True)):
+    for row, (view, motion, label) in enumerate(
+        zip(views, (content, output), ("content", "output"), strict=True)
+    ):
         parents = motion.skeleton.parents
         lean = M.figures(motion).lean_deg
         for col, f in enumerate(frames):
             ax = axes[row, col]
             for j, p in enumerate(parents):
                 if p >= 0:
-                    ax.plot(view[f, [p, j], 0], view[f, [p, j], 1], "-",
-                            color="tab:blue" if row == 0 else "tab:red", lw=2)
+                    ax.plot(
+                        view[f, [p, j], 0],
+                        view[f, [p, j], 1],
+                        "-",
+                        color="tab:blue" if row == 0 else "tab:red",
+                        lw=2,
+                    )
             ax.set_xlim(-0.55, 0.55)
             ax.set_ylim(-0.62, 0.48)
             ax.set_aspect("equal")

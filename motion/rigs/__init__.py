@@ -21,7 +21,20 @@ from motion.rigs.registry import RIGS, RigSpec, joint_map, load_name_map, recogn
 from motion.rigs.retargeting import retarget, to_canonical
 
 __all__ = [
-    "CANONICAL", "CANONICAL_NAMES", "FACING_JOINTS", "FEET", "FOOT_JOINTS", "HIPS", "REQUIRED",
-    "RIGS", "RigError", "RigSpec", "joint_map", "leg_length", "load_name_map", "recognise",
-    "retarget", "to_canonical",
+    "CANONICAL",
+    "CANONICAL_NAMES",
+    "FACING_JOINTS",
+    "FEET",
+    "FOOT_JOINTS",
+    "HIPS",
+    "REQUIRED",
+    "RIGS",
+    "RigError",
+    "RigSpec",
+    "joint_map",
+    "leg_length",
+    "load_name_map",
+    "recognise",
+    "retarget",
+    "to_canonical",
 ]

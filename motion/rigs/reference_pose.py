@@ -58,8 +58,9 @@ def _frame_rotation(up: np.ndarray, left: np.ndarray) -> np.ndarray:
 class RigPose:
     """A skeleton with its name mapping and reference pose, precomputed once."""
 
-    def __init__(self, skeleton: Skeleton, roles: dict[str, int], base: np.ndarray,
-                 clearance: float = 0.0):
+    def __init__(
+        self, skeleton: Skeleton, roles: dict[str, int], base: np.ndarray, clearance: float = 0.0
+    ):
         self.skeleton = skeleton
         self.roles = roles
         self.locals = _reference_pose(skeleton, roles, base)
@@ -71,7 +72,8 @@ class RigPose:
         feet = [roles[c] for c in ("Foot_L", "Foot_R", "Toes_L", "Toes_R") if c in roles]
         ends = [
             heights[j] + R.rotate(self.globals[j], skeleton.end_sites[j])[1]
-            for j in feet if j in skeleton.end_sites
+            for j in feet
+            if j in skeleton.end_sites
         ]
         hips = roles["Hips"]
         ankles = [roles["Foot_L"], roles["Foot_R"]]
@@ -86,8 +88,10 @@ class RigPose:
             raise RigError("the rig's hips are not above its ankles in the reference pose")
         # Each ankle's T-pose place seen from the hips, in the hips' reference frame.
         self.ankle_offsets = {
-            side: R.rotate(R.inverse(self.globals[hips]),
-                           self.positions[roles[f"Foot_{side}"]] - self.positions[hips])
+            side: R.rotate(
+                R.inverse(self.globals[hips]),
+                self.positions[roles[f"Foot_{side}"]] - self.positions[hips],
+            )
             for side in ("L", "R")
         }
 

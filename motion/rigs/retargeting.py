@@ -25,6 +25,7 @@ from motion.skeleton import Motion, Skeleton
 _X, _Y = np.eye(3)[:2]
 _EPS = 1e-9
 
+
 def to_canonical(motion: Motion, name_map=None) -> Motion:
     """The motion retargeted onto the canonical rig (a Bandai motion comes back as it is)."""
     if motion.skeleton.names == CANONICAL_NAMES and name_map is None:
@@ -79,8 +80,11 @@ def retarget(motion: Motion, target_skeleton: Skeleton, name_map=None) -> Motion
     # Where a chain has joints the other rig lacks (extra spine or neck joints, a different
     # spine length), rotations alone put its end elsewhere: aim it back along the source.
     for base, end in (("Hips", "Chest"), ("Chest", "Head"), ("Hips", "Head")):
-        if base in shared and end in shared and (end != "Head" or base == "Chest"
-                                                 or "Chest" not in shared):
+        if (
+            base in shared
+            and end in shared
+            and (end != "Head" or base == "Chest" or "Chest" not in shared)
+        ):
             pose.aim(shared[base][1], shared[end][1], source_dir(base, end))
     # Ankles where the source's are, seen from the hips and scaled, plus the (turning with
     # the body) difference of where the two rigs hold their ankles in the T-pose: feet that
@@ -92,26 +96,33 @@ def retarget(motion: Motion, target_skeleton: Skeleton, name_map=None) -> Motion
         if all(n in shared for n in names):
             hip, knee, ankle = (shared[n][1] for n in names)
             shift = R.rotate(tgt.globals[hips_t], tgt.ankle_offsets[side]) - scale * R.rotate(
-                src.globals[hips_s], src.ankle_offsets[side])
+                src.globals[hips_s], src.ankle_offsets[side]
+            )
             hip_s, knee_s, ankle_s = (shared[n][0] for n in names)
             src_ankle = pos_s[:, ankle_s]
             free_s = motion.skeleton.parents[hip_s] != hips_s
             free_t = target_skeleton.parents[hip] != hips_t
             if free_t and not free_s:
                 # From a rigid pelvis to a free one: undo the soft reach (see below).
-                src_ankle = _soft_reach(pos_s[:, hip_s], src_ankle,
-                                        _leg_reach(motion.skeleton, knee_s, ankle_s), inverse=True)
+                src_ankle = _soft_reach(
+                    pos_s[:, hip_s],
+                    src_ankle,
+                    _leg_reach(motion.skeleton, knee_s, ankle_s),
+                    inverse=True,
+                )
             goal = hips_path + scale * (src_ankle - pos_s[:, hips_s]) + R.rotate(body, shift)
             if free_s and not free_t:
                 # From a free pelvis (CMU's LHipJoint swings the hip joint) to a rigid one:
                 # the goal can lie beyond the leg; ease it into reach, invertibly.
-                goal = _soft_reach(pose.positions()[:, hip], goal,
-                                   _leg_reach(target_skeleton, knee, ankle))
+                goal = _soft_reach(
+                    pose.positions()[:, hip], goal, _leg_reach(target_skeleton, knee, ankle)
+                )
             pose.leg_ik(hip, knee, ankle, goal, left)
 
     local = pose.locals()
-    return _place_hips(target_skeleton, hips_t, R.make_continuous(local), hips_path,
-                       motion.frame_time)
+    return _place_hips(
+        target_skeleton, hips_t, R.make_continuous(local), hips_path, motion.frame_time
+    )
 
 
 # How far a free pelvis (a joint between the hips and the hip joint, as CMU's LHipJoint) may
@@ -198,8 +209,15 @@ class _Pose:
         self._reach(hip, knee, ankle, goal)
         pos = self.positions()
         ankle_rot = self.glob[:, ankle].copy()
-        thigh, shin = two_bone_ik(pos[:, hip], pos[:, knee], pos[:, ankle], goal,
-                                  self.glob[:, hip], self.glob[:, knee], bend_normal)
+        thigh, shin = two_bone_ik(
+            pos[:, hip],
+            pos[:, knee],
+            pos[:, ankle],
+            goal,
+            self.glob[:, hip],
+            self.glob[:, knee],
+            bend_normal,
+        )
         self.glob[:, hip], self.glob[:, knee] = thigh, shin
         self.mapped[[hip, knee]] = True
         self.glob[:, ankle] = ankle_rot  # the foot keeps its orientation
@@ -248,28 +266,36 @@ class _Pose:
         angle = np.where(far, np.maximum(angle, 0.0), 0.0)
         axis = np.cross(arm, to_goal)
         axis = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), _EPS)
-        self.turn(pivot, R.from_axis_angle(axis + (np.linalg.norm(axis, axis=-1,
-                                                                    keepdims=True) < 0.5) * _Y,
-                                           angle))
+        self.turn(
+            pivot,
+            R.from_axis_angle(
+                axis + (np.linalg.norm(axis, axis=-1, keepdims=True) < 0.5) * _Y, angle
+            ),
+        )
 
     def locals(self) -> np.ndarray:
         parents = self.skeleton.parents
         local = np.empty_like(self.glob)
         for j in range(self.skeleton.num_joints):
             p = parents[j]
-            local[:, j] = self.glob[:, j] if p < 0 else R.multiply(
-                R.inverse(self.glob[:, p]), self.glob[:, j])
+            local[:, j] = (
+                self.glob[:, j]
+                if p < 0
+                else R.multiply(R.inverse(self.glob[:, p]), self.glob[:, j])
+            )
         return R.normalize(local)
 
 
-def _place_hips(skeleton: Skeleton, hips: int, local: np.ndarray, path: np.ndarray,
-                frame_time: float) -> Motion:
+def _place_hips(
+    skeleton: Skeleton, hips: int, local: np.ndarray, path: np.ndarray, frame_time: float
+) -> Motion:
     """A Motion whose hips joint follows `path`, through whichever channels can carry it."""
     n_frames = len(local)
     animated = any(skeleton.has_position_channels(j) for j in range(1, skeleton.num_joints))
     translations = (
         np.array(np.broadcast_to(skeleton.offsets, (n_frames, skeleton.num_joints, 3)))
-        if animated else None
+        if animated
+        else None
     )
     root = np.array(np.broadcast_to(skeleton.offsets[0], (n_frames, 3)))
     if hips == 0:

@@ -19,17 +19,31 @@ from service.uploads import check_fields, display_name, read_bvh
 router = APIRouter(tags=["motions"])
 
 MOTION_EXAMPLE = {
-    "id": "9f86d081884c7d659a2feaa0c55ad015", "name": "walk.bvh", "rig": "cmu",
-    "joints": 31, "frames": 150, "fps": 120.0, "duration": 1.25, "size": 58213,
+    "id": "9f86d081884c7d659a2feaa0c55ad015",
+    "name": "walk.bvh",
+    "rig": "cmu",
+    "joints": 31,
+    "frames": 150,
+    "fps": 120.0,
+    "duration": 1.25,
+    "size": 58213,
     "created": 1765609200.0,
 }
 
 
 def motion_document(record: Record) -> dict:
     meta = record.meta
-    return {"id": record.id, "name": meta.get("name"), "rig": meta.get("rig"),
-            "joints": meta.get("joints"), "frames": meta.get("frames"), "fps": meta.get("fps"),
-            "duration": meta.get("duration"), "size": record.size, "created": record.created}
+    return {
+        "id": record.id,
+        "name": meta.get("name"),
+        "rig": meta.get("rig"),
+        "joints": meta.get("joints"),
+        "frames": meta.get("frames"),
+        "fps": meta.get("fps"),
+        "duration": meta.get("duration"),
+        "size": record.size,
+        "created": record.created,
+    }
 
 
 @router.post(
@@ -38,12 +52,17 @@ def motion_document(record: Record) -> dict:
     operation_id="uploadMotion",
     status_code=201,
     response_model=Motion,
-    responses={201: {"description": "Stored (the same file again answers the same id).",
-                     "content": {"application/json": {"example": MOTION_EXAMPLE}}},
-               **responses(400, 401, 413, 415, 422, 500, 503)},
+    responses={
+        201: {
+            "description": "Stored (the same file again answers the same id).",
+            "content": {"application/json": {"example": MOTION_EXAMPLE}},
+        },
+        **responses(400, 401, 413, 415, 422, 500, 503),
+    },
     dependencies=[Depends(require_multipart)],
     openapi_extra=multipart_examples(
-        {"bvh": {"summary": "A BVH file", "value": {"bvh": "(walk.bvh)"}}}),
+        {"bvh": {"summary": "A BVH file", "value": {"bvh": "(walk.bvh)"}}}
+    ),
 )
 async def create_motion(
     state: StateDep,
@@ -52,8 +71,7 @@ async def create_motion(
 ) -> JSONResponse:
     await check_fields(request, {"bvh"})
     if bvh is None:
-        raise Problem(400, "send the BVH file in a 'bvh' field", kind="missing-field",
-                      field="bvh")
+        raise Problem(400, "send the BVH file in a 'bvh' field", kind="missing-field", field="bvh")
     data = await read_bvh(bvh, "bvh")
 
     def parse_and_store() -> Record:
@@ -65,29 +83,40 @@ async def create_motion(
         record = await state.pool.run(parse_and_store)
     except Busy as exc:
         raise busy_problem(state, exc) from None
-    return JSONResponse(motion_document(record), status_code=201,
-                        headers={"Location": f"/motions/{record.id}"})
+    return JSONResponse(
+        motion_document(record), status_code=201, headers={"Location": f"/motions/{record.id}"}
+    )
 
 
-@router.get("/motions", summary="The stored motions, newest first",
-            operation_id="listMotions", response_model=MotionList,
-            responses={200: {"content": {"application/json": {"example": {
-                "total": 1, "motions": [MOTION_EXAMPLE]}}}}, **responses(401, 422, 500)})
+@router.get(
+    "/motions",
+    summary="The stored motions, newest first",
+    operation_id="listMotions",
+    response_model=MotionList,
+    responses={
+        200: {
+            "content": {"application/json": {"example": {"total": 1, "motions": [MOTION_EXAMPLE]}}}
+        },
+        **responses(401, 422, 500),
+    },
+)
 def list_motions(
     state: StateDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> JSONResponse:
     records = state.store.list("motion", limit=limit, offset=offset)
-    return JSONResponse({"total": state.store.count("motion"),
-                         "motions": [motion_document(r) for r in records]})
+    return JSONResponse(
+        {"total": state.store.count("motion"), "motions": [motion_document(r) for r in records]}
+    )
 
 
 def _record(state: AppState, motion_id: str) -> Record:
     record = state.store.get("motion", motion_id)
     if record is None:
-        raise Problem(404, f"no stored motion with id '{motion_id}'; see GET /motions",
-                      kind="unknown-id")
+        raise Problem(
+            404, f"no stored motion with id '{motion_id}'; see GET /motions", kind="unknown-id"
+        )
     return record
 
 
@@ -96,20 +125,31 @@ def _record(state: AppState, motion_id: str) -> Record:
     summary="A stored motion's BVH, as uploaded",
     operation_id="getMotion",
     response_class=Response,
-    responses={200: {"description": "The BVH.",
-                     "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
-                                                  "example": BVH_EXAMPLE}}},
-               **responses(401, 404, 500)},
+    responses={
+        200: {
+            "description": "The BVH.",
+            "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE}},
+        },
+        **responses(401, 404, 500),
+    },
 )
 def get_motion(motion_id: str, state: StateDep) -> Response:
     record = _record(state, motion_id)
-    return Response(state.store.read(record), media_type=BVH_MEDIA_TYPE,
-                    headers={"Content-Disposition": f'attachment; filename="{record.id}.bvh"'})
+    return Response(
+        state.store.read(record),
+        media_type=BVH_MEDIA_TYPE,
+        headers={"Content-Disposition": f'attachment; filename="{record.id}.bvh"'},
+    )
 
 
-@router.delete("/motions/{motion_id}", summary="Delete a stored motion", status_code=204,
-               operation_id="deleteMotion", response_class=Response,
-               responses=responses(401, 404, 500))
+@router.delete(
+    "/motions/{motion_id}",
+    summary="Delete a stored motion",
+    status_code=204,
+    operation_id="deleteMotion",
+    response_class=Response,
+    responses=responses(401, 404, 500),
+)
 def delete_motion(motion_id: str, state: StateDep) -> Response:
     if not state.store.delete("motion", motion_id):
         raise Problem(404, f"no stored motion with id '{motion_id}'", kind="unknown-id")

@@ -18,7 +18,10 @@ from service.uploads import check_fields, remove_upload, save_video
 router = APIRouter(tags=["pose2d"])
 
 TRACKS_EXAMPLE = {
-    "fps": 23.976, "width": 720, "height": 720, "model": "blazepose_full",
+    "fps": 23.976,
+    "width": 720,
+    "height": 720,
+    "model": "blazepose_full",
     "joints": ["nose", "left_eye_inner", "...", "left_shoulder", "right_shoulder", "..."],
     "frames": [[[361.2, 102.5, 0.99], [365.0, 95.1, 0.98], "..."], None, "..."],
     "person_found": [True, False, "..."],
@@ -32,13 +35,18 @@ TRACKS_EXAMPLE = {
     summary="2D keypoint tracks of the person in a video (the `stylize pose2d` JSON)",
     operation_id="trackPose2d",
     response_model=Tracks,
-    responses={200: {"description": "One entry per decoded frame at the source frame rate, "
-                     "x and y in source pixels.",
-                     "content": {"application/json": {"example": TRACKS_EXAMPLE}}},
-               **responses(400, 401, 413, 415, 422, 500, 503)},
+    responses={
+        200: {
+            "description": "One entry per decoded frame at the source frame rate, "
+            "x and y in source pixels.",
+            "content": {"application/json": {"example": TRACKS_EXAMPLE}},
+        },
+        **responses(400, 401, 413, 415, 422, 500, 503),
+    },
     dependencies=[Depends(require_multipart)],
     openapi_extra=multipart_examples(
-        {"video": {"summary": "A video", "value": {"video": "(clip.mp4)"}}}),
+        {"video": {"summary": "A video", "value": {"video": "(clip.mp4)"}}}
+    ),
 )
 async def pose2d(
     state: StateDep,
@@ -48,8 +56,7 @@ async def pose2d(
 ) -> JSONResponse:
     await check_fields(request, {"video"})
     if video is None:
-        raise Problem(400, "send the video in a 'video' field", kind="missing-field",
-                      field="video")
+        raise Problem(400, "send the video in a 'video' field", kind="missing-field", field="video")
     path = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
 

@@ -24,17 +24,21 @@ CODE_EXAMPLE = {
     "code": [0.12, -0.53, 0.08, "... 144 numbers"],
     "source": "video",
     "created": 1765609200.0,
-    "nearest_styles": [{"style": "chimpira", "distance": 3.21},
-                       {"style": "masculinity", "distance": 3.87},
-                       {"style": "active", "distance": 4.02}],
+    "nearest_styles": [
+        {"style": "chimpira", "distance": 3.21},
+        {"style": "masculinity", "distance": 3.87},
+        {"style": "active", "distance": 4.02},
+    ],
     "facts": {"frames": 90, "fps": 23.976, "width": 720, "height": 720, "person_frames": 90},
 }
 
 
 STYLE_CODE_EXAMPLES = {
     "video": {"summary": "From a video", "value": {"video": "(clip.mp4)"}},
-    "keypoints": {"summary": "From OpenPose keypoints at 25 fps",
-                  "value": {"keypoints": "(openpose.zip)", "keypoints_fps": 25}},
+    "keypoints": {
+        "summary": "From OpenPose keypoints at 25 fps",
+        "value": {"keypoints": "(openpose.zip)", "keypoints_fps": 25},
+    },
     "bvh": {"summary": "From a BVH performed in the style", "value": {"style_bvh": "(proud.bvh)"}},
 }
 
@@ -56,9 +60,13 @@ def code_document(record: Record, code: np.ndarray) -> dict:
     operation_id="createStyleCode",
     status_code=201,
     response_model=StyleCode,
-    responses={201: {"description": "The stored code.",
-                     "content": {"application/json": {"example": CODE_EXAMPLE}}},
-               **responses(400, 401, 413, 415, 422, 500, 503)},
+    responses={
+        201: {
+            "description": "The stored code.",
+            "content": {"application/json": {"example": CODE_EXAMPLE}},
+        },
+        **responses(400, 401, 413, 415, 422, 500, 503),
+    },
     dependencies=[Depends(require_multipart)],
     openapi_extra=multipart_examples(STYLE_CODE_EXAMPLES),
 )
@@ -66,23 +74,34 @@ async def create_style_code(
     state: StateDep,
     engine: EngineDep,
     request: Request,
-    video: Annotated[UploadFile | None, File(
-        description="A video of a person moving in a style.")] = None,
-    style_bvh: Annotated[UploadFile | None, File(
-        description="A BVH performed in a style.")] = None,
-    keypoints: Annotated[UploadFile | None, File(
-        description="2D keypoints computed elsewhere: a zip of OpenPose BODY_25 JSON files, "
-        "a COCO-17 keypoint JSON, or a tracks JSON.")] = None,
-    keypoints_fps: Annotated[float, Form(gt=0, le=240,
-                                         description="Frame rate of `keypoints`.")] = 30.0,
+    video: Annotated[
+        UploadFile | None, File(description="A video of a person moving in a style.")
+    ] = None,
+    style_bvh: Annotated[UploadFile | None, File(description="A BVH performed in a style.")] = None,
+    keypoints: Annotated[
+        UploadFile | None,
+        File(
+            description="2D keypoints computed elsewhere: a zip of OpenPose BODY_25 JSON files, "
+            "a COCO-17 keypoint JSON, or a tracks JSON."
+        ),
+    ] = None,
+    keypoints_fps: Annotated[
+        float, Form(gt=0, le=240, description="Frame rate of `keypoints`.")
+    ] = 30.0,
 ) -> JSONResponse:
     await check_fields(request, {"video", "style_bvh", "keypoints", "keypoints_fps"})
-    given = [name for name, f in (("video", video), ("keypoints", keypoints),
-                                  ("style_bvh", style_bvh)) if f is not None]
+    given = [
+        name
+        for name, f in (("video", video), ("keypoints", keypoints), ("style_bvh", style_bvh))
+        if f is not None
+    ]
     if len(given) != 1:
-        raise Problem(400, "send exactly one of 'video', 'keypoints' and 'style_bvh'",
-                      kind="conflicting-fields" if given else "missing-field",
-                      field=given[1] if given else "video")
+        raise Problem(
+            400,
+            "send exactly one of 'video', 'keypoints' and 'style_bvh'",
+            kind="conflicting-fields" if given else "missing-field",
+            field=given[1] if given else "video",
+        )
     source = StyleSource(keypoints_fps=keypoints_fps)
     if style_bvh is not None:
         source.style_bvh = await read_bvh(style_bvh, "style_bvh")
@@ -101,9 +120,11 @@ async def create_style_code(
         remove_upload(source.keypoints)
     record = state.store.get("style_code", style.code_id)
     assert record is not None  # resolve_style stored it
-    return JSONResponse(code_document(record, style.code), status_code=201,
-                        headers={"Location": f"/style-code?id={record.id}",
-                                 "Server-Timing": timings.header()})
+    return JSONResponse(
+        code_document(record, style.code),
+        status_code=201,
+        headers={"Location": f"/style-code?id={record.id}", "Server-Timing": timings.header()},
+    )
 
 
 @router.get(
@@ -111,26 +132,40 @@ async def create_style_code(
     summary="A stored style code (?id=) or a library style's code (?style=)",
     operation_id="getStyleCode",
     response_model=StyleCode,
-    responses={200: {"description": "The code.",
-                     "content": {"application/json": {"example": CODE_EXAMPLE}}},
-               **responses(400, 401, 404, 500, 503)},
+    responses={
+        200: {
+            "description": "The code.",
+            "content": {"application/json": {"example": CODE_EXAMPLE}},
+        },
+        **responses(400, 401, 404, 500, 503),
+    },
 )
 def get_style_code(
     state: StateDep,
     engine: EngineDep,
     id: Annotated[str | None, Query(max_length=64, description="A stored code's id.")] = None,
-    style: Annotated[str | None, Query(
-        max_length=64, description="A library style name.")] = None,
+    style: Annotated[str | None, Query(max_length=64, description="A library style name.")] = None,
 ) -> JSONResponse:
     if (id is None) == (style is None):
-        raise Problem(400, "give exactly one of ?id= (a stored code) and ?style= (a library "
-                      "style)", kind="conflicting-fields" if id else "missing-field",
-                      field="id")
+        raise Problem(
+            400,
+            "give exactly one of ?id= (a stored code) and ?style= (a library style)",
+            kind="conflicting-fields" if id else "missing-field",
+            field="id",
+        )
     if style is not None:
         code = engine.library_code(style)
-        return JSONResponse({"id": None, "code": [round(float(x), 6) for x in code],
-                             "source": "library", "style": style, "created": None,
-                             "nearest_styles": engine.nearest(code), "facts": {}})
+        return JSONResponse(
+            {
+                "id": None,
+                "code": [round(float(x), 6) for x in code],
+                "source": "library",
+                "style": style,
+                "created": None,
+                "nearest_styles": engine.nearest(code),
+                "facts": {},
+            }
+        )
     assert id is not None  # exactly one of id and style
     record = engine.require_code(id, "id")
     code = np.frombuffer(state.store.read(record), dtype=CODE_DTYPE)
@@ -142,9 +177,24 @@ def get_style_code(
     summary="The stored style codes, newest first (without the numbers)",
     operation_id="listStyleCodes",
     response_model=StyleCodeList,
-    responses={200: {"content": {"application/json": {"example": {"total": 1, "style_codes": [
-        {k: CODE_EXAMPLE[k] for k in ("id", "source", "created", "nearest_styles")}]}}}},
-        **responses(401, 422, 500)},
+    responses={
+        200: {
+            "content": {
+                "application/json": {
+                    "example": {
+                        "total": 1,
+                        "style_codes": [
+                            {
+                                k: CODE_EXAMPLE[k]
+                                for k in ("id", "source", "created", "nearest_styles")
+                            }
+                        ],
+                    }
+                }
+            }
+        },
+        **responses(401, 422, 500),
+    },
 )
 def list_style_codes(
     state: StateDep,
@@ -152,11 +202,20 @@ def list_style_codes(
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> JSONResponse:
     records = state.store.list("style_code", limit=limit, offset=offset)
-    return JSONResponse({
-        "total": state.store.count("style_code"),
-        "style_codes": [{"id": r.id, "source": r.meta.get("source"), "created": r.created,
-                         "nearest_styles": r.meta.get("nearest_styles", [])} for r in records],
-    })
+    return JSONResponse(
+        {
+            "total": state.store.count("style_code"),
+            "style_codes": [
+                {
+                    "id": r.id,
+                    "source": r.meta.get("source"),
+                    "created": r.created,
+                    "nearest_styles": r.meta.get("nearest_styles", []),
+                }
+                for r in records
+            ],
+        }
+    )
 
 
 @router.delete(

@@ -23,8 +23,20 @@ log = logging.getLogger(__name__)
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
 MAX_MIX = 8
-FIELDS = {"bvh", "motion_id", "video", "keypoints", "keypoints_fps", "style_bvh",
-          "style_code_id", "style", "mix", "strength", "foot_fix", "velocity_warp"}
+FIELDS = {
+    "bvh",
+    "motion_id",
+    "video",
+    "keypoints",
+    "keypoints_fps",
+    "style_bvh",
+    "style_code_id",
+    "style",
+    "mix",
+    "strength",
+    "foot_fix",
+    "velocity_warp",
+}
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
 
@@ -46,42 +58,84 @@ class TransferForm:
 
 
 def transfer_form(
-    bvh: Annotated[UploadFile | None, File(
-        description="Content: the animation to stylize (BVH).")] = None,
-    motion_id: Annotated[str | None, Form(
-        max_length=64, description="Content: a stored motion's id instead of `bvh`.")] = None,
-    video: Annotated[UploadFile | None, File(
-        description="Style: a video of a person moving in the style (mp4, mov, avi, webm, "
-        "mkv; at most 60 s by default).")] = None,
-    keypoints: Annotated[UploadFile | None, File(
-        description="Style: 2D keypoints computed elsewhere instead of a video: a zip of "
-        "OpenPose BODY_25 JSON files (one per frame), a COCO-17 keypoint JSON, or the "
-        "tracks JSON of POST /pose2d.")] = None,
-    keypoints_fps: Annotated[float, Form(
-        gt=0, le=240, description="Frame rate of `keypoints` (OpenPose and COCO files do "
-        "not say).")] = 30.0,
-    style_bvh: Annotated[UploadFile | None, File(
-        description="Style: a BVH performed in the style.")] = None,
-    style_code_id: Annotated[str | None, Form(
-        max_length=64, description="Style: a stored style code's id.")] = None,
-    style: Annotated[str | None, Form(
-        max_length=64, description="Style: a library style name (GET /styles).")] = None,
-    mix: Annotated[str | None, Form(
-        max_length=2000,
-        description='Style: a JSON object of weights over library style names and stored '
-        'style code ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or '
-        '`style_bvh` upload, the key "input" stands for that upload\'s style.',
-        examples=['{"proud": 0.7, "sad": 0.3}'])] = None,
-    strength: Annotated[float, Form(
-        ge=0.0, le=1.0,
-        description="0 keeps the content's own style, 1 applies the full target style.")] = 1.0,
-    foot_fix: Annotated[bool, Form(
-        description="Pin feet during contacts (paper section 3.1).")] = True,
-    velocity_warp: Annotated[bool, Form(
-        description="Warp time to the style's global velocity (paper eq. 2).")] = True,
+    bvh: Annotated[
+        UploadFile | None, File(description="Content: the animation to stylize (BVH).")
+    ] = None,
+    motion_id: Annotated[
+        str | None,
+        Form(max_length=64, description="Content: a stored motion's id instead of `bvh`."),
+    ] = None,
+    video: Annotated[
+        UploadFile | None,
+        File(
+            description="Style: a video of a person moving in the style (mp4, mov, avi, webm, "
+            "mkv; at most 60 s by default)."
+        ),
+    ] = None,
+    keypoints: Annotated[
+        UploadFile | None,
+        File(
+            description="Style: 2D keypoints computed elsewhere instead of a video: a zip of "
+            "OpenPose BODY_25 JSON files (one per frame), a COCO-17 keypoint JSON, or the "
+            "tracks JSON of POST /pose2d."
+        ),
+    ] = None,
+    keypoints_fps: Annotated[
+        float,
+        Form(
+            gt=0,
+            le=240,
+            description="Frame rate of `keypoints` (OpenPose and COCO files do not say).",
+        ),
+    ] = 30.0,
+    style_bvh: Annotated[
+        UploadFile | None, File(description="Style: a BVH performed in the style.")
+    ] = None,
+    style_code_id: Annotated[
+        str | None, Form(max_length=64, description="Style: a stored style code's id.")
+    ] = None,
+    style: Annotated[
+        str | None, Form(max_length=64, description="Style: a library style name (GET /styles).")
+    ] = None,
+    mix: Annotated[
+        str | None,
+        Form(
+            max_length=2000,
+            description="Style: a JSON object of weights over library style names and stored "
+            'style code ids, e.g. {"proud": 0.7, "sad": 0.3}. With a `video`, `keypoints` or '
+            '`style_bvh` upload, the key "input" stands for that upload\'s style.',
+            examples=['{"proud": 0.7, "sad": 0.3}'],
+        ),
+    ] = None,
+    strength: Annotated[
+        float,
+        Form(
+            ge=0.0,
+            le=1.0,
+            description="0 keeps the content's own style, 1 applies the full target style.",
+        ),
+    ] = 1.0,
+    foot_fix: Annotated[
+        bool, Form(description="Pin feet during contacts (paper section 3.1).")
+    ] = True,
+    velocity_warp: Annotated[
+        bool, Form(description="Warp time to the style's global velocity (paper eq. 2).")
+    ] = True,
 ) -> TransferForm:
-    return TransferForm(bvh, motion_id, video, keypoints, keypoints_fps, style_bvh,
-                        style_code_id, style, mix, strength, foot_fix, velocity_warp)
+    return TransferForm(
+        bvh,
+        motion_id,
+        video,
+        keypoints,
+        keypoints_fps,
+        style_bvh,
+        style_code_id,
+        style,
+        mix,
+        strength,
+        foot_fix,
+        velocity_warp,
+    )
 
 
 def parse_mix(text: str) -> dict[str, float]:
@@ -90,16 +144,29 @@ def parse_mix(text: str) -> dict[str, float]:
     except ValueError:
         mix = None
     if not isinstance(mix, dict) or not mix:
-        raise Problem(422, 'mix must be a JSON object of weights, e.g. {"proud": 0.7, '
-                      '"sad": 0.3}', kind="invalid-field", field="mix")
+        raise Problem(
+            422,
+            'mix must be a JSON object of weights, e.g. {"proud": 0.7, "sad": 0.3}',
+            kind="invalid-field",
+            field="mix",
+        )
     if len(mix) > MAX_MIX:
-        raise Problem(422, f"mix has {len(mix)} entries; at most {MAX_MIX}", kind="invalid-field",
-                      field="mix")
+        raise Problem(
+            422, f"mix has {len(mix)} entries; at most {MAX_MIX}", kind="invalid-field", field="mix"
+        )
     for key, weight in mix.items():
-        if (isinstance(weight, bool) or not isinstance(weight, (int, float))
-                or not math.isfinite(weight) or weight < 0):
-            raise Problem(422, f"mix weight of {key!r} must be a number >= 0",
-                          kind="invalid-field", field="mix")
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, (int, float))
+            or not math.isfinite(weight)
+            or weight < 0
+        ):
+            raise Problem(
+                422,
+                f"mix weight of {key!r} must be a number >= 0",
+                kind="invalid-field",
+                field="mix",
+            )
     if sum(mix.values()) <= 0:
         raise Problem(422, "mix weights must not all be zero", kind="invalid-field", field="mix")
     return {str(k): float(v) for k, v in mix.items()}
@@ -126,15 +193,20 @@ def _present(form: TransferForm, name: str) -> bool:
     return value is not None and value != ""
 
 
-async def prepare(request: Request, form: TransferForm, state: AppState,
-                  engine: Engine) -> Prepared:
+async def prepare(
+    request: Request, form: TransferForm, state: AppState, engine: Engine
+) -> Prepared:
     await check_fields(request, FIELDS)
     # Content: exactly one of bvh, motion_id.
     if _present(form, "bvh") == _present(form, "motion_id"):
         both = _present(form, "bvh")
-        raise Problem(400, "give the content either as a 'bvh' file or as a 'motion_id', "
-                      + ("not both" if both else "one of them is missing"),
-                      kind="conflicting-fields" if both else "missing-field", field="bvh")
+        raise Problem(
+            400,
+            "give the content either as a 'bvh' file or as a 'motion_id', "
+            + ("not both" if both else "one of them is missing"),
+            kind="conflicting-fields" if both else "missing-field",
+            field="bvh",
+        )
     if form.motion_id:
         engine.require_motion(form.motion_id)
     # Style: exactly one source; mix may combine with one upload (as "input").
@@ -144,19 +216,30 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
     if mix is not None:
         others = [f for f in given if f not in UPLOAD_FIELDS] + uploads[1:]
         if others:
-            raise Problem(400, f"'mix' names its styles itself; drop {others[0]!r} (or put it "
-                          "into the mix)", kind="conflicting-fields", field=others[0])
+            raise Problem(
+                400,
+                f"'mix' names its styles itself; drop {others[0]!r} (or put it into the mix)",
+                kind="conflicting-fields",
+                field=others[0],
+            )
         if ("input" in mix) != bool(uploads):
-            raise Problem(400, 'the mix key "input" and an uploaded video, keypoints or '
-                          "style_bvh go together: give both or neither", kind="conflicting-fields",
-                          field="mix")
+            raise Problem(
+                400,
+                'the mix key "input" and an uploaded video, keypoints or '
+                "style_bvh go together: give both or neither",
+                kind="conflicting-fields",
+                field="mix",
+            )
         engine.require_mix_keys(mix)
     elif len(given) != 1:
-        raise Problem(400, "give exactly one style: a 'video', 'keypoints', a 'style_bvh', a "
-                      "'style_code_id', a library 'style' or a 'mix'"
-                      + (f" (got {', '.join(given)})" if given else ""),
-                      kind="conflicting-fields" if given else "missing-field",
-                      field=given[1] if given else "video")
+        raise Problem(
+            400,
+            "give exactly one style: a 'video', 'keypoints', a 'style_bvh', a "
+            "'style_code_id', a library 'style' or a 'mix'"
+            + (f" (got {', '.join(given)})" if given else ""),
+            kind="conflicting-fields" if given else "missing-field",
+            field=given[1] if given else "video",
+        )
     if form.style:
         engine.require_style(form.style)
     if form.style_code_id:
@@ -167,16 +250,24 @@ async def prepare(request: Request, form: TransferForm, state: AppState,
     tmp = state.settings.tmp_dir
     video = await save_video(form.video, "video", tmp) if form.video else None
     try:
-        keypoints = (await save_keypoints(form.keypoints, "keypoints", tmp)
-                     if form.keypoints else None)
+        keypoints = (
+            await save_keypoints(form.keypoints, "keypoints", tmp) if form.keypoints else None
+        )
     except BaseException:
         remove_upload(video)
         raise
-    source = StyleSource(video=video, keypoints=keypoints, keypoints_fps=form.keypoints_fps,
-                         style_bvh=style_bvh, code_id=form.style_code_id or None,
-                         style=form.style or None, mix=mix)
-    return Prepared(content, form.motion_id or None, source, form.strength, form.foot_fix,
-                    form.velocity_warp)
+    source = StyleSource(
+        video=video,
+        keypoints=keypoints,
+        keypoints_fps=form.keypoints_fps,
+        style_bvh=style_bvh,
+        code_id=form.style_code_id or None,
+        style=form.style or None,
+        mix=mix,
+    )
+    return Prepared(
+        content, form.motion_id or None, source, form.strength, form.foot_fix, form.velocity_warp
+    )
 
 
 def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None) -> TransferResult:
@@ -185,8 +276,15 @@ def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None)
         assert job.motion_id is not None  # prepare() required one of the two
         content = engine.stored_motion_bytes(job.motion_id)
     kwargs = {} if progress is None else {"progress": progress}
-    return engine.transfer(content, job.style, strength=job.strength, foot_fix=job.foot_fix,
-                           velocity_warp=job.velocity_warp, timings=timings, **kwargs)
+    return engine.transfer(
+        content,
+        job.style,
+        strength=job.strength,
+        foot_fix=job.foot_fix,
+        velocity_warp=job.velocity_warp,
+        timings=timings,
+        **kwargs,
+    )
 
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
@@ -206,38 +304,66 @@ def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]
 
 def busy_problem(state: AppState, exc: Busy) -> Problem:
     state.metrics.rejected.inc()
-    return Problem(503, f"all {state.pool.workers} workers are busy and the queue is full; "
-                   f"retry in {exc.retry_after} s", kind="busy",
-                   headers={"Retry-After": str(exc.retry_after)})
+    return Problem(
+        503,
+        f"all {state.pool.workers} workers are busy and the queue is full; "
+        f"retry in {exc.retry_after} s",
+        kind="busy",
+        headers={"Retry-After": str(exc.retry_after)},
+    )
 
 
 TRANSFER_HEADERS = {
-    "Server-Timing": {"description": "Milliseconds per stage: parse, pose2d, style, "
-                      "transfer, write, total.", "schema": {"type": "string"},
-                      "example": "parse;dur=21.0, pose2d;dur=1210.4, style;dur=40.2, "
-                      "transfer;dur=350.7, write;dur=12.1, total;dur=1634.4"},
-    "X-Style-Code-Id": {"description": "Id of the stored style code used (GET /style-code?id=)"
-                        "; absent for a plain library style.", "schema": {"type": "string"}},
-    "X-Style-Source": {"description": "video, keypoints, bvh, mix, library or the source of "
-                       "the stored code.", "schema": {"type": "string"}},
-    "Content-Disposition": {"schema": {"type": "string"},
-                            "example": 'attachment; filename="stylized.bvh"'},
+    "Server-Timing": {
+        "description": "Milliseconds per stage: parse, pose2d, style, transfer, write, total.",
+        "schema": {"type": "string"},
+        "example": "parse;dur=21.0, pose2d;dur=1210.4, style;dur=40.2, "
+        "transfer;dur=350.7, write;dur=12.1, total;dur=1634.4",
+    },
+    "X-Style-Code-Id": {
+        "description": "Id of the stored style code used (GET /style-code?id=)"
+        "; absent for a plain library style.",
+        "schema": {"type": "string"},
+    },
+    "X-Style-Source": {
+        "description": "video, keypoints, bvh, mix, library or the source of the stored code.",
+        "schema": {"type": "string"},
+    },
+    "Content-Disposition": {
+        "schema": {"type": "string"},
+        "example": 'attachment; filename="stylized.bvh"',
+    },
 }
-BVH_EXAMPLE = ("HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
-               "Zposition Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\n"
-               "Frame Time: 0.0333333\n...")
+BVH_EXAMPLE = (
+    "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
+    "Zposition Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\n"
+    "Frame Time: 0.0333333\n..."
+)
 
 
 # Request body examples: a file field's value stands for the file uploaded there.
 TRANSFER_EXAMPLES = {
-    "video": {"summary": "A BVH in the style of a video",
-              "value": {"bvh": "(walk.bvh)", "video": "(clip.mp4)", "strength": 1.0}},
-    "library": {"summary": "A stored motion in a library style, at 70 %",
-                "value": {"motion_id": "9f86d081884c7d659a2feaa0c55ad015", "style": "proud",
-                          "strength": 0.7, "foot_fix": True, "velocity_warp": False}},
-    "mix": {"summary": "Half a library style, half a stored style code",
-            "value": {"bvh": "(walk.bvh)",
-                      "mix": '{"proud": 0.5, "5be2f0c1d3a4b5c6d7e8f90112233445": 0.5}'}},
+    "video": {
+        "summary": "A BVH in the style of a video",
+        "value": {"bvh": "(walk.bvh)", "video": "(clip.mp4)", "strength": 1.0},
+    },
+    "library": {
+        "summary": "A stored motion in a library style, at 70 %",
+        "value": {
+            "motion_id": "9f86d081884c7d659a2feaa0c55ad015",
+            "style": "proud",
+            "strength": 0.7,
+            "foot_fix": True,
+            "velocity_warp": False,
+        },
+    },
+    "mix": {
+        "summary": "Half a library style, half a stored style code",
+        "value": {
+            "bvh": "(walk.bvh)",
+            "mix": '{"proud": 0.5, "5be2f0c1d3a4b5c6d7e8f90112233445": 0.5}',
+        },
+    },
 }
 
 
@@ -247,10 +373,11 @@ TRANSFER_EXAMPLES = {
     operation_id="transfer",
     response_class=Response,
     responses={
-        200: {"description": "The stylized BVH, in the content's own rig and frame time.",
-              "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
-                                           "example": BVH_EXAMPLE}},
-              "headers": TRANSFER_HEADERS},
+        200: {
+            "description": "The stylized BVH, in the content's own rig and frame time.",
+            "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE}},
+            "headers": TRANSFER_HEADERS,
+        },
         **responses(400, 401, 404, 413, 415, 422, 500, 503),
     },
     dependencies=[Depends(require_multipart)],
@@ -271,15 +398,28 @@ async def transfer(
     finally:
         prepared.cleanup()
     state.metrics.observe_stages(timings.stages)
-    log.info("transfer: %s frames, style %s: %s", result.content_facts.get("frames"),
-             result.style.source, timings.header())
-    return Response(result.bvh, media_type=BVH_MEDIA_TYPE,
-                    headers=result_headers(result, timings.header()))
+    log.info(
+        "transfer: %s frames, style %s: %s",
+        result.content_facts.get("frames"),
+        result.style.source,
+        timings.header(),
+    )
+    return Response(
+        result.bvh, media_type=BVH_MEDIA_TYPE, headers=result_headers(result, timings.header())
+    )
 
 
-JOB_EXAMPLE = {"id": "j3f1c2a9b8e7d6c5b4a39281", "state": "running", "stage": "pose2d",
-               "progress": 0.35, "error": None, "result": None, "created": 1765609200.0,
-               "finished": None, "expires": None}
+JOB_EXAMPLE = {
+    "id": "j3f1c2a9b8e7d6c5b4a39281",
+    "state": "running",
+    "stage": "pose2d",
+    "progress": 0.35,
+    "error": None,
+    "result": None,
+    "created": 1765609200.0,
+    "finished": None,
+    "expires": None,
+}
 
 
 @router.post(
@@ -288,9 +428,13 @@ JOB_EXAMPLE = {"id": "j3f1c2a9b8e7d6c5b4a39281", "state": "running", "stage": "p
     operation_id="startTransferJob",
     status_code=202,
     response_model=Job,
-    responses={202: {"description": "Accepted; the job's state.",
-                     "content": {"application/json": {"example": JOB_EXAMPLE}}},
-               **responses(400, 401, 404, 413, 415, 422, 500, 503)},
+    responses={
+        202: {
+            "description": "Accepted; the job's state.",
+            "content": {"application/json": {"example": JOB_EXAMPLE}},
+        },
+        **responses(400, 401, 404, 413, 415, 422, 500, 503),
+    },
     dependencies=[Depends(require_multipart)],
     tags=["jobs"],
     openapi_extra=multipart_examples(TRANSFER_EXAMPLES),
@@ -322,16 +466,21 @@ async def start_job(
     summary="A job's state, stage, progress 0..1, error and result link",
     operation_id="getJob",
     response_model=Job,
-    responses={200: {"description": "The job.",
-                     "content": {"application/json": {"example": JOB_EXAMPLE}}},
-               **responses(401, 404, 500)},
+    responses={
+        200: {"description": "The job.", "content": {"application/json": {"example": JOB_EXAMPLE}}},
+        **responses(401, 404, 500),
+    },
     tags=["jobs"],
 )
 def get_job(job_id: str, state: StateDep) -> JSONResponse:
     job = state.jobs.get(job_id)
     if job is None:
-        raise Problem(404, f"no job with id '{job_id}' (finished jobs are kept for "
-                      f"{state.settings.job_result_ttl_seconds:g} s)", kind="unknown-id")
+        raise Problem(
+            404,
+            f"no job with id '{job_id}' (finished jobs are kept for "
+            f"{state.settings.job_result_ttl_seconds:g} s)",
+            kind="unknown-id",
+        )
     return JSONResponse(job.public())
 
 
@@ -340,11 +489,14 @@ def get_job(job_id: str, state: StateDep) -> JSONResponse:
     summary="A finished job's stylized BVH",
     operation_id="getJobResult",
     response_class=Response,
-    responses={200: {"description": "The stylized BVH.",
-                     "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"},
-                                                  "example": BVH_EXAMPLE}},
-                     "headers": TRANSFER_HEADERS},
-               **responses(401, 404, 409, 500)},
+    responses={
+        200: {
+            "description": "The stylized BVH.",
+            "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE}},
+            "headers": TRANSFER_HEADERS,
+        },
+        **responses(401, 404, 409, 500),
+    },
     tags=["jobs"],
 )
 def get_job_result(job_id: str, state: StateDep) -> Response:
@@ -353,7 +505,12 @@ def get_job_result(job_id: str, state: StateDep) -> Response:
         job = state.jobs.get(job_id)
         if job is None:
             raise Problem(404, f"no job with id '{job_id}'", kind="unknown-id")
-        raise Problem(409, f"job '{job_id}' is {job.state}, it has no result"
-                      + (f": {job.error['detail']}" if job.error else " yet"), kind="not-done")
-    return Response(state.store.read(record), media_type=BVH_MEDIA_TYPE,
-                    headers=record.meta.get("headers", {}))
+        raise Problem(
+            409,
+            f"job '{job_id}' is {job.state}, it has no result"
+            + (f": {job.error['detail']}" if job.error else " yet"),
+            kind="not-done",
+        )
+    return Response(
+        state.store.read(record), media_type=BVH_MEDIA_TYPE, headers=record.meta.get("headers", {})
+    )

@@ -28,7 +28,12 @@ class StoreError(RuntimeError):
 class Store(ABC):
     @abstractmethod
     def put(
-        self, kind: str, data: bytes, meta: dict, *, id: str | None = None,
+        self,
+        kind: str,
+        data: bytes,
+        meta: dict,
+        *,
+        id: str | None = None,
         expires: float | None = None,
     ) -> Record:
         """Store data atomically: afterwards the record and its blob both exist, or neither.

@@ -127,8 +127,7 @@ class LocalStore(Store):
                 record = Record(kind, record_id, digest, len(data), time.time(), expires, meta)
                 self._db.execute(
                     "INSERT INTO records VALUES (?, ?, ?, ?, ?, ?, ?)",
-                    (kind, record_id, digest, len(data), record.created, expires,
-                     json.dumps(meta)),
+                    (kind, record_id, digest, len(data), record.created, expires, json.dumps(meta)),
                 )
                 return record
         except OSError as exc:
@@ -154,8 +153,7 @@ class LocalStore(Store):
     def list(self, kind, *, limit=100, offset=0) -> list[Record]:
         with self._mutex:
             rows = self._db.execute(
-                "SELECT * FROM records WHERE kind = ? ORDER BY created DESC, id"
-                " LIMIT ? OFFSET ?",
+                "SELECT * FROM records WHERE kind = ? ORDER BY created DESC, id LIMIT ? OFFSET ?",
                 (kind, limit, offset),
             ).fetchall()
         return [self._record(r) for r in rows]

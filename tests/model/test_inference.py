@@ -33,8 +33,9 @@ def test_inference_and_service_never_import_torch():
         "assert not bad, bad[:5]\n"
         "print('ok')\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True,
-                          text=True, timeout=120)
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
 
 
@@ -42,8 +43,9 @@ def test_inference_and_service_never_import_torch():
 def test_transfer_sample_bvh_in_its_own_rig(stylizer, path):
     content = bvh.load(path)
     style = stylizer.styles[0]
-    out, info = stylizer.transfer(content, stylizer.library_code(style),
-                                  style_velocity=stylizer.library_velocity(style))
+    out, info = stylizer.transfer(
+        content, stylizer.library_code(style), style_velocity=stylizer.library_velocity(style)
+    )
     again = bvh.loads(bvh.dumps(out))  # the output is a BVH file that parses
     assert again.skeleton.names == content.skeleton.names
     assert again.skeleton.channels == content.skeleton.channels
@@ -52,13 +54,21 @@ def test_transfer_sample_bvh_in_its_own_rig(stylizer, path):
     # Warped by V_sty / V_con: the frame count follows the factor.
     expected = content.num_frames / info["warp_factor"]
     assert abs(out.num_frames - expected) <= 0.02 * expected + 8
-    assert set(info["timings_ms"]) >= {"to_canonical", "encode", "decode", "foot_fix",
-                                       "velocity_warp", "to_content_rig", "total"}
+    assert set(info["timings_ms"]) >= {
+        "to_canonical",
+        "encode",
+        "decode",
+        "foot_fix",
+        "velocity_warp",
+        "to_content_rig",
+        "total",
+    }
 
 
 def test_without_warp_the_root_path_and_length_are_the_contents(stylizer, neutral):
-    out, info = stylizer.transfer(neutral, stylizer.library_code(stylizer.styles[-1]),
-                                  velocity_warp=False, foot_fix=False)
+    out, info = stylizer.transfer(
+        neutral, stylizer.library_code(stylizer.styles[-1]), velocity_warp=False, foot_fix=False
+    )
     assert info["warp_factor"] == 1.0 and info["foot_fix"] == "off"
     assert out.num_frames == neutral.num_frames
     size = np.ptp(neutral.root_translation, axis=0).max() + 1.0
@@ -84,8 +94,7 @@ def test_velocity_warp_factor_and_clamp(stylizer, neutral):
     _, info = stylizer.transfer(neutral, code, style_velocity=1.5 * v, foot_fix=False)
     assert info["warp_factor"] == pytest.approx(1.5, rel=1e-3)
     assert info["velocity_content"] == pytest.approx(v, rel=1e-6)
-    _, info = stylizer.transfer(neutral, code, style_velocity=1.5 * v, strength=0.5,
-                                foot_fix=False)
+    _, info = stylizer.transfer(neutral, code, style_velocity=1.5 * v, strength=0.5, foot_fix=False)
     assert info["warp_factor"] == pytest.approx(1.25, rel=1e-3)  # V moves with the strength
     out, info = stylizer.transfer(neutral, code, style_velocity=100 * v, foot_fix=False)
     assert info["warp_factor"] == 2.0 and info["warp_factor_unclamped"] > 50
@@ -137,8 +146,11 @@ def test_mix_interpolates_codes(stylizer):
 
 def test_bad_inputs_raise_input_errors(stylizer, neutral):
     code = stylizer.library_code(stylizer.styles[0])
-    short = neutral.copy(rotations=neutral.rotations[:40],  # 1/3 s at 120 fps
-                         root_translation=neutral.root_translation[:40], translations=None)
+    short = neutral.copy(
+        rotations=neutral.rotations[:40],  # 1/3 s at 120 fps
+        root_translation=neutral.root_translation[:40],
+        translations=None,
+    )
     with pytest.raises(InputError, match="too short"):
         stylizer.transfer(short, code)
     with pytest.raises(InputError, match="too short"):

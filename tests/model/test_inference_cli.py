@@ -14,8 +14,22 @@ CONTENT = BVH / "xia_neutral_16_000.bvh"
 
 def test_transfer_with_a_library_style_writes_a_bvh_in_the_contents_rig(tmp_path, capsys):
     out, info = tmp_path / "out.bvh", tmp_path / "info.json"
-    assert main(["transfer", "--content", str(CONTENT), "--style-name", "proud",
-                 "-o", str(out), "--info", str(info)]) == 0
+    assert (
+        main(
+            [
+                "transfer",
+                "--content",
+                str(CONTENT),
+                "--style-name",
+                "proud",
+                "-o",
+                str(out),
+                "--info",
+                str(info),
+            ]
+        )
+        == 0
+    )
     result, content = bvh.load(out), bvh.load(CONTENT)
     assert result.skeleton.names == content.skeleton.names
     assert result.frame_time == pytest.approx(content.frame_time)
@@ -24,13 +38,33 @@ def test_transfer_with_a_library_style_writes_a_bvh_in_the_contents_rig(tmp_path
     assert "wrote" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("source", [["--style", str(BVH / "xia_old_13_000.bvh")],
-                                    ["--tracks", str(samples_dir() / "openpose" / "27")],
-                                    ["--style-name", "sad+elderly"]])
+@pytest.mark.parametrize(
+    "source",
+    [
+        ["--style", str(BVH / "xia_old_13_000.bvh")],
+        ["--tracks", str(samples_dir() / "openpose" / "27")],
+        ["--style-name", "sad+elderly"],
+    ],
+)
 def test_transfer_from_each_kind_of_style_input(tmp_path, source):
     out = tmp_path / "out.bvh"
-    assert main(["transfer", "--content", str(CONTENT), *source, "--strength", "0.7",
-                 "--no-foot-fix", "--no-velocity-warp", "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "transfer",
+                "--content",
+                str(CONTENT),
+                *source,
+                "--strength",
+                "0.7",
+                "--no-foot-fix",
+                "--no-velocity-warp",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     result = bvh.load(out)
     assert result.num_frames == bvh.load(CONTENT).num_frames  # no warp: same length
 
@@ -46,12 +80,36 @@ def test_style_code_json(tmp_path):
 
 
 def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
-    assert main(["transfer", "--content", str(CONTENT), "--style-name", "nope",
-                 "-o", str(tmp_path / "x.bvh")]) == 2
+    assert (
+        main(
+            [
+                "transfer",
+                "--content",
+                str(CONTENT),
+                "--style-name",
+                "nope",
+                "-o",
+                str(tmp_path / "x.bvh"),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert err.startswith("stylize: error: unknown style 'nope'") and err.count("\n") == 1
     bad = tmp_path / "bad.bvh"
     bad.write_text("HIERARCHY\nROOT Hips\n{\n")
-    assert main(["transfer", "--content", str(bad), "--style-name", "sad",
-                 "-o", str(tmp_path / "y.bvh")]) == 2
+    assert (
+        main(
+            [
+                "transfer",
+                "--content",
+                str(bad),
+                "--style-name",
+                "sad",
+                "-o",
+                str(tmp_path / "y.bvh"),
+            ]
+        )
+        == 2
+    )
     assert not (tmp_path / "x.bvh").exists() and not (tmp_path / "y.bvh").exists()

@@ -28,8 +28,13 @@ from motion.rigs import joint_map
 pytestmark = pytest.mark.video
 
 # Held-out (model/training/split.json) walks of five styles.
-CLIPS = ("dataset-1_walk_angry_002", "dataset-1_walk_old_001", "dataset-1_walk_proud_002",
-         "dataset-1_walk_childish_002", "dataset-1_walk_giant_001")
+CLIPS = (
+    "dataset-1_walk_angry_002",
+    "dataset-1_walk_old_001",
+    "dataset-1_walk_proud_002",
+    "dataset-1_walk_childish_002",
+    "dataset-1_walk_giant_001",
+)
 
 
 @pytest.fixture(scope="module")
@@ -37,8 +42,11 @@ def clips():
     test = set(json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"])
     assert set(CLIPS) <= test, "the clips must be held out from training"
     archive = bandai_dir() / "dataset-1.tar.xz"
-    found = {stem: bvh.loads(data) for stem, data, _ in iter_archive(archive)
-             if data is not None and stem in CLIPS}
+    found = {
+        stem: bvh.loads(data)
+        for stem, data, _ in iter_archive(archive)
+        if data is not None and stem in CLIPS
+    }
     return [found[name] for name in CLIPS]
 
 
@@ -50,8 +58,9 @@ def render_tracks(motion, yaw_deg: float, fps: float = 25.0, px_per_cm: float = 
     motion = resample(motion, fps)
     pos, _ = forward_kinematics(motion)
     j = joint_map(motion.skeleton)
-    forward = facing_direction(pos, j["UpperLeg_L"], j["UpperLeg_R"], j["UpperArm_L"],
-                               j["UpperArm_R"])
+    forward = facing_direction(
+        pos, j["UpperLeg_L"], j["UpperLeg_R"], j["UpperArm_L"], j["UpperArm_R"]
+    )
     mean = forward.mean(0)
     f = mean / np.linalg.norm(mean)
     left = np.cross([0.0, 1.0, 0.0], f)  # the character's left, seen on the image's right
@@ -59,14 +68,23 @@ def render_tracks(motion, yaw_deg: float, fps: float = 25.0, px_per_cm: float = 
     right_axis = np.cos(yaw) * left + np.sin(yaw) * f
     head, across = pos[:, j["Head"]], 8.0 * np.cross([0.0, 1.0, 0.0], forward)
     points = {
-        "nose": head + 10 * forward, "left_ear": head + across, "right_ear": head - across,
+        "nose": head + 10 * forward,
+        "left_ear": head + across,
+        "right_ear": head - across,
         "left_eye": head + 8 * forward + 0.4 * across,
         "right_eye": head + 8 * forward - 0.4 * across,
     }
     for side, s in (("left", "L"), ("right", "R")):
-        for name, joint in (("shoulder", "UpperArm"), ("elbow", "LowerArm"), ("wrist", "Hand"),
-                            ("hip", "UpperLeg"), ("knee", "LowerLeg"), ("ankle", "Foot"),
-                            ("foot_index", "Toes"), ("heel", "Foot")):
+        for name, joint in (
+            ("shoulder", "UpperArm"),
+            ("elbow", "LowerArm"),
+            ("wrist", "Hand"),
+            ("hip", "UpperLeg"),
+            ("knee", "LowerLeg"),
+            ("ankle", "Foot"),
+            ("foot_index", "Toes"),
+            ("heel", "Foot"),
+        ):
             points[f"{side}_{name}"] = pos[:, j[f"{joint}_{s}"]]
     keypoints = np.full((motion.num_frames, len(BLAZEPOSE_33), 3), np.nan, np.float32)
     for k, name in enumerate(BLAZEPOSE_33):
@@ -79,16 +97,25 @@ def render_tracks(motion, yaw_deg: float, fps: float = 25.0, px_per_cm: float = 
             keypoints[:, k, 2] = 0.0
             keypoints[:, k, :2] = keypoints[:, 0, :2] if k else 0.0
     n = motion.num_frames
-    return Tracks(fps=fps, width=1280, height=720, model="synthetic-projection",
-                  joints=BLAZEPOSE_33, keypoints=keypoints, person_found=np.ones(n, bool),
-                  interpolated=np.zeros(n, bool), times=np.arange(n) / fps)
+    return Tracks(
+        fps=fps,
+        width=1280,
+        height=720,
+        model="synthetic-projection",
+        joints=BLAZEPOSE_33,
+        keypoints=keypoints,
+        person_found=np.ones(n, bool),
+        interpolated=np.zeros(n, bool),
+        times=np.arange(n) / fps,
+    )
 
 
 @pytest.mark.parametrize("yaw", [0.0, 40.0, -70.0])
 def test_2d_and_3d_codes_of_the_same_clip_land_near_each_other(stylizer, clips, yaw):
     codes3d = np.stack([stylizer.style_code_from_motion(c) for c in clips])
-    codes2d = np.stack([pipeline.style_from_tracks(stylizer, render_tracks(c, yaw)).code
-                        for c in clips])
+    codes2d = np.stack(
+        [pipeline.style_from_tracks(stylizer, render_tracks(c, yaw)).code for c in clips]
+    )
     own = np.linalg.norm(codes2d - codes3d, axis=1)
     between = np.linalg.norm(codes3d[:, None] - codes3d[None], axis=-1)
     others = between[~np.eye(len(clips), dtype=bool)]
@@ -98,11 +125,13 @@ def test_2d_and_3d_codes_of_the_same_clip_land_near_each_other(stylizer, clips, 
     assert np.mean(cross.argmin(axis=1) == np.arange(len(clips))) >= 0.6, cross.round(2)
 
 
-def test_the_sample_video_and_its_openpose_keypoints_give_near_codes(stylizer, sample_tracks,
-                                                                     openpose_tracks):
+def test_the_sample_video_and_its_openpose_keypoints_give_near_codes(
+    stylizer, sample_tracks, openpose_tracks
+):
     a, b = (pipeline.style_from_tracks(stylizer, t).code for t in (sample_tracks, openpose_tracks))
     library = np.stack([stylizer.library_code(s) for s in stylizer.styles])
-    spread = np.median(np.linalg.norm(library[:, None] - library[None], axis=-1)[
-        ~np.eye(len(library), dtype=bool)])
+    spread = np.median(
+        np.linalg.norm(library[:, None] - library[None], axis=-1)[~np.eye(len(library), dtype=bool)]
+    )
     # Two detectors on one clip agree better than two different training styles' means do.
     assert np.linalg.norm(a - b) < spread, (np.linalg.norm(a - b), spread)

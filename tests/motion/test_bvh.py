@@ -140,11 +140,15 @@ def test_round_trip_random_motion_every_order():
     names = ("root",) + tuple(f"j_{o}" for o in orders)
     pos = ("Xposition", "Yposition", "Zposition")
     channels = [pos + ("Yrotation", "Xrotation", "Zrotation")]
-    channels += [(pos if i % 2 else ()) + tuple(f"{a}rotation" for a in o)
-                 for i, o in enumerate(orders)]
+    channels += [
+        (pos if i % 2 else ()) + tuple(f"{a}rotation" for a in o) for i, o in enumerate(orders)
+    ]
     skeleton = Skeleton(
-        names=names, parents=np.arange(-1, len(orders)), offsets=rng.normal(size=(7, 3)),
-        channels=tuple(channels), end_sites={6: np.array([0.0, 1.0, 0.0])},
+        names=names,
+        parents=np.arange(-1, len(orders)),
+        offsets=rng.normal(size=(7, 3)),
+        channels=tuple(channels),
+        end_sites={6: np.array([0.0, 1.0, 0.0])},
     )
     frames = 50
     translations = skeleton.offsets + rng.normal(scale=0.1, size=(frames, 7, 3))
@@ -152,7 +156,10 @@ def test_round_trip_random_motion_every_order():
     fixed = [j for j in range(7) if j not in animated]
     translations[:, fixed] = skeleton.offsets[fixed]  # no channels to carry anything else
     motion = Motion(
-        skeleton, R.normalize(rng.normal(size=(frames, 7, 4))), translations[:, 0], 1 / 60,
+        skeleton,
+        R.normalize(rng.normal(size=(frames, 7, 4))),
+        translations[:, 0],
+        1 / 60,
         translations=translations,
     )
     # 1e-6 degree steps over a 7-joint chain: well inside the 1e-4 the product needs.
@@ -160,18 +167,23 @@ def test_round_trip_random_motion_every_order():
     again = bvh.loads(bvh.dumps(motion))
     assert again.skeleton.channels == skeleton.channels
     assert again.frame_time == motion.frame_time
-    np.testing.assert_allclose(again.translations[:, animated], translations[:, animated],
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        again.translations[:, animated], translations[:, animated], atol=1e-6
+    )
 
 
 def test_dumps_writes_children_depth_first():
     """A skeleton whose joints are not in depth-first order is written as a valid tree."""
     skeleton = Skeleton(
-        names=("root", "a", "b", "a_child"), parents=np.array([-1, 0, 0, 1]),
+        names=("root", "a", "b", "a_child"),
+        parents=np.array([-1, 0, 0, 1]),
         offsets=np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0.0]]),
-        channels=(("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
-                  ("Zrotation", "Xrotation", "Yrotation"), ("Zrotation", "Xrotation", "Yrotation"),
-                  ("Zrotation", "Xrotation", "Yrotation")),
+        channels=(
+            ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+            ("Zrotation", "Xrotation", "Yrotation"),
+        ),
     )
     rotations = R.from_axis_angle([0, 0, 1], np.array([[0.1, 0.2, 0.3, 0.4]]))
     motion = Motion(skeleton, rotations, np.zeros((1, 3)), 1 / 30)

@@ -57,12 +57,19 @@ def line_of(text: str, needle: str) -> int:
         (TWO_JOINTS.split("MOTION")[0], MOTION_LINE, "no MOTION"),
         (TWO_JOINTS.replace("HIERARCHY", "HIERARCHIE"), 1, "expected HIERARCHY"),
         (TWO_JOINTS.replace("CHANNELS 3", "CHANNELS 4"), 9, "expected a channel name"),
-        (TWO_JOINTS.replace("Zrotation Xrotation Yrotation\n\t\tEnd", "Zrotation Xrotation "
-                            "Zrotation\n\t\tEnd"), 9, "listed twice"),
-        (TWO_JOINTS.replace("Frame Time: 0.0333333", "Frame Time: 0"), FRAMES_LINE + 1,
-         "positive"),
-        (TWO_JOINTS.replace("Frame Time: 0.0333333", "Frametime 0.03"), FRAMES_LINE + 1,
-         "Frame Time"),
+        (
+            TWO_JOINTS.replace(
+                "Zrotation Xrotation Yrotation\n\t\tEnd", "Zrotation Xrotation Zrotation\n\t\tEnd"
+            ),
+            9,
+            "listed twice",
+        ),
+        (TWO_JOINTS.replace("Frame Time: 0.0333333", "Frame Time: 0"), FRAMES_LINE + 1, "positive"),
+        (
+            TWO_JOINTS.replace("Frame Time: 0.0333333", "Frametime 0.03"),
+            FRAMES_LINE + 1,
+            "Frame Time",
+        ),
         (TWO_JOINTS.replace("JOINT Spine", "JOINT Hips"), 6, "duplicate joint name"),
         (TWO_JOINTS.replace("\t\tOFFSET 0 10 0\n", ""), 13, "has no OFFSET"),
         ("", 1, "expected HIERARCHY"),

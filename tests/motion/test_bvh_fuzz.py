@@ -23,10 +23,40 @@ def _short_sample() -> str:
 
 BASES = [TWO_JOINTS, _short_sample()]
 SPECIAL_TOKENS = [
-    "{", "}", "ROOT", "JOINT", "End", "Site", "OFFSET", "CHANNELS", "MOTION", "HIERARCHY",
-    "Frames:", "Frame", "Time:", "0", "-1", "7", "3", "6", "1e400", "nan", "inf", "-inf",
-    "NaN", "1.5.2", "0x10", "1_0", "Xrotation", "Yposition", "\x00", "\u00e9", "\u0663",
-    "\u2028", "\x0c", "\r",
+    "{",
+    "}",
+    "ROOT",
+    "JOINT",
+    "End",
+    "Site",
+    "OFFSET",
+    "CHANNELS",
+    "MOTION",
+    "HIERARCHY",
+    "Frames:",
+    "Frame",
+    "Time:",
+    "0",
+    "-1",
+    "7",
+    "3",
+    "6",
+    "1e400",
+    "nan",
+    "inf",
+    "-inf",
+    "NaN",
+    "1.5.2",
+    "0x10",
+    "1_0",
+    "Xrotation",
+    "Yposition",
+    "\x00",
+    "\u00e9",
+    "\u0663",
+    "\u2028",
+    "\x0c",
+    "\r",
 ]
 
 
@@ -43,9 +73,7 @@ def check(data, **limits):
     assert again.num_frames == motion.num_frames
 
 
-FUZZ = settings(
-    max_examples=300, deadline=2000, suppress_health_check=[HealthCheck.too_slow]
-)
+FUZZ = settings(max_examples=300, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
 
 
 @pytest.mark.timeout(300)
@@ -130,7 +158,7 @@ _VALUE_TOKENS = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True).map(repr),
     st.floats(allow_nan=False, allow_infinity=False).map(repr),
     st.floats(-1e3, 1e3).map("{:.6f}".format),
-    st.integers(-10**6, 10**6).map(str),
+    st.integers(-(10**6), 10**6).map(str),
     st.text(alphabet="0123456789eE+-.naifNAIF_x", min_size=1, max_size=6),
 )
 _SEPARATORS = st.sampled_from([" ", "  ", "\t", " \r", "\x0b", "\x0c", "\x1c", "\xa0", "\u2003"])

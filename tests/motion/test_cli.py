@@ -114,7 +114,10 @@ def test_error_from_the_console_has_no_traceback(tmp_path):
     bad.write_bytes(b"HIERARCHY\nROOT \xff\n")
     result = subprocess.run(
         [sys.executable, "-m", "service.cli", "bvh", "info", str(bad)],
-        capture_output=True, text=True, cwd=REPO_ROOT, timeout=120,
+        capture_output=True,
+        text=True,
+        cwd=REPO_ROOT,
+        timeout=120,
     )
     assert result.returncode != 0
     assert "Traceback" not in result.stderr

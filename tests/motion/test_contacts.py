@@ -9,10 +9,12 @@ from tests.motion.motion_data import XIA, bandai, xia
 
 def scaled(motion, k):
     s = motion.skeleton
-    skeleton = Skeleton(s.names, s.parents, s.offsets * k, s.channels,
-                        {j: v * k for j, v in s.end_sites.items()})
+    skeleton = Skeleton(
+        s.names, s.parents, s.offsets * k, s.channels, {j: v * k for j, v in s.end_sites.items()}
+    )
     return motion.copy(
-        skeleton=skeleton, root_translation=motion.root_translation * k,
+        skeleton=skeleton,
+        root_translation=motion.root_translation * k,
         translations=None if motion.translations is None else motion.translations * k,
     )
 

@@ -20,16 +20,18 @@ def test_two_bone_ik_reaches_reachable_targets():
     direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
     reach = rng.uniform(np.abs(a - b) + 1, a + b - 1)
     target = pos[:, hip] + reach[:, None] * direction
-    thigh, shin = ik.two_bone_ik(pos[:, hip], pos[:, knee], pos[:, ankle], target,
-                                 glob[:, hip], glob[:, knee])
+    thigh, shin = ik.two_bone_ik(
+        pos[:, hip], pos[:, knee], pos[:, ankle], target, glob[:, hip], glob[:, knee]
+    )
     offsets = clip.translations[0]  # Bandai animates bone lengths (by ~1e-5 cm)
     new_knee = pos[:, hip] + R.rotate(thigh, offsets[knee])
     new_ankle = new_knee + R.rotate(shin, offsets[ankle])
     np.testing.assert_allclose(new_ankle, target, atol=1e-4)
     # Out of reach: as close as a straight leg gets.
     far = pos[:, hip] + 2 * (a + b)[:, None] * direction
-    thigh, shin = ik.two_bone_ik(pos[:, hip], pos[:, knee], pos[:, ankle], far,
-                                 glob[:, hip], glob[:, knee])
+    thigh, shin = ik.two_bone_ik(
+        pos[:, hip], pos[:, knee], pos[:, ankle], far, glob[:, hip], glob[:, knee]
+    )
     got = pos[:, hip] + R.rotate(thigh, offsets[knee]) + R.rotate(shin, offsets[ankle])
     np.testing.assert_allclose(np.linalg.norm(got - pos[:, hip], axis=-1), a + b, rtol=1e-5)
 
@@ -39,8 +41,14 @@ def slide(motion, amount=0.04):
     lengths, as a network's output does."""
     unit = rigs.leg_length(motion.skeleton)
     t = np.arange(motion.num_frames) * motion.frame_time
-    drift = unit * np.stack([amount * np.sin(2 * np.pi * t / 0.9), 0 * t,
-                             0.75 * amount * np.sin(2 * np.pi * t / 1.3 + 1)], axis=-1)
+    drift = unit * np.stack(
+        [
+            amount * np.sin(2 * np.pi * t / 0.9),
+            0 * t,
+            0.75 * amount * np.sin(2 * np.pi * t / 1.3 + 1),
+        ],
+        axis=-1,
+    )
     out = motion.copy()
     if out.translations is not None:
         out.translations[:, rigs.joint_map(motion.skeleton)["Hips"]] += drift
@@ -68,8 +76,9 @@ def test_cleanup_removes_foot_skating(source):
     # Only the legs move: the upper body and the root are the output's.
     found = rigs.joint_map(content.skeleton)
     upper = [found[n] for n in ("Head", "Hand_L", "Hand_R", "Chest")]
-    np.testing.assert_allclose(forward_kinematics(fixed)[0][:, upper],
-                               forward_kinematics(output)[0][:, upper], atol=1e-9)
+    np.testing.assert_allclose(
+        forward_kinematics(fixed)[0][:, upper], forward_kinematics(output)[0][:, upper], atol=1e-9
+    )
 
 
 def test_cleanup_does_not_pop_at_contact_boundaries():

@@ -48,7 +48,8 @@ def test_native_rate_sees_kinks_that_30_fps_hides():
     lo = np.minimum(np.floor(source).astype(int), keys.num_frames - 2)
     w = (source - lo)[:, None]
     straight = Motion(
-        keys.skeleton, R.slerp(keys.rotations[lo], keys.rotations[lo + 1], w[..., None]),
+        keys.skeleton,
+        R.slerp(keys.rotations[lo], keys.rotations[lo + 1], w[..., None]),
         keys.root_translation[lo] + w * (keys.root_translation[lo + 1] - keys.root_translation[lo]),
         1 / 120,
     )

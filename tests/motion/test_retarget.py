@@ -10,8 +10,11 @@ from motion.rigs import retargeting
 from tests.motion.motion_data import XIA, bandai, xia
 from tests.motion.test_rigs import CMU_EXTRAS, renamed, subset
 
-EFFECTORS = {"head": ("Head",), "hands": ("Hand_L", "Hand_R"),
-             "feet": ("Foot_L", "Toes_L", "Foot_R", "Toes_R")}
+EFFECTORS = {
+    "head": ("Head",),
+    "hands": ("Hand_L", "Hand_R"),
+    "feet": ("Foot_L", "Toes_L", "Foot_R", "Toes_R"),
+}
 
 
 def round_trip_error(motion, group):
@@ -61,10 +64,18 @@ def test_xia_in_the_canonical_rig_stands_like_a_bandai_clip():
         unit_s = rigs.leg_length(source.skeleton)
         unit_c = rigs.leg_length(rigs.CANONICAL)
         ankles = [0, 2]
-        skate_s = contacts.skating(src_pos[:, [src_feet[a] for a in ankles]], planted[:, ankles],
-                                   source.frame_time) / unit_s
-        skate_c = contacts.skating(pos[:, [feet[a] for a in ankles]], planted[:, ankles],
-                                   canon.frame_time) / unit_c
+        skate_s = (
+            contacts.skating(
+                src_pos[:, [src_feet[a] for a in ankles]], planted[:, ankles], source.frame_time
+            )
+            / unit_s
+        )
+        skate_c = (
+            contacts.skating(
+                pos[:, [feet[a] for a in ankles]], planted[:, ankles], canon.frame_time
+            )
+            / unit_c
+        )
         assert skate_c < 1.25 * skate_s + 0.01
 
 

@@ -19,8 +19,16 @@ BANDAI_ORDER = (
     "UpperLeg_R", "LowerLeg_R", "Foot_R", "Toes_R",
 )  # fmt: skip
 CMU_EXTRAS = (
-    "LHipJoint", "RHipJoint", "LowerBack", "Neck", "LeftFingerBase", "LeftHandIndex1",
-    "LThumb", "RightFingerBase", "RightHandIndex1", "RThumb",
+    "LHipJoint",
+    "RHipJoint",
+    "LowerBack",
+    "Neck",
+    "LeftFingerBase",
+    "LeftHandIndex1",
+    "LThumb",
+    "RightFingerBase",
+    "RightHandIndex1",
+    "RThumb",
 )
 
 
@@ -37,15 +45,22 @@ def subset(skeleton: Skeleton, drop) -> Skeleton:
         parents.append(new_index.get(p, -1))
         offsets.append(off)
     return Skeleton(
-        tuple(skeleton.names[j] for j in keep), np.array(parents), np.array(offsets),
+        tuple(skeleton.names[j] for j in keep),
+        np.array(parents),
+        np.array(offsets),
         tuple(skeleton.channels[j] for j in keep),
         {new_index[j]: v for j, v in skeleton.end_sites.items() if j in new_index},
     )
 
 
 def renamed(skeleton: Skeleton, rename) -> Skeleton:
-    return Skeleton(tuple(rename(n) for n in skeleton.names), skeleton.parents,
-                    skeleton.offsets, skeleton.channels, skeleton.end_sites)
+    return Skeleton(
+        tuple(rename(n) for n in skeleton.names),
+        skeleton.parents,
+        skeleton.offsets,
+        skeleton.channels,
+        skeleton.end_sites,
+    )
 
 
 def test_canonical_rig_is_the_bandai_rig():
@@ -60,8 +75,7 @@ def test_canonical_rig_is_the_bandai_rig():
         # Clips differ in the Hips offset (the Hips are animated anyway) and by hundredths
         # of a millimetre elsewhere.
         body = [j for j in range(len(BANDAI_ORDER)) if j != rigs.HIPS]
-        np.testing.assert_allclose(rigs.CANONICAL.offsets[body], skeleton.offsets[body],
-                                   atol=0.1)
+        np.testing.assert_allclose(rigs.CANONICAL.offsets[body], skeleton.offsets[body], atol=0.1)
 
 
 def test_canonical_base_pose_is_the_standing_bandai_frame():
@@ -129,8 +143,9 @@ def test_json_name_map_for_any_rig(tmp_path):
         rigs.recognise(skeleton)
     mine = rigs.to_canonical(motion.copy(skeleton=skeleton), name_map)
     theirs = rigs.to_canonical(motion)
-    np.testing.assert_allclose(forward_kinematics(mine)[0], forward_kinematics(theirs)[0],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        forward_kinematics(mine)[0], forward_kinematics(theirs)[0], atol=1e-9
+    )
 
 
 def test_unmappable_rig_lists_missing_joints():

@@ -50,7 +50,8 @@ def test_euler_round_trip(order):
     # Degrees in, degrees out.
     degrees = np.degrees(angles[:5])
     np.testing.assert_allclose(
-        R.to_euler(R.from_euler(degrees, order, degrees=True), order, degrees=True), degrees,
+        R.to_euler(R.from_euler(degrees, order, degrees=True), order, degrees=True),
+        degrees,
         atol=1e-7,
     )
 
@@ -70,8 +71,9 @@ def test_multiply_inverse_rotate_match_matrices():
     )
     np.testing.assert_allclose(R.multiply(a, R.inverse(a)), R.identity((50,)), atol=1e-12)
     v = RNG.normal(size=(50, 3))
-    np.testing.assert_allclose(R.rotate(a, v), np.einsum("nij,nj->ni", R.to_matrix(a), v),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        R.rotate(a, v), np.einsum("nij,nj->ni", R.to_matrix(a), v), atol=1e-12
+    )
 
 
 def test_matrix_round_trip_and_sign():
@@ -117,8 +119,9 @@ def test_6d_round_trip():
     assert same_rotation(R.from_6d(d6), q, atol=1e-12)
     # Gram-Schmidt repairs a perturbed 6D vector into a proper rotation.
     m = R.matrix_from_6d(d6 + RNG.normal(scale=0.05, size=d6.shape))
-    np.testing.assert_allclose(m @ np.swapaxes(m, -1, -2), np.broadcast_to(np.eye(3), m.shape),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        m @ np.swapaxes(m, -1, -2), np.broadcast_to(np.eye(3), m.shape), atol=1e-12
+    )
     np.testing.assert_allclose(np.linalg.det(m), 1.0, atol=1e-12)
 
 
@@ -126,8 +129,9 @@ def test_between_maps_u_onto_v():
     u, v = RNG.normal(size=(100, 3)), RNG.normal(size=(100, 3))
     q = R.between(u, v)
     unit = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    np.testing.assert_allclose(R.rotate(q, u / np.linalg.norm(u, axis=-1, keepdims=True)), unit,
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        R.rotate(q, u / np.linalg.norm(u, axis=-1, keepdims=True)), unit, atol=1e-12
+    )
     # Opposite directions, including along the first axis.
     for w in ([1.0, 0, 0], [0, 0, 2.0]):
         w = np.array(w)

@@ -45,8 +45,7 @@ def test_warp_keeps_the_root_trajectory():
     hips_before = forward_kinematics(motion)[0][:, 1]
     hips_after = forward_kinematics(warped)[0][:, 1]
     np.testing.assert_allclose(hips_after[0], hips_before[0], atol=1e-9)
-    np.testing.assert_allclose(hips_after[::2], hips_before[::3][: len(hips_after[::2])],
-                               atol=1e-9)
+    np.testing.assert_allclose(hips_after[::2], hips_before[::3][: len(hips_after[::2])], atol=1e-9)
 
 
 def test_velocity_factor_ignores_units_and_frame_rate():
@@ -54,9 +53,11 @@ def test_velocity_factor_ignores_units_and_frame_rate():
     v = velocity.velocity_factor(motion)
     assert 0.5 < v < 20  # leg lengths per second
     assert velocity.velocity_factor(scaled(motion, 0.01)) == pytest.approx(v, rel=1e-9)
-    quarter = motion.copy(rotations=motion.rotations[::4],
-                          root_translation=motion.root_translation[::4],
-                          frame_time=motion.frame_time * 4)
+    quarter = motion.copy(
+        rotations=motion.rotations[::4],
+        root_translation=motion.root_translation[::4],
+        frame_time=motion.frame_time * 4,
+    )
     assert velocity.velocity_factor(quarter) == pytest.approx(v, rel=0.1)
     # Faster styles have larger factors: a walk vs the same walk played 1.5x as fast.
     assert velocity.velocity_factor(velocity.time_warp(motion, 1.5)) > 1.4 * v
@@ -73,4 +74,5 @@ def test_velocity_factor_of_2d_tracks():
     gaps[::7, 5] = np.nan  # undetected joints are ignored, not propagated
     assert np.isfinite(velocity.velocity_factor_positions(gaps, motion.frame_time, root=None))
     assert velocity.velocity_factor_positions(side * 3, motion.frame_time, 1, scale=3.0) == (
-        pytest.approx(v2))
+        pytest.approx(v2)
+    )

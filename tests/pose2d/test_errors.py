@@ -65,9 +65,10 @@ def test_over_the_resolution_limit():
 
 def test_no_person_in_any_frame(tmp_path):
     rng = np.random.default_rng(0)
-    frames = [np.full((240, 320, 3), 128, np.uint8) + rng.integers(0, 20, (240, 320, 3),
-                                                                   dtype=np.uint8)
-              for _ in range(12)]
+    frames = [
+        np.full((240, 320, 3), 128, np.uint8) + rng.integers(0, 20, (240, 320, 3), dtype=np.uint8)
+        for _ in range(12)
+    ]
     with pytest.raises(VideoError, match="no person"):
         track_video(write_video(tmp_path / "empty_room.mp4", frames))
 

@@ -42,12 +42,13 @@ def two_person_video(path, width, main_x, copy_scale, copy_at, blank=(), count=N
         if not ok:
             break
         canvas = np.full((SIDE, width, 3), 128, np.uint8)
-        copy = cv2.resize(frame, None, fx=copy_scale, fy=copy_scale,
-                          interpolation=cv2.INTER_AREA)[:, ::-1]
+        copy = cv2.resize(frame, None, fx=copy_scale, fy=copy_scale, interpolation=cv2.INTER_AREA)[
+            :, ::-1
+        ]
         x, y = copy_at
-        canvas[y:y + copy.shape[0], x:x + copy.shape[1]] = copy
+        canvas[y : y + copy.shape[0], x : x + copy.shape[1]] = copy
         if index not in blank:
-            canvas[:, main_x:main_x + SIDE] = frame
+            canvas[:, main_x : main_x + SIDE] = frame
         writer.write(canvas)
         index += 1
     writer.release()
@@ -69,8 +70,10 @@ def test_main_person_is_largest_and_most_central():
     order = main_person_order([small_centre, tall_at_edge, central], width, height)
     assert order == [central, tall_at_edge, small_centre]
     # Re-location ignores size: nearest to the last position first.
-    assert nearest_order([central, small_centre, tall_at_edge], np.array([100, 300]))[0] \
+    assert (
+        nearest_order([central, small_centre, tall_at_edge], np.array([100, 300]))[0]
         == tall_at_edge
+    )
 
 
 def test_follows_the_central_person_through_an_occlusion(tmp_path):

@@ -19,10 +19,17 @@ def make_tracks(keypoints, fps=24.0, joints=None):
     keypoints = np.asarray(keypoints, np.float32)
     count = len(keypoints)
     found = np.isfinite(keypoints[:, :, 2]).all(axis=1)
-    return Tracks(fps=fps, width=100, height=100, model="test",
-                  joints=joints or tuple(f"j{i}" for i in range(keypoints.shape[1])),
-                  keypoints=keypoints, person_found=found, interpolated=np.zeros(count, bool),
-                  times=np.arange(count) / fps)
+    return Tracks(
+        fps=fps,
+        width=100,
+        height=100,
+        model="test",
+        joints=joints or tuple(f"j{i}" for i in range(keypoints.shape[1])),
+        keypoints=keypoints,
+        person_found=found,
+        interpolated=np.zeros(count, bool),
+        times=np.arange(count) / fps,
+    )
 
 
 def moving_point(count, fps=24.0):
@@ -124,8 +131,10 @@ def test_every_style_joint_maps_from_each_source():
                 continue  # COCO has no toes
             recipe_for(joint, names)
     assert set(STYLE_JOINT_SOURCES) == set(STYLE_JOINTS)
-    assert recipe_for("Neck", BLAZEPOSE_33) == (BLAZEPOSE_33.index("left_shoulder"),
-                                               BLAZEPOSE_33.index("right_shoulder"))
+    assert recipe_for("Neck", BLAZEPOSE_33) == (
+        BLAZEPOSE_33.index("left_shoulder"),
+        BLAZEPOSE_33.index("right_shoulder"),
+    )
     assert recipe_for("Neck", OPENPOSE_BODY_25) == (OPENPOSE_BODY_25.index("neck"),)
 
 

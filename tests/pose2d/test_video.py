@@ -55,8 +55,9 @@ def test_keypoints_inside_the_frame_and_on_the_person(tracks):
 def test_track_is_temporally_smooth(tracks):
     torso = torso_length(tracks)
     step = np.linalg.norm(np.diff(tracks.keypoints[:, :, :2], axis=0), axis=2)
-    core = [tracks.joints.index(n) for n in ("left_hip", "right_hip", "left_shoulder",
-                                             "right_shoulder")]
+    core = [
+        tracks.joints.index(n) for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder")
+    ]
     assert step[:, core].max() < 0.15 * torso
     assert np.median(step) < 0.05 * torso
 
@@ -96,7 +97,7 @@ def rotated_copy(tmp_path):
     data = bytearray(SAMPLE.read_bytes())
     box = data.find(b"tkhd")  # the first track is the video track
     matrix = box + 8 + (32 if data[box + 4] == 1 else 20) + 16
-    data[matrix:matrix + 36] = struct.pack(">9i", 0, 1 << 16, 0, -(1 << 16), 0, 0, 0, 0, 1 << 30)
+    data[matrix : matrix + 36] = struct.pack(">9i", 0, 1 << 16, 0, -(1 << 16), 0, 0, 0, 0, 1 << 30)
     path = tmp_path / "rotated.mp4"
     path.write_bytes(data)
     return path
@@ -126,8 +127,9 @@ def test_cli_writes_tracks_and_preview(tmp_path):
     assert 0.002 < changed.mean() < 0.1
 
 
-@pytest.mark.parametrize("suffix, codec", [("avi", "MJPG"), ("mov", "mp4v"), ("mkv", "MJPG"),
-                                           ("webm", "VP80")])
+@pytest.mark.parametrize(
+    "suffix, codec", [("avi", "MJPG"), ("mov", "mp4v"), ("mkv", "MJPG"), ("webm", "VP80")]
+)
 def test_other_containers(tmp_path, tracks, suffix, codec):
     capture = cv2.VideoCapture(str(SAMPLE))
     path = tmp_path / f"clip.{suffix}"

@@ -96,7 +96,8 @@ def test_health_ready_version_styles_metrics(client):
     metrics = client.get("/metrics")
     assert metrics.status_code == 200
     assert 'stylize_http_requests_total{method="GET",route="/healthz",status="200"}' in (
-        metrics.text)
+        metrics.text
+    )
 
 
 def test_docs_page_and_unknown_paths(client):
@@ -116,8 +117,9 @@ def test_docs_page_and_unknown_paths(client):
 
 
 def test_transfer_with_library_style(client, xia_bytes, library_style):
-    r = client.post("/transfer", files={"bvh": ("walk.bvh", xia_bytes)},
-                    data={"style": library_style})
+    r = client.post(
+        "/transfer", files={"bvh": ("walk.bvh", xia_bytes)}, data={"style": library_style}
+    )
     assert r.status_code == 200, r.text
     assert r.headers["content-disposition"].startswith("attachment")
     assert r.headers["x-style"] == library_style and "x-style-code-id" not in r.headers
@@ -126,11 +128,14 @@ def test_transfer_with_library_style(client, xia_bytes, library_style):
     assert_bvh_like(r.text, xia_bytes)
 
 
-def test_transfer_with_video_then_reuse_its_code_and_a_stored_motion(client, xia_bytes,
-                                                                     video_bytes):
-    r = client.post("/transfer", files={"bvh": ("walk.bvh", xia_bytes),
-                                        "video": ("clip.mp4", video_bytes)},
-                    data={"strength": "0.8", "foot_fix": "false"})
+def test_transfer_with_video_then_reuse_its_code_and_a_stored_motion(
+    client, xia_bytes, video_bytes
+):
+    r = client.post(
+        "/transfer",
+        files={"bvh": ("walk.bvh", xia_bytes), "video": ("clip.mp4", video_bytes)},
+        data={"strength": "0.8", "foot_fix": "false"},
+    )
     assert r.status_code == 200, r.text
     assert "pose2d" in stage_names(r.headers["server-timing"])
     first = assert_bvh_like(r.text, xia_bytes)
@@ -140,8 +145,15 @@ def test_transfer_with_video_then_reuse_its_code_and_a_stored_motion(client, xia
     assert code["facts"]["frames"] == 90
 
     motion_id = client.post("/motions", files={"bvh": ("walk.bvh", xia_bytes)}).json()["id"]
-    again = client.post("/transfer", data={"motion_id": motion_id, "style_code_id": code_id,
-                                           "strength": "0.8", "foot_fix": "false"})
+    again = client.post(
+        "/transfer",
+        data={
+            "motion_id": motion_id,
+            "style_code_id": code_id,
+            "strength": "0.8",
+            "foot_fix": "false",
+        },
+    )
     assert again.status_code == 200, again.text
     assert "pose2d" not in stage_names(again.headers["server-timing"])
     second = assert_bvh_like(again.text, xia_bytes)
@@ -152,8 +164,9 @@ def test_transfer_with_video_then_reuse_its_code_and_a_stored_motion(client, xia
 
 def test_transfer_with_style_bvh_and_with_a_mix(client, xia_bytes, library_style):
     angry = XIA_ANGRY.read_bytes()
-    r = client.post("/transfer", files={"bvh": ("walk.bvh", xia_bytes),
-                                        "style_bvh": ("angry.bvh", angry)})
+    r = client.post(
+        "/transfer", files={"bvh": ("walk.bvh", xia_bytes), "style_bvh": ("angry.bvh", angry)}
+    )
     assert r.status_code == 200, r.text
     assert r.headers["x-style-source"] == "bvh"
     assert_bvh_like(r.text, xia_bytes)
@@ -165,10 +178,15 @@ def test_transfer_with_style_bvh_and_with_a_mix(client, xia_bytes, library_style
     assert r.headers["x-style-source"] == "mix"
     assert_bvh_like(r.text, xia_bytes)
     # A mix with the uploaded style as "input".
-    r = client.post("/transfer", files={"bvh": ("walk.bvh", xia_bytes),
-                                        "style_bvh": ("angry.bvh", angry)},
-                    data={"mix": json.dumps({"input": 1, library_style: 1}), "strength": 0.5,
-                          "velocity_warp": "false"})
+    r = client.post(
+        "/transfer",
+        files={"bvh": ("walk.bvh", xia_bytes), "style_bvh": ("angry.bvh", angry)},
+        data={
+            "mix": json.dumps({"input": 1, library_style: 1}),
+            "strength": 0.5,
+            "velocity_warp": "false",
+        },
+    )
     assert r.status_code == 200, r.text
     assert_bvh_like(r.text, xia_bytes)
 
@@ -219,80 +237,147 @@ def bad_requests(xia: bytes, video: bytes, black: bytes, style: str):
     """(name, request kwargs, status, field) for every kind of bad input to /transfer."""
     bvh_file = {"bvh": ("walk.bvh", xia)}
     lib = {"style": style}
-    nan_bvh = bvh_with(xia, lambda rows: [rows[0].replace(rows[0].split()[3], "nan", 1),
-                                          *rows[1:]])
+    nan_bvh = bvh_with(xia, lambda rows: [rows[0].replace(rows[0].split()[3], "nan", 1), *rows[1:]])
     short_row = bvh_with(xia, lambda rows: [" ".join(rows[0].split()[:-1]), *rows[1:]])
     few_rows = bvh_with(xia, lambda rows: rows[:-3])
-    words = bvh_with(xia, lambda rows: [rows[0].replace(rows[0].split()[5], "abc", 1),
-                                        *rows[1:]])
+    words = bvh_with(xia, lambda rows: [rows[0].replace(rows[0].split()[5], "abc", 1), *rows[1:]])
     three_frames = bvh_with(xia, lambda rows: rows[:3]).replace(b"Frames: 150", b"Frames: 3")
     return [
         ("json body", {"json": {"bvh": "x", "style": style}}, 415, None),
-        ("plain text body", {"content": b"bvh=1", "headers": {"Content-Type": "text/plain"}},
-         415, None),
+        (
+            "plain text body",
+            {"content": b"bvh=1", "headers": {"Content-Type": "text/plain"}},
+            415,
+            None,
+        ),
         ("urlencoded, no content", {"data": {"style": style}}, 400, "bvh"),
-        ("malformed multipart", {"content": b"garbage", "headers": {
-            "Content-Type": "multipart/form-data; boundary=x"}}, 400, None),
-        ("multipart without boundary", {"content": b"x", "headers": {
-            "Content-Type": "multipart/form-data"}}, 400, None),
-        ("strength not finite", {"files": bvh_file, "data": {**lib, "strength": "nan"}}, 422,
-         "strength"),
+        (
+            "malformed multipart",
+            {"content": b"garbage", "headers": {"Content-Type": "multipart/form-data; boundary=x"}},
+            400,
+            None,
+        ),
+        (
+            "multipart without boundary",
+            {"content": b"x", "headers": {"Content-Type": "multipart/form-data"}},
+            400,
+            None,
+        ),
+        (
+            "strength not finite",
+            {"files": bvh_file, "data": {**lib, "strength": "nan"}},
+            422,
+            "strength",
+        ),
         ("no content", {"files": {"video": ("v.mp4", video)}}, 400, "bvh"),
-        ("bvh and motion_id", {"files": bvh_file, "data": {**lib, "motion_id": "abc"}}, 400,
-         "bvh"),
+        ("bvh and motion_id", {"files": bvh_file, "data": {**lib, "motion_id": "abc"}}, 400, "bvh"),
         ("no style", {"files": bvh_file}, 400, "video"),
-        ("two styles", {"files": bvh_file, "data": {**lib, "style_code_id": "abc"}}, 400,
-         "style"),
+        ("two styles", {"files": bvh_file, "data": {**lib, "style_code_id": "abc"}}, 400, "style"),
         ("unknown style", {"files": bvh_file, "data": {"style": "no-such-style"}}, 404, "style"),
         ("unknown motion", {"data": {**lib, "motion_id": "f" * 32}}, 404, "motion_id"),
-        ("unknown code", {"files": bvh_file, "data": {"style_code_id": "0" * 32}}, 404,
-         "style_code_id"),
-        ("strength too big", {"files": bvh_file, "data": {**lib, "strength": "3"}}, 422,
-         "strength"),
-        ("strength not a number", {"files": bvh_file, "data": {**lib, "strength": "lots"}}, 422,
-         "strength"),
-        ("foot_fix not a bool", {"files": bvh_file, "data": {**lib, "foot_fix": "maybe"}}, 422,
-         "foot_fix"),
+        (
+            "unknown code",
+            {"files": bvh_file, "data": {"style_code_id": "0" * 32}},
+            404,
+            "style_code_id",
+        ),
+        (
+            "strength too big",
+            {"files": bvh_file, "data": {**lib, "strength": "3"}},
+            422,
+            "strength",
+        ),
+        (
+            "strength not a number",
+            {"files": bvh_file, "data": {**lib, "strength": "lots"}},
+            422,
+            "strength",
+        ),
+        (
+            "foot_fix not a bool",
+            {"files": bvh_file, "data": {**lib, "foot_fix": "maybe"}},
+            422,
+            "foot_fix",
+        ),
         ("mix not json", {"files": bvh_file, "data": {"mix": "angry=1"}}, 422, "mix"),
-        ("mix negative", {"files": bvh_file, "data": {"mix": json.dumps({style: -1})}}, 422,
-         "mix"),
-        ("mix all zero", {"files": bvh_file, "data": {"mix": json.dumps({style: 0})}}, 422,
-         "mix"),
+        ("mix negative", {"files": bvh_file, "data": {"mix": json.dumps({style: -1})}}, 422, "mix"),
+        ("mix all zero", {"files": bvh_file, "data": {"mix": json.dumps({style: 0})}}, 422, "mix"),
         ("mix unknown key", {"files": bvh_file, "data": {"mix": '{"nobody": 1}'}}, 404, "mix"),
-        ("mix input without upload", {"files": bvh_file, "data": {"mix": '{"input": 1}'}}, 400,
-         "mix"),
-        ("mix with style", {"files": bvh_file, "data": {**lib, "mix": json.dumps({style: 1})}},
-         400, "style"),
-        ("unknown field", {"files": bvh_file, "data": {**lib, "strenght": "1"}}, 400,
-         "strenght"),
-        ("repeated field", {"files": [("bvh", ("a.bvh", xia)), ("bvh", ("b.bvh", xia))],
-                            "data": lib}, 400, "bvh"),
+        (
+            "mix input without upload",
+            {"files": bvh_file, "data": {"mix": '{"input": 1}'}},
+            400,
+            "mix",
+        ),
+        (
+            "mix with style",
+            {"files": bvh_file, "data": {**lib, "mix": json.dumps({style: 1})}},
+            400,
+            "style",
+        ),
+        ("unknown field", {"files": bvh_file, "data": {**lib, "strenght": "1"}}, 400, "strenght"),
+        (
+            "repeated field",
+            {"files": [("bvh", ("a.bvh", xia)), ("bvh", ("b.bvh", xia))], "data": lib},
+            400,
+            "bvh",
+        ),
         ("bvh given as text", {"data": {**lib, "bvh": "HIERARCHY"}}, 422, "bvh"),
-        ("video in the bvh field", {"files": {"bvh": ("walk.bvh", video)}, "data": lib}, 415,
-         "bvh"),
-        ("bvh in the video field", {"files": {**bvh_file, "video": ("v.mp4", xia)}}, 415,
-         "video"),
-        ("random bytes as video", {"files": {**bvh_file, "video": ("v.mp4", b"\x00" * 5000)}},
-         415, "video"),
+        (
+            "video in the bvh field",
+            {"files": {"bvh": ("walk.bvh", video)}, "data": lib},
+            415,
+            "bvh",
+        ),
+        ("bvh in the video field", {"files": {**bvh_file, "video": ("v.mp4", xia)}}, 415, "video"),
+        (
+            "random bytes as video",
+            {"files": {**bvh_file, "video": ("v.mp4", b"\x00" * 5000)}},
+            415,
+            "video",
+        ),
         ("empty bvh", {"files": {"bvh": ("walk.bvh", b"")}, "data": lib}, 415, "bvh"),
-        ("truncated video", {"files": {**bvh_file, "video": ("v.mp4", video[:20000])}}, 422,
-         "video"),
-        ("nobody in the video", {"files": {**bvh_file, "video": ("v.mp4", black)}}, 422,
-         "video"),
+        (
+            "truncated video",
+            {"files": {**bvh_file, "video": ("v.mp4", video[:20000])}},
+            422,
+            "video",
+        ),
+        ("nobody in the video", {"files": {**bvh_file, "video": ("v.mp4", black)}}, 422, "video"),
         ("NaN in the BVH", {"files": {"bvh": ("w.bvh", nan_bvh)}, "data": lib}, 422, "bvh"),
         ("a short frame row", {"files": {"bvh": ("w.bvh", short_row)}, "data": lib}, 422, "bvh"),
-        ("fewer frames than declared", {"files": {"bvh": ("w.bvh", few_rows)}, "data": lib},
-         422, "bvh"),
+        (
+            "fewer frames than declared",
+            {"files": {"bvh": ("w.bvh", few_rows)}, "data": lib},
+            422,
+            "bvh",
+        ),
         ("words in the numbers", {"files": {"bvh": ("w.bvh", words)}, "data": lib}, 422, "bvh"),
         ("truncated BVH", {"files": {"bvh": ("w.bvh", xia[:3000])}, "data": lib}, 422, "bvh"),
-        ("a rig that cannot be mapped", {"files": {"bvh": ("w.bvh", TINY_RIG)}, "data": lib},
-         422, "bvh"),
-        ("bad style_bvh", {"files": {**bvh_file, "style_bvh": ("s.bvh", xia[:3000])}}, 422,
-         "style_bvh"),
-        ("unmappable style_bvh", {"files": {**bvh_file, "style_bvh": ("s.bvh", TINY_RIG)}},
-         422, "style_bvh"),
-        ("content too short to stylize", {"files": {"bvh": ("w.bvh", three_frames)},
-                                          "data": lib}, 422, "bvh"),
+        (
+            "a rig that cannot be mapped",
+            {"files": {"bvh": ("w.bvh", TINY_RIG)}, "data": lib},
+            422,
+            "bvh",
+        ),
+        (
+            "bad style_bvh",
+            {"files": {**bvh_file, "style_bvh": ("s.bvh", xia[:3000])}},
+            422,
+            "style_bvh",
+        ),
+        (
+            "unmappable style_bvh",
+            {"files": {**bvh_file, "style_bvh": ("s.bvh", TINY_RIG)}},
+            422,
+            "style_bvh",
+        ),
+        (
+            "content too short to stylize",
+            {"files": {"bvh": ("w.bvh", three_frames)}, "data": lib},
+            422,
+            "bvh",
+        ),
     ]
 
 
@@ -300,10 +385,10 @@ BAD_CASES = [case[0] for case in bad_requests(XIA.read_bytes(), b"", b"", "s")]
 
 
 @pytest.mark.parametrize("name", BAD_CASES)
-def test_transfer_bad_input_is_a_clear_4xx(client, xia_bytes, video_bytes, black_video,
-                                           library_style, name):
-    cases = {c[0]: c[1:] for c in bad_requests(xia_bytes, video_bytes, black_video,
-                                               library_style)}
+def test_transfer_bad_input_is_a_clear_4xx(
+    client, xia_bytes, video_bytes, black_video, library_style, name
+):
+    cases = {c[0]: c[1:] for c in bad_requests(xia_bytes, video_bytes, black_video, library_style)}
     kwargs, status, field = cases[name]
     assert_problem(client.post("/transfer", **kwargs), status, field)
 
@@ -349,12 +434,17 @@ def test_style_code_errors(client, xia_bytes, video_bytes):
     assert_problem(client.delete("/style-code"), 422, "id")
     assert_problem(client.post("/style-code", json={}), 415)
     assert_problem(client.post("/style-code", files={"other": ("x", b"y")}), 400, "other")
-    assert_problem(client.post("/style-code", files={"style_bvh": ("a.bvh", xia_bytes),
-                                                     "video": ("v.mp4", video_bytes)}), 400)
-    assert_problem(client.post("/style-code", files={"video": ("v.mp4", xia_bytes)}), 415,
-                   "video")
-    assert_problem(client.post("/style-code", files={"style_bvh": ("a.bvh", b"HIERARCHY {")}),
-                   422, "style_bvh")
+    assert_problem(
+        client.post(
+            "/style-code",
+            files={"style_bvh": ("a.bvh", xia_bytes), "video": ("v.mp4", video_bytes)},
+        ),
+        400,
+    )
+    assert_problem(client.post("/style-code", files={"video": ("v.mp4", xia_bytes)}), 415, "video")
+    assert_problem(
+        client.post("/style-code", files={"style_bvh": ("a.bvh", b"HIERARCHY {")}), 422, "style_bvh"
+    )
     assert_problem(client.get("/style-codes", params={"limit": 0}), 422, "limit")
 
 
@@ -381,8 +471,7 @@ def test_motions_endpoints(client, xia_bytes):
 def test_motion_upload_errors(client, xia_bytes, video_bytes):
     assert_problem(client.post("/motions", files={"bvh": ("v.mp4", video_bytes)}), 415, "bvh")
     assert_problem(client.post("/motions", files={"bvh": ("t.bvh", TINY_RIG)}), 422, "bvh")
-    assert_problem(client.post("/motions", files={"bvh": ("t.bvh", xia_bytes[:5000])}), 422,
-                   "bvh")
+    assert_problem(client.post("/motions", files={"bvh": ("t.bvh", xia_bytes[:5000])}), 422, "bvh")
     assert_problem(client.post("/motions", json={"bvh": "x"}), 415)
     assert_problem(client.post("/motions", data={"x": "1"}), 400, "x")
     assert_problem(client.post("/motions", files={"video": ("v", b"1")}), 400, "video")
@@ -415,9 +504,11 @@ def openpose_zip():
 
 
 def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
-    r = client.post("/transfer", files={"bvh": ("walk.bvh", xia_bytes),
-                                        "keypoints": ("27.zip", openpose_zip)},
-                    data={"keypoints_fps": "23.976"})
+    r = client.post(
+        "/transfer",
+        files={"bvh": ("walk.bvh", xia_bytes), "keypoints": ("27.zip", openpose_zip)},
+        data={"keypoints_fps": "23.976"},
+    )
     assert r.status_code == 200, r.text
     assert r.headers["x-style-source"] == "keypoints"
     assert "pose2d" not in stage_names(r.headers["server-timing"])
@@ -429,24 +520,42 @@ def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
 
 def test_keypoints_errors(client, xia_bytes, openpose_zip, monkeypatch):
     bvh_file = {"bvh": ("walk.bvh", xia_bytes)}
-    assert_problem(client.post("/transfer", files={**bvh_file, "keypoints": ("k", xia_bytes)}),
-                   415, "keypoints")
-    assert_problem(client.post("/transfer", files={**bvh_file, "keypoints": ("k", b'{"a": 1}')}),
-                   422, "keypoints")
+    assert_problem(
+        client.post("/transfer", files={**bvh_file, "keypoints": ("k", xia_bytes)}),
+        415,
+        "keypoints",
+    )
+    assert_problem(
+        client.post("/transfer", files={**bvh_file, "keypoints": ("k", b'{"a": 1}')}),
+        422,
+        "keypoints",
+    )
     not_openpose = io.BytesIO()
     with zipfile.ZipFile(not_openpose, "w") as archive:
         archive.writestr("notes.txt", "hello")
-    assert_problem(client.post("/style-code", files={"keypoints": ("k.zip",
-                                                                   not_openpose.getvalue())}),
-                   422, "keypoints")
-    assert_problem(client.post("/style-code", files={"keypoints": ("k.zip", b"PK\x03\x04junk")}),
-                   422, "keypoints")
-    assert_problem(client.post("/transfer", files={**bvh_file, "keypoints": ("k.zip",
-                                                                             openpose_zip)},
-                               data={"keypoints_fps": "0"}), 422, "keypoints_fps")
+    assert_problem(
+        client.post("/style-code", files={"keypoints": ("k.zip", not_openpose.getvalue())}),
+        422,
+        "keypoints",
+    )
+    assert_problem(
+        client.post("/style-code", files={"keypoints": ("k.zip", b"PK\x03\x04junk")}),
+        422,
+        "keypoints",
+    )
+    assert_problem(
+        client.post(
+            "/transfer",
+            files={**bvh_file, "keypoints": ("k.zip", openpose_zip)},
+            data={"keypoints_fps": "0"},
+        ),
+        422,
+        "keypoints_fps",
+    )
     monkeypatch.setattr("service.uploads.MAX_UNZIPPED_BYTES", 1000)  # a zip bomb, in small
-    assert_problem(client.post("/style-code", files={"keypoints": ("k.zip", openpose_zip)}),
-                   413, "keypoints")
+    assert_problem(
+        client.post("/style-code", files={"keypoints": ("k.zip", openpose_zip)}), 413, "keypoints"
+    )
     assert list(client.app.state.stylize.settings.tmp_dir.iterdir()) == []
 
 
@@ -462,12 +571,14 @@ def wait_for_job(client, job_id, timeout=60.0):
 
 
 def test_jobs_run_and_report(client, xia_bytes, library_style):
-    r = client.post("/jobs/transfer", files={"bvh": ("walk.bvh", xia_bytes)},
-                    data={"style": library_style})
+    r = client.post(
+        "/jobs/transfer", files={"bvh": ("walk.bvh", xia_bytes)}, data={"style": library_style}
+    )
     assert r.status_code == 202, r.text
     job = r.json()
     assert job["state"] in ("queued", "running", "done") and r.headers["location"].endswith(
-        job["id"])
+        job["id"]
+    )
     done = wait_for_job(client, job["id"])
     assert done["state"] == "done" and done["progress"] == 1.0 and done["error"] is None
     result = client.get(done["result"])
@@ -476,8 +587,9 @@ def test_jobs_run_and_report(client, xia_bytes, library_style):
 
 
 def test_job_progress_moves_through_pose_estimation(client, xia_bytes, video_bytes):
-    r = client.post("/jobs/transfer", files={"bvh": ("walk.bvh", xia_bytes),
-                                             "video": ("clip.mp4", video_bytes)})
+    r = client.post(
+        "/jobs/transfer", files={"bvh": ("walk.bvh", xia_bytes), "video": ("clip.mp4", video_bytes)}
+    )
     assert r.status_code == 202, r.text
     seen = []
     deadline = time.time() + 120
@@ -515,8 +627,9 @@ def test_job_results_expire(tmp_path):
 
 def test_failed_job_reports_a_problem(client, xia_bytes, library_style):
     broken = bvh_with(xia_bytes, lambda rows: rows[:-3])  # passes the sniff, fails the parse
-    r = client.post("/jobs/transfer", files={"bvh": ("walk.bvh", broken)},
-                    data={"style": library_style})
+    r = client.post(
+        "/jobs/transfer", files={"bvh": ("walk.bvh", broken)}, data={"style": library_style}
+    )
     assert r.status_code == 202
     job = wait_for_job(client, r.json()["id"])
     assert job["state"] == "failed" and job["error"]["status"] == 422
@@ -535,9 +648,14 @@ def test_failed_job_reports_a_problem(client, xia_bytes, library_style):
 def strict(tmp_path_factory):
     """One app with every limit low, an API key, CORS, and a single worker with no queue."""
     settings = make_settings(
-        tmp_path_factory.mktemp("strict"), max_upload_bytes=600_000, max_video_seconds=2.0,
-        max_bvh_frames=100, api_key="s3cret", cors_origins=["https://app.example"],
-        workers=1, queue_length=0,
+        tmp_path_factory.mktemp("strict"),
+        max_upload_bytes=600_000,
+        max_video_seconds=2.0,
+        max_bvh_frames=100,
+        api_key="s3cret",
+        cors_origins=["https://app.example"],
+        workers=1,
+        queue_length=0,
     )
     with TestClient(create_app(settings), headers={"X-API-Key": "s3cret"}) as c:
         yield c
@@ -554,9 +672,14 @@ def test_api_key(strict, xia_bytes):
 
 
 def test_cors(strict):
-    preflight = strict.options("/transfer", headers={
-        "Origin": "https://app.example", "Access-Control-Request-Method": "POST",
-        "Access-Control-Request-Headers": "X-API-Key"})
+    preflight = strict.options(
+        "/transfer",
+        headers={
+            "Origin": "https://app.example",
+            "Access-Control-Request-Method": "POST",
+            "Access-Control-Request-Headers": "X-API-Key",
+        },
+    )
     assert preflight.headers["access-control-allow-origin"] == "https://app.example"
     r = strict.get("/healthz", headers={"Origin": "https://app.example"})
     assert "x-style-code-id" in r.headers["access-control-expose-headers"].lower()
@@ -570,16 +693,18 @@ def test_limits(strict, xia_bytes, video_bytes):
     assert_problem(strict.post("/motions", files={"bvh": ("big.bvh", big)}), 413)
 
     def chunks():
-        yield b"--x\r\nContent-Disposition: form-data; name=\"bvh\"; filename=\"a.bvh\"\r\n\r\n"
+        yield b'--x\r\nContent-Disposition: form-data; name="bvh"; filename="a.bvh"\r\n\r\n'
         for _ in range(100):
             yield b"HIERARCHY " * 1000  # 1 MB in all, over the limit after 60 chunks
 
-    r = strict.post("/motions", content=chunks(),
-                    headers={"Content-Type": "multipart/form-data; boundary=x"})
+    r = strict.post(
+        "/motions", content=chunks(), headers={"Content-Type": "multipart/form-data; boundary=x"}
+    )
     assert_problem(r, 413)
     # Video length and BVH frame count.
-    too_long = assert_problem(strict.post("/style-code", files={"video": ("v.mp4", video_bytes)}),
-                              422, "video")
+    too_long = assert_problem(
+        strict.post("/style-code", files={"video": ("v.mp4", video_bytes)}), 422, "video"
+    )
     assert "limit" in too_long["detail"]
     assert_problem(strict.post("/motions", files={"bvh": ("w.bvh", xia_bytes)}), 422, "bvh")
 
@@ -593,8 +718,11 @@ def test_full_queue_answers_503_and_health_stays_fast(strict, library_style):
         r = strict.post("/style-code", files={"style_bvh": ("s.bvh", small)})
         doc = assert_problem(r, 503)
         assert int(r.headers["retry-after"]) >= 1 and "busy" in doc["detail"]
-        job = strict.post("/jobs/transfer", files={"bvh": ("w.bvh", XIA.read_bytes())},
-                          data={"style": library_style})
+        job = strict.post(
+            "/jobs/transfer",
+            files={"bvh": ("w.bvh", XIA.read_bytes())},
+            data={"style": library_style},
+        )
         assert_problem(job, 503)
         assert "retry-after" in job.headers
         start = time.perf_counter()
@@ -647,13 +775,14 @@ def test_models_that_fail_to_load_leave_health_up_and_say_why(tmp_path, xia_byte
         assert c.get("/healthz").status_code == 200
         doc = assert_problem(c.get("/readyz"), 503)
         assert "no-model-here" in doc["detail"]
-        assert_problem(c.post("/transfer", files={"bvh": ("w.bvh", xia_bytes)},
-                              data={"style": "x"}), 503)
+        assert_problem(
+            c.post("/transfer", files={"bvh": ("w.bvh", xia_bytes)}, data={"style": "x"}), 503
+        )
         assert c.get("/version").json()["ready"] is False
         # Storing motions needs no model.
         assert c.post("/motions", files={"bvh": ("w.bvh", xia_bytes)}).status_code == 201
 
 
 def test_only_the_page_is_served_from_static(client):
-    assert client.get("/static/app.js").status_code == 200
+    assert client.get("/static/main.js").status_code == 200
     assert_problem(client.get("/static/API_NEEDS.md"), 404)

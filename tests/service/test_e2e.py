@@ -47,9 +47,19 @@ class Server:
         self.url = f"http://127.0.0.1:{self.port}"
         self.log = open(log, "ab")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(
-            [*stylize_command(), "serve", "--host", "127.0.0.1", "--port", str(self.port),
-             "--data-dir", str(data_dir)],
-            cwd=REPO, stdout=self.log, stderr=subprocess.STDOUT,
+            [
+                *stylize_command(),
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(data_dir),
+            ],
+            cwd=REPO,
+            stdout=self.log,
+            stderr=subprocess.STDOUT,
         )
         self.started = time.perf_counter()
 
@@ -96,8 +106,13 @@ def test_transfer_of_the_sample_video_over_http(start):
     server = start()
     with httpx.Client(base_url=server.url, timeout=120) as http:
         assert http.get("/healthz").json() == {"status": "ok"}
-        r = http.post("/transfer", files={"bvh": ("walk.bvh", XIA.read_bytes()),
-                                          "video": ("clip.mp4", VIDEO.read_bytes())})
+        r = http.post(
+            "/transfer",
+            files={
+                "bvh": ("walk.bvh", XIA.read_bytes()),
+                "video": ("clip.mp4", VIDEO.read_bytes()),
+            },
+        )
         assert r.status_code == 200, r.text
         out = bvh.loads(r.content)
         content = bvh.load(XIA)
@@ -108,8 +123,9 @@ def test_transfer_of_the_sample_video_over_http(start):
         code = http.get("/style-code", params={"id": r.headers["x-style-code-id"]})
         assert code.status_code == 200 and len(code.json()["code"]) == 144
         style = http.get("/styles").json()["styles"][0]["name"]
-        bad = http.post("/transfer", files={"bvh": ("walk.bvh", VIDEO.read_bytes())},
-                        data={"style": style})
+        bad = http.post(
+            "/transfer", files={"bvh": ("walk.bvh", VIDEO.read_bytes())}, data={"style": style}
+        )
         assert bad.status_code == 415
         assert bad.headers["content-type"].startswith("application/problem+json")
 
@@ -212,7 +228,13 @@ NO_TORCH = textwrap.dedent("""
 
 
 def test_the_service_never_imports_torch():
-    result = subprocess.run([sys.executable, "-c", NO_TORCH], cwd=REPO, capture_output=True,
-                            text=True, timeout=300, env={**os.environ})
+    result = subprocess.run(
+        [sys.executable, "-c", NO_TORCH],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ},
+    )
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-3000:]
     assert "TORCH: []" in result.stdout

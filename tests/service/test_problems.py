@@ -10,23 +10,46 @@ from service.problems import ERRORS, problem_for
 from service.storage import STORES, open_store
 
 
-@pytest.mark.parametrize("error, status, kind, detail", [
-    (BVHError("expected 6 values", line=3), 422, "invalid-bvh",
-     "'bvh' is not a readable BVH file: line 3: expected 6 values"),
-    (RigError("missing joints: Head"), 422, "unmappable-rig",
-     "'bvh' is a rig that cannot be mapped onto the model's skeleton: missing joints: Head"),
-    (VideoError("no frames"), 422, "invalid-video",
-     "'bvh' is a video that cannot be used: no frames"),
-    (ModelInputError("too short"), 422, "invalid-input",
-     "'bvh' is input that cannot be used: too short"),
-    (UnusableInput("over the limit"), 422, "invalid-input", "over the limit"),
-])
+@pytest.mark.parametrize(
+    "error, status, kind, detail",
+    [
+        (
+            BVHError("expected 6 values", line=3),
+            422,
+            "invalid-bvh",
+            "'bvh' is not a readable BVH file: line 3: expected 6 values",
+        ),
+        (
+            RigError("missing joints: Head"),
+            422,
+            "unmappable-rig",
+            "'bvh' is a rig that cannot be mapped onto the model's skeleton: missing joints: Head",
+        ),
+        (
+            VideoError("no frames"),
+            422,
+            "invalid-video",
+            "'bvh' is a video that cannot be used: no frames",
+        ),
+        (
+            ModelInputError("too short"),
+            422,
+            "invalid-input",
+            "'bvh' is input that cannot be used: too short",
+        ),
+        (UnusableInput("over the limit"), 422, "invalid-input", "over the limit"),
+    ],
+)
 def test_input_errors_name_their_field(error, status, kind, detail):
     with pytest.raises(type(error)) as raised, about_field("bvh"):
         raise error
     problem = problem_for(raised.value)
     assert (problem.status, problem.kind, problem.field, problem.detail) == (
-        status, kind, "bvh", detail)
+        status,
+        kind,
+        "bvh",
+        detail,
+    )
 
 
 def test_not_found_errors_keep_their_message_and_field():
@@ -34,7 +57,10 @@ def test_not_found_errors_keep_their_message_and_field():
     assert (problem.status, problem.kind, problem.field) == (404, "unknown-style", "style")
     problem = problem_for(UnknownId("no stored motion with id 'y'", field="motion_id"))
     assert (problem.status, problem.kind, problem.detail) == (
-        404, "unknown-id", "no stored motion with id 'y'")
+        404,
+        "unknown-id",
+        "no stored motion with id 'y'",
+    )
 
 
 def test_the_table_lists_subclasses_before_their_bases():

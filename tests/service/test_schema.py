@@ -27,14 +27,28 @@ def test_openapi_yaml_is_the_served_schema(tmp_path):
         served = client.get("/openapi.json").json()
     written = yaml.safe_load(OPENAPI.read_text())
     assert written == json.loads(json.dumps(served)), (
-        "openapi.yaml is stale: run `python -m service.openapi_dump > openapi.yaml`")
+        "openapi.yaml is stale: run `python -m service.openapi_dump > openapi.yaml`"
+    )
 
 
 def test_schema_documents_every_route_with_examples():
     schema = yaml.safe_load(OPENAPI.read_text())
-    for path in ("/transfer", "/style-code", "/style-codes", "/motions", "/motions/{motion_id}",
-                 "/styles", "/healthz", "/readyz", "/version", "/metrics", "/jobs/transfer",
-                 "/jobs/{job_id}", "/jobs/{job_id}/result", "/pose2d"):
+    for path in (
+        "/transfer",
+        "/style-code",
+        "/style-codes",
+        "/motions",
+        "/motions/{motion_id}",
+        "/styles",
+        "/healthz",
+        "/readyz",
+        "/version",
+        "/metrics",
+        "/jobs/transfer",
+        "/jobs/{job_id}",
+        "/jobs/{job_id}/result",
+        "/pose2d",
+    ):
         assert path in schema["paths"], path
     assert set(schema["paths"]["/style-code"]) == {"get", "post", "delete"}
     text = OPENAPI.read_text()
@@ -113,8 +127,7 @@ def running_app():
 
 
 @schema.parametrize()
-@settings(max_examples=25, deadline=None, derandomize=True,
-          suppress_health_check=list(HealthCheck))
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
 def test_no_request_gets_a_server_error(case, running_app):
     case.call_and_validate(checks=[not_a_server_error])
 
@@ -122,6 +135,10 @@ def test_no_request_gets_a_server_error(case, running_app):
 def test_the_generated_requests_reached_the_app(running_app):
     # Guards the test above against passing without calling anything.
     counter = running_app.state.stylize.metrics.requests
-    total = sum(sample.value for metric in counter.collect() for sample in metric.samples
-                if sample.name.endswith("_total"))
+    total = sum(
+        sample.value
+        for metric in counter.collect()
+        for sample in metric.samples
+        if sample.name.endswith("_total")
+    )
     assert total > 100

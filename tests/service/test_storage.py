@@ -110,7 +110,9 @@ def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path):
     acknowledged = []
     for round_ in range(3):
         proc = subprocess.Popen(
-            [sys.executable, "-c", WRITER, str(data_dir)], cwd=REPO, stdout=subprocess.PIPE,
+            [sys.executable, "-c", WRITER, str(data_dir)],
+            cwd=REPO,
+            stdout=subprocess.PIPE,
             text=True,
         )
         deadline = time.time() + 30

@@ -57,9 +57,19 @@ def service_url(tmp_path_factory):
     stylize = shutil.which("stylize", path=str(Path(sys.executable).parent)) or "stylize"
     with open(log_path, "wb") as log:
         process = subprocess.Popen(
-            [stylize, "serve", "--host", "127.0.0.1", "--port", str(port),
-             "--data-dir", str(data_dir)],
-            stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            [
+                stylize,
+                "serve",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--data-dir",
+                str(data_dir),
+            ],
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
     url = f"http://127.0.0.1:{port}/"
     try:
@@ -253,8 +263,12 @@ def test_web_page_stored_motion_library_style_and_phone_width(service_url, brows
     assert stored.status_code in (200, 201), stored.text
     motion_id = str(stored.json()["id"])
 
-    context = browser.new_context(viewport={"width": 390, "height": 844}, device_scale_factor=2,
-                                  is_mobile=True, has_touch=True)
+    context = browser.new_context(
+        viewport={"width": 390, "height": 844},
+        device_scale_factor=2,
+        is_mobile=True,
+        has_touch=True,
+    )
     page = context.new_page()
     page.goto(service_url)
     # Pickers list the stored motion and the library styles.

@@ -60,10 +60,17 @@ def six_channel_bvh() -> str:
     rng = np.random.default_rng(6)
     rows = []
     for _ in range(3):
-        values = np.concatenate([rng.uniform(-20, 20, 3), rng.uniform(-170, 170, 3),
-                                 rng.uniform(-5, 5, 3) + [0, 10, 0], rng.uniform(-170, 170, 3),
-                                 rng.uniform(-170, 170, 3), rng.uniform(-5, 5, 3) + [0, 8, 1],
-                                 rng.uniform(-170, 170, 3)])
+        values = np.concatenate(
+            [
+                rng.uniform(-20, 20, 3),
+                rng.uniform(-170, 170, 3),
+                rng.uniform(-5, 5, 3) + [0, 10, 0],
+                rng.uniform(-170, 170, 3),
+                rng.uniform(-170, 170, 3),
+                rng.uniform(-5, 5, 3) + [0, 8, 1],
+                rng.uniform(-170, 170, 3),
+            ]
+        )
         rows.append(" ".join(f"{v:.6f}" for v in values))
     return SIX_CHANNEL_BVH + "\r\n".join(rows) + "\r\n"
 
@@ -100,8 +107,9 @@ def reference_points(text: str) -> tuple[list[str], np.ndarray, float]:
     return list(motion.skeleton.names), np.concatenate(points, axis=1), motion.frame_time
 
 
-@pytest.mark.parametrize("name", ["xia_neutral_16_000.bvh", "xia_angry_13_000.bvh",
-                                  "xia_old_13_000.bvh", "six-channel"])
+@pytest.mark.parametrize(
+    "name", ["xia_neutral_16_000.bvh", "xia_angry_13_000.bvh", "xia_old_13_000.bvh", "six-channel"]
+)
 def test_browser_fk_matches_motion_kinematics(page, name):
     if name == "six-channel":
         text = six_channel_bvh()
@@ -117,15 +125,23 @@ def test_browser_fk_matches_motion_kinematics(page, name):
     assert np.abs(points - expected).max() < 1e-5 * scale  # float32 storage in the browser
 
 
-@pytest.mark.parametrize("text, message", [
-    ("", "ends too early"),
-    ("HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 1 Wrotation\n}\n",
-     'unknown channel "Wrotation"'),
-    (SIX_CHANNEL_BVH + "1 2 3\n", "need 63 values, the file has 3"),
-    (SIX_CHANNEL_BVH.replace("Frames: 3", "Frames: 0"), "no frames"),
-    (SIX_CHANNEL_BVH.replace("OFFSET 0 10 0", "OFFSET 0 ten 0"), '"ten" is not a finite number'),
-    ("\x00\x00\x00 ftypmp42", 'expected "HIERARCHY"'),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("", "ends too early"),
+        (
+            "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 1 Wrotation\n}\n",
+            'unknown channel "Wrotation"',
+        ),
+        (SIX_CHANNEL_BVH + "1 2 3\n", "need 63 values, the file has 3"),
+        (SIX_CHANNEL_BVH.replace("Frames: 3", "Frames: 0"), "no frames"),
+        (
+            SIX_CHANNEL_BVH.replace("OFFSET 0 10 0", "OFFSET 0 ten 0"),
+            '"ten" is not a finite number',
+        ),
+        ("\x00\x00\x00 ftypmp42", 'expected "HIERARCHY"'),
+    ],
+)
 def test_browser_bvh_errors_are_readable(page, text, message):
     error = page.evaluate(
         """(text) => { try { StylizeBVH.parseBVH(text); return null; }

@@ -48,27 +48,51 @@ def world(tmp_path_factory):
         feats.append(f)
         pos.append(stylizer.positions_3d(f))
         _, content, style, take = name.split("_")
-        clips.append({"name": name, "dataset": "dataset-1", "content": content, "style": style,
-                      "style_original": style, "take": int(take), "frames": len(f)})
+        clips.append(
+            {
+                "name": name,
+                "dataset": "dataset-1",
+                "content": content,
+                "style": style,
+                "style_original": style,
+                "take": int(take),
+                "frames": len(f),
+            }
+        )
         for s in range(0, len(f) - 32 + 1, 8):
             windows.append((i, start + s))
             is_test.append(take == "002")  # the second walk take of each style
         start += len(f)
     styles = sorted({c["style"] for c in clips})
     contents = sorted({c["content"] for c in clips})
-    meta = {"version": CACHE_VERSION, "clips": clips, "styles": styles, "contents": contents,
-            "style_merge": {}, "joints": list(stylizer.joints), "window": 32, "step": 8,
-            "fps": 30}
+    meta = {
+        "version": CACHE_VERSION,
+        "clips": clips,
+        "styles": styles,
+        "contents": contents,
+        "style_merge": {},
+        "joints": list(stylizer.joints),
+        "window": 32,
+        "step": 8,
+        "fps": 30,
+    }
     with np.load(model / "stats.npz") as z:
         stats = {k: z[k] for k in z.files}
     skeleton = {"parents": stats.pop("parents"), "offsets": stats.pop("offsets")}
     cache = root / "cache.npz"
-    np.savez(cache, meta=json.dumps(meta), features=np.concatenate(feats),
-             positions=np.concatenate(pos), clip_starts=np.cumsum([0] + [len(f) for f in feats]),
-             windows=np.array(windows), window_is_test=np.array(is_test),
-             style_index=np.array([styles.index(c["style"]) for c in clips]),
-             content_index=np.array([contents.index(c["content"]) for c in clips]), **skeleton,
-             **{f"stats_{k}": v for k, v in stats.items()})
+    np.savez(
+        cache,
+        meta=json.dumps(meta),
+        features=np.concatenate(feats),
+        positions=np.concatenate(pos),
+        clip_starts=np.cumsum([0] + [len(f) for f in feats]),
+        windows=np.array(windows),
+        window_is_test=np.array(is_test),
+        style_index=np.array([styles.index(c["style"]) for c in clips]),
+        content_index=np.array([contents.index(c["content"]) for c in clips]),
+        **skeleton,
+        **{f"stats_{k}": v for k, v in stats.items()},
+    )
     build_library(model, cache)
     return model, cache, motions
 
@@ -103,8 +127,13 @@ def test_evaluate_writes_the_report_and_figures(world, tmp_path):
     report = evaluate(model, cache, tmp_path, quick=True, skating_clips=skate, threads=1)
     assert json.loads((tmp_path / "report.json").read_text())["summary"] == report["summary"]
     values = report["summary"]["values"]
-    for key in ("style_classifier_real_test", "style_accuracy_3d", "style_accuracy_2d",
-                "retrieval_2d", "content_classifier_transfer"):
+    for key in (
+        "style_classifier_real_test",
+        "style_accuracy_3d",
+        "style_accuracy_2d",
+        "retrieval_2d",
+        "content_classifier_transfer",
+    ):
         assert 0.0 <= values[key] <= 1.0, key
     assert values["content_mpjpe_cm"] > 0 and np.isfinite(values["content_mpjpe_cm"])
     fs = report["foot_skating"]
@@ -139,16 +168,30 @@ def test_evaluate_refuses_a_cache_of_other_statistics(world, tmp_path):
 def test_classifiers_are_trained_once_and_reused(world, tmp_path):
     model, cache, _ = world
     store = tmp_path / "classifiers.pt"
-    evaluate(model, cache, tmp_path / "a", quick=True, skating_clips=[], threads=1,
-             classifier_cache=store)
+    evaluate(
+        model,
+        cache,
+        tmp_path / "a",
+        quick=True,
+        skating_clips=[],
+        threads=1,
+        classifier_cache=store,
+    )
     saved = torch.load(store, weights_only=False)
     assert sorted(k.split("-")[0] for k in saved) == ["content", "style"]
     # Zero the stored style classifier: if it is reused, it now calls every window class 0.
     key = next(k for k in saved if k.startswith("style"))
     saved[key]["net"] = {k: torch.zeros_like(v) for k, v in saved[key]["net"].items()}
     torch.save(saved, store)
-    again = evaluate(model, cache, tmp_path / "b", quick=True, skating_clips=[], threads=1,
-                     classifier_cache=store)
+    again = evaluate(
+        model,
+        cache,
+        tmp_path / "b",
+        quick=True,
+        skating_clips=[],
+        threads=1,
+        classifier_cache=store,
+    )
     w = Windows(load(cache), Stylizer.load(model))
     share_of_class_0 = float(np.mean(w.style[w.test] == 0))
     real = again["style_accuracy"]["classifier_on_real_test"]["accuracy"]

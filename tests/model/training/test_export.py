@@ -103,8 +103,10 @@ def test_export_model_from_a_checkpoint(tmp_path, untrained):
 
     run = tmp_path / "run"
     run.mkdir()
-    torch.save({"iteration": 7, "config": Config().to_dict(), "dims": dims,
-                "generator": gen.state_dict()}, run / "checkpoint.pt")
+    torch.save(
+        {"iteration": 7, "config": Config().to_dict(), "dims": dims, "generator": gen.state_dict()},
+        run / "checkpoint.pt",
+    )
     (run / "model.json").write_text((src / "model.json").read_text())
     (run / "stats.npz").write_bytes((src / "stats.npz").read_bytes())
     record = export_model(run / "checkpoint.pt", tmp_path / "out")
@@ -117,8 +119,11 @@ def test_export_model_from_a_checkpoint(tmp_path, untrained):
     # The exported files give the same style code as the source folder's.
     a, b = Stylizer.load(src), Stylizer.load(tmp_path / "out")
     p = np.random.default_rng(1).standard_normal((1, dims["pos3d_channels"], 40))
-    np.testing.assert_allclose(a.run("style_encoder_3d", positions3d=p),
-                               b.run("style_encoder_3d", positions3d=p), atol=1e-5)
+    np.testing.assert_allclose(
+        a.run("style_encoder_3d", positions3d=p),
+        b.run("style_encoder_3d", positions3d=p),
+        atol=1e-5,
+    )
 
 
 def test_export_model_refuses_a_checkpoint_without_its_run_files(tmp_path, untrained):

@@ -28,8 +28,12 @@ def test_names_and_vocabulary():
 
 
 def test_split_holds_out_takes_per_pair():
-    clips = [{"name": f"d_{c}_{s}_{k:03d}", "dataset": "d", "content": c, "style": s}
-             for c in ("walk", "run") for s in ("a", "b") for k in range(20)]
+    clips = [
+        {"name": f"d_{c}_{s}_{k:03d}", "dataset": "d", "content": c, "style": s}
+        for c in ("walk", "run")
+        for s in ("a", "b")
+        for k in range(20)
+    ]
     split = make_split(clips, 0.1, 7)
     assert len(split["test"]) == 8  # 2 of the 20 takes of each of the 4 pairs
     assert split == make_split(clips, 0.1, 7)  # fixed seed
@@ -72,9 +76,19 @@ def test_content_features_round_trip(prepared):
 
 
 def _tiny_config(tmp_path, **kw):
-    base = dict(batch_size=6, iterations=40, checkpoint_every=20, keep_every=20, log_every=5,
-                lr=1e-3, lr_dis=1e-3, lr_decay_start=1.0, run_dir=str(tmp_path / "run"),
-                num_threads=1, device="cpu")
+    base = dict(
+        batch_size=6,
+        iterations=40,
+        checkpoint_every=20,
+        keep_every=20,
+        log_every=5,
+        lr=1e-3,
+        lr_dis=1e-3,
+        lr_decay_start=1.0,
+        run_dir=str(tmp_path / "run"),
+        num_threads=1,
+        device="cpu",
+    )
     base.update(kw)
     return Config(**base)
 
@@ -103,12 +117,18 @@ def test_resume_continues_exactly(prepared, tmp_path):
     from model.training.train import load_generator, train
 
     torch.set_num_threads(1)
-    straight = train(_tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "a")), prepared,
-                     progress=False)
-    train(_tiny_config(tmp_path, iterations=10, run_dir=str(tmp_path / "b")), prepared,
-          progress=False)
-    resumed = train(_tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "b")), prepared,
-                    resume=True, progress=False)
+    straight = train(
+        _tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "a")), prepared, progress=False
+    )
+    train(
+        _tiny_config(tmp_path, iterations=10, run_dir=str(tmp_path / "b")), prepared, progress=False
+    )
+    resumed = train(
+        _tiny_config(tmp_path, iterations=20, run_dir=str(tmp_path / "b")),
+        prepared,
+        resume=True,
+        progress=False,
+    )
     assert resumed.iteration == 20
     for a, b in zip(straight.gen.parameters(), resumed.gen.parameters(), strict=True):
         assert torch.allclose(a, b, atol=1e-6)
@@ -152,8 +172,7 @@ def test_gpu_session_resumes_a_run_into_its_output_folder(prepared, tmp_path):
     cache = tmp_path / "cache.npz"
     prepare(Config(), out=cache, limit=24, progress=False)
     out = tmp_path / "out"
-    reached = run_session(source, out, minutes=0.02, cache=cache, device="cpu",
-                          iterations=10_000)
+    reached = run_session(source, out, minutes=0.02, cache=cache, device="cpu", iterations=10_000)
     assert 10 < reached < 10_000  # went on from 10, stopped by the time budget
     assert torch.load(out / "checkpoint.pt", weights_only=False)["iteration"] == reached
     assert (source / "checkpoint.pt").read_bytes() == before  # the source run is untouched
