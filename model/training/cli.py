@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from model.runtime.transfer import CONTENT_RESIDUAL
+
 
 def _config(args):
     from model.training.config import Config
@@ -77,6 +79,7 @@ def cmd_evaluate(args) -> int:
         run_dir=Path(args.run_dir) if args.run_dir else None,
         quick=args.quick,
         classifier_cache=Path(args.classifiers) if args.classifiers else None,
+        residual=args.residual,
     )
     print(json.dumps(report["summary"], indent=1))
     if args.model_card:
@@ -139,6 +142,13 @@ def register_export_and_evaluate(subparsers) -> None:
     ev.add_argument("--run-dir", dest="run_dir", help="training run folder (for loss curves)")
     ev.add_argument("-o", "--output", default="eval", help="report folder (default eval/)")
     ev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
+    ev.add_argument(
+        "--residual",
+        type=float,
+        default=CONTENT_RESIDUAL,
+        help=f"content-residual weight to measure, 0-1 (default {CONTENT_RESIDUAL}, the "
+        "service's); the network alone is always measured too",
+    )
     ev.add_argument(
         "--classifiers",
         help="file keeping the trained style/content classifiers "

@@ -322,8 +322,12 @@ def evaluate(
     skating_clips: list | None = None,
     threads: int = 2,
     classifier_cache: Path | None = None,
+    residual: float = CONTENT_RESIDUAL,
 ) -> dict:
-    """Run items 1-5 and write out_dir/report.json and the figures; returns the report."""
+    """Run items 1-6 and write out_dir/report.json and the figures; returns the report.
+
+    residual: the content-residual weight of the "residual" measures and of part 6 (the
+    service's default unless given); part 6 is also run with the network alone."""
     import torch
 
     from model.training.data import load
@@ -420,10 +424,10 @@ def evaluate(
     # The same two measures with the content residual at the service's default weight: the
     # network's change from its reconstruction, applied to the content.
     _say(started, "content residual")
-    out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), residual=CONTENT_RESIDUAL)
-    same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), residual=CONTENT_RESIDUAL)
+    out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), residual=residual)
+    same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), residual=residual)
     report["residual"] = {
-        "weight": CONTENT_RESIDUAL,
+        "weight": residual,
         "style_accuracy_transfer_3d": _named(_accuracy(style_clf(out3d_r), target), styles),
         "mpjpe_cm_same_style_input": mpjpe(same_r, truth),
         "mpjpe_cm_cross_style_3d": mpjpe(out3d_r, w.positions(c_rows)),
@@ -486,7 +490,7 @@ def evaluate(
         whole,
         xia,
         out_dir,
-        residual=CONTENT_RESIDUAL,
+        residual=residual,
         styles_per_clip=1 if quick else 3,
         seed=seed,
     )

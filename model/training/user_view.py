@@ -132,6 +132,13 @@ def evaluate_user_view(
         "upright_walk_clips": [n for n, _ in upright],
         "xia_samples": summarise(xia_rows),
         "xia_rows": xia_rows,
+        "stages": [
+            row
+            for name, m in xia
+            for strength, style in ((0.0, "sad"), (1.0, "sad"))
+            if style in library
+            for row in stage_rows(stylizer, name, m, style, strength, residual)
+        ],
     }
     strips = []
     out_dir = Path(out_dir)
@@ -149,6 +156,45 @@ def evaluate_user_view(
         strips.append(path.name)
     report["filmstrips"] = strips
     return report
+
+
+def stage_rows(
+    stylizer, name: str, content: Motion, style: str, strength: float, residual: float
+) -> list[dict]:
+    """Smoothness and posture after each step of one transfer (model/README.md's table):
+    the content, on the canonical rig at 30 fps, the network's output, the foot cleanup,
+    the retargeting back and the resampling to the content's rate. HF at 30 fps (the shared
+    script's) and at the stage's own rate (where an upsampling kink shows)."""
+    stages: dict[str, Motion] = {}
+    out, _ = stylizer.transfer(
+        content,
+        stylizer.library_code(style),
+        strength=strength,
+        velocity_warp=False,
+        residual=residual,
+        stages=stages,
+    )
+    canon = stylizer.canonical(content)
+    steps = [("content", content), ("canonical_30fps", canon), *stages.items(), ("resample", out)]
+    rows = []
+    for stage, motion in steps:
+        at_30, native = M.figures(motion), M.figures(motion, rate=motion.fps)
+        same_rig = motion.skeleton.names == content.skeleton.names
+        rows.append(
+            {
+                "clip": name,
+                "style": style,
+                "strength": strength,
+                "stage": stage,
+                "fps": round(motion.fps, 3),
+                "hf": at_30.hf,
+                "hf_native": native.hf,
+                "accel": at_30.accel,
+                "lean_deg": at_30.lean_deg,
+                "mpjpe_h": M.mpjpe(content if same_rig else canon, motion),
+            }
+        )
+    return rows
 
 
 # --- filmstrips -------------------------------------------------------------------------------
