@@ -222,7 +222,7 @@ def _parse_hierarchy(tokens: _Tokens, end_line: int, max_joints: int) -> _Hierar
             if block[0] == "end":
                 h.end_sites[block[1]] = np.array(values)
             else:
-                h.offsets[block[1]] = tuple(values)
+                h.offsets[block[1]] = (values[0], values[1], values[2])
 
         elif key == "CHANNELS":
             if not stack or stack[-1][0] == "end":
@@ -328,7 +328,7 @@ def _parse_frames(data: str, first_line: int, frames_line: int, frames: int, wid
 
 
 def _parse_frames_slowly(data, first_line, frames_line, frames, width):
-    rows = []
+    rows: list[list[float]] = []
     for k, text_line in enumerate(data.split("\n")):
         toks = text_line.split()
         if not toks:
@@ -415,7 +415,7 @@ def dumps(motion: Motion) -> str:
     def vec(v):
         return " ".join(pos_fmt % x for x in v)
 
-    children = [[] for _ in range(sk.num_joints)]
+    children: list[list[int]] = [[] for _ in range(sk.num_joints)]
     for j, p in enumerate(sk.parents):
         if p >= 0:
             children[p].append(j)

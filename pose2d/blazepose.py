@@ -22,7 +22,7 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 class BlazePose:
     """MediaPipe BlazePose landmark model (lite / full / heavy) converted to ONNX."""
 
-    joints = BLAZEPOSE_33
+    joints: tuple[str, ...] = BLAZEPOSE_33
     input_size = 256
 
     def __init__(

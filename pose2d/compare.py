@@ -83,6 +83,8 @@ def agreement(
         score = np.nanmean(errors)
         if best is None or score < best[0]:
             best = (score, offset, scale, shift, errors, scale * r + shift)
+    if best is None:
+        raise ValueError(f"the tracks share under 10 frames at every offset up to {max_offset}")
     _, offset, scale, shift, errors, mapped = best
     index = {name: i for i, name in enumerate(joints)}
     shoulders = (mapped[:, index["left_shoulder"]] + mapped[:, index["right_shoulder"]]) / 2

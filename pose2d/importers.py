@@ -32,7 +32,8 @@ def _as_points(flat, count: int, source: str) -> np.ndarray:
 
 def _follow_one(people: list[list[np.ndarray]]) -> list[np.ndarray | None]:
     """One person per frame: the largest at the start, then whoever is nearest the last choice."""
-    chosen, last_centre = [], None
+    chosen: list[np.ndarray | None] = []
+    last_centre: np.ndarray | None = None
     for candidates in people:
         if not candidates:
             chosen.append(None)

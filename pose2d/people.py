@@ -65,7 +65,9 @@ class HogPeopleDetector:
         self.height = height
         self.min_weight = min_weight
         self._hog = cv2.HOGDescriptor()
-        self._hog.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+        # cv2's stubs type the detector Sequence[float]; it is a float32 ndarray.
+        detector = cv2.HOGDescriptor.getDefaultPeopleDetector()
+        self._hog.setSVMDetector(detector)  # type: ignore[call-overload]
 
     def detect(self, bgr: np.ndarray) -> list[Box]:
         scale = min(1.0, self.height / bgr.shape[0])

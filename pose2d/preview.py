@@ -44,7 +44,7 @@ def write_preview(
         for i, (_, frame) in enumerate(frames(info, max_seconds=max_seconds)):
             if writer is None:
                 size = (frame.shape[1], frame.shape[0])
-                writer = cv2.VideoWriter(str(out), cv2.VideoWriter_fourcc(*"mp4v"), info.fps, size)
+                writer = cv2.VideoWriter(str(out), cv2.VideoWriter.fourcc(*"mp4v"), info.fps, size)
                 if not writer.isOpened():
                     raise VideoError(f"cannot write a preview video to {out}")
             if i < len(tracks) and tracks.has_data[i]:

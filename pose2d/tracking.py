@@ -173,19 +173,20 @@ def track_video(
     people = people if people is not None else HogPeopleDetector()
     max_gap = int(round(max_gap_seconds * info.fps))
     tracker = None
-    times, rows = [], []
+    stamps: list[float] = []
+    rows = []
     for timestamp, frame in frames(info, max_seconds=max_seconds):
         if tracker is None:  # the decoded (rotated) size, not the header's
             height, width = frame.shape[:2]
             tracker = RoiTracker(model, width, height, min_score, people, patience=max_gap)
-        times.append(timestamp)
+        stamps.append(timestamp)
         rows.append(tracker.step(frame))
     found = np.array([row is not None for row in rows])
     if not found.any():
         raise VideoError(f"no person found in any frame of {Path(path).name}")
     missing = np.full((len(model.joints), 3), np.nan, np.float32)
     keypoints = np.stack([missing if row is None else row for row in rows])
-    times = np.asarray(times)
+    times = np.asarray(stamps)
     keypoints, interpolated = fill_gaps(keypoints, max_gap)
     if smoothing == "gaussian":
         keypoints = gaussian_smooth(keypoints, sigma)

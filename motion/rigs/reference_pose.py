@@ -30,7 +30,7 @@ _X, _Y = np.eye(3)[:2]
 _EPS = 1e-9
 
 # Bones pointed along a standard direction, parents first: (joint, child candidates, dir).
-_STRAIGHTEN = (
+_STRAIGHTEN: tuple[tuple[str, tuple[str, ...], np.ndarray], ...] = (
     ("Spine", ("Chest", "Neck", "Head"), _Y),
     ("Neck", ("Head",), _Y),
     ("Shoulder_L", ("UpperArm_L",), _X),

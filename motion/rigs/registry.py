@@ -43,7 +43,8 @@ class RigSpec:
 
     def match(self, skeleton: Skeleton) -> dict[str, int]:
         """{canonical joint: index in skeleton} for the joints this convention finds."""
-        strip = (lambda n: self.prefix.sub("", n)) if self.prefix is not None else None
+        prefix = self.prefix
+        strip = (lambda n: prefix.sub("", n)) if prefix is not None else None
         return _match(skeleton, self.name_map, strip)
 
 
@@ -122,6 +123,7 @@ def resolve(skeleton: Skeleton, name_map=None) -> tuple[str, dict[str, int]]:
             return rig, found
         if best is None or len(_missing(found)) < len(_missing(best[1])):
             best = (rig, found)
+    assert best is not None  # RIGS' first entry (bandai) applies to every skeleton
     rig, found = best
     hint = "" if name_map is not None else "; pass a JSON name map {canonical joint: your joint}"
     raise RigError(

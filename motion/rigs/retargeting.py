@@ -227,7 +227,7 @@ class _Pose:
         """Spread the rotation of `end` relative to its nearest mapped ancestor evenly over
         the unmapped joints between them (a CMU LowerBack, a Mixamo Spine1)."""
         parents = self.skeleton.parents
-        chain = []
+        chain: list[int] = []
         j = parents[end]
         while j >= 0 and not self.mapped[j]:
             chain.insert(0, j)
