@@ -215,6 +215,7 @@ class Engine:
                     progress("pose2d", 0.05)
                     tracks = self.track(src.video, progress)
             else:
+                assert src.keypoints is not None  # the enclosing if: video or keypoints
                 field_name = source = "keypoints"
                 with timings.stage("keypoints"):
                     tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
@@ -229,6 +230,7 @@ class Engine:
                 "person_frames": int(np.count_nonzero(tracks.person_found)),
             }
             return self._store_code(style.code, style.velocity, source, facts)
+        assert src.style_bvh is not None  # the callers pass an upload: video, keypoints or BVH
         with timings.stage("parse_style"):
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
         with timings.stage("style"), about_field("style_bvh"):
@@ -248,14 +250,16 @@ class Engine:
             return self._mix(src.mix, uploaded, timings)
         if src.code_id:
             return self.stored_code(src.code_id)
+        assert src.style is not None  # the router requires exactly one style source
         with timings.stage("style"):
             return self.library_style(src.style)
 
     def _mix(self, weights: dict[str, float], uploaded: Style | None, timings: Timings) -> Style:
-        parts = []
+        parts: list[Style] = []
         with timings.stage("mix"):
             for key in weights:
                 if key == "input":
+                    assert uploaded is not None  # the router pairs "input" with an upload
                     parts.append(uploaded)
                 elif key in self.styles:
                     parts.append(self.library_style(key))

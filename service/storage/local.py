@@ -15,6 +15,7 @@ commits first and unlinks the blob afterwards, with the same leftover and the sa
 
 from __future__ import annotations
 
+import builtins
 import fcntl
 import hashlib
 import json
@@ -192,7 +193,7 @@ class LocalStore(Store):
                 self._delete_locked(kind, id_)
         return len(rows)
 
-    def verify(self) -> list[str]:
+    def verify(self) -> builtins.list[str]:  # `list` in this class is the method
         """Problems found: records whose blob is missing or does not match its digest."""
         problems = []
         with self._mutex:
