@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any
 
 
 @dataclass
@@ -101,7 +102,7 @@ class Config:
         unknown = set(data) - set(known)
         if unknown:
             raise ValueError(f"unknown config fields: {sorted(unknown)}")
-        values = {}
+        values: dict[str, Any] = {}
         for name, value in data.items():
             default = getattr(cls, name, None)
             values[name] = tuple(value) if isinstance(default, tuple) else value

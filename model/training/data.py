@@ -22,12 +22,17 @@ import re
 import tarfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from model.runtime import representation as rep
 from motion.paths import REPO_ROOT, bandai_dir
 from pose2d.joints import STYLE_JOINTS
+
+if TYPE_CHECKING:
+    from model.training.config import Config
+    from motion.skeleton import Skeleton
 
 ARCHIVES = ("dataset-1.tar.xz", "dataset-2.tar.xz")
 STYLE_MERGE = {"masculinity": "masculine", "old": "elderly", "tired": "exhausted"}
@@ -76,9 +81,15 @@ def iter_archive(path: Path):
             name = member.name.rsplit("/", 1)[-1]
             stem, _, ext = name.rpartition(".")
             if ext == "bvh":
-                yield stem, tar.extractfile(member).read(), None
+                yield stem, _member_bytes(tar, member), None
             elif ext == "json":
-                yield stem, None, json.loads(tar.extractfile(member).read())
+                yield stem, None, json.loads(_member_bytes(tar, member))
+
+
+def _member_bytes(tar: tarfile.TarFile, member: tarfile.TarInfo) -> bytes:
+    file = tar.extractfile(member)
+    assert file is not None  # iter_archive passes regular files only
+    return file.read()
 
 
 def read_labels(folder: Path, dataset: str) -> tuple[list[str], list[str]]:
@@ -123,7 +134,8 @@ def make_split(clips: list[dict], fraction: float, seed: int) -> dict:
     return {
         "seed": seed,
         "fraction": fraction,
-        "rule": make_split.__doc__.strip().split("\n\n")[0] + " See model/data.py.",
+        "rule": (make_split.__doc__ or "").strip().split("\n\n")[0]
+        + " See model/training/data.py.",
         "test": [n for n in names if n in test],
         "train": [n for n in names if n not in test],
     }
@@ -152,7 +164,7 @@ def prepare(
 
     clips: list[dict] = []
     feats: list[np.ndarray] = []
-    skeleton = None
+    skeleton: Skeleton | None = None
     for archive in ARCHIVES:
         dataset = archive.split(".")[0]
         contents, styles = read_labels(shared, dataset)
@@ -198,6 +210,8 @@ def prepare(
                 named = (contents[lab["content"]], styles[lab["style"]])
                 if named != (c["content"], c["style_original"]):
                     raise ValueError(f"{c['name']}: file name and JSON label disagree")
+    if skeleton is None:
+        raise ValueError(f"no BVH clips in {', '.join(ARCHIVES)} under {shared}")
 
     if SPLIT_FILE.exists() and limit is None:
         split = json.loads(SPLIT_FILE.read_text())
@@ -269,7 +283,7 @@ def prepare(
     return out
 
 
-def compute_stats(features, positions, names, config, samples=200000) -> dict:
+def compute_stats(features, positions, names, config: Config, samples=200000) -> dict:
     """Means and stds of the content features, 3D positions and 2D projections at the
     training's random yaw and scale."""
     joints2d = [list(names).index(n) for n in STYLE_JOINTS]

@@ -30,6 +30,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -333,7 +334,9 @@ def evaluate(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stylizer = Stylizer.load(model_dir, threads=threads)
-    prepared = prepared if prepared is not None else load(cache)
+    if prepared is None:
+        assert cache is not None  # the caller passes cache or prepared
+        prepared = load(cache)
     _check_same_representation(stylizer, prepared)
     w = Windows(prepared, stylizer)
     styles, contents = list(prepared.styles), list(prepared.meta["contents"])
@@ -641,7 +644,11 @@ def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
         clips = held_out_clips(prepared, limit)
     if not clips or not stylizer.styles:
         return {"skipped": "no test clips or no style library"}
-    rows = {"input": [], "output_without_cleanup": [], "output_with_cleanup": []}
+    rows: dict[str, list[float]] = {
+        "input": [],
+        "output_without_cleanup": [],
+        "output_with_cleanup": [],
+    }
     for name, motion in clips:
         own = next((c["style"] for c in prepared.meta["clips"] if c["name"] == name), None)
         target = rng.choice([s for s in stylizer.styles if s != own])
@@ -658,7 +665,7 @@ def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
         for key, fix in (("output_without_cleanup", False), ("output_with_cleanup", True)):
             out, _ = stylizer.transfer(motion, code, foot_fix=fix, velocity_warp=False)
             rows[key].append(skate(out))
-    result = {k: float(np.mean(v)) for k, v in rows.items()}
+    result: dict[str, Any] = {k: float(np.mean(v)) for k, v in rows.items()}
     result.update(
         unit="cm/s (Bandai rig), mean horizontal foot speed during content contacts",
         clips=[n for n, _ in clips],
@@ -712,8 +719,9 @@ def figures(
         fig, ax = plt.subplots(figsize=(8, 7))
         for s in np.unique(labels):
             m = labels == s
-            ax.scatter(*both[: len(z3)][m].T, s=10, color=cmap(s % 20), marker="o", label=styles[s])
-            ax.scatter(*both[len(z3) :][m].T, s=14, color=cmap(s % 20), marker="x")
+            xy3, xy2 = both[: len(z3)][m], both[len(z3) :][m]  # (n, 2) each
+            ax.scatter(xy3[:, 0], xy3[:, 1], s=10, color=cmap(s % 20), marker="o", label=styles[s])
+            ax.scatter(xy2[:, 0], xy2[:, 1], s=14, color=cmap(s % 20), marker="x")
         ax.set_title(f"style codes ({method.upper()}): o = E_S^3D, x = E_S^2D of a projection")
         ax.legend(fontsize=7, markerscale=1.5, ncol=2)
         fig.tight_layout()

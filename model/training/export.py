@@ -186,7 +186,7 @@ def real_inputs(model_dir: Path, lengths=CHECK_LENGTHS, seed: int = 0) -> dict:
 
     stylizer = Stylizer.load(model_dir)
     rng = np.random.default_rng(seed)
-    inputs = {"content": [], "positions3d": [], "positions2d": []}
+    inputs: dict[str, list[np.ndarray]] = {"content": [], "positions3d": [], "positions2d": []}
     for path in sorted((samples_dir() / "bvh").glob("xia_*.bvh")):
         x, _, features = stylizer.content_input(stylizer.canonical(bvh.load(path)))
         p3 = stylizer.positions_3d(features)
@@ -219,8 +219,8 @@ def export_model(
     dims = state["dims"]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".export-") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(dir=out_dir, prefix=".export-") as tmp_name:
+        tmp = Path(tmp_name)
         export_generator(gen, dims, tmp)
         (tmp / "stats.npz").write_bytes((run_dir / "stats.npz").read_bytes())
         (tmp / "model.json").write_text((run_dir / "model.json").read_text())

@@ -35,6 +35,8 @@ def quat_rotate(q: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
 class ForwardKinematics(nn.Module):
     """Joint positions (..., J, 3) from local rotations (..., J, 4) of a fixed skeleton."""
 
+    offsets: torch.Tensor  # a registered buffer
+
     def __init__(self, parents: np.ndarray, offsets: np.ndarray):
         super().__init__()
         self.parents = [int(p) for p in parents]

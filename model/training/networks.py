@@ -50,6 +50,8 @@ class AdaIN(nn.Module):
         self.params: torch.Tensor | None = None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.params is None:
+            raise RuntimeError("AdaIN.params unset: the decoder sets them before each forward")
         shift = self.params[:, : self.channels].unsqueeze(2)
         scale = self.params[:, self.channels :].unsqueeze(2)
         return self.norm(x) * scale + shift

@@ -15,7 +15,9 @@ as ../shared/tools/motion_metrics.py):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -72,7 +74,8 @@ def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, residual: float
 def summarise(rows: list[dict]) -> dict:
     styled = [r for r in rows if r["strength"] == 1.0]
     kept = [r for r in rows if r["strength"] == 0.0]
-    mean = lambda xs: float(np.mean(xs)) if len(xs) else None  # noqa: E731
+    # Any, not float | None: the ratios below assume styled rows (None / x fails as it did).
+    mean: Callable[[list], Any] = lambda xs: float(np.mean(xs)) if len(xs) else None  # noqa: E731
     hf_in = mean([r["content"]["hf"] for r in styled])
     acc_in = mean([r["content"]["accel"] for r in styled])
     per_style = {}
