@@ -7,7 +7,15 @@ model.cli) to build its command line, and must never import torch.
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+def _log_to_stderr() -> None:
+    """The training modules report progress through logging: show it on stderr."""
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
 
 
 def _config(args):
@@ -41,10 +49,11 @@ def cmd_train(args) -> int:
     from model.training.data import load, prepare
     from model.training.train import train
 
+    _log_to_stderr()
     cfg = _config(args)
     cache = _cache_path(cfg)
     if not cache.exists():
-        print(f"no prepared data at {cache}: preparing it first")
+        log.info("no prepared data at %s: preparing it first", cache)
         prepare(cfg, out=cache)
     trainer = train(cfg, load(cache), resume=args.resume, progress=not args.no_progress)
     print(f"iteration {trainer.iteration}: checkpoint in {Path(cfg.run_dir) / 'checkpoint.pt'}")
@@ -70,6 +79,7 @@ def cmd_export(args) -> int:
 def cmd_evaluate(args) -> int:
     from model.training.evaluate import evaluate
 
+    _log_to_stderr()
     report = evaluate(
         Path(args.model) if args.model else None,
         Path(args.data),

@@ -28,6 +28,7 @@ scikit-learn (the `train` extra) for the classifiers and the embeddings.
 from __future__ import annotations
 
 import json
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -37,6 +38,8 @@ import numpy as np
 from model.runtime import representation as rep
 from model.runtime.inference import Stylizer
 from model.runtime.transfer import CONTENT_RESIDUAL
+
+log = logging.getLogger(__name__)
 
 # Targets of issue 10, as (direction, value): "max" for figures that must stay at or below
 # the value, "min" for at or above; the added lean must reach the value for every leaning style.
@@ -114,9 +117,7 @@ class Windows:
 
 
 def _say(started: float, what: str) -> None:
-    import sys
-
-    print(f"[evaluate {time.time() - started:6.0f} s] {what}", file=sys.stderr, flush=True)
+    log.info("[evaluate %6.0f s] %s", time.time() - started, what)
 
 
 def _batched(fn, *arrays, batch=256):

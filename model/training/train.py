@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import time
 from pathlib import Path
@@ -26,6 +27,8 @@ from model.training.config import Config
 from model.training.data import Prepared, save_stats
 from model.training.fk import ForwardKinematics
 from model.training.networks import Discriminator, Generator
+
+log = logging.getLogger(__name__)
 
 LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "dis")
 
@@ -352,9 +355,9 @@ def train(
     ckpt = run / "checkpoint.pt"
     if resume and ckpt.exists():
         trainer.load(ckpt)
-        print(f"resumed from {ckpt} at iteration {trainer.iteration}")
+        log.info("resumed from %s at iteration %d", ckpt, trainer.iteration)
     elif resume:
-        print(f"no checkpoint in {run}: starting afresh")
+        log.info("no checkpoint in %s: starting afresh", run)
     cfg.save(run / "config.json")
     (run / "model.json").write_text(json.dumps(model_description(cfg, prepared), indent=1) + "\n")
     save_stats(prepared, run / "stats.npz")
@@ -405,7 +408,7 @@ def train(
                 trainer.save(run / f"checkpoint_{it}.pt")
             plot_losses(log_path, run / "losses.png")
         if out_of_time:
-            print(f"time limit reached: stopped at iteration {it} (checkpoint saved)")
+            log.info("time limit reached: stopped at iteration %d (checkpoint saved)", it)
             break
     bar.close()
     return trainer
