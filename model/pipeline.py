@@ -10,7 +10,7 @@
                                  rig (the steps: model/runtime/transfer.py)
     bvh_bytes / save_bvh         Motion -> BVH
 
-The service (service/engine.py) and the command line (model/runtime/cli.py) both run
+The service (service/engine.py) and the command line (model/cli.py) both run
 these; the networks are in model/runtime, the keypoints come from pose2d.
 """
 

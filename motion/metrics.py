@@ -2,7 +2,7 @@
 
 The same definitions as `../shared/tools/motion_metrics.py` (the figures the issues quote),
 on the project's own data model, so evaluation and tests report numbers that agree with that
-script (tests/test_metrics.py checks it on the samples). All positions are root-relative,
+script (tests/motion/test_metrics.py checks it on the samples). All positions are root-relative,
 turned so the character faces +Z (facing from hips and shoulders, smoothed over time), in body
 heights H (median over frames of the vertical extent), resampled to 30 fps:
 

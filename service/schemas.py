@@ -4,7 +4,7 @@ The routers build their documents as plain dicts and answer them as JSONResponse
 models document the JSON rather than produce it (FastAPI does not re-serialise a Response)
 and the bytes on the wire stay exactly what the handlers wrote (validating through a model
 would, for one, turn model.json's `"fps": 30` in /version into `30.0`). Field order here is
-the key order of those documents; tests/test_service_responses.py checks real answers
+the key order of those documents; tests/service/test_responses.py checks real answers
 against them.
 """
 

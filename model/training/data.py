@@ -3,7 +3,7 @@
 `prepare()` reads both tarballs in ../shared/data/bandai-namco with tarfile (nothing is
 unpacked), parses each BVH, maps it onto the canonical rig, builds the section 3.1
 representations (model/runtime/representation.py), and caches one npz outside git
-(cache/bandai.npz). The train/test split is written to model/split.json and committed so
+(cache/bandai.npz). The train/test split is written to model/training/split.json and committed so
 everyone evaluates on the same takes.
 
 Merged style vocabulary (STYLE_MERGE): the two datasets' labels are mapped onto one set;
@@ -152,7 +152,7 @@ def prepare(
     limit: int | None = None,
     progress: bool = True,
 ) -> Path:
-    """Build the cache npz (and model/split.json if absent). Returns the cache path.
+    """Build the cache npz (and model/training/split.json if absent). Returns the cache path.
 
     limit: read at most this many clips per archive (for tests and quick tries).
     """

@@ -1,6 +1,6 @@
 """`stylize evaluate`: measure an exported model on the held-out takes (JSON report + PNGs).
 
-What is measured (issue 4, "Evaluation"), all on test windows (T = 32) of model/split.json:
+What is measured (issue 4, "Evaluation"), all on test windows (T = 32) of model/training/split.json:
 
 1. Style accuracy. An independent style classifier (a small conv net on 3D joint positions,
    nothing shared with the model) is trained on the training windows. Reported: its accuracy
@@ -476,7 +476,7 @@ def evaluate(
         w, sample[fig_rows], z3[fig_rows], z2[fig_rows], styles, contents, out_dir, run_dir, methods
     )
 
-    # 6. What a user sees: whole clips through the whole transfer (model/user_view.py).
+    # 6. What a user sees: whole clips through the whole transfer (model/training/user_view.py).
     _say(started, "whole clips (what a user sees)")
     from model.training.user_view import evaluate_user_view
     from motion.bvh import load as load_bvh
