@@ -1,6 +1,6 @@
 """`stylize evaluate`: measure an exported model on the held-out takes (JSON report + PNGs).
 
-What is measured (issue 4, "Evaluation"), all on test windows (T = 32) of model/split.json:
+What is measured (issue 4, "Evaluation"), all on test windows (T = 32) of model/training/split.json:
 
 1. Style accuracy. An independent style classifier (a small conv net on 3D joint positions,
    nothing shared with the model) is trained on the training windows. Reported: its accuracy
@@ -28,14 +28,18 @@ scikit-learn (the `train` extra) for the classifiers and the embeddings.
 from __future__ import annotations
 
 import json
+import logging
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from model.runtime import representation as rep
 from model.runtime.inference import Stylizer
 from model.runtime.transfer import CONTENT_RESIDUAL
+
+log = logging.getLogger(__name__)
 
 # Targets of issue 10, as (direction, value): "max" for figures that must stay at or below
 # the value, "min" for at or above; the added lean must reach the value for every leaning style.
@@ -113,9 +117,7 @@ class Windows:
 
 
 def _say(started: float, what: str) -> None:
-    import sys
-
-    print(f"[evaluate {time.time() - started:6.0f} s] {what}", file=sys.stderr, flush=True)
+    log.info("[evaluate %6.0f s] %s", time.time() - started, what)
 
 
 def _batched(fn, *arrays, batch=256):
@@ -337,7 +339,9 @@ def evaluate(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     stylizer = Stylizer.load(model_dir, threads=threads)
-    prepared = prepared if prepared is not None else load(cache)
+    if prepared is None:
+        assert cache is not None  # the caller passes cache or prepared
+        prepared = load(cache)
     _check_same_representation(stylizer, prepared)
     w = Windows(prepared, stylizer)
     styles, contents = list(prepared.styles), list(prepared.meta["contents"])
@@ -476,7 +480,7 @@ def evaluate(
         w, sample[fig_rows], z3[fig_rows], z2[fig_rows], styles, contents, out_dir, run_dir, methods
     )
 
-    # 6. What a user sees: whole clips through the whole transfer (model/user_view.py).
+    # 6. What a user sees: whole clips through the whole transfer (model/training/user_view.py).
     _say(started, "whole clips (what a user sees)")
     from model.training.user_view import evaluate_user_view
     from motion.bvh import load as load_bvh
@@ -645,7 +649,11 @@ def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
         clips = held_out_clips(prepared, limit)
     if not clips or not stylizer.styles:
         return {"skipped": "no test clips or no style library"}
-    rows = {"input": [], "output_without_cleanup": [], "output_with_cleanup": []}
+    rows: dict[str, list[float]] = {
+        "input": [],
+        "output_without_cleanup": [],
+        "output_with_cleanup": [],
+    }
     for name, motion in clips:
         own = next((c["style"] for c in prepared.meta["clips"] if c["name"] == name), None)
         target = rng.choice([s for s in stylizer.styles if s != own])
@@ -662,7 +670,7 @@ def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
         for key, fix in (("output_without_cleanup", False), ("output_with_cleanup", True)):
             out, _ = stylizer.transfer(motion, code, foot_fix=fix, velocity_warp=False)
             rows[key].append(skate(out))
-    result = {k: float(np.mean(v)) for k, v in rows.items()}
+    result: dict[str, Any] = {k: float(np.mean(v)) for k, v in rows.items()}
     result.update(
         unit="cm/s (Bandai rig), mean horizontal foot speed during content contacts",
         clips=[n for n, _ in clips],
@@ -716,8 +724,9 @@ def figures(
         fig, ax = plt.subplots(figsize=(8, 7))
         for s in np.unique(labels):
             m = labels == s
-            ax.scatter(*both[: len(z3)][m].T, s=10, color=cmap(s % 20), marker="o", label=styles[s])
-            ax.scatter(*both[len(z3) :][m].T, s=14, color=cmap(s % 20), marker="x")
+            xy3, xy2 = both[: len(z3)][m], both[len(z3) :][m]  # (n, 2) each
+            ax.scatter(xy3[:, 0], xy3[:, 1], s=10, color=cmap(s % 20), marker="o", label=styles[s])
+            ax.scatter(xy2[:, 0], xy2[:, 1], s=14, color=cmap(s % 20), marker="x")
         ax.set_title(f"style codes ({method.upper()}): o = E_S^3D, x = E_S^2D of a projection")
         ax.legend(fontsize=7, markerscale=1.5, ncol=2)
         fig.tight_layout()

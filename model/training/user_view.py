@@ -69,32 +69,47 @@ def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, residual: float
     return rows
 
 
+def _mean(xs: list) -> float | None:
+    return float(np.mean(xs)) if len(xs) else None
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a / max(b, 1e-12)
+
+
 def summarise(rows: list[dict]) -> dict:
+    """Means over rows of clip_rows: outputs against their inputs, lean per target style,
+    what strength 0 keeps. Figures without rows are None."""
     styled = [r for r in rows if r["strength"] == 1.0]
     kept = [r for r in rows if r["strength"] == 0.0]
-    mean = lambda xs: float(np.mean(xs)) if len(xs) else None  # noqa: E731
-    hf_in = mean([r["content"]["hf"] for r in styled])
-    acc_in = mean([r["content"]["accel"] for r in styled])
+    hf_out, hf_in = (
+        _mean([r["output"]["hf"] for r in styled]),
+        _mean([r["content"]["hf"] for r in styled]),
+    )
+    acc_out, acc_in = (
+        _mean([r["output"]["accel"] for r in styled]),
+        _mean([r["content"]["accel"] for r in styled]),
+    )
     per_style = {}
     for style in sorted({r["style"] for r in styled}):
         sel = [r for r in styled if r["style"] == style]
         per_style[style] = {
-            "lean_deg": mean([r["output"]["lean_deg"] for r in sel]),
-            "added_lean_deg": mean([r["added_lean_deg"] for r in sel]),
+            "lean_deg": _mean([r["output"]["lean_deg"] for r in sel]),
+            "added_lean_deg": _mean([r["added_lean_deg"] for r in sel]),
         }
     return {
-        "hf_outputs": mean([r["output"]["hf"] for r in styled]),
+        "hf_outputs": hf_out,
         "hf_inputs": hf_in,
-        "hf_ratio": mean([r["output"]["hf"] for r in styled]) / max(hf_in, 1e-12),
-        "accel_outputs": mean([r["output"]["accel"] for r in styled]),
+        "hf_ratio": _ratio(hf_out, hf_in),
+        "accel_outputs": acc_out,
         "accel_inputs": acc_in,
-        "accel_ratio": mean([r["output"]["accel"] for r in styled]) / max(acc_in, 1e-12),
+        "accel_ratio": _ratio(acc_out, acc_in),
         "lean_per_target_style": per_style,
-        "strength_0_lean_change_deg": mean([abs(r["added_lean_deg"]) for r in kept]),
+        "strength_0_lean_change_deg": _mean([abs(r["added_lean_deg"]) for r in kept]),
         "strength_0_lean_change_deg_max": max(
             (abs(r["added_lean_deg"]) for r in kept), default=None
         ),
-        "strength_0_mpjpe_h": mean([r["mpjpe_h"] for r in kept]),
+        "strength_0_mpjpe_h": _mean([r["mpjpe_h"] for r in kept]),
         "strength_0_mpjpe_h_max": max((r["mpjpe_h"] for r in kept), default=None),
         "pairs": len(styled),
         "clips": len(kept),
