@@ -99,7 +99,8 @@ def cmd_evaluate(args) -> int:
         model_dir = Path(args.model) if args.model else BUNDLED_DIR
         notes = Path(args.notes).read_text() if args.notes else ""
         card = model_dir / "MODEL_CARD.md"
-        card.write_text(model_card(model_dir, report, notes=notes))
+        run_log = Path(args.run_dir) / "log.csv" if args.run_dir else None
+        card.write_text(model_card(model_dir, report, run_log=run_log, notes=notes))
         print(f"wrote {card}")
     return 0
 

@@ -376,8 +376,10 @@ def model_card(
             if k in cfg
         ),
     ]
-    if run_log:
-        lines.append(f"- training log: {run_log}")
+    if run_log and Path(run_log).exists():
+        lines += training_extent(
+            Path(run_log), int(export.get("iteration") or 0), int(cfg.get("batch_size", 0))
+        )
     diffs = export.get("max_abs_diff_vs_torch", {})
     if diffs:
         lines += [
@@ -458,3 +460,21 @@ def evaluation_table(summary: dict) -> list[str]:
             target = f"{'<=' if direction == 'max' else '>='} {limit} ({verdict})"
         rows.append(f"| {label} | {fmt(values.get(key))} | {target} |")
     return rows
+
+
+def training_extent(log_path: Path, iteration: int, batch_size: int) -> list[str]:
+    """Model-card lines: iterations, samples seen and wall time, from the run's log.csv (its
+    elapsed_s runs on across resumes)."""
+    import csv
+
+    with open(log_path) as fh:
+        rows = [r for r in csv.DictReader(fh) if int(r["iteration"]) <= iteration]
+    if not rows:
+        return []
+    hours = float(rows[-1]["elapsed_s"]) / 3600
+    return [
+        f"- {iteration} iterations at batch {batch_size}: {iteration * batch_size:,} content "
+        f"windows seen (each with a same-style and an other-style window, and 5 2D projections "
+        f"of every window), {hours:.2f} h of training wall time "
+        f"({iteration / max(hours * 3600, 1e-9):.1f} it/s on average; log: `{log_path.name}`)"
+    ]
