@@ -20,7 +20,11 @@ from motion.skeleton import Motion
 
 
 def fix_foot_contacts(
-    motion: Motion, contacts: np.ndarray, name_map=None, blend: int = 4
+    motion: Motion,
+    contacts: np.ndarray,
+    name_map=None,
+    blend: int = 4,
+    heights: np.ndarray | None = None,
 ) -> Motion:
     """The output motion with each foot pinned during the content's contacts.
 
@@ -30,7 +34,10 @@ def fix_foot_contacts(
     ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
     IK to put the ankle there, and over `blend` frames either side the pin's offset eases in
     and out (see _pin_offsets). The foot keeps the output's orientation, so
-    pinned toes follow from the ankle; the root is not moved.
+    pinned toes follow from the ankle; the root is not moved. heights: (T, 4) the content's
+    heights of the same joints; given, each pin stands at the content's median height over
+    the contact instead of the output's (a stylized foot hovering above the floor would
+    otherwise be pinned in the air).
     """
     contacts = np.asarray(contacts, dtype=bool)
     n = motion.num_frames
@@ -49,12 +56,15 @@ def fix_foot_contacts(
             continue
         positions, glob = forward_kinematics(out)
         path = positions[:, ankle]
-        offset, weight = _pin_offsets(path, contacts[:, cols[0]], blend)
+        floor = (lambda c: None) if heights is None else (lambda c: heights[:, c])
+        offset, weight = _pin_offsets(path, contacts[:, cols[0]], blend, floor(cols[0]))
         has_toes = toes is not None and parents[toes] == ankle
         if has_toes:
             # Heel off, toes down: pin the toes, i.e. move the ankle as the toes' pin moves
             # them (the foot keeps the output's orientation until the toe step below).
-            toe_offset, toe_weight = _pin_offsets(positions[:, toes], contacts[:, cols[1]], blend)
+            toe_offset, toe_weight = _pin_offsets(
+                positions[:, toes], contacts[:, cols[1]], blend, floor(cols[1])
+            )
             use = toe_weight > weight
             offset[use], weight[use] = toe_offset[use], toe_weight[use]
         goal = path + offset
@@ -85,10 +95,10 @@ def fix_foot_contacts(
     return out
 
 
-def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int):
+def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int, height=None):
     """(offset (T, 3), weight (T,)): where to move a joint on `path` (T, 3) so that it holds
     one point (its mean position) through each planted stretch, and how much of the pin
-    each frame has.
+    each frame has. height (T,), given: the pin's height is its median over the stretch.
 
     Inside a contact the offset is pin - path. Over `blend` frames either side it eases
     (smoothstep) from the offset at the contact's edge to nothing: easing the offset, not
@@ -102,6 +112,8 @@ def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int):
     edges = np.flatnonzero(np.diff(np.concatenate([[0], planted.astype(int), [0]])))
     for start, stop in zip(edges[::2], edges[1::2], strict=True):
         pin = path[start:stop].mean(axis=0)
+        if height is not None:
+            pin[1] = np.median(height[start:stop])
         offset[start:stop] = pin - path[start:stop]
         weight[start:stop] = 1.0
         for k in range(1, blend + 1):

@@ -16,6 +16,7 @@ from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from motion.errors import BVHError, InputError, RigError
+from motion.up_axis import UpAxisError
 from pose2d.errors import VideoError
 from service.errors import NotFound, UnknownId, UnknownStyle, UnusableInput
 
@@ -77,6 +78,7 @@ class Problem(Exception):
 ERRORS: tuple[tuple[type[Exception], int, str, str | None], ...] = (
     (BVHError, 422, "invalid-bvh", "not a readable BVH file"),
     (RigError, 422, "unmappable-rig", "a rig that cannot be mapped onto the model's skeleton"),
+    (UpAxisError, 422, "unclear-up-axis", "a motion whose up axis cannot be decided"),
     (VideoError, 422, "invalid-video", "a video that cannot be used"),
     (UnusableInput, 422, "invalid-input", None),
     (InputError, 422, "invalid-input", "input that cannot be used"),

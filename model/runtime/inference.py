@@ -97,12 +97,13 @@ class Stylizer:
 
     # --- representations ----------------------------------------------------------------
 
-    def canonical(self, motion: Motion) -> Motion:
-        """The motion on the canonical rig at the model's frame rate."""
+    def canonical(self, motion: Motion, name_map: dict[str, str] | None = None) -> Motion:
+        """The motion on the canonical rig at the model's frame rate (name_map: its rig's
+        {canonical joint: joint} where the joint names are not a known convention)."""
         if not isinstance(motion, Motion):
             raise ModelInputError("expected a Motion")
         # Resample first: retargeting is per frame, and the model runs at 30 fps anyway.
-        canon = to_canonical(resample(motion, self.fps))
+        canon = to_canonical(resample(motion, self.fps), name_map)
         if canon.num_frames < MIN_FRAMES:
             raise ModelInputError(
                 f"the motion is too short: {motion.duration:.2f} s, the model needs at least "
@@ -157,10 +158,12 @@ class Stylizer:
 
     # --- style from a 3D motion (E_S^3D) -------------------------------------------------
 
-    def style_from_motion(self, motion: Motion) -> tuple[np.ndarray, float]:
+    def style_from_motion(
+        self, motion: Motion, name_map: dict[str, str] | None = None
+    ) -> tuple[np.ndarray, float]:
         """(E_S^3D code (144,) float32, velocity factor V) of a motion in any mapped rig,
         from one retargeting of it."""
-        positions = self._style_positions_3d(motion)
+        positions = self._style_positions_3d(motion, name_map)
         return self.code_3d(positions), self.velocity(positions)
 
     def style_code_from_motion(self, motion: Motion) -> np.ndarray:
@@ -171,8 +174,8 @@ class Stylizer:
         the root, in the facing-aligned frame, in canonical leg lengths per second."""
         return self.velocity(self._style_positions_3d(motion))
 
-    def _style_positions_3d(self, motion: Motion) -> np.ndarray:
-        _, _, features = self.content_input(self.canonical(motion))
+    def _style_positions_3d(self, motion: Motion, name_map=None) -> np.ndarray:
+        _, _, features = self.content_input(self.canonical(motion, name_map))
         return self.positions_3d(features)
 
     def code_3d(self, positions: np.ndarray) -> np.ndarray:
@@ -306,6 +309,7 @@ class Stylizer:
         style_velocity: float | None = None,
         residual: float = steps.CONTENT_RESIDUAL,
         stages: dict[str, Motion] | None = None,
+        name_map: dict[str, str] | None = None,
     ) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
@@ -315,7 +319,8 @@ class Stylizer:
         input: style_from_motion, velocity_2d or library_velocity); without it the warp is
         skipped and info says so. residual: the weight of the content residual (0: the
         decoder's output alone, as in the paper; 1: only what the decoder changes, applied to
-        the content). stages: filled with the motion after each step. The steps:
+        the content). stages: filled with the motion after each step. name_map: the content
+        rig's {canonical joint: joint}, for names no registry entry knows. The steps:
         model/runtime/transfer.py.
         """
         return steps.transfer(
@@ -328,6 +333,7 @@ class Stylizer:
             style_velocity=style_velocity,
             residual=residual,
             stages=stages,
+            name_map=name_map,
         )
 
     def canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:

@@ -25,7 +25,8 @@ from motion import rotations as R
 from motion.contacts import foot_contacts
 from motion.foot_cleanup import fix_foot_contacts
 from motion.resample import resample
-from motion.rigs import CANONICAL_NAMES, retarget
+from motion.kinematics import forward_kinematics
+from motion.rigs import CANONICAL_NAMES, FEET, retarget
 from motion.skeleton import Motion
 from motion.velocity import time_warp
 
@@ -100,7 +101,10 @@ def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
     """The output with its feet pinned where the content input's feet were planted."""
     # (T, 4): left ankle, left toes, right ankle, right toes
     contacts = foot_contacts(content.canon)
-    fixed = fix_foot_contacts(output, contacts)
+    # The pins stand at the content's foot heights: the output's feet may hover.
+    positions, _ = forward_kinematics(content.canon)
+    heights = positions[:, list(FEET), 1]
+    fixed = fix_foot_contacts(output, contacts, heights=heights)
     return fixed, {"contact_share": [round(float(v), 3) for v in contacts.mean(axis=0)]}
 
 
@@ -115,11 +119,13 @@ def warp_factor(
     return float(np.clip(raw, *WARP_RANGE)), float(raw)
 
 
-def to_content_rig(output: Motion, content: Motion, warped: bool, keep=None) -> Motion:
+def to_content_rig(
+    output: Motion, content: Motion, warped: bool, keep=None, name_map=None
+) -> Motion:
     """A canonical-rig output on the content's own skeleton and frame time (`keep` receives
-    the retargeted motion before resampling)."""
-    if content.skeleton.names != CANONICAL_NAMES:
-        out = retarget(output, content.skeleton)
+    the retargeted motion before resampling; name_map: the content rig's, if it has one)."""
+    if content.skeleton.names != CANONICAL_NAMES or name_map is not None:
+        out = retarget(output, content.skeleton, name_map)
     else:
         out = output.copy(skeleton=content.skeleton)
     if keep is not None:
@@ -142,10 +148,12 @@ def transfer(
     style_velocity: float | None = None,
     residual: float = CONTENT_RESIDUAL,
     stages: dict[str, Motion] | None = None,
+    name_map: dict[str, str] | None = None,
 ) -> tuple[Motion, dict]:
     """The content performed in the style of `style_code`, and an info dict (ms per stage,
     velocity factors, ...). See Stylizer.transfer. `stages`, when given, receives the motion
-    after each step (the per-stage quality table of model/README.md)."""
+    after each step (the per-stage quality table of model/README.md). name_map: the
+    content rig's {canonical joint: joint}, used on the way in and out."""
     if not np.isfinite(strength):
         raise ModelInputError("strength must be a finite number")
     style_code = stylizer.check_code(style_code)
@@ -153,7 +161,7 @@ def transfer(
     info: dict = {"timings_ms": {}, "strength": float(strength)}
 
     with timings.stage("to_canonical"):
-        canon = stylizer.canonical(content)
+        canon = stylizer.canonical(content, name_map)
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
@@ -184,7 +192,9 @@ def transfer(
         info["velocity_warp"] = "off" if not velocity_warp else "skipped: no style velocity"
 
     with timings.stage("to_content_rig"):
-        out = to_content_rig(out, content, warped=info["warp_factor"] != 1.0, keep=keep)
+        out = to_content_rig(
+            out, content, warped=info["warp_factor"] != 1.0, keep=keep, name_map=name_map
+        )
     info["timings_ms"] = timings.milliseconds()
     info["frames_in"] = content.num_frames
     info["frames_out"] = out.num_frames

@@ -61,6 +61,50 @@ _CMU = {
 # Mixamo has three spine joints; the one carrying the shoulders plays the canonical Chest.
 _MIXAMO = {**_CMU, "Chest": "Spine2", "Neck": "Neck"}
 
+
+def _sided(table: dict[str, str], left: str, right: str) -> dict[str, str]:
+    """A table written for the left side ({"UpperArm": "upperarm{}"}) for both sides."""
+    out = {}
+    for canon, rig in table.items():
+        if "{}" in rig:
+            out[f"{canon}_L"], out[f"{canon}_R"] = rig.format(left), rig.format(right)
+        else:
+            out[canon] = rig
+    return out
+
+
+_LIMBS = ("Shoulder", "UpperArm", "LowerArm", "Hand", "UpperLeg", "LowerLeg", "Foot", "Toes")
+# Unreal Engine mannequin (UE4; UE5's Manny has spine_01..05 and neck_01..02).
+_UNREAL = _sided(
+    {"Hips": "pelvis", "Spine": "spine_01", "Chest": "spine_03", "Neck": "neck_01",
+     "Head": "head", **dict(zip(_LIMBS, ("clavicle_{}", "upperarm_{}", "lowerarm_{}",
+     "hand_{}", "thigh_{}", "calf_{}", "foot_{}", "ball_{}"), strict=True))},
+    "l", "r",
+)  # fmt: skip
+_UNREAL5 = {**_UNREAL, "Chest": "spine_05"}
+# Blender Rigify: the metarig's names, which its DEF-/ORG- bones carry behind a prefix.
+_RIGIFY = _sided(
+    {"Hips": "spine", "Spine": "spine.001", "Chest": "spine.003", "Neck": "spine.004",
+     "Head": "spine.006", **dict(zip(_LIMBS, ("shoulder.{}", "upper_arm.{}", "forearm.{}",
+     "hand.{}", "thigh.{}", "shin.{}", "foot.{}", "toe.{}"), strict=True))},
+    "L", "R",
+)  # fmt: skip
+# Biovision BVH (Hips, Chest, LeftCollar, LeftUpArm ...) and the MocapBank / MotionBuilder
+# naming (LeftHip, LeftKnee, LeftShoulder for the upper arm, LeftElbow, LeftWrist ...).
+_BIOVISION = _sided(
+    {"Hips": "Hips", "Chest": "Chest", "Neck": "Neck", "Head": "Head",
+     **dict(zip(_LIMBS, ("{}Collar", "{}UpArm", "{}LowArm", "{}Hand", "{}UpLeg", "{}LowLeg",
+     "{}Foot", "{}Toe"), strict=True))},
+    "Left", "Right",
+)  # fmt: skip
+_MOCAPBANK = _sided(
+    {"Hips": "Hips", "Spine": "Chest", "Chest": "Chest2", "Neck": "Neck", "Head": "Head",
+     **dict(zip(_LIMBS, ("{}Collar", "{}Shoulder", "{}Elbow", "{}Wrist", "{}Hip", "{}Knee",
+     "{}Ankle", "{}Toe"), strict=True))},
+    "Left", "Right",
+)  # fmt: skip
+_MOCAPBANK_ONE_CHEST = {**{k: v for k, v in _MOCAPBANK.items() if k != "Spine"}, "Chest": "Chest"}
+
 RIGS: tuple[RigSpec, ...] = (
     RigSpec("bandai", {n: n for n in CANONICAL_NAMES if n != "joint_Root"}),
     RigSpec("mixamo", _MIXAMO, prefix=re.compile(r"^mixamorig\d*:")),
@@ -68,6 +112,13 @@ RIGS: tuple[RigSpec, ...] = (
     # CMU names: the 21-joint reduction, then the 31-joint CMU/Xia rig.
     RigSpec("cmu21", _CMU, exact=True),
     RigSpec("cmu", _CMU, exact=False),
+    RigSpec("unreal", _UNREAL5, marker="spine_05"),
+    RigSpec("unreal", _UNREAL),
+    RigSpec("rigify", _RIGIFY, prefix=re.compile(r"^(DEF|ORG)-")),
+    RigSpec("rigify", _RIGIFY),
+    RigSpec("biovision", _BIOVISION),
+    RigSpec("mocapbank", _MOCAPBANK, marker="Chest2"),
+    RigSpec("mocapbank", _MOCAPBANK_ONE_CHEST),
 )
 
 
@@ -131,7 +182,8 @@ def resolve(skeleton: Skeleton, name_map=None) -> tuple[str, dict[str, int]]:
 
 
 def recognise(skeleton: Skeleton, name_map=None) -> str:
-    """The rig's name: 'bandai', 'cmu' (31-joint CMU/Xia), 'cmu21', 'mixamo' or 'custom'.
+    """The rig's name: 'bandai', 'cmu' (31-joint CMU/Xia), 'cmu21', 'mixamo', 'unreal',
+    'rigify', 'biovision', 'mocapbank' or 'custom' (a user's name map).
 
     Raises RigError, listing the missing joints, when the rig cannot be mapped.
     """
