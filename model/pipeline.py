@@ -22,9 +22,15 @@ from pathlib import Path
 import numpy as np
 
 import pose2d
+from model.options import TransferOptions
 from model.runtime.errors import ModelInputError
 from model.runtime.inference import Stylizer
-from motion import bvh
+from motion import bvh, rigs, up_axis
+from motion import rotations as R
+from motion.contacts import foot_contacts
+from motion.errors import InputError, RigError
+from motion.foot_cleanup import fix_foot_contacts
+from motion.kinematics import forward_kinematics
 from motion.skeleton import Motion
 from pose2d.detector import KeypointModel
 from pose2d.joints import STYLE_JOINTS
@@ -38,11 +44,6 @@ class Style:
     velocity: float | None  # its global velocity factor V (paper eq. 2), None when unknown
 
 
-@dataclass(frozen=True)
-class TransferOptions:
-    strength: float = 1.0  # 0 keeps the content's own style, 1 applies the target's
-    foot_fix: bool = True  # pin the feet during the content's contacts (section 3.1)
-    velocity_warp: bool = True  # warp time to the style's velocity (eq. 2)
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -82,9 +83,13 @@ def style_from_tracks(stylizer: Stylizer, tracks: Tracks) -> Style:
     return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
 
 
-def style_from_motion(stylizer: Stylizer, motion: Motion) -> Style:
-    """E_S^3D code and velocity factor of a 3D style example in any mapped rig."""
-    code, velocity = stylizer.style_from_motion(motion)
+def style_from_motion(
+    stylizer: Stylizer, motion: Motion, name_map=None, up: str | None = None
+) -> Style:
+    """E_S^3D code and velocity factor of a 3D style example in any mapped rig and up axis."""
+    rigs.joint_map(motion.skeleton, name_map)  # the rig's error first
+    axis = up_axis.detect(motion, name_map, up).axis
+    code, velocity = stylizer.style_from_motion(up_axis.to_y_up(motion, axis), name_map)
     return Style(code, velocity)
 
 
@@ -107,18 +112,131 @@ def mix_styles(stylizer: Stylizer, styles: list[Style], weights: list[float]) ->
 
 
 def transfer(
-    stylizer: Stylizer, content: Motion, style: Style, options: TransferOptions = TransferOptions()
+    stylizer: Stylizer, content: Motion, style: Style, options: TransferOptions | None = None
 ) -> tuple[Motion, dict]:
-    """The content performed in the style, in its own rig and frame time, and an info dict
-    (ms per step, velocity factors, warp factor, foot contacts)."""
-    return stylizer.transfer(
-        content,
+    """The content performed in the style, in its own rig, up axis and frame time, and an
+    info dict (ms per step, velocity factors, warp factor, foot contacts, up axis, frames).
+
+    Around the networks' steps (model/runtime/transfer.py): the content is trimmed to
+    start/end and turned Y-up; afterwards the joints the canonical rig lacks get the
+    content's own rotations back, the feet their contact heights, the root its travel
+    removed (in_place), and the result its own up axis.
+    """
+    options = options or TransferOptions()
+    name_map = options.name_map
+    rigs.joint_map(content.skeleton, name_map)  # an unmappable rig is the first error
+    axis = up_axis.detect(content, name_map, options.up_axis)
+    first, stop = frame_range(content, options.start, options.end)
+    work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
+    out, info = stylizer.transfer(
+        work,
         style.code,
         strength=options.strength,
         foot_fix=options.foot_fix,
         velocity_warp=options.velocity_warp,
         style_velocity=style.velocity,
+        name_map=name_map,
     )
+    out = keep_own_joints(out, work, name_map)
+    if options.foot_fix and out.num_frames == work.num_frames:
+        out = keep_contact_heights(out, work, name_map)
+    if options.in_place:
+        out = remove_travel(out, name_map)
+    out = up_axis.from_y_up(out, axis.axis, content.skeleton)
+    info.update(up_axis=axis.axis, up_axis_source=axis.source, frame_range=[first, stop])
+    return out, info
+
+
+def frame_range(motion: Motion, start: float | None, end: float | None) -> tuple[int, int]:
+    """[first, stop) frames of the content between start and end seconds (None: its ends)."""
+    first = 0 if start is None else int(round(start * motion.fps))
+    stop = motion.num_frames if end is None else min(motion.num_frames, int(round(end * motion.fps)) + 1)
+    if first >= motion.num_frames:
+        error = InputError(f"start {start:g} s is past the content's end ({motion.duration:.3f} s)")
+        error.field = "start"
+        raise error
+    if stop - first < 2:
+        error = InputError("start and end leave fewer than 2 frames of the content")
+        error.field = "end"
+        raise error
+    return first, stop
+
+
+def trim(motion: Motion, first: int, stop: int) -> Motion:
+    if (first, stop) == (0, motion.num_frames):
+        return motion
+    return motion.copy(
+        rotations=motion.rotations[first:stop],
+        root_translation=motion.root_translation[first:stop],
+        translations=None if motion.translations is None else motion.translations[first:stop],
+    )
+
+
+def own_joints(skeleton, name_map=None) -> list[int]:
+    """Joints outside the canonical rig with no mapped joint below them: fingers, twist
+    bones, end joints. The retargeting leaves them in their reference pose."""
+    mapped = set(rigs.joint_map(skeleton, name_map).values())
+    drives = np.zeros(skeleton.num_joints, dtype=bool)
+    for j in range(skeleton.num_joints - 1, -1, -1):
+        if j in mapped:
+            drives[j] = True
+        if drives[j] and skeleton.parents[j] >= 0:
+            drives[skeleton.parents[j]] = True
+    return [j for j in range(skeleton.num_joints) if not drives[j]]
+
+
+def keep_own_joints(out: Motion, content: Motion, name_map=None) -> Motion:
+    """The output with the content's own local rotations on its own joints (own_joints),
+    sampled at the output's frames (which a velocity warp may have retimed)."""
+    joints = own_joints(content.skeleton, name_map)
+    if not joints:
+        return out
+    rotations = content.rotations[:, joints]
+    if out.num_frames != content.num_frames:
+        source = np.linspace(0, content.num_frames - 1, out.num_frames)
+        lo = np.floor(source).astype(int)
+        hi = np.minimum(lo + 1, content.num_frames - 1)
+        q = R.make_continuous(rotations)
+        rotations = R.slerp(q[lo], q[hi], (source - lo)[:, None, None])
+    fixed = out.copy()
+    fixed.rotations[:, joints] = rotations
+    return fixed
+
+
+def keep_contact_heights(out: Motion, content: Motion, name_map=None) -> Motion:
+    """The output's feet pinned again in the content's own rig, at the content's heights.
+
+    The cleanup in the canonical rig already pins them; the two rigs' feet differ in
+    shape (ankle height, toe length), so after retargeting a foot can stand up to ~1.5 cm
+    off. A rig whose legs have joints between hip, knee and ankle keeps the first pass only.
+    """
+    try:
+        contacts = foot_contacts(content, name_map)
+        found = rigs.joint_map(content.skeleton, name_map)
+        joints = [found.get(n, found[n.replace("Toes", "Foot")]) for n in rigs.FOOT_JOINTS]
+        positions, _ = forward_kinematics(content)
+        return fix_foot_contacts(out, contacts, name_map, heights=positions[:, joints, 1])
+    except RigError:
+        return out
+
+
+def remove_travel(out: Motion, name_map=None) -> Motion:
+    """The output with the hips' horizontal travel removed (they stay over their first
+    frame's place; height and turning are kept)."""
+    hips = rigs.joint_map(out.skeleton, name_map)["Hips"]
+    positions, glob = forward_kinematics(out)
+    travel = positions[:, hips] - positions[:1, hips]
+    travel[:, 1] = 0.0
+    fixed = out.copy()
+    skeleton = out.skeleton
+    if hips == 0 or skeleton.has_position_channels(0) or fixed.translations is None:
+        fixed.root_translation = fixed.root_translation - travel
+        if fixed.translations is not None:
+            fixed.translations[:, 0] = fixed.root_translation
+    else:  # the hips carry the travel in their own position channels
+        parent = skeleton.parents[hips]
+        fixed.translations[:, hips] -= R.rotate(R.inverse(glob[:, parent]), travel)
+    return fixed
 
 
 # --- output ---------------------------------------------------------------------------------

@@ -305,7 +305,7 @@ class Stylizer:
         *,
         strength: float = 1.0,
         foot_fix: bool = True,
-        velocity_warp: bool = True,
+        velocity_warp: bool = False,
         style_velocity: float | None = None,
         residual: float = steps.CONTENT_RESIDUAL,
         stages: dict[str, Motion] | None = None,

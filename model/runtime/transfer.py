@@ -144,7 +144,7 @@ def transfer(
     *,
     strength: float = 1.0,
     foot_fix: bool = True,
-    velocity_warp: bool = True,
+    velocity_warp: bool = False,
     style_velocity: float | None = None,
     residual: float = CONTENT_RESIDUAL,
     stages: dict[str, Motion] | None = None,

@@ -44,7 +44,10 @@ def test_transfer_sample_bvh_in_its_own_rig(stylizer, path):
     content = bvh.load(path)
     style = stylizer.styles[0]
     out, info = stylizer.transfer(
-        content, stylizer.library_code(style), style_velocity=stylizer.library_velocity(style)
+        content,
+        stylizer.library_code(style),
+        style_velocity=stylizer.library_velocity(style),
+        velocity_warp=True,
     )
     again = bvh.loads(bvh.dumps(out))  # the output is a BVH file that parses
     assert again.skeleton.names == content.skeleton.names
@@ -91,16 +94,24 @@ def test_strength_zero_keeps_the_contents_own_code(stylizer, neutral):
 def test_velocity_warp_factor_and_clamp(stylizer, neutral):
     code = stylizer.library_code(stylizer.styles[0])
     v = stylizer.style_velocity_from_motion(neutral)
-    _, info = stylizer.transfer(neutral, code, style_velocity=1.5 * v, foot_fix=False)
+    _, info = stylizer.transfer(
+        neutral, code, style_velocity=1.5 * v, foot_fix=False, velocity_warp=True
+    )
     assert info["warp_factor"] == pytest.approx(1.5, rel=1e-3)
     assert info["velocity_content"] == pytest.approx(v, rel=1e-6)
-    _, info = stylizer.transfer(neutral, code, style_velocity=1.5 * v, strength=0.5, foot_fix=False)
+    _, info = stylizer.transfer(
+        neutral, code, style_velocity=1.5 * v, strength=0.5, foot_fix=False, velocity_warp=True
+    )
     assert info["warp_factor"] == pytest.approx(1.25, rel=1e-3)  # V moves with the strength
-    out, info = stylizer.transfer(neutral, code, style_velocity=100 * v, foot_fix=False)
+    out, info = stylizer.transfer(
+        neutral, code, style_velocity=100 * v, foot_fix=False, velocity_warp=True
+    )
     assert info["warp_factor"] == 2.0 and info["warp_factor_unclamped"] > 50
     assert abs(out.num_frames - neutral.num_frames / 2) <= 3
-    _, info = stylizer.transfer(neutral, code, foot_fix=False)
+    _, info = stylizer.transfer(neutral, code, foot_fix=False, velocity_warp=True)
     assert info["warp_factor"] == 1.0 and "skipped" in info["velocity_warp"]
+    out, info = stylizer.transfer(neutral, code, style_velocity=1.5 * v, foot_fix=False)
+    assert info["velocity_warp"] == "off" and out.num_frames == neutral.num_frames  # opt-in
 
 
 def test_style_codes_from_any_rig_are_fixed_size(stylizer):
@@ -162,4 +173,4 @@ def test_bad_inputs_raise_input_errors(stylizer, neutral):
     with pytest.raises(InputError):
         stylizer.transfer(neutral, code, strength=float("inf"))
     with pytest.raises(InputError):
-        stylizer.transfer(neutral, code, style_velocity=-1.0)
+        stylizer.transfer(neutral, code, style_velocity=-1.0, velocity_warp=True)
