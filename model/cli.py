@@ -5,7 +5,11 @@ model/training/cli.py; they import torch inside their handlers only.
 
 from __future__ import annotations
 
+import argparse
+import glob
 import json
+import sys
+import time
 from pathlib import Path
 
 from model.training import cli as training_cli
@@ -30,7 +34,13 @@ def _style(stylizer, args) -> tuple:
         }
     if getattr(args, "style", None) or getattr(args, "bvh", None):
         path = args.style if getattr(args, "style", None) else args.bvh
-        return pipeline.style_from_motion(stylizer, pipeline.load_motion(path)), {"bvh": str(path)}
+        # style-code's --name-map and --up are the BVH's; transfer's are the content's.
+        name_map = up = None
+        if getattr(args, "bvh", None):
+            options = _options(args)
+            name_map, up = options.name_map, options.up_axis
+        motion = pipeline.load_motion(path)
+        return pipeline.style_from_motion(stylizer, motion, name_map, up), {"bvh": str(path)}
     if getattr(args, "video", None):
         tracks = pipeline.track_video(args.video)
         return pipeline.style_from_tracks(stylizer, tracks), {"video": str(args.video)}
@@ -38,26 +48,144 @@ def _style(stylizer, args) -> tuple:
     return pipeline.style_from_tracks(stylizer, tracks), {"tracks": str(args.tracks)}
 
 
-def cmd_transfer(args) -> int:
+EXIT_CODES = """exit codes:
+  0  done (batch: every file)
+  1  batch mode: some files failed (the summary table says which and why)
+  2  bad input or options (the message says which); argparse's usage errors too
+  130 interrupted"""
+
+
+def _options(args):
+    """The shared TransferOptions (model/options.py) from the flags: the API checks the same."""
+    from model.options import build
+
+    name_map = None
+    if getattr(args, "name_map", None):
+        name_map = _read_text(args.name_map, "--name-map")
+    return build(
+        strength=getattr(args, "strength", None),
+        foot_fix=not getattr(args, "no_foot_fix", False),
+        velocity_warp=getattr(args, "velocity_warp", False),
+        in_place=getattr(args, "in_place", False),
+        start=getattr(args, "start", None),
+        end=getattr(args, "end", None),
+        up=getattr(args, "up", None),
+        name_map=name_map,
+    )
+
+
+def _read_text(path: str, flag: str) -> str:
+    from motion.errors import InputError
+
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{flag}: cannot read {path}: {exc}") from exc
+
+
+def _read_content(source: str):
     from model import pipeline
 
+    if source == "-":
+        return pipeline.read_motion(sys.stdin.buffer.read())
+    return pipeline.load_motion(Path(source))
+
+
+def _content_files(pattern: str) -> list[Path] | None:
+    """The BVH files of a batch (a folder or a glob), or None for one file or stdin."""
+    path = Path(pattern)
+    if pattern == "-" or (path.is_file() and not glob.has_magic(pattern)):
+        return None
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() == ".bvh")
+    else:
+        files = sorted(Path(p) for p in glob.glob(pattern) if Path(p).is_file())
+        if not files and not glob.has_magic(pattern):
+            return None  # a missing single file: the reader says so
+    from motion.errors import InputError
+
+    if not files:
+        raise InputError(f"--content: no .bvh files in {pattern}")
+    return files
+
+
+def _format(args, output: str) -> str:
+    from model import pipeline
+
+    if args.format:
+        return args.format
+    return pipeline.format_for(output)
+
+
+def cmd_transfer(args) -> int:
+    from model import pipeline
+    from motion.errors import InputError
+
+    options = _options(args)  # bad options fail before the model loads
+    files = _content_files(args.content)
+    if files is not None:
+        return _batch(args, options, files)
+    fmt = _format(args, args.output)
     stylizer = _stylizer(args)
-    content = pipeline.load_motion(args.content)
     style, _ = _style(stylizer, args)
-    options = pipeline.TransferOptions(
-        strength=args.strength,
-        foot_fix=not args.no_foot_fix,
-        velocity_warp=not args.no_velocity_warp,
-    )
+    content = _read_content(args.content)
     out, info = pipeline.transfer(stylizer, content, style, options)
-    pipeline.save_bvh(out, args.output)
+    data = pipeline.output_bytes(out, fmt)
+    if args.output == "-":
+        sys.stdout.buffer.write(data)
+        sys.stdout.buffer.flush()
+    else:
+        target = Path(args.output)
+        if not target.parent.is_dir():
+            raise InputError(f"-o: the folder {target.parent} does not exist")
+        target.write_bytes(data)
     print(
-        f"wrote {args.output}: {out.num_frames} frames at {out.fps:.3g} fps "
-        f"(warp x{info['warp_factor']:.2f}, {info['timings_ms']['total']:.0f} ms)"
+        f"wrote {args.output} ({fmt}): {out.num_frames} frames at {out.fps:.3g} fps, "
+        f"up {info['up_axis']} (warp x{info['warp_factor']:.2f}, "
+        f"{info['timings_ms']['total']:.0f} ms)",
+        file=sys.stderr if args.output == "-" else sys.stdout,
     )
     if args.info:
         Path(args.info).write_text(json.dumps(info, indent=1, default=float) + "\n")
     return 0
+
+
+def _batch(args, options, files: list[Path]) -> int:
+    """Every content file with the one style, into the folder -o; a progress bar on stderr
+    and a summary table; a failed file is reported and the others go on."""
+    from tqdm import tqdm
+
+    from model import pipeline
+    from motion.errors import InputError
+
+    outdir = Path(args.output)
+    if args.output == "-" or (outdir.exists() and not outdir.is_dir()):
+        raise InputError("-o: batch mode writes into a folder; give a folder name")
+    fmt = args.format or "bvh"
+    outdir.mkdir(parents=True, exist_ok=True)
+    stylizer = _stylizer(args)
+    style, _ = _style(stylizer, args)
+    rows = []
+    for path in tqdm(files, desc="transfer", unit="file", file=sys.stderr):
+        target = outdir / f"{path.stem}.{fmt}"
+        start = time.perf_counter()
+        try:
+            out, info = pipeline.transfer(stylizer, pipeline.load_motion(path), style, options)
+            target.write_bytes(pipeline.output_bytes(out, fmt))
+            rows.append((path.name, "ok", f"{out.num_frames}", info["up_axis"], str(target)))
+        except (InputError, OSError) as exc:
+            rows.append((path.name, "failed", "-", "-", str(exc)))
+        rows[-1] += (f"{time.perf_counter() - start:.1f}",)
+    _table(("file", "result", "frames", "up", "output / error", "s"), rows)
+    failed = sum(r[1] != "ok" for r in rows)
+    print(f"{len(rows) - failed} of {len(rows)} files done", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _table(header: tuple, rows: list[tuple]) -> None:
+    widths = [max(len(str(r[i])) for r in (header, *rows)) for i in range(len(header))]
+    for row in (header, *rows):
+        print("  ".join(str(v).ljust(w) for v, w in zip(row, widths, strict=True)).rstrip())
 
 
 def cmd_style_code(args) -> int:
@@ -79,6 +207,21 @@ def cmd_style_code(args) -> int:
     return 0
 
 
+def _rig_flags(parser, whose: str) -> None:
+    parser.add_argument(
+        "--name-map",
+        metavar="JSON",
+        help=f"JSON file {{canonical joint: joint}} for {whose} rig when its names are not "
+        "recognised (either way round; applied on the way in and out)",
+    )
+    parser.add_argument(
+        "--up",
+        choices=("auto", "y", "z", "x"),
+        default="auto",
+        help=f"{whose} up axis (default: detected from the rest pose and the motion)",
+    )
+
+
 def register(subparsers) -> None:
     """The model's subcommands, in --help order: training first, then inference."""
     training_cli.register_data_and_train(subparsers)
@@ -86,8 +229,18 @@ def register(subparsers) -> None:
         "transfer",
         help="stylize a BVH motion with a style from a "
         "BVH, a video, 2D tracks or the named style library",
+        description="Stylize a BVH motion (any up axis; the rigs motion/rigs knows, or any "
+        "with --name-map) and write it in its own rig, up axis and frame rate, as BVH or "
+        "glTF. --content may be a folder or a glob: batch mode, -o is then a folder.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    tr.add_argument("--content", required=True, help="content BVH (any rig motion/ maps)")
+    tr.add_argument(
+        "--content",
+        required=True,
+        metavar="BVH|-|DIR|GLOB",
+        help="content BVH; '-' reads stdin; a folder or a quoted glob runs a batch",
+    )
     src = tr.add_mutually_exclusive_group(required=True)
     src.add_argument("--style", help="style example BVH")
     src.add_argument("--video", help="style example video (2D keypoints via pose2d)")
@@ -101,7 +254,7 @@ def register(subparsers) -> None:
         "--strength",
         type=float,
         default=1.0,
-        help="0 keeps the content's own style, 1 the target's (default 1)",
+        help="0 keeps the content's own style, 1 the target's (0-1, default 1)",
     )
     tr.add_argument(
         "--no-foot-fix",
@@ -109,13 +262,36 @@ def register(subparsers) -> None:
         action="store_true",
         help="skip the foot-contact cleanup",
     )
-    tr.add_argument(
-        "--no-velocity-warp",
-        dest="no_velocity_warp",
+    warp = tr.add_mutually_exclusive_group()
+    warp.add_argument(
+        "--velocity-warp",
+        dest="velocity_warp",
         action="store_true",
-        help="skip the global velocity warp",
+        help="retime the output by the style's global velocity (paper eq. 2, 0.5-2x); "
+        "off by default: the output keeps the content's duration",
     )
-    tr.add_argument("-o", "--output", required=True, help="output BVH (content's rig)")
+    warp.add_argument(
+        "--no-velocity-warp",
+        dest="velocity_warp",
+        action="store_false",
+        help="keep the content's duration (the default; kept for older scripts)",
+    )
+    tr.add_argument("--in-place", action="store_true", help="remove the root's horizontal travel")
+    tr.add_argument("--start", type=float, metavar="S", help="use the content from S seconds")
+    tr.add_argument("--end", type=float, metavar="S", help="use the content up to S seconds")
+    _rig_flags(tr, "the content's")
+    tr.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT|-|DIR",
+        help="output file (.bvh, .glb or .gltf); '-' writes stdout; a folder in batch mode",
+    )
+    tr.add_argument(
+        "--format",
+        choices=("bvh", "glb", "gltf"),
+        help="output format (default: from -o's suffix; bvh for '-' and batches)",
+    )
     tr.add_argument("--info", help="also write the timings and factors as JSON here")
     tr.add_argument("--model", help="model folder (default: the bundled model)")
     tr.set_defaults(func=cmd_transfer)
@@ -125,6 +301,7 @@ def register(subparsers) -> None:
     src.add_argument("--bvh", help="3D style example (E_S^3D)")
     src.add_argument("--video", help="video (pose2d, then E_S^2D)")
     src.add_argument("--tracks", help="2D tracks JSON / OpenPose folder / COCO (E_S^2D)")
+    _rig_flags(sc, "--bvh's")
     sc.add_argument("-o", "--output", required=True, help="code JSON")
     sc.add_argument("--model", help="model folder (default: the bundled model)")
     sc.set_defaults(func=cmd_style_code)

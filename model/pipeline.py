@@ -6,9 +6,12 @@
     style_from_tracks            Tracks -> Style (E_S^2D code, velocity factor)
     style_from_motion            Motion -> Style (E_S^3D code, velocity factor)
     library_style, mix_styles    named or stored styles -> Style
-    transfer                     content Motion + Style -> stylized Motion, in the content's
-                                 rig (the steps: model/runtime/transfer.py)
+    transfer                     content Motion + Style + TransferOptions -> stylized Motion,
+                                 in the content's rig, up axis and frame time (the network
+                                 steps: model/runtime/transfer.py; around them: trimming, the
+                                 up axis, the content's own joints, contact heights, in_place)
     bvh_bytes / save_bvh         Motion -> BVH
+    output_bytes                 Motion -> BVH, or glTF (.glb / .gltf: motion/gltf.py)
 
 The service (service/engine.py) and the command line (model/runtime/cli.py) both run
 these; the networks are in model/runtime, the keypoints come from pose2d.
@@ -42,8 +45,6 @@ from pose2d.video import DEFAULT_MAX_SECONDS
 class Style:
     code: np.ndarray  # (144,) float32 style code z_s
     velocity: float | None  # its global velocity factor V (paper eq. 2), None when unknown
-
-
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -150,7 +151,11 @@ def transfer(
 def frame_range(motion: Motion, start: float | None, end: float | None) -> tuple[int, int]:
     """[first, stop) frames of the content between start and end seconds (None: its ends)."""
     first = 0 if start is None else int(round(start * motion.fps))
-    stop = motion.num_frames if end is None else min(motion.num_frames, int(round(end * motion.fps)) + 1)
+    stop = (
+        motion.num_frames
+        if end is None
+        else min(motion.num_frames, int(round(end * motion.fps)) + 1)
+    )
     if first >= motion.num_frames:
         error = InputError(f"start {start:g} s is past the content's end ({motion.duration:.3f} s)")
         error.field = "start"
@@ -244,6 +249,35 @@ def remove_travel(out: Motion, name_map=None) -> Motion:
 
 def bvh_bytes(motion: Motion) -> bytes:
     return bvh.dumps(motion).encode()
+
+
+FORMATS = ("bvh", "glb", "gltf")
+MEDIA_TYPES = {
+    "bvh": "text/plain; charset=utf-8",
+    "glb": "model/gltf-binary",
+    "gltf": "model/gltf+json",
+}
+
+
+def format_for(path: str) -> str:
+    """The output format a file name asks for (bvh for '-' or an unknown suffix)."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    return suffix if suffix in FORMATS else "bvh"
+
+
+def output_bytes(motion: Motion, fmt: str = "bvh", up: str | None = None) -> bytes:
+    """The output file: BVH in the motion's own axis, or glTF (Y-up, metres, as glTF
+    requires) with `up` the motion's up axis (None: detected)."""
+    if fmt == "bvh":
+        return bvh_bytes(motion)
+    if fmt not in FORMATS:
+        raise InputError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    from motion import gltf, units
+
+    axis = up or up_axis.detect(motion).axis
+    y_up = up_axis.to_y_up(motion, axis)
+    scale = units.metres_per_unit(y_up)
+    return gltf.glb_bytes(y_up, scale) if fmt == "glb" else gltf.gltf_bytes(y_up, scale)
 
 
 def save_bvh(motion: Motion, path: Path) -> None:

@@ -4,21 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from motion import bvh, contacts, rigs
+from motion import bvh, contacts, rigs, up_axis
 from motion.errors import InputError
-from motion.kinematics import body_height, forward_kinematics
 from motion.resample import resample
-
-# Plausible standing body heights per unit, tried in this order (first match wins).
-_UNIT_RANGES = (
-    ("metres", 0.8, 2.5),
-    ("centimetres", 80.0, 250.0),
-    ("inches", 30.0, 80.0),
-    ("CMU units (about 5.6 cm)", 10.0, 30.0),
-    ("millimetres", 800.0, 2500.0),
-)
+from motion.units import guess_units, standing_height
 
 
 def register(subparsers) -> None:
@@ -32,6 +21,12 @@ def register(subparsers) -> None:
         type=Path,
         metavar="JSON",
         help="JSON {canonical joint: your joint} for a rig not recognised by name",
+    )
+    info.add_argument(
+        "--up",
+        choices=("auto", "y", "z", "x"),
+        default="auto",
+        help="the file's up axis (default: detected from the rest pose and the motion)",
     )
     info.set_defaults(func=_info)
 
@@ -72,32 +67,24 @@ def _check_output(path: Path) -> None:
         raise InputError(f"output folder does not exist: {path.parent}")
 
 
-def guess_units(height: float) -> str:
-    for name, low, high in _UNIT_RANGES:
-        if low <= height < high:
-            return name
-    return "unknown"
-
-
-def _standing_height(motion) -> float:
-    """Body height for the units guess: the rest pose's, or the posed body's median vertical
-    extent when larger (some rigs, Bandai's among them, lie flat in their rest pose)."""
-    positions, _ = forward_kinematics(motion)
-    posed = np.median(positions[..., 1].max(axis=1) - positions[..., 1].min(axis=1))
-    return max(body_height(motion.skeleton), float(posed))
-
-
 def _info(args) -> int:
-    motion = bvh.load(args.file)
+    original = bvh.load(args.file)
     name_map = _name_map(args)
     try:
-        rig = rigs.recognise(motion.skeleton, name_map)
+        rig = rigs.recognise(original.skeleton, name_map)
     except InputError as exc:
         rig = f"not recognised ({exc})"
-    height = _standing_height(motion)
+    try:
+        axis = up_axis.detect(original, name_map, up_axis.parse_up(args.up))
+        up = axis.describe()
+        motion = up_axis.to_y_up(original, axis.axis)
+    except up_axis.UpAxisError as exc:
+        up, motion = f"unclear ({exc})", original
+    height = standing_height(motion)
     print(f"file:          {args.file}")
     print(f"rig:           {rig}")
     print(f"joints:        {motion.skeleton.num_joints}")
+    print(f"up axis:       {up}")
     print(f"frames:        {motion.num_frames}")
     print(f"fps:           {motion.fps:.6g}")
     print(f"duration:      {motion.duration:.3f} s")

@@ -24,8 +24,8 @@ from model.runtime.timings import Timings
 from motion import rotations as R
 from motion.contacts import foot_contacts
 from motion.foot_cleanup import fix_foot_contacts
-from motion.resample import resample
 from motion.kinematics import forward_kinematics
+from motion.resample import resample
 from motion.rigs import CANONICAL_NAMES, FEET, retarget
 from motion.skeleton import Motion
 from motion.velocity import time_warp
