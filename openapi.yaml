@@ -190,7 +190,8 @@ paths:
                   mix: '{"proud": 0.5, "5be2f0c1d3a4b5c6d7e8f90112233445": 0.5}'
       responses:
         '200':
-          description: The stylized BVH, in the content's own rig and frame time.
+          description: 'The stylized motion, in the content''s own rig, up axis and frame time: BVH, or
+            glTF 2.0 with `format`.'
           headers:
             Server-Timing:
               description: 'Milliseconds per stage: parse, pose2d, style, transfer, write, total.'
@@ -211,6 +212,23 @@ paths:
               schema:
                 type: string
               example: attachment; filename="stylized.bvh"
+            X-Up-Axis:
+              description: The content's up axis, detected or given (the BVH is written in it).
+              schema:
+                type: string
+                enum:
+                - X
+                - Y
+                - Z
+            X-Frame-Range:
+              description: The content frames used, first-stop (stop exclusive; start/end).
+              schema:
+                type: string
+              example: 0-150
+            X-Frames:
+              description: Frames in the answer (the content's count unless velocity_warp).
+              schema:
+                type: string
           content:
             text/plain; charset=utf-8:
               schema:
@@ -218,6 +236,13 @@ paths:
               example: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition\
                 \ Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\nFrame Time: 0.0333333\n\
                 ..."
+            model/gltf-binary:
+              schema:
+                type: string
+                format: binary
+            model/gltf+json:
+              schema:
+                $ref: '#/components/schemas/GltfDocument'
         '400':
           description: Bad Request
           content:
@@ -434,7 +459,7 @@ paths:
           title: Job Id
       responses:
         '200':
-          description: The stylized BVH.
+          description: The stylized motion (BVH, or glTF with `format`).
           content:
             text/plain; charset=utf-8:
               schema:
@@ -442,6 +467,13 @@ paths:
               example: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition\
                 \ Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\nFrame Time: 0.0333333\n\
                 ..."
+            model/gltf-binary:
+              schema:
+                type: string
+                format: binary
+            model/gltf+json:
+              schema:
+                $ref: '#/components/schemas/GltfDocument'
           headers:
             Server-Timing:
               description: 'Milliseconds per stage: parse, pose2d, style, transfer, write, total.'
@@ -462,6 +494,23 @@ paths:
               schema:
                 type: string
               example: attachment; filename="stylized.bvh"
+            X-Up-Axis:
+              description: The content's up axis, detected or given (the BVH is written in it).
+              schema:
+                type: string
+                enum:
+                - X
+                - Y
+                - Z
+            X-Frame-Range:
+              description: The content frames used, first-stop (stop exclusive; start/end).
+              schema:
+                type: string
+              example: 0-150
+            X-Frames:
+              description: Frames in the answer (the content's count unless velocity_warp).
+              schema:
+                type: string
         '401':
           description: Unauthorized
           content:
@@ -833,6 +882,7 @@ paths:
                 frames: 150
                 fps: 120.0
                 duration: 1.25
+                up_axis: Y
                 size: 58213
                 created: 1765609200.0
         '400':
@@ -920,6 +970,7 @@ paths:
                   frames: 150
                   fps: 120.0
                   duration: 1.25
+                  up_axis: Y
                   size: 58213
                   created: 1765609200.0
         '401':
@@ -1167,6 +1218,23 @@ components:
           title: Keypoints Fps
           description: Frame rate of `keypoints`.
           default: 30.0
+        name_map:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Name Map
+          description: 'JSON {canonical joint: joint} for a `style_bvh` rig no preset knows.'
+        up:
+          type: string
+          enum:
+          - auto
+          - y
+          - z
+          - x
+          title: Up
+          description: 'The `style_bvh`''s up axis (auto: detected).'
+          default: auto
       type: object
       title: Body_createStyleCode
     Body_startTransferJob:
@@ -1259,8 +1327,61 @@ components:
         velocity_warp:
           type: boolean
           title: Velocity Warp
-          description: Warp time to the style's global velocity (paper eq. 2).
-          default: true
+          description: 'Retime the output by the style''s global velocity (paper eq. 2, clamped to 0.5-2x).
+            Off by default: the output keeps the content''s duration.'
+          default: false
+        in_place:
+          type: boolean
+          title: In Place
+          description: Remove the root's horizontal travel (height and turns stay).
+          default: false
+        start:
+          anyOf:
+          - type: number
+            minimum: 0.0
+          - type: 'null'
+          title: Start
+          description: Use the content from this second on.
+        end:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: End
+          description: Use the content up to this second.
+        up:
+          type: string
+          enum:
+          - auto
+          - y
+          - z
+          - x
+          title: Up
+          description: 'The content''s up axis: auto detects it from the rest pose and the motion (a clip
+            whose axis is unclear is refused, 422); the output is written in the same axis (glTF: always
+            Y-up).'
+          default: auto
+        name_map:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Name Map
+          description: 'JSON object {canonical joint: the content''s joint} (either way round) for a rig
+            whose names no preset knows; used on the way in and out. A stored motion (`motion_id`) keeps
+            the map it was stored with.'
+          examples:
+          - '{"Hips": "pelvis", "Head": "head", "UpperArm_L": "upperarm_l"}'
+        format:
+          type: string
+          enum:
+          - bvh
+          - glb
+          - gltf
+          title: Format
+          description: 'The answer''s format: BVH in the content''s rig, or glTF 2.0 (binary GLB or JSON
+            with an embedded buffer; Y-up, metres, a skinned skeleton).'
+          default: bvh
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1365,8 +1486,61 @@ components:
         velocity_warp:
           type: boolean
           title: Velocity Warp
-          description: Warp time to the style's global velocity (paper eq. 2).
-          default: true
+          description: 'Retime the output by the style''s global velocity (paper eq. 2, clamped to 0.5-2x).
+            Off by default: the output keeps the content''s duration.'
+          default: false
+        in_place:
+          type: boolean
+          title: In Place
+          description: Remove the root's horizontal travel (height and turns stay).
+          default: false
+        start:
+          anyOf:
+          - type: number
+            minimum: 0.0
+          - type: 'null'
+          title: Start
+          description: Use the content from this second on.
+        end:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: End
+          description: Use the content up to this second.
+        up:
+          type: string
+          enum:
+          - auto
+          - y
+          - z
+          - x
+          title: Up
+          description: 'The content''s up axis: auto detects it from the rest pose and the motion (a clip
+            whose axis is unclear is refused, 422); the output is written in the same axis (glTF: always
+            Y-up).'
+          default: auto
+        name_map:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Name Map
+          description: 'JSON object {canonical joint: the content''s joint} (either way round) for a rig
+            whose names no preset knows; used on the way in and out. A stored motion (`motion_id`) keeps
+            the map it was stored with.'
+          examples:
+          - '{"Hips": "pelvis", "Head": "head", "UpperArm_L": "upperarm_l"}'
+        format:
+          type: string
+          enum:
+          - bvh
+          - glb
+          - gltf
+          title: Format
+          description: 'The answer''s format: BVH in the content''s rig, or glTF 2.0 (binary GLB or JSON
+            with an embedded buffer; Y-up, metres, a skinned skeleton).'
+          default: bvh
       type: object
       title: Body_transfer
     Body_uploadMotion:
@@ -1379,6 +1553,24 @@ components:
           - type: 'null'
           title: Bvh
           description: The BVH file.
+        name_map:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Name Map
+          description: 'JSON {canonical joint: joint} for a rig no preset knows; kept with the motion
+            and used by every POST /transfer of its `motion_id`.'
+        up:
+          type: string
+          enum:
+          - auto
+          - y
+          - z
+          - x
+          title: Up
+          description: 'The file''s up axis (auto: detected); kept with the motion.'
+          default: auto
       type: object
       title: Body_uploadMotion
     Health:
@@ -1550,6 +1742,20 @@ components:
           - type: 'null'
           title: Duration
           description: Length in seconds.
+        up_axis:
+          anyOf:
+          - type: string
+          - type: 'null'
+          title: Up Axis
+          description: The file's up axis (X, Y or Z), detected or given.
+        name_map:
+          anyOf:
+          - additionalProperties:
+              type: string
+            type: object
+          - type: 'null'
+          title: Name Map
+          description: The name map it was stored with (used by every transfer of it), or null.
         size:
           type: integer
           title: Size
@@ -1567,6 +1773,8 @@ components:
       - frames
       - fps
       - duration
+      - up_axis
+      - name_map
       - size
       - created
       title: Motion
@@ -1876,6 +2084,45 @@ components:
       - model
       - ready
       title: Version
+    GltfDocument:
+      additionalProperties: true
+      description: 'A glTF 2.0 document (POST /transfer with format=gltf): the joints as nodes, a skin
+
+        and mesh, one animation; its buffer is embedded as a data: URI. See the glTF 2.0 spec.'
+      properties:
+        asset:
+          additionalProperties: true
+          description: '{"version": "2.0", "generator": "stylize"}.'
+          title: Asset
+          type: object
+        nodes:
+          description: One node per joint, then the mesh's.
+          items:
+            additionalProperties: true
+            type: object
+          title: Nodes
+          type: array
+        skins:
+          description: One skin listing every joint node.
+          items:
+            additionalProperties: true
+            type: object
+          title: Skins
+          type: array
+        animations:
+          description: 'One animation: TRS channels.'
+          items:
+            additionalProperties: true
+            type: object
+          title: Animations
+          type: array
+      required:
+      - asset
+      - nodes
+      - skins
+      - animations
+      title: GltfDocument
+      type: object
   securitySchemes:
     APIKeyHeader:
       type: apiKey

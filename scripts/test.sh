@@ -16,5 +16,11 @@ if ! command -v chromium >/dev/null 2>&1; then
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium chromium-driver >/dev/null
 fi
 
+# three.js and the Khronos glTF validator, pinned by tests/js/package-lock.json, for the
+# glTF output's loading test (tests/motion/test_gltf.py).
+if command -v npm >/dev/null 2>&1; then
+    (cd tests/js && npm ci --silent --no-audit --no-fund)
+fi
+
 .venv/bin/ruff check .
 .venv/bin/python -m pytest "$@"

@@ -24,7 +24,7 @@ from service.jobs import JobManager, WorkerPool
 from service.limits import BodyLimitMiddleware
 from service.metrics import Metrics, MetricsMiddleware
 from service.routers import motions, pose2d, style_codes, system, transfer
-from service.schemas import Problem
+from service.schemas import GltfDocument, Problem
 from service.settings import Settings
 from service.storage import Store, open_store
 
@@ -158,6 +158,7 @@ def _add_problem_schema(app: FastAPI) -> None:
             schema = original()
             schemas = schema.setdefault("components", {}).setdefault("schemas", {})
             schemas["Problem"] = Problem.model_json_schema()
+            schemas["GltfDocument"] = GltfDocument.model_json_schema()
             # FastAPI documents its own validation error shape; ours are problem documents.
             for name in ("HTTPValidationError", "ValidationError"):
                 schemas.pop(name, None)

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from model import pipeline
+from model.options import TransferOptions
 from model.runtime.timings import Timings
 from motion import rigs
 from motion.errors import InputError
@@ -43,6 +44,8 @@ class StyleSource:
     code_id: str | None = None
     style: str | None = None
     mix: dict[str, float] | None = None  # name or code id (or "input") -> weight
+    name_map: dict[str, str] | None = None  # style_bvh's rig (POST /style-code's name_map)
+    up: str | None = None  # style_bvh's up axis, None: detected
 
 
 @dataclass
@@ -56,10 +59,15 @@ class Style:
 
 @dataclass
 class TransferResult:
-    bvh: bytes
+    data: bytes  # the output file (BVH, GLB or glTF: `format`)
     style: Style
     info: dict
     content_facts: dict
+    format: str = "bvh"
+
+    @property
+    def media_type(self) -> str:
+        return pipeline.MEDIA_TYPES[self.format]
 
 
 Progress = Callable[[str, float], None]
@@ -233,7 +241,7 @@ class Engine:
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
         with timings.stage("style"), about_field("style_bvh"):
             progress("style", 0.3)
-            style = pipeline.style_from_motion(self.stylizer, motion)
+            style = pipeline.style_from_motion(self.stylizer, motion, src.name_map, src.up)
         return self._store_code(style.code, style.velocity, "bvh", self.motion_facts(motion))
 
     def resolve_style(
@@ -294,20 +302,18 @@ class Engine:
         content: bytes,
         src: StyleSource,
         *,
-        strength: float,
-        foot_fix: bool,
-        velocity_warp: bool,
+        options: TransferOptions,
         timings: Timings,
+        fmt: str = "bvh",
         progress: Progress = _no_progress,
     ) -> TransferResult:
         with timings.stage("parse"):
             progress("parse", 0.01)
             motion = self.parse_bvh(content, "bvh")
-            facts = self.motion_facts(motion, require_rig=True)
+            facts = motion_facts(motion, require_rig=True, name_map=options.name_map)
         style = self.resolve_style(src, timings, progress)
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            options = pipeline.TransferOptions(strength, foot_fix, velocity_warp)
             out, info = pipeline.transfer(
                 self.stylizer, motion, pipeline.Style(style.code, style.velocity), options
             )
@@ -316,8 +322,8 @@ class Engine:
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0
         with timings.stage("write"):
             progress("write", 0.95)
-            data = pipeline.bvh_bytes(out)
-        return TransferResult(data, style, _jsonable(info), facts)
+            data = pipeline.output_bytes(out, fmt, info["up_axis"])
+        return TransferResult(data, style, _jsonable(info), facts, fmt)
 
 
 def parse_bvh(data: bytes, field_name: str, settings: Settings):
@@ -328,11 +334,13 @@ def parse_bvh(data: bytes, field_name: str, settings: Settings):
         )
 
 
-def motion_facts(motion, *, require_rig: bool = False, field_name: str = "bvh") -> dict:
+def motion_facts(
+    motion, *, require_rig: bool = False, field_name: str = "bvh", name_map=None
+) -> dict:
     """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is an
     error (RigError), else its rig is None."""
     try:
-        rig = rigs.recognise(motion.skeleton)
+        rig = rigs.recognise(motion.skeleton, name_map)
     except InputError as exc:
         if require_rig:
             exc.field = field_name

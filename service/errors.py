@@ -41,5 +41,5 @@ def about_field(field: str):
     try:
         yield
     except InputError as exc:
-        exc.field = field
+        exc.field = exc.field or field  # an error that names its own field keeps it
         raise

@@ -109,6 +109,10 @@ class Motion(BaseModel):
     frames: int | None = Field(description="Number of frames.")
     fps: float | None = Field(description="Frames per second.")
     duration: float | None = Field(description="Length in seconds.")
+    up_axis: str | None = Field(description="The file's up axis (X, Y or Z), detected or given.")
+    name_map: dict[str, str] | None = Field(
+        description="The name map it was stored with (used by every transfer of it), or null."
+    )
     size: int = Field(description="Size of the BVH file in bytes.")
     created: float = Field(description="When it was stored, in Unix seconds.")
 
@@ -179,6 +183,21 @@ class Job(BaseModel):
     created: float = Field(description="When it was submitted, in Unix seconds.")
     finished: float | None = Field(description="When it finished, in Unix seconds.")
     expires: float | None = Field(description="When its result is deleted, in Unix seconds.")
+
+
+# --------------------------------------------------------------------------- glTF
+
+
+class GltfDocument(BaseModel):
+    """A glTF 2.0 document (POST /transfer with format=gltf): the joints as nodes, a skin
+    and mesh, one animation; its buffer is embedded as a data: URI. See the glTF 2.0 spec."""
+
+    model_config = ConfigDict(extra="allow")
+
+    asset: dict[str, Any] = Field(description='{"version": "2.0", "generator": "stylize"}.')
+    nodes: list[dict[str, Any]] = Field(description="One node per joint, then the mesh's.")
+    skins: list[dict[str, Any]] = Field(description="One skin listing every joint node.")
+    animations: list[dict[str, Any]] = Field(description="One animation: TRS channels.")
 
 
 # --------------------------------------------------------------------------- 2D keypoints

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+import hashlib
+import json
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, File, Query, Request, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
+from model.options import build
+from motion import up_axis
 from service.dependencies import AppState, StateDep, require_multipart
 from service.engine import motion_facts, parse_bvh
+from service.errors import about_field
 from service.jobs import Busy
 from service.problems import Problem, responses
 from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, busy_problem
@@ -26,6 +31,8 @@ MOTION_EXAMPLE = {
     "frames": 150,
     "fps": 120.0,
     "duration": 1.25,
+    "up_axis": "Y",
+    "name_map": None,
     "size": 58213,
     "created": 1765609200.0,
 }
@@ -41,6 +48,8 @@ def motion_document(record: Record) -> dict:
         "frames": meta.get("frames"),
         "fps": meta.get("fps"),
         "duration": meta.get("duration"),
+        "up_axis": meta.get("up_axis"),
+        "name_map": meta.get("name_map"),
         "size": record.size,
         "created": record.created,
     }
@@ -68,16 +77,38 @@ async def create_motion(
     state: StateDep,
     request: Request,
     bvh: Annotated[UploadFile | None, File(description="The BVH file.")] = None,
+    name_map: Annotated[
+        str | None,
+        Form(
+            max_length=20000,
+            description="JSON {canonical joint: joint} for a rig no preset knows; kept with "
+            "the motion and used by every POST /transfer of its `motion_id`.",
+        ),
+    ] = None,
+    up: Annotated[
+        Literal["auto", "y", "z", "x"],
+        Form(description="The file's up axis (auto: detected); kept with the motion."),
+    ] = "auto",
 ) -> JSONResponse:
-    await check_fields(request, {"bvh"})
+    await check_fields(request, {"bvh", "name_map", "up"})
     if bvh is None:
         raise Problem(400, "send the BVH file in a 'bvh' field", kind="missing-field", field="bvh")
+    options = build(name_map=name_map, up=up)
     data = await read_bvh(bvh, "bvh")
 
     def parse_and_store() -> Record:
         motion = parse_bvh(data, "bvh", state.settings)
-        facts = motion_facts(motion, require_rig=True)
-        return state.store.put("motion", data, {**facts, "name": display_name(bvh.filename)})
+        facts = motion_facts(motion, require_rig=True, name_map=options.name_map)
+        with about_field("bvh"):
+            axis = up_axis.detect(motion, options.name_map, options.up_axis)
+        meta = {**facts, "name": display_name(bvh.filename), "up_axis": axis.axis}
+        record_id = None
+        if options.name_map is not None or options.up_axis is not None:
+            # The same file with another map is another motion: the id covers both.
+            extra = json.dumps([options.name_map, options.up_axis], sort_keys=True).encode()
+            record_id = hashlib.sha256(data + b"\0" + extra).hexdigest()[:32]
+            meta.update(name_map=options.name_map, up=options.up)
+        return state.store.put("motion", data, meta, id=record_id)
 
     try:
         record = await state.pool.run(parse_and_store)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
+from model.options import build
 from service.dependencies import EngineDep, StateDep, require_multipart
 from service.engine import CODE_DTYPE, StyleSource, Timings
 from service.jobs import Busy
@@ -88,8 +89,22 @@ async def create_style_code(
     keypoints_fps: Annotated[
         float, Form(gt=0, le=240, description="Frame rate of `keypoints`.")
     ] = 30.0,
+    name_map: Annotated[
+        str | None,
+        Form(
+            max_length=20000,
+            description="JSON {canonical joint: joint} for a `style_bvh` rig no preset knows.",
+        ),
+    ] = None,
+    up: Annotated[
+        Literal["auto", "y", "z", "x"],
+        Form(description="The `style_bvh`'s up axis (auto: detected)."),
+    ] = "auto",
 ) -> JSONResponse:
-    await check_fields(request, {"video", "style_bvh", "keypoints", "keypoints_fps"})
+    await check_fields(
+        request, {"video", "style_bvh", "keypoints", "keypoints_fps", "name_map", "up"}
+    )
+    options = build(name_map=name_map, up=up)
     given = [
         name
         for name, f in (("video", video), ("keypoints", keypoints), ("style_bvh", style_bvh))
@@ -102,7 +117,7 @@ async def create_style_code(
             kind="conflicting-fields" if given else "missing-field",
             field=given[1] if given else "video",
         )
-    source = StyleSource(keypoints_fps=keypoints_fps)
+    source = StyleSource(keypoints_fps=keypoints_fps, name_map=options.name_map, up=options.up_axis)
     if style_bvh is not None:
         source.style_bvh = await read_bvh(style_bvh, "style_bvh")
     elif keypoints is not None:

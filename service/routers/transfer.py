@@ -6,11 +6,12 @@ import json
 import logging
 import math
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
+from model.options import TransferOptions, build
 from service.dependencies import AppState, EngineDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.jobs import Busy
@@ -36,6 +37,12 @@ FIELDS = {
     "strength",
     "foot_fix",
     "velocity_warp",
+    "in_place",
+    "start",
+    "end",
+    "up",
+    "name_map",
+    "format",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -55,6 +62,12 @@ class TransferForm:
     strength: float
     foot_fix: bool
     velocity_warp: bool
+    in_place: bool = False
+    start: float | None = None
+    end: float | None = None
+    up: str = "auto"
+    name_map: str | None = None
+    format: str = "bvh"
 
 
 def transfer_form(
@@ -119,8 +132,46 @@ def transfer_form(
         bool, Form(description="Pin feet during contacts (paper section 3.1).")
     ] = True,
     velocity_warp: Annotated[
-        bool, Form(description="Warp time to the style's global velocity (paper eq. 2).")
-    ] = True,
+        bool,
+        Form(
+            description="Retime the output by the style's global velocity (paper eq. 2, "
+            "clamped to 0.5-2x). Off by default: the output keeps the content's duration."
+        ),
+    ] = False,
+    in_place: Annotated[
+        bool, Form(description="Remove the root's horizontal travel (height and turns stay).")
+    ] = False,
+    start: Annotated[
+        float | None, Form(ge=0, description="Use the content from this second on.")
+    ] = None,
+    end: Annotated[
+        float | None, Form(gt=0, description="Use the content up to this second.")
+    ] = None,
+    up: Annotated[
+        Literal["auto", "y", "z", "x"],
+        Form(
+            description="The content's up axis: auto detects it from the rest pose and the "
+            "motion (a clip whose axis is unclear is refused, 422); the output is written "
+            "in the same axis (glTF: always Y-up)."
+        ),
+    ] = "auto",
+    name_map: Annotated[
+        str | None,
+        Form(
+            max_length=20000,
+            description="JSON object {canonical joint: the content's joint} (either way "
+            "round) for a rig whose names no preset knows; used on the way in and out. A "
+            "stored motion (`motion_id`) keeps the map it was stored with.",
+            examples=['{"Hips": "pelvis", "Head": "head", "UpperArm_L": "upperarm_l"}'],
+        ),
+    ] = None,
+    format: Annotated[
+        Literal["bvh", "glb", "gltf"],
+        Form(
+            description="The answer's format: BVH in the content's rig, or glTF 2.0 (binary "
+            "GLB or JSON with an embedded buffer; Y-up, metres, a skinned skeleton)."
+        ),
+    ] = "bvh",
 ) -> TransferForm:
     return TransferForm(
         bvh,
@@ -135,6 +186,12 @@ def transfer_form(
         strength,
         foot_fix,
         velocity_warp,
+        in_place,
+        start,
+        end,
+        up,
+        name_map,
+        format,
     )
 
 
@@ -179,9 +236,8 @@ class Prepared:
     content: bytes | None
     motion_id: str | None
     style: StyleSource
-    strength: float
-    foot_fix: bool
-    velocity_warp: bool
+    options: TransferOptions
+    format: str
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -207,8 +263,21 @@ async def prepare(
             kind="conflicting-fields" if both else "missing-field",
             field="bvh",
         )
+    stored: dict = {}
     if form.motion_id:
-        engine.require_motion(form.motion_id)
+        stored = engine.require_motion(form.motion_id).meta
+    # One model checks the options for the API and the CLI (model/options.py); a stored
+    # motion's name map and up axis apply unless the request gives its own.
+    options = build(
+        strength=form.strength,
+        foot_fix=form.foot_fix,
+        velocity_warp=form.velocity_warp,
+        in_place=form.in_place,
+        start=form.start,
+        end=form.end,
+        up=form.up if form.up != "auto" else stored.get("up"),
+        name_map=form.name_map or stored.get("name_map"),
+    )
     # Style: exactly one source; mix may combine with one upload (as "input").
     given = [f for f in STYLE_FIELDS if _present(form, f)]
     mix = parse_mix(form.mix) if form.mix else None
@@ -265,9 +334,7 @@ async def prepare(
         style=form.style or None,
         mix=mix,
     )
-    return Prepared(
-        content, form.motion_id or None, source, form.strength, form.foot_fix, form.velocity_warp
-    )
+    return Prepared(content, form.motion_id or None, source, options, form.format)
 
 
 def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None) -> TransferResult:
@@ -277,21 +344,19 @@ def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None)
         content = engine.stored_motion_bytes(job.motion_id)
     kwargs = {} if progress is None else {"progress": progress}
     return engine.transfer(
-        content,
-        job.style,
-        strength=job.strength,
-        foot_fix=job.foot_fix,
-        velocity_warp=job.velocity_warp,
-        timings=timings,
-        **kwargs,
+        content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )
 
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
+    info = result.info
     headers = {
-        "Content-Disposition": 'attachment; filename="stylized.bvh"',
+        "Content-Disposition": f'attachment; filename="stylized.{result.format}"',
         "Server-Timing": timing_header,
         "X-Style-Source": result.style.source,
+        "X-Up-Axis": str(info.get("up_axis", "Y")),
+        "X-Frame-Range": "{}-{}".format(*info.get("frame_range", [0, 0])),
+        "X-Frames": str(info.get("frames_out", "")),
     }
     if result.style.code_id:
         headers["X-Style-Code-Id"] = result.style.code_id
@@ -333,12 +398,31 @@ TRANSFER_HEADERS = {
         "schema": {"type": "string"},
         "example": 'attachment; filename="stylized.bvh"',
     },
+    "X-Up-Axis": {
+        "description": "The content's up axis, detected or given (the BVH is written in it).",
+        "schema": {"type": "string", "enum": ["X", "Y", "Z"]},
+    },
+    "X-Frame-Range": {
+        "description": "The content frames used, first-stop (stop exclusive; start/end).",
+        "schema": {"type": "string"},
+        "example": "0-150",
+    },
+    "X-Frames": {
+        "description": "Frames in the answer (the content's count unless velocity_warp).",
+        "schema": {"type": "string"},
+    },
 }
 BVH_EXAMPLE = (
     "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
     "Zposition Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\n"
     "Frame Time: 0.0333333\n..."
 )
+
+RESULT_CONTENT = {
+    BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE},
+    "model/gltf-binary": {"schema": {"type": "string", "format": "binary"}},
+    "model/gltf+json": {"schema": {"$ref": "#/components/schemas/GltfDocument"}},
+}
 
 
 # Request body examples: a file field's value stands for the file uploaded there.
@@ -374,8 +458,9 @@ TRANSFER_EXAMPLES = {
     response_class=Response,
     responses={
         200: {
-            "description": "The stylized BVH, in the content's own rig and frame time.",
-            "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE}},
+            "description": "The stylized motion, in the content's own rig, up axis and frame "
+            "time: BVH, or glTF 2.0 with `format`.",
+            "content": RESULT_CONTENT,
             "headers": TRANSFER_HEADERS,
         },
         **responses(400, 401, 404, 413, 415, 422, 500, 503),
@@ -405,7 +490,7 @@ async def transfer(
         timings.header(),
     )
     return Response(
-        result.bvh, media_type=BVH_MEDIA_TYPE, headers=result_headers(result, timings.header())
+        result.data, media_type=result.media_type, headers=result_headers(result, timings.header())
     )
 
 
@@ -451,7 +536,8 @@ async def start_job(
         timings = Timings()
         result = run_transfer(engine, prepared, timings, progress)
         state.metrics.observe_stages(timings.stages)
-        return result.bvh, {"headers": result_headers(result, timings.header())}
+        meta = {"headers": result_headers(result, timings.header())}
+        return result.data, {**meta, "media_type": result.media_type}
 
     try:
         job = state.jobs.submit(work, cleanup=prepared.cleanup)
@@ -491,8 +577,8 @@ def get_job(job_id: str, state: StateDep) -> JSONResponse:
     response_class=Response,
     responses={
         200: {
-            "description": "The stylized BVH.",
-            "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE}},
+            "description": "The stylized motion (BVH, or glTF with `format`).",
+            "content": RESULT_CONTENT,
             "headers": TRANSFER_HEADERS,
         },
         **responses(401, 404, 409, 500),
@@ -512,5 +598,7 @@ def get_job_result(job_id: str, state: StateDep) -> Response:
             kind="not-done",
         )
     return Response(
-        state.store.read(record), media_type=BVH_MEDIA_TYPE, headers=record.meta.get("headers", {})
+        state.store.read(record),
+        media_type=record.meta.get("media_type", BVH_MEDIA_TYPE),
+        headers=record.meta.get("headers", {}),
     )
