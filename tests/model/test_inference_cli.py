@@ -34,7 +34,8 @@ def test_transfer_with_a_library_style_writes_a_bvh_in_the_contents_rig(tmp_path
     assert result.skeleton.names == content.skeleton.names
     assert result.frame_time == pytest.approx(content.frame_time)
     details = json.loads(info.read_text())
-    assert details["velocity_style"] > 0 and details["foot_fix"] != "off"
+    assert details["velocity_warp"] == "off" and details["foot_fix"] != "off"
+    assert result.num_frames == content.num_frames  # the duration is kept by default
     assert "wrote" in capsys.readouterr().out
 
 
