@@ -20,6 +20,7 @@ import numpy as np
 from motion import rotations as R
 from motion.errors import InputError
 from motion.kinematics import forward_kinematics
+from motion.rigs.registry import resolve
 from motion.skeleton import Motion, Skeleton
 
 AXES = ("Y", "Z", "X")
@@ -69,8 +70,6 @@ def detect(motion: Motion, name_map=None, up: str | None = None) -> UpAxis:
     """The motion's up axis (`up` given: that one). Raises UpAxisError when unclear."""
     if up is not None:
         return UpAxis(parse_up(up) or "Y", "given")
-    from motion.rigs.registry import resolve  # here: motion.rigs imports this module's users
-
     try:
         roles = resolve(motion.skeleton, name_map)[1]
     except InputError:
