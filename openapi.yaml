@@ -229,6 +229,17 @@ paths:
               description: Frames in the answer (the content's count unless velocity_warp).
               schema:
                 type: string
+            X-Style-Frame-Range:
+              description: The style video's (or keypoints') frames used, first-stop (style_start/style_end);
+                absent for other styles.
+              schema:
+                type: string
+              example: 12-160
+            X-Style-Confidence:
+              description: Mean keypoint confidence (0-1) over the style frames used.
+              schema:
+                type: string
+              example: '0.871'
           content:
             text/plain; charset=utf-8:
               schema:
@@ -457,6 +468,20 @@ paths:
         schema:
           type: string
           title: Job Id
+      - name: format
+        in: query
+        required: false
+        schema:
+          anyOf:
+          - enum:
+            - bvh
+            - glb
+            - gltf
+            type: string
+          - type: 'null'
+          description: 'Convert a BVH result to this format (default: as it was made).'
+          title: Format
+        description: 'Convert a BVH result to this format (default: as it was made).'
       responses:
         '200':
           description: The stylized motion (BVH, or glTF with `format`).
@@ -511,6 +536,17 @@ paths:
               description: Frames in the answer (the content's count unless velocity_warp).
               schema:
                 type: string
+            X-Style-Frame-Range:
+              description: The style video's (or keypoints') frames used, first-stop (style_start/style_end);
+                absent for other styles.
+              schema:
+                type: string
+              example: 12-160
+            X-Style-Confidence:
+              description: Mean keypoint confidence (0-1) over the style frames used.
+              schema:
+                type: string
+              example: '0.871'
         '401':
           description: Unauthorized
           content:
@@ -529,14 +565,14 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-        '500':
-          description: Internal Server Error
+        '422':
+          description: Unprocessable Entity
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
-        '422':
-          description: Unprocessable Content
+        '500':
+          description: Internal Server Error
           content:
             application/problem+json:
               schema:
@@ -1382,6 +1418,20 @@ components:
           description: 'The answer''s format: BVH in the content''s rig, or glTF 2.0 (binary GLB or JSON
             with an embedded buffer; Y-up, metres, a skinned skeleton).'
           default: bvh
+        style_start:
+          anyOf:
+          - type: number
+            minimum: 0.0
+          - type: 'null'
+          title: Style Start
+          description: Use the style `video` / `keypoints` from this second on.
+        style_end:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Style End
+          description: Use the style `video` / `keypoints` up to this second.
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1541,6 +1591,20 @@ components:
           description: 'The answer''s format: BVH in the content''s rig, or glTF 2.0 (binary GLB or JSON
             with an embedded buffer; Y-up, metres, a skinned skeleton).'
           default: bvh
+        style_start:
+          anyOf:
+          - type: number
+            minimum: 0.0
+          - type: 'null'
+          title: Style Start
+          description: Use the style `video` / `keypoints` from this second on.
+        style_end:
+          anyOf:
+          - type: number
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Style End
+          description: Use the style `video` / `keypoints` up to this second.
       type: object
       title: Body_transfer
     Body_uploadMotion:

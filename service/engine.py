@@ -13,7 +13,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -45,6 +45,8 @@ class StyleSource:
     style: str | None = None
     mix: dict[str, float] | None = None  # name or code id (or "input") -> weight
     name_map: dict[str, str] | None = None  # style_bvh's rig (POST /style-code's name_map)
+    style_start: float | None = None  # seconds of the video / keypoints to use
+    style_end: float | None = None
     up: str | None = None  # style_bvh's up axis, None: detected
 
 
@@ -226,10 +228,14 @@ class Engine:
                 field_name = source = "keypoints"
                 with timings.stage("keypoints"):
                     tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
+            tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
             with timings.stage("style"), about_field(field_name):
                 progress("style", 0.6)
                 style = pipeline.style_from_tracks(self.stylizer, tracks)
+            seen = tracks.keypoints[..., 2][tracks.person_found]
             facts = {
+                "frame_range": used,
+                "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
                 "frames": len(tracks),
                 "fps": round(float(tracks.fps), 6),
                 "width": tracks.width,
@@ -324,6 +330,34 @@ class Engine:
             progress("write", 0.95)
             data = pipeline.output_bytes(out, fmt, info["up_axis"])
         return TransferResult(data, style, _jsonable(info), facts, fmt)
+
+
+def _clip_tracks(tracks, start: float | None, end: float | None, field_name: str):
+    """(tracks between start and end seconds, [first, stop) frames used)."""
+    times = np.asarray(tracks.times, dtype=np.float64)
+    keep = np.ones(len(times), dtype=bool)
+    if start is not None:
+        keep &= times >= start - 1e-6
+    if end is not None:
+        keep &= times <= end + 1e-6
+    index = np.flatnonzero(keep)
+    if len(index) == 0:
+        raise UnusableInput(
+            f"style_start/style_end leave no frame of the {field_name} "
+            f"({times[-1] if len(times) else 0:.2f} s long)",
+            field="style_start",
+        )
+    first, stop = int(index[0]), int(index[-1]) + 1
+    if (first, stop) == (0, len(times)):
+        return tracks, [0, len(times)]
+    clipped = replace(
+        tracks,
+        keypoints=tracks.keypoints[first:stop],
+        person_found=tracks.person_found[first:stop],
+        interpolated=tracks.interpolated[first:stop],
+        times=tracks.times[first:stop] - tracks.times[first],
+    )
+    return clipped, [first, stop]
 
 
 def parse_bvh(data: bytes, field_name: str, settings: Settings):

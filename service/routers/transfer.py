@@ -8,10 +8,12 @@ import math
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
+from model import pipeline
 from model.options import TransferOptions, build
+from model.pipeline import MEDIA_TYPES
 from service.dependencies import AppState, EngineDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.jobs import Busy
@@ -43,6 +45,8 @@ FIELDS = {
     "up",
     "name_map",
     "format",
+    "style_start",
+    "style_end",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -68,6 +72,8 @@ class TransferForm:
     up: str = "auto"
     name_map: str | None = None
     format: str = "bvh"
+    style_start: float | None = None
+    style_end: float | None = None
 
 
 def transfer_form(
@@ -172,6 +178,14 @@ def transfer_form(
             "GLB or JSON with an embedded buffer; Y-up, metres, a skinned skeleton)."
         ),
     ] = "bvh",
+    style_start: Annotated[
+        float | None,
+        Form(ge=0, description="Use the style `video` / `keypoints` from this second on."),
+    ] = None,
+    style_end: Annotated[
+        float | None,
+        Form(gt=0, description="Use the style `video` / `keypoints` up to this second."),
+    ] = None,
 ) -> TransferForm:
     return TransferForm(
         bvh,
@@ -192,6 +206,8 @@ def transfer_form(
         up,
         name_map,
         format,
+        style_start,
+        style_end,
     )
 
 
@@ -333,6 +349,8 @@ async def prepare(
         code_id=form.style_code_id or None,
         style=form.style or None,
         mix=mix,
+        style_start=form.style_start,
+        style_end=form.style_end,
     )
     return Prepared(content, form.motion_id or None, source, options, form.format)
 
@@ -362,6 +380,10 @@ def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]
         headers["X-Style-Code-Id"] = result.style.code_id
     if result.style.source == "library":
         headers["X-Style"] = result.style.facts.get("style", "")
+    facts = result.style.facts
+    if "frame_range" in facts:
+        headers["X-Style-Frame-Range"] = "{}-{}".format(*facts["frame_range"])
+        headers["X-Style-Confidence"] = f"{facts['confidence']:.3f}"
     if result.content_facts.get("rig"):
         headers["X-Content-Rig"] = result.content_facts["rig"]
     return headers
@@ -410,6 +432,17 @@ TRANSFER_HEADERS = {
     "X-Frames": {
         "description": "Frames in the answer (the content's count unless velocity_warp).",
         "schema": {"type": "string"},
+    },
+    "X-Style-Frame-Range": {
+        "description": "The style video's (or keypoints') frames used, first-stop "
+        "(style_start/style_end); absent for other styles.",
+        "schema": {"type": "string"},
+        "example": "12-160",
+    },
+    "X-Style-Confidence": {
+        "description": "Mean keypoint confidence (0-1) over the style frames used.",
+        "schema": {"type": "string"},
+        "example": "0.871",
     },
 }
 BVH_EXAMPLE = (
@@ -581,11 +614,18 @@ def get_job(job_id: str, state: StateDep) -> JSONResponse:
             "content": RESULT_CONTENT,
             "headers": TRANSFER_HEADERS,
         },
-        **responses(401, 404, 409, 500),
+        **responses(401, 404, 409, 422, 500),
     },
     tags=["jobs"],
 )
-def get_job_result(job_id: str, state: StateDep) -> Response:
+def get_job_result(
+    job_id: str,
+    state: StateDep,
+    format: Annotated[
+        Literal["bvh", "glb", "gltf"] | None,
+        Query(description="Convert a BVH result to this format (default: as it was made)."),
+    ] = None,
+) -> Response:
     record = state.store.get("result", job_id)
     if record is None:
         job = state.jobs.get(job_id)
@@ -597,8 +637,17 @@ def get_job_result(job_id: str, state: StateDep) -> Response:
             + (f": {job.error['detail']}" if job.error else " yet"),
             kind="not-done",
         )
-    return Response(
-        state.store.read(record),
-        media_type=record.meta.get("media_type", BVH_MEDIA_TYPE),
-        headers=record.meta.get("headers", {}),
-    )
+    data = state.store.read(record)
+    media_type = record.meta.get("media_type", BVH_MEDIA_TYPE)
+    headers = dict(record.meta.get("headers", {}))
+    if format is not None and MEDIA_TYPES[format] != media_type:
+        if media_type != BVH_MEDIA_TYPE:
+            raise Problem(
+                409, "only a BVH result converts to another format", kind="not-done", field="format"
+            )
+        # The page previews the BVH and offers it as GLB too, without a second transfer.
+        motion = pipeline.read_motion(data)
+        data = pipeline.output_bytes(motion, format, headers.get("X-Up-Axis"))
+        media_type = MEDIA_TYPES[format]
+        headers["Content-Disposition"] = f'attachment; filename="stylized.{format}"'
+    return Response(data, media_type=media_type, headers=headers)

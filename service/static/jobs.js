@@ -4,6 +4,7 @@ import { ApiError, request } from "./api.js";
 import { $, sleep } from "./dom.js";
 import { clearAllErrors, setStatus, showApiError, showError } from "./errors.js";
 import { chosenKind } from "./upload.js";
+import { styleRange } from "./webcam.js";
 import { clearResult, offerDownload, setPlaying, showMotion, view } from "./viewer.js";
 
 const POLL_MS = 300;
@@ -24,7 +25,8 @@ function buildForm() {
   if (chosenKind("style-kind") === "video") {
     const file = $("video").files[0];
     if (file) fd.append("video", file, file.name);
-    else ok = showError("video", "Choose a video, or pick a library style.") && ok;
+    else ok = showError("video", "Choose or record a video, or pick a library style.") && ok;
+    styleRange(fd);
   } else {
     const style = $("style").value;
     if (style) fd.append("style", style);
@@ -63,7 +65,37 @@ async function runJob(form) {
     job = await (await request(`jobs/${encodeURIComponent(accepted.id)}`)).json();
   }
   showProgress({ ...job, stage: "downloading result" });
-  return await (await request(job.result)).text();
+  const response = await request(job.result);
+  return { text: await response.text(), headers: response.headers, result: job.result };
+}
+
+// What the service used: the content's frames and up axis, the style clip's frames and
+// how sure the keypoint model was about them.
+function describeResult(headers) {
+  const parts = [`content frames ${headers.get("X-Frame-Range") || "?"}`,
+    `up axis ${headers.get("X-Up-Axis") || "?"}`, `${headers.get("X-Frames") || "?"} frames out`];
+  const styleFrames = headers.get("X-Style-Frame-Range");
+  if (styleFrames) {
+    parts.push(`style video frames ${styleFrames}`);
+    parts.push(`keypoint confidence ${Number(headers.get("X-Style-Confidence")).toFixed(2)}`);
+  }
+  $("result-facts").textContent = `Used: ${parts.join(" · ")}.`;
+}
+
+// The same result as GLB (GET /jobs/{id}/result?format=glb converts it).
+let glbResult = null;
+export async function downloadGlb() {
+  if (!glbResult) return;
+  try {
+    const blob = await (await request(`${glbResult}?format=glb`)).blob();
+    const link = document.createElement("a");
+    link.href = URL.createObjectURL(blob);
+    link.download = $("download").download.replace(/\.bvh$/i, ".glb");
+    link.click();
+    setTimeout(() => URL.revokeObjectURL(link.href), 10000);
+  } catch (err) {
+    showApiError(err);
+  }
 }
 
 export async function onSubmit(event) {
@@ -74,14 +106,19 @@ export async function onSubmit(event) {
   const button = $("start");
   button.disabled = true;
   clearResult();
+  $("download-glb").hidden = true;
+  $("result-facts").textContent = "";
   try {
-    const text = await runJob(form);
+    const { text, headers, result } = await runJob(form);
     try {
       showMotion("result", text, "result");
     } catch (err) {
       throw new ApiError({ detail: `The service answered a BVH the page cannot read: ${err.message}.` }, 0);
     }
     offerDownload(text);
+    describeResult(headers);
+    glbResult = result;
+    $("download-glb").hidden = false;
     view.time = 0;
     setPlaying(true);
     setStatus("done", "Done: the stylized motion is on the right.");

@@ -2,13 +2,14 @@
 // Wires the controls to the modules and runs the animation clock.
 import { $ } from "./dom.js";
 import { clearError } from "./errors.js";
-import { onSubmit } from "./jobs.js";
+import { downloadGlb, onSubmit } from "./jobs.js";
 import { drawKeypoints, onVideoChosen, setupVideo } from "./keypoints.js";
 import {
   loadPickers, motionNames, onBvhChosen, onContentKindChanged, onStoredMotionChosen, setupChoice,
   setupDrop,
 } from "./upload.js";
 import { advance, renderSkeletons, setupSkeletonViews } from "./viewer.js";
+import { setupTimeline, setupWebcam } from "./webcam.js";
 
 let lastTick = null;
 
@@ -27,6 +28,9 @@ function start() {
   setupDrop("video-drop", $("video"));
   setupSkeletonViews();
   setupVideo();
+  setupWebcam();
+  setupTimeline();
+  $("download-glb").addEventListener("click", downloadGlb);
   $("bvh").addEventListener("change", (e) => {
     if (e.target.files[0]) onBvhChosen(e.target.files[0]);
   });

@@ -8,6 +8,7 @@ there (docs/web-screenshot.png was made so).
 """
 
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -18,10 +19,11 @@ from pathlib import Path
 import cv2
 import httpx
 import numpy as np
+import pygltflib
 import pytest
 from playwright.sync_api import Page, expect, sync_playwright
 
-from motion import bvh
+from motion import bvh, gltf
 from motion.paths import samples_dir
 
 pytestmark = [pytest.mark.browser, pytest.mark.video, pytest.mark.slow]
@@ -34,6 +36,9 @@ CHROMIUM_ARGS = [
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",
+    # A fake webcam (a test pattern) and no permission prompt, for the recording test.
+    "--use-fake-device-for-media-stream",
+    "--use-fake-ui-for-media-stream",
 ]
 VIDEO = samples_dir() / "video" / "27_Tennage_Hooligan.mp4"
 CONTENT_BVH = samples_dir() / "bvh" / "xia_neutral_16_000.bvh"
@@ -150,6 +155,10 @@ def joint_names(text: str) -> list[str]:
     return list(bvh.loads(text).skeleton.names)
 
 
+def bvh_frames(text: str) -> int:
+    return bvh.loads(text).num_frames
+
+
 def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = None) -> None:
     """The whole user journey; also used by hand against a development server."""
     context = browser.new_context(viewport={"width": 1280, "height": 1000}, accept_downloads=True)
@@ -166,6 +175,10 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     keypoint_status = page.locator("#keypoint-status")
     expect(keypoint_status).to_have_attribute("data-state", "done", timeout=120_000)
     wait_for_ink(page, "#keypoints", 50)
+    # The style clip's timeline spans the video; use it from 0 to 3 s.
+    expect(page.locator("#style-timeline")).to_be_visible()
+    assert float(page.locator("#style_end").get_attribute("max")) > 3
+    page.locator("#style_end").fill("3")
 
     # The transfer job, with visible progress.
     page.click("#start")
@@ -174,6 +187,14 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
     expect(page.locator("#result-info")).to_contain_text("frames")
     assert not page.locator(".error:not(:empty)").count(), page.locator(".error").all_inner_texts()
+    # What was used: the content's frames (all: durations are kept), the style clip's
+    # frames (0 to 3 s of the video) and the keypoint confidence.
+    facts = page.locator("#result-facts").inner_text()
+    frames = bvh_frames(CONTENT_BVH.read_text())
+    assert f"content frames 0-{frames}" in facts and f"{frames} frames out" in facts, facts
+    style_frames = re.search(r"style video frames (\d+)-(\d+)", facts)
+    assert style_frames and 60 <= int(style_frames[2]) - int(style_frames[1]) <= 100, facts
+    assert 0.3 < float(re.search(r"keypoint confidence (\d\.\d+)", facts)[1]) <= 1.0
 
     # Both previews animate while playing...
     wait_for_ink(page, "#content-canvas", 300)
@@ -211,6 +232,27 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     saved = out_dir / download.suggested_filename
     download.save_as(saved)
     assert joint_names(saved.read_text()) == joint_names(CONTENT_BVH.read_text())
+    # ...and so is the GLB: a glTF whose joints are the content's.
+    with page.expect_download() as download_info:
+        page.click("#download-glb")
+    glb = out_dir / download_info.value.suggested_filename
+    download_info.value.save_as(glb)
+    assert glb.suffix == ".glb"
+    names, positions = gltf.joint_positions(pygltflib.GLTF2().load(str(glb)))
+    assert names == joint_names(CONTENT_BVH.read_text()) and len(positions) == frames
+
+    # The webcam (Chromium's fake camera) records a clip into the video input.
+    page.click("#record")
+    expect(page.locator("#record")).to_have_text("Stop recording")
+    page.wait_for_timeout(1500)
+    page.click("#record")
+    expect(page.locator("#record-status")).to_contain_text("Recorded")
+    recorded = page.evaluate("() => document.getElementById('video').files[0]")
+    chosen = page.evaluate(
+        "() => [document.getElementById('video').files[0].name, "
+        "document.getElementById('video').files[0].size]"
+    )
+    assert recorded is not None and chosen[0] == "webcam.webm" and chosen[1] > 1000
 
     if screenshot is not None:
         page.screenshot(path=str(screenshot), full_page=True)
