@@ -1,0 +1,43 @@
+"""docker/: the lock file pins every run-time dependency pyproject.toml names (and so every
+package the image installs with --no-deps), and the Dockerfile installs it before the
+sources, so that an edit to the code does not reinstall the dependencies."""
+
+import tomllib
+
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
+
+from motion.paths import REPO_ROOT
+
+LOCK = REPO_ROOT / "docker" / "requirements.lock"
+DOCKERFILE = REPO_ROOT / "docker" / "Dockerfile"
+
+
+def pins() -> dict[str, str]:
+    out = {}
+    for line in LOCK.read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            out[canonicalize_name(name)] = version
+    return out
+
+
+def test_lock_pins_every_base_dependency_within_its_range():
+    project = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["project"]
+    locked = pins()
+    for spec in project["dependencies"]:
+        req = Requirement(spec)
+        name = canonicalize_name(req.name)
+        assert name in locked, f"{req.name} is not in docker/requirements.lock"
+        assert req.specifier.contains(locked[name], prereleases=True), (spec, locked[name])
+    assert "torch" not in locked  # the image serves; torch is for training only
+
+
+def test_dependencies_are_installed_before_the_sources_are_copied():
+    lines = [line.strip() for line in DOCKERFILE.read_text().splitlines()]
+    lock_install = next(i for i, line in enumerate(lines) if "-r requirements.lock" in line)
+    first_source = next(i for i, line in enumerate(lines) if line.startswith("COPY motion"))
+    assert lock_install < first_source
+    assert any("pip install --no-deps ." in line for line in lines)
+    ignore = (REPO_ROOT / "docker" / "Dockerfile.dockerignore").read_text()
+    assert "!docker/requirements.lock" in ignore
