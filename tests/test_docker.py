@@ -3,7 +3,6 @@ package the image installs with --no-deps), and the Dockerfile installs it befor
 sources, so that an edit to the code does not reinstall the dependencies."""
 
 import tomllib
-
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
