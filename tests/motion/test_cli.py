@@ -123,3 +123,17 @@ def test_error_from_the_console_has_no_traceback(tmp_path):
     assert "Traceback" not in result.stderr
     assert result.stderr.strip() == "stylize: error: line 2: not UTF-8 text (byte 0xff)"
     assert result.stdout == ""
+
+
+def test_bvh_info_reports_the_up_axis_and_converts_before_guessing_units(tmp_path, capsys):
+    from tests.motion import variants as V
+
+    zup = tmp_path / "zup.bvh"
+    zup.write_text(bvh.dumps(V.turned(bvh.load(XIA), V.TURNS["Z"])))
+    assert main(["bvh", "info", str(zup)]) == 0
+    out = capsys.readouterr().out
+    assert "up axis:       Z (from the motion)" in out
+    assert "units (guess): CMU units" in out  # not "inches", as the Z-up file read Y-up was
+    assert "of frames with a foot down" in out
+    assert main(["bvh", "info", str(zup), "--up", "y"]) == 0
+    assert "up axis:       Y\n" in capsys.readouterr().out
