@@ -165,7 +165,7 @@ def _batch(args, options, files: list[Path]) -> int:
     outdir.mkdir(parents=True, exist_ok=True)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for path in tqdm(files, desc="transfer", unit="file", file=sys.stderr):
         target = outdir / f"{path.stem}.{fmt}"
         start = time.perf_counter()

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pygltflib as G
 
+from motion import rotations as R
 from motion.kinematics import forward_kinematics
 from motion.skeleton import Motion
 
@@ -76,7 +77,9 @@ def to_gltf(motion: Motion, metres_per_unit: float, name: str = "stylized") -> G
     ibm = add(inverse_bind.transpose(0, 2, 1).reshape(n_joints, 16), G.MAT4)  # column-major
 
     # Mesh: a spindle along each bone, bound to the bone's parent joint.
-    positions, joints, indices = [], [], []
+    positions: list[np.ndarray] = []
+    joints: list[int] = []
+    indices: list[int] = []
     width = 0.02  # metres: thin enough not to hide the pose
     for j in range(1, n_joints):
         a, b = rest[sk.parents[j]], rest[j]
@@ -200,9 +203,8 @@ def joint_positions(doc: G.GLTF2) -> tuple[list[str], np.ndarray]:
             np.float64
         )
     parent = {c: p for p in joints for c in (doc.nodes[p].children or [])}
-    world_r, world_t = {}, {}
-    from motion import rotations as R
-
+    world_r: dict[int, np.ndarray] = {}
+    world_t: dict[int, np.ndarray] = {}
     for j in joints:  # parents come first in the skin's order (the BVH's)
         q = trs[j]["rotation"][:, [3, 0, 1, 2]]
         t = trs[j]["translation"]

@@ -100,13 +100,13 @@ def detect(motion: Motion, name_map=None, up: str | None = None) -> UpAxis:
             "cannot tell the up axis: the head is not above the feet along X, Y or Z, in "
             "the motion or in the rest pose; give it explicitly (up = y, z or x)"
         )
-    axis = _from_bone_extent(positions, motion.skeleton.parents)
-    if axis is None:
+    extent = _from_bone_extent(positions, motion.skeleton.parents)
+    if extent is None:
         raise UpAxisError(
             "cannot tell the up axis of this unrecognised rig from its bones; give it "
             "explicitly (up = y, z or x)"
         )
-    return UpAxis(axis, "bone extent")
+    return UpAxis(extent, "bone extent")
 
 
 def _rest_positions(skeleton: Skeleton) -> np.ndarray:
