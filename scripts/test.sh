@@ -15,6 +15,13 @@ if ! command -v chromium >/dev/null 2>&1; then
     $SUDO apt-get update -qq
     DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium chromium-driver >/dev/null
 fi
+# Blender, for the test that its glTF importer reads the glTF output (tests/motion/test_gltf.py).
+if ! command -v blender >/dev/null 2>&1; then
+    SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends \
+        blender python3-numpy >/dev/null
+fi
 
 # three.js and the Khronos glTF validator, pinned by tests/js/package-lock.json, for the
 # glTF output's loading test (tests/motion/test_gltf.py).

@@ -1,5 +1,6 @@
-"""glTF output (motion/gltf.py) loaded back three ways: pygltflib with our own node-hierarchy
-FK, and three.js's GLTFLoader plus the Khronos glTF validator under node (tests/js)."""
+"""glTF output (motion/gltf.py) loaded back four ways: pygltflib with our own node-hierarchy
+FK, three.js's GLTFLoader and the Khronos glTF validator under node (tests/js), and
+Blender's glTF importer (Debian's blender, tests/js/blender_check.py)."""
 
 import json
 import shutil
@@ -77,3 +78,31 @@ def test_three_js_loads_the_glb_and_the_validator_finds_no_error(stylizer, clip,
     want = forward_kinematics(out)[0][frames] * units.metres_per_unit(out)
     got = np.array(report["poses"])
     assert np.abs(got - want).max() < 1e-4 * height(want)
+
+
+def test_blender_imports_the_glb_as_an_armature_that_moves_like_the_bvh(stylizer, clip, tmp_path):
+    blender = shutil.which("blender")
+    if blender is None:
+        pytest.skip("needs Debian's blender package (scripts/test.sh installs it)")
+    out, _ = pipeline.transfer(stylizer, clip, pipeline.library_style(stylizer, "proud"))
+    path, report_path = tmp_path / "out.glb", tmp_path / "blender.json"
+    path.write_bytes(pipeline.output_bytes(out, "glb"))
+    steps = [0, 5, 10]  # Blender frames at 24 fps after the first: our frames 0, 25, 50
+    done = subprocess.run(
+        [blender, "--background", "--factory-startup", "--python", str(JS / "blender_check.py"),
+         "--", str(path), str(report_path), *map(str, steps)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0 and report_path.exists(), done.stdout[-2000:] + done.stderr[-2000:]
+    report = json.loads(report_path.read_text())
+    assert report["armatures"] == 1 and report["skinned_meshes"] == 1
+    assert report["bones"] == list(out.skeleton.names)
+    fps = report["fps"]
+    frames = [round(s / fps / out.frame_time) for s in steps]
+    want = forward_kinematics(out)[0][frames] * units.metres_per_unit(out)
+    # Blender is Z-up: its importer turns glTF's (x, y, z) into (x, -z, y).
+    want = np.stack([want[..., 0], -want[..., 2], want[..., 1]], axis=-1)
+    got = np.array([[pose[n] for n in out.skeleton.names] for pose in report["poses"]])
+    # Blender keeps its keys and bone matrices in float32 and re-derives the rest pose from
+    # its bone orientations: measured 1.2e-4 body heights, so 1e-3 here (pygltflib: 1e-4).
+    assert np.abs(got - want).max() < 1e-3 * height(want[..., [0, 2, 1]])
