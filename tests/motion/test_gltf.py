@@ -58,7 +58,7 @@ def test_a_z_up_content_becomes_y_up_in_gltf(clip):
 
 def test_three_js_loads_the_glb_and_the_validator_finds_no_error(stylizer, clip, tmp_path):
     if shutil.which("node") is None or not (JS / "node_modules" / "three").is_dir():
-        pytest.skip("needs node and `npm ci` in tests/js (scripts/test.sh runs it)")
+        pytest.fail("needs node and `npm ci` in tests/js (scripts/test.sh runs it)")
     out, _ = pipeline.transfer(stylizer, clip, pipeline.library_style(stylizer, "proud"))
     path = tmp_path / "out.glb"
     path.write_bytes(pipeline.output_bytes(out, "glb"))
@@ -83,7 +83,7 @@ def test_three_js_loads_the_glb_and_the_validator_finds_no_error(stylizer, clip,
 def test_blender_imports_the_glb_as_an_armature_that_moves_like_the_bvh(stylizer, clip, tmp_path):
     blender = shutil.which("blender")
     if blender is None:
-        pytest.skip("needs Debian's blender package (scripts/test.sh installs it)")
+        pytest.fail("needs Debian's blender and python3-numpy (scripts/test.sh installs them)")
     out, _ = pipeline.transfer(stylizer, clip, pipeline.library_style(stylizer, "proud"))
     path, report_path = tmp_path / "out.glb", tmp_path / "blender.json"
     path.write_bytes(pipeline.output_bytes(out, "glb"))
