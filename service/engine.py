@@ -13,12 +13,13 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from model import pipeline
+from model.options import TransferOptions
 from model.runtime.timings import Timings
 from motion import rigs
 from motion.errors import InputError
@@ -43,6 +44,10 @@ class StyleSource:
     code_id: str | None = None
     style: str | None = None
     mix: dict[str, float] | None = None  # name or code id (or "input") -> weight
+    name_map: dict[str, str] | None = None  # style_bvh's rig (POST /style-code's name_map)
+    style_start: float | None = None  # seconds of the video / keypoints to use
+    style_end: float | None = None
+    up: str | None = None  # style_bvh's up axis, None: detected
 
 
 @dataclass
@@ -56,10 +61,15 @@ class Style:
 
 @dataclass
 class TransferResult:
-    bvh: bytes
+    data: bytes  # the output file (BVH, GLB or glTF: `format`)
     style: Style
     info: dict
     content_facts: dict
+    format: str = "bvh"
+
+    @property
+    def media_type(self) -> str:
+        return pipeline.MEDIA_TYPES[self.format]
 
 
 Progress = Callable[[str, float], None]
@@ -219,10 +229,14 @@ class Engine:
                 field_name = source = "keypoints"
                 with timings.stage("keypoints"):
                     tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
+            tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
             with timings.stage("style"), about_field(field_name):
                 progress("style", 0.6)
                 style = pipeline.style_from_tracks(self.stylizer, tracks)
+            seen = tracks.keypoints[..., 2][tracks.person_found]
             facts = {
+                "frame_range": used,
+                "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
                 "frames": len(tracks),
                 "fps": round(float(tracks.fps), 6),
                 "width": tracks.width,
@@ -235,7 +249,7 @@ class Engine:
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
         with timings.stage("style"), about_field("style_bvh"):
             progress("style", 0.3)
-            style = pipeline.style_from_motion(self.stylizer, motion)
+            style = pipeline.style_from_motion(self.stylizer, motion, src.name_map, src.up)
         return self._store_code(style.code, style.velocity, "bvh", self.motion_facts(motion))
 
     def resolve_style(
@@ -298,20 +312,18 @@ class Engine:
         content: bytes,
         src: StyleSource,
         *,
-        strength: float,
-        foot_fix: bool,
-        velocity_warp: bool,
+        options: TransferOptions,
         timings: Timings,
+        fmt: str = "bvh",
         progress: Progress = _no_progress,
     ) -> TransferResult:
         with timings.stage("parse"):
             progress("parse", 0.01)
             motion = self.parse_bvh(content, "bvh")
-            facts = self.motion_facts(motion, require_rig=True)
+            facts = motion_facts(motion, require_rig=True, name_map=options.name_map)
         style = self.resolve_style(src, timings, progress)
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            options = pipeline.TransferOptions(strength, foot_fix, velocity_warp)
             out, info = pipeline.transfer(
                 self.stylizer, motion, pipeline.Style(style.code, style.velocity), options
             )
@@ -320,8 +332,36 @@ class Engine:
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0
         with timings.stage("write"):
             progress("write", 0.95)
-            data = pipeline.bvh_bytes(out)
-        return TransferResult(data, style, _jsonable(info), facts)
+            data = pipeline.output_bytes(out, fmt, info["up_axis"])
+        return TransferResult(data, style, _jsonable(info), facts, fmt)
+
+
+def _clip_tracks(tracks, start: float | None, end: float | None, field_name: str):
+    """(tracks between start and end seconds, [first, stop) frames used)."""
+    times = np.asarray(tracks.times, dtype=np.float64)
+    keep = np.ones(len(times), dtype=bool)
+    if start is not None:
+        keep &= times >= start - 1e-6
+    if end is not None:
+        keep &= times <= end + 1e-6
+    index = np.flatnonzero(keep)
+    if len(index) == 0:
+        raise UnusableInput(
+            f"style_start/style_end leave no frame of the {field_name} "
+            f"({times[-1] if len(times) else 0:.2f} s long)",
+            field="style_start",
+        )
+    first, stop = int(index[0]), int(index[-1]) + 1
+    if (first, stop) == (0, len(times)):
+        return tracks, [0, len(times)]
+    clipped = replace(
+        tracks,
+        keypoints=tracks.keypoints[first:stop],
+        person_found=tracks.person_found[first:stop],
+        interpolated=tracks.interpolated[first:stop],
+        times=tracks.times[first:stop] - tracks.times[first],
+    )
+    return clipped, [first, stop]
 
 
 def parse_bvh(data: bytes, field_name: str, settings: Settings):
@@ -332,11 +372,13 @@ def parse_bvh(data: bytes, field_name: str, settings: Settings):
         )
 
 
-def motion_facts(motion, *, require_rig: bool = False, field_name: str = "bvh") -> dict:
+def motion_facts(
+    motion, *, require_rig: bool = False, field_name: str = "bvh", name_map=None
+) -> dict:
     """Rig, joints, frames, fps, duration; require_rig: a rig the model cannot use is an
     error (RigError), else its rig is None."""
     try:
-        rig = rigs.recognise(motion.skeleton)
+        rig = rigs.recognise(motion.skeleton, name_map)
     except InputError as exc:
         if require_rig:
             exc.field = field_name
