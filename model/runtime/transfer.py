@@ -30,10 +30,13 @@ from motion.rigs import CANONICAL_NAMES, FEET, retarget
 from motion.skeleton import Motion
 from motion.velocity import time_warp
 
-# Default weight of the content residual (see decode): 1 applies to the content exactly what
-# the decoder changes between its reconstruction and its translation; 0 is the decoder's
-# output alone, as in the paper.
-CONTENT_RESIDUAL = 1.0
+# Weight of the content residual at full strength (see decode): 1 applies to the content
+# exactly what the decoder changes between its reconstruction and its translation, 0 is the
+# decoder's output alone (the paper). Measured on the held-out takes (model/README.md): 1 keeps
+# posture and smoothness best but weakens the style (style accuracy 0.58 against 0.78); 0.5
+# keeps most of the style (0.70) and halves the reconstruction error. Lower strengths take
+# out more of the error, so that strength 0 gives the content back exactly.
+CONTENT_RESIDUAL = 0.5
 
 # The warp factor is clamped: a near-static style clip (V_sty ~ 0) would otherwise freeze the
 # output, and the paper's heuristic is only meant for moderate tempo changes.
@@ -68,15 +71,17 @@ def decode(
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
-    residual in [0, 1]: how much of the decoder's reconstruction error to take out. The
-    decoder's rotations q_style are turned by (q_own^-1 q_content)^residual, q_own being its
-    output for the content's own code: at 1 the content receives exactly what F changes
-    from its reconstruction to its translation, so what F loses (a lean it cannot
-    reproduce, the steps and jitter of a short training) cancels, and strength 0 gives the
-    content back. At 0 it is F's output alone (the paper).
+    residual in [0, 1]: how much of the decoder's reconstruction error to take out at full
+    strength. The decoder's rotations q_style are turned by (q_own^-1 q_content)^w, q_own
+    being its output for the content's own code, with w = 1 - strength (1 - residual): at
+    w = 1 the content receives exactly what F changes from its reconstruction to its
+    translation, so what F loses (a lean it cannot reproduce, the jitter of a short training)
+    cancels, and strength 0 gives the content back. residual 0 turns it off: F's output
+    alone, as in the paper.
     """
     if not (np.isfinite(residual) and 0.0 <= residual <= 1.0):
         raise ModelInputError("the content residual must be between 0 and 1")
+    weight = residual_weight(strength, residual)
     code = content.own_code + np.float32(strength) * (style_code - content.own_code)
     t = content.x.shape[1]
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
@@ -88,13 +93,21 @@ def decode(
         )
 
     q = rotations(code)
-    if residual > 0:
+    if weight > 0:
         error = R.multiply(R.inverse(rotations(content.own_code)), content.rotations)
-        if residual < 1:
-            error = R.slerp(R.identity(error.shape[:-1]), error, np.float64(residual))
+        if weight < 1:
+            error = R.slerp(R.identity(error.shape[:-1]), error, np.float64(weight))
         q = R.normalize(R.multiply(q, error))
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
     return stylizer.canonical_motion(content.canon, q)
+
+
+def residual_weight(strength: float, residual: float) -> float:
+    """The share of the decoder's reconstruction error taken out at `strength` (see decode);
+    residual 0 turns the residual off at every strength (the paper's decoder alone)."""
+    if residual <= 0:
+        return 0.0
+    return float(np.clip(1.0 - float(strength) * (1.0 - residual), 0.0, 1.0))
 
 
 def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
@@ -166,7 +179,7 @@ def transfer(
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
         out = decode(stylizer, encoded, style_code, strength, residual)
-    info["content_residual"] = float(residual)
+    info["content_residual"] = residual_weight(strength, residual)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)
 

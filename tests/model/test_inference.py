@@ -91,6 +91,33 @@ def test_strength_zero_keeps_the_contents_own_code(stylizer, neutral):
     assert np.abs(full_a.rotations - full_b.rotations).max() > 1e-3
 
 
+def test_strength_zero_gives_the_content_back_through_the_residual(stylizer, neutral):
+    """With the content residual (the default) strength 0 returns the content's own motion
+    (same posture, no added jitter); the decoder alone (residual 0) does not: it loses the
+    Xia clip's lean (model/README.md, "Motion quality")."""
+    from motion import metrics
+
+    code = stylizer.library_code("sad")
+    kw = dict(foot_fix=False, velocity_warp=False, strength=0.0)
+    kept, info = stylizer.transfer(neutral, code, **kw)
+    alone, _ = stylizer.transfer(neutral, code, residual=0.0, **kw)
+    assert info["content_residual"] == 1.0
+    assert metrics.mpjpe(neutral, kept) < 0.01
+    lean = metrics.figures(neutral).lean_deg
+    assert abs(metrics.figures(kept).lean_deg - lean) < 1.0
+    assert metrics.figures(kept).hf < metrics.figures(neutral).hf + 0.01
+    assert metrics.mpjpe(neutral, alone) > 3 * metrics.mpjpe(neutral, kept)
+
+
+def test_residual_weight_follows_strength():
+    from model.runtime.transfer import residual_weight
+
+    assert residual_weight(0.0, 0.5) == 1.0
+    assert residual_weight(1.0, 0.5) == 0.5
+    assert residual_weight(0.5, 0.5) == 0.75
+    assert residual_weight(0.0, 0.0) == residual_weight(1.0, 0.0) == 0.0  # off: the paper
+
+
 def test_velocity_warp_factor_and_clamp(stylizer, neutral):
     code = stylizer.library_code(stylizer.styles[0])
     v = stylizer.style_velocity_from_motion(neutral)
