@@ -130,7 +130,7 @@ def cmd_transfer(args) -> int:
     style, _ = _style(stylizer, args)
     content = _read_content(args.content)
     out, info = pipeline.transfer(stylizer, content, style, options)
-    data = pipeline.output_bytes(out, fmt)
+    data = pipeline.output_bytes(out, fmt, info["up_axis"])
     if args.output == "-":
         sys.stdout.buffer.write(data)
         sys.stdout.buffer.flush()
@@ -171,7 +171,7 @@ def _batch(args, options, files: list[Path]) -> int:
         start = time.perf_counter()
         try:
             out, info = pipeline.transfer(stylizer, pipeline.load_motion(path), style, options)
-            target.write_bytes(pipeline.output_bytes(out, fmt))
+            target.write_bytes(pipeline.output_bytes(out, fmt, info["up_axis"]))
             rows.append((path.name, "ok", f"{out.num_frames}", info["up_axis"], str(target)))
         except (InputError, OSError) as exc:
             rows.append((path.name, "failed", "-", "-", str(exc)))
