@@ -59,10 +59,14 @@ def load_motion(path: Path) -> Motion:
 
 
 def track_video(
-    video: Path, detector: KeypointModel | None = None, max_seconds: float = DEFAULT_MAX_SECONDS
+    video: Path,
+    detector: KeypointModel | None = None,
+    max_seconds: float = DEFAULT_MAX_SECONDS,
+    **options,
 ) -> Tracks:
-    """2D keypoints of the main person, per video frame (default: the bundled BlazePose)."""
-    return pose2d.track_video(video, model=detector, max_seconds=max_seconds)
+    """2D keypoints of the main person, per video frame (default: the bundled BlazePose);
+    options: pose2d.track_video's (max_pixels, checkpoint, ...)."""
+    return pose2d.track_video(video, model=detector, max_seconds=max_seconds, **options)
 
 
 def read_keypoints(path: Path, fps: float = 30.0) -> Tracks:

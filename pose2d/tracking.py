@@ -9,7 +9,7 @@ the whole letterboxed frame; each guess is refined with a second pass on the reg
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -29,7 +29,7 @@ from pose2d.people import (
 )
 from pose2d.roi import Roi, map_points
 from pose2d.tracks import Tracks
-from pose2d.video import DEFAULT_MAX_SECONDS, DEFAULT_MAX_SIDE, frames, probe
+from pose2d.video import DEFAULT_MAX_PIXELS, DEFAULT_MAX_SECONDS, DEFAULT_MAX_SIDE, frames, probe
 
 MIN_SCORE = 0.5
 SEARCH_GROWTH = 1.6  # how much the last region grows when searching near it
@@ -130,6 +130,9 @@ class RoiTracker:
         return np.column_stack([points, prediction.keypoints[:, 2]]).astype(np.float32)
 
 
+CHECKPOINT_FRAMES = 16  # about half a second of CPU between cancellation checks
+
+
 def track_video(
     path: str | Path,
     *,
@@ -137,6 +140,8 @@ def track_video(
     model: KeypointModel | None = None,
     max_seconds: float = DEFAULT_MAX_SECONDS,
     max_side: int = DEFAULT_MAX_SIDE,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
+    checkpoint: Callable[[], None] | None = None,
     smoothing: str = "gaussian",
     sigma: float = 2.0,
     max_gap_seconds: float = 0.5,
@@ -150,7 +155,10 @@ def track_video(
         path: an mp4, mov, avi, webm or mkv file (rotation metadata is applied).
         variant: bundled BlazePose variant, "full" (default) or "lite"; ignored with `model`.
         model: any KeypointModel adapter, instead of the bundled BlazePose.
-        max_seconds, max_side: limits on duration and on the longer frame side.
+        max_seconds, max_side, max_pixels: limits on duration, on the longer frame side and
+            on the pixels of a frame.
+        checkpoint: called every CHECKPOINT_FRAMES frames; whatever it raises (a cancelled
+            request) stops the tracking there.
         smoothing: "gaussian" (sigma in frames, as the paper's authors did), "one_euro" or "none".
         max_gap_seconds: gaps without a person up to this long are interpolated (flagged, low
             confidence); longer gaps stay empty and end the track.
@@ -168,7 +176,7 @@ def track_video(
     """
     if smoothing not in SMOOTHING:
         raise ValueError(f"smoothing must be one of {SMOOTHING}")
-    info = probe(path, max_seconds=max_seconds, max_side=max_side)
+    info = probe(path, max_seconds=max_seconds, max_side=max_side, max_pixels=max_pixels)
     model = model or BlazePose(variant, threads=threads)
     people = people if people is not None else HogPeopleDetector()
     max_gap = int(round(max_gap_seconds * info.fps))
@@ -178,6 +186,8 @@ def track_video(
         if tracker is None:  # the decoded (rotated) size, not the header's
             height, width = frame.shape[:2]
             tracker = RoiTracker(model, width, height, min_score, people, patience=max_gap)
+        if checkpoint is not None and len(rows) % CHECKPOINT_FRAMES == 0:
+            checkpoint()
         times.append(timestamp)
         rows.append(tracker.step(frame))
     found = np.array([row is not None for row in rows])

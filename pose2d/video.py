@@ -20,6 +20,7 @@ from pose2d.errors import VideoError
 
 DEFAULT_MAX_SECONDS = 60.0
 DEFAULT_MAX_SIDE = 3840  # 4K UHD
+DEFAULT_MAX_PIXELS = 3840 * 2160  # per frame: decoding and the detector scale with it
 TRUNCATED_FRACTION = 0.9  # fewer decoded frames than this share of the header's count
 
 
@@ -52,7 +53,10 @@ def _open(path: Path) -> cv2.VideoCapture:
 
 
 def probe(
-    path: str | Path, max_seconds: float = DEFAULT_MAX_SECONDS, max_side: int = DEFAULT_MAX_SIDE
+    path: str | Path,
+    max_seconds: float = DEFAULT_MAX_SECONDS,
+    max_side: int = DEFAULT_MAX_SIDE,
+    max_pixels: int = DEFAULT_MAX_PIXELS,
 ) -> VideoInfo:
     """Read the header and enforce the limits; raises VideoError."""
     path = Path(path)
@@ -71,6 +75,11 @@ def probe(
         raise VideoError(f"video has no frame rate: {path.name}")
     if max(width, height) > max_side:
         raise VideoError(f"resolution {width}x{height} is over the limit of {max_side} pixels")
+    if width * height > max_pixels:
+        raise VideoError(
+            f"resolution {width}x{height} is {width * height} pixels a frame, over the limit "
+            f"of {max_pixels}"
+        )
     info = VideoInfo(path, float(fps), width, height, count, rotation % 360)
     if info.duration > max_seconds + 1e-6:
         raise VideoError(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import threading
 import time
@@ -18,10 +19,12 @@ from fastapi.staticfiles import StaticFiles
 from model.runtime.inference import Stylizer
 from pose2d import keypoint_models
 from service import __version__, problems
+from service.auth import AuthMiddleware, is_open
 from service.dependencies import AppState, require_api_key
 from service.engine import Engine
 from service.jobs import JobManager, WorkerPool
-from service.limits import BodyLimitMiddleware
+from service.keys import KeyRing
+from service.limits import BodyLimitMiddleware, BodyTimeoutMiddleware
 from service.metrics import Metrics, MetricsMiddleware
 from service.routers import motions, pose2d, style_codes, system, transfer
 from service.schemas import Problem
@@ -39,7 +42,8 @@ Transfer from Video to Animation"): send a 3D animation (BVH) and a short video 
 moving in some style, get the animation back performed in that style.
 
 Errors are RFC 9457 `application/problem+json` documents; `field` names the form field
-concerned. When the server sets `STYLIZE_API_KEY`, send it in the `X-API-Key` header.
+concerned. When the server has API keys (`STYLIZE_API_KEY`, or keys made with `stylize keys
+add`), send yours in the `X-API-Key` header; what you store is visible to your key only.
 The bundled model was trained on the Bandai Namco Research Motion datasets (CC BY-NC 4.0):
 non-commercial use, with attribution.
 """
@@ -59,26 +63,28 @@ def load_engine(settings: Settings, store: Store) -> Engine:
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     metrics = Metrics()
+    keys = KeyRing(settings.data_dir, settings.api_key)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         started = time.perf_counter()
-        store = open_store(settings.data_dir, settings.store)
-        settings.tmp_dir.mkdir(parents=True, exist_ok=True)
+        store = open_store(settings.data_dir, settings.store)  # sweeps tmp/ of leftovers
         pool = WorkerPool(settings.workers, settings.queue_length)
-        state = AppState(
-            settings,
-            store,
+        jobs = JobManager(
             pool,
-            JobManager(pool, store, settings.job_result_ttl_seconds),
-            metrics,
-            started=started,
+            store,
+            settings.job_result_ttl_seconds,
+            settings.data_dir,
+            settings.job_tombstone_seconds,
         )
+        state = AppState(settings, store, pool, jobs, metrics, keys, started=started)
         app.state.stylize = state
 
         def load() -> None:
             try:
                 state.engine = load_engine(settings, store)
+                jobs.runner = functools.partial(transfer.run_job, state.engine, metrics)
+                jobs.resume()
                 state.ready_seconds = round(time.perf_counter() - started, 3)
                 log.info("models loaded in %.2f s", state.ready_seconds)
             except Exception as exc:  # readyz reports it; the process stays up for /healthz
@@ -96,9 +102,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             purger.cancel()
+            jobs.cancel_all()  # they stop at their next stage and run again at the next start
             await asyncio.to_thread(pool.shutdown)
             state.loaded.wait(timeout=30)  # do not close the store under a loading thread
+            jobs.close()
             store.close()
+            keys.close()
 
     app = FastAPI(
         title="stylize: motion style transfer from video to animation",
@@ -109,6 +118,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         redoc_url=None,
     )
     problems.install(app)
+    # The key itself is checked by AuthMiddleware from the headers; the dependency puts the
+    # scheme into the OpenAPI document of every path that is not open.
     secured = [Depends(require_api_key)]
     app.include_router(system.router)
     for router in (transfer.router, style_codes.router, motions.router, pose2d.router):
@@ -116,8 +127,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _install_docs(app)
     _install_static(app)
 
-    # Outermost last: CORS wraps everything (so errors carry CORS headers too).
+    # Outermost last: CORS wraps everything (so errors carry CORS headers too); the key is
+    # checked before the body limit and the body timeout ever read from the body.
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_upload_bytes)
+    app.add_middleware(BodyTimeoutMiddleware, seconds=settings.body_timeout_seconds)
+    app.add_middleware(AuthMiddleware, keys=keys, metrics_open=settings.metrics_open)
     app.add_middleware(MetricsMiddleware, metrics=metrics)
     if settings.cors_origins:
         app.add_middleware(
@@ -136,7 +150,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "Retry-After",
             ],
         )
-    _add_problem_schema(app)
+    _add_problem_schema(app, settings.metrics_open)
     return app
 
 
@@ -149,7 +163,7 @@ async def _purge_forever(state: AppState) -> None:
         await asyncio.sleep(PURGE_INTERVAL_S)
 
 
-def _add_problem_schema(app: FastAPI) -> None:
+def _add_problem_schema(app: FastAPI, metrics_open: bool) -> None:
     """Every error response refers to one Problem schema in components."""
     original = app.openapi
 
@@ -162,8 +176,10 @@ def _add_problem_schema(app: FastAPI) -> None:
             for name in ("HTTPValidationError", "ValidationError"):
                 schemas.pop(name, None)
             problem = {problems.MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}
-            for operations in schema["paths"].values():
+            for path, operations in schema["paths"].items():
                 for operation in operations.values():
+                    if is_open(path, metrics_open):  # no key, so no 401 either
+                        operation.pop("security", None)
                     for status, response in operation.get("responses", {}).items():
                         if status.isdigit() and int(status) >= 400:
                             response["content"] = problem

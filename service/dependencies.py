@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hmac
 import threading
 from dataclasses import dataclass, field
 from typing import Annotated
@@ -10,8 +9,10 @@ from typing import Annotated
 from fastapi import Depends, Request
 from fastapi.security import APIKeyHeader
 
+from service.auth import API_KEY_HEADER
 from service.engine import Engine
 from service.jobs import JobManager, WorkerPool
+from service.keys import KeyRing
 from service.metrics import Metrics
 from service.problems import Problem
 from service.settings import Settings
@@ -25,6 +26,7 @@ class AppState:
     pool: WorkerPool
     jobs: JobManager
     metrics: Metrics
+    keys: KeyRing
     engine: Engine | None = None
     load_error: str | None = None
     started: float = 0.0
@@ -54,32 +56,21 @@ def get_engine(state: StateDep) -> Engine:
 
 EngineDep = Annotated[Engine, Depends(get_engine)]
 
-API_KEY_HEADER = "X-API-Key"
 _api_key_scheme = APIKeyHeader(
     name=API_KEY_HEADER,
     auto_error=False,
-    description="Required when the server sets STYLIZE_API_KEY.",
+    description="Required when the server has API keys (STYLIZE_API_KEY or `stylize keys`).",
 )
 
 
-def require_api_key(key: Annotated[str | None, Depends(_api_key_scheme)], state: StateDep) -> None:
-    expected = state.settings.api_key
-    if not expected:
-        return
-    if key is None:
-        raise Problem(
-            401,
-            f"this server needs an API key in the {API_KEY_HEADER} header",
-            kind="unauthorized",
-            headers={"WWW-Authenticate": API_KEY_HEADER},
-        )
-    if not hmac.compare_digest(key.encode(), expected.encode()):
-        raise Problem(
-            401,
-            f"the API key in {API_KEY_HEADER} is not valid",
-            kind="unauthorized",
-            headers={"WWW-Authenticate": API_KEY_HEADER},
-        )
+def get_owner(request: Request, key: Annotated[str | None, Depends(_api_key_scheme)]) -> str:
+    """The tenant of the request's API key ("" without keys). AuthMiddleware checked the key
+    from the headers before the body was read; the dependency on the scheme documents it."""
+    return getattr(request.state, "tenant", "")
+
+
+OwnerDep = Annotated[str, Depends(get_owner)]
+require_api_key = get_owner  # as a route dependency: the route is documented as secured
 
 
 FORM_TYPES = ("multipart/form-data", "application/x-www-form-urlencoded")

@@ -43,6 +43,7 @@ class StyleSource:
     code_id: str | None = None
     style: str | None = None
     mix: dict[str, float] | None = None  # name or code id (or "input") -> weight
+    owner: str = ""  # the tenant: stored codes are looked up and stored as its
 
 
 @dataclass
@@ -67,6 +68,22 @@ Progress = Callable[[str, float], None]
 
 def _no_progress(stage: str, fraction: float) -> None:
     pass
+
+
+def _no_checkpoint() -> None:
+    pass
+
+
+def _checked(progress: Progress, checkpoint: Callable[[], None]) -> Progress:
+    """progress() that first passes the checkpoint: every stage boundary is one."""
+    if checkpoint is _no_checkpoint:
+        return progress
+
+    def report(stage: str, fraction: float) -> None:
+        checkpoint()
+        progress(stage, fraction)
+
+    return report
 
 
 class Engine:
@@ -94,16 +111,16 @@ class Engine:
 
     # -- lookups (the routers call these too, to answer 404 before any upload is read) ----
 
-    def require_motion(self, motion_id: str):
-        record = self.store.get("motion", motion_id)
+    def require_motion(self, motion_id: str, owner: str = ""):
+        record = self.store.get("motion", motion_id, owner=owner)
         if record is None:
             raise UnknownId(
                 f"no stored motion with id '{motion_id}'; see GET /motions", field="motion_id"
             )
         return record
 
-    def require_code(self, code_id: str, field_name: str = "style_code_id"):
-        record = self.store.get("style_code", code_id)
+    def require_code(self, code_id: str, field_name: str = "style_code_id", owner: str = ""):
+        record = self.store.get("style_code", code_id, owner=owner)
         if record is None:
             raise UnknownId(
                 f"no stored style code with id '{code_id}'; see GET /style-codes", field=field_name
@@ -117,12 +134,12 @@ class Engine:
                 field="style",
             )
 
-    def require_mix_keys(self, mix: dict[str, float]) -> None:
+    def require_mix_keys(self, mix: dict[str, float], owner: str = "") -> None:
         for key in mix:
             if (
                 key != "input"
                 and key not in self.styles
-                and (self.store.get("style_code", key) is None)
+                and (self.store.get("style_code", key, owner=owner) is None)
             ):
                 raise UnknownId(
                     f"mix names {key!r}, which is neither a library style "
@@ -138,18 +155,27 @@ class Engine:
     def motion_facts(self, motion, *, require_rig: bool = False) -> dict:
         return motion_facts(motion, require_rig=require_rig)
 
-    def stored_motion_bytes(self, motion_id: str) -> bytes:
-        return self.store.read(self.require_motion(motion_id))
+    def stored_motion_bytes(self, motion_id: str, owner: str = "") -> bytes:
+        return self.store.read(self.require_motion(motion_id, owner))
 
     # -- style --------------------------------------------------------------------------
 
-    def track(self, video: Path, progress: Progress = _no_progress):
+    def track(
+        self,
+        video: Path,
+        progress: Progress = _no_progress,
+        checkpoint: Callable[[], None] | None = None,
+    ):
         ticker = self._pose2d_ticker(video, progress) if progress is not _no_progress else None
         start = time.perf_counter()
         try:
             with about_field("video"):
                 tracks = pipeline.track_video(
-                    video, self.keypoint_model, max_seconds=self.settings.max_video_seconds
+                    video,
+                    self.keypoint_model,
+                    max_seconds=self.settings.max_video_seconds,
+                    max_pixels=self.settings.max_video_pixels,
+                    checkpoint=checkpoint,
                 )
         finally:
             if ticker:
@@ -163,7 +189,11 @@ class Engine:
         count and the frame rate recent videos were tracked at (pose2d reports none)."""
         done = threading.Event()
         try:
-            frames = probe(video, max_seconds=self.settings.max_video_seconds).frame_count
+            frames = probe(
+                video,
+                max_seconds=self.settings.max_video_seconds,
+                max_pixels=self.settings.max_video_pixels,
+            ).frame_count
         except InputError:
             return done  # track_video will say what is wrong
         expected = frames / self._pose2d_fps
@@ -172,7 +202,10 @@ class Engine:
         def tick() -> None:
             while not done.wait(0.2):
                 share = min(0.95, (time.perf_counter() - start) / max(expected, 1e-3))
-                progress("pose2d", 0.05 + 0.55 * share)
+                try:
+                    progress("pose2d", 0.05 + 0.55 * share)
+                except Exception:  # cancelled: the tracking itself stops at its checkpoint
+                    return
 
         threading.Thread(target=tick, daemon=True, name="stylize-progress").start()
         return done
@@ -200,12 +233,20 @@ class Engine:
         velocity = self.stylizer.library_velocity(name)
         return Style(code, velocity, None, "library", {"style": name})
 
-    def stored_code(self, code_id: str, field_name: str = "style_code_id") -> Style:
-        record = self.require_code(code_id, field_name)
+    def stored_code(
+        self, code_id: str, field_name: str = "style_code_id", owner: str = ""
+    ) -> Style:
+        record = self.require_code(code_id, field_name, owner)
         code = np.frombuffer(self.store.read(record), dtype=CODE_DTYPE).astype(np.float32)
         return Style(code, record.meta.get("velocity"), record.id, record.meta.get("source", "?"))
 
-    def style_from_upload(self, src: StyleSource, timings: Timings, progress: Progress) -> Style:
+    def style_from_upload(
+        self,
+        src: StyleSource,
+        timings: Timings,
+        progress: Progress,
+        checkpoint: Callable[[], None] = _no_checkpoint,
+    ) -> Style:
         """The style of an uploaded video, keypoints or style BVH, stored so it can be
         reused by id."""
         if src.video is not None or src.keypoints is not None:
@@ -213,7 +254,7 @@ class Engine:
                 field_name = source = "video"
                 with timings.stage("pose2d"):
                     progress("pose2d", 0.05)
-                    tracks = self.track(src.video, progress)
+                    tracks = self.track(src.video, progress, checkpoint)
             else:
                 field_name = source = "keypoints"
                 with timings.stage("keypoints"):
@@ -228,30 +269,41 @@ class Engine:
                 "height": tracks.height,
                 "person_frames": int(np.count_nonzero(tracks.person_found)),
             }
-            return self._store_code(style.code, style.velocity, source, facts)
+            return self._store_code(style.code, style.velocity, source, facts, src.owner)
         with timings.stage("parse_style"):
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
         with timings.stage("style"), about_field("style_bvh"):
             progress("style", 0.3)
             style = pipeline.style_from_motion(self.stylizer, motion)
-        return self._store_code(style.code, style.velocity, "bvh", self.motion_facts(motion))
+        return self._store_code(
+            style.code, style.velocity, "bvh", self.motion_facts(motion), src.owner
+        )
 
     def resolve_style(
-        self, src: StyleSource, timings: Timings, progress: Progress = _no_progress
+        self,
+        src: StyleSource,
+        timings: Timings,
+        progress: Progress = _no_progress,
+        checkpoint: Callable[[], None] = _no_checkpoint,
     ) -> Style:
+        """The style a request names; checkpoint() runs at every stage boundary (and between
+        pose2d's frame batches) and may raise to stop the work there."""
+        progress = _checked(progress, checkpoint)
         uploaded = None
         if src.video is not None or src.keypoints is not None or src.style_bvh is not None:
-            uploaded = self.style_from_upload(src, timings, progress)
+            uploaded = self.style_from_upload(src, timings, progress, checkpoint)
             if not src.mix:
                 return uploaded
         if src.mix:
-            return self._mix(src.mix, uploaded, timings)
+            return self._mix(src.mix, uploaded, timings, src.owner)
         if src.code_id:
-            return self.stored_code(src.code_id)
+            return self.stored_code(src.code_id, owner=src.owner)
         with timings.stage("style"):
             return self.library_style(src.style)
 
-    def _mix(self, weights: dict[str, float], uploaded: Style | None, timings: Timings) -> Style:
+    def _mix(
+        self, weights: dict[str, float], uploaded: Style | None, timings: Timings, owner: str
+    ) -> Style:
         parts = []
         with timings.stage("mix"):
             for key in weights:
@@ -260,15 +312,15 @@ class Engine:
                 elif key in self.styles:
                     parts.append(self.library_style(key))
                 else:
-                    parts.append(self.stored_code(key, "mix"))
+                    parts.append(self.stored_code(key, "mix", owner))
             mixed = pipeline.mix_styles(
                 self.stylizer,
                 [pipeline.Style(p.code, p.velocity) for p in parts],
                 list(weights.values()),
             )
-        return self._store_code(mixed.code, mixed.velocity, "mix", {"mix": dict(weights)})
+        return self._store_code(mixed.code, mixed.velocity, "mix", {"mix": dict(weights)}, owner)
 
-    def _store_code(self, code, velocity, source: str, facts: dict) -> Style:
+    def _store_code(self, code, velocity, source: str, facts: dict, owner: str) -> Style:
         code = np.asarray(code, dtype=np.float32).reshape(-1)
         if not np.isfinite(code).all():
             raise UnusableInput(
@@ -278,7 +330,7 @@ class Engine:
         velocity = None if velocity is None or not math.isfinite(velocity) else float(velocity)
         nearest = self.nearest(code)
         meta = {"source": source, "velocity": velocity, "facts": facts, "nearest_styles": nearest}
-        record = self.store.put("style_code", code.astype(CODE_DTYPE).tobytes(), meta)
+        record = self.store.put("style_code", code.astype(CODE_DTYPE).tobytes(), meta, owner=owner)
         return Style(code, velocity, record.id, source, facts)
 
     def nearest(self, code, k: int = 3) -> list[dict]:
@@ -299,12 +351,14 @@ class Engine:
         velocity_warp: bool,
         timings: Timings,
         progress: Progress = _no_progress,
+        checkpoint: Callable[[], None] = _no_checkpoint,
     ) -> TransferResult:
+        progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
             motion = self.parse_bvh(content, "bvh")
             facts = self.motion_facts(motion, require_rig=True)
-        style = self.resolve_style(src, timings, progress)
+        style = self.resolve_style(src, timings, progress, checkpoint)
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
             options = pipeline.TransferOptions(strength, foot_fix, velocity_warp)
@@ -323,8 +377,50 @@ class Engine:
 def parse_bvh(data: bytes, field_name: str, settings: Settings):
     """A BVH upload as a Motion, within the configured limits."""
     with about_field(field_name):
-        return pipeline.read_motion(
+        motion = pipeline.read_motion(
             data, max_joints=settings.max_bvh_joints, max_frames=settings.max_bvh_frames
+        )
+    check_motion_limits(motion, field_name, settings)
+    return motion
+
+
+def check_motion_limits(motion, field_name: str, settings: Settings) -> None:
+    """Refuse a parsed motion whose processing would cost more than its size suggests: the
+    frame and joint counts are capped by the parser, but resampling follows the duration,
+    and huge offsets or positions overflow to inf on the way through the network."""
+
+    def refuse(what: str, limit: str) -> UnusableInput:
+        return UnusableInput(f"'{field_name}' {what}, {limit}", field=field_name)
+
+    frame_time = motion.frame_time
+    if not settings.min_bvh_frame_time <= frame_time <= settings.max_bvh_frame_time:
+        raise refuse(
+            f"has Frame Time {frame_time:g} s",
+            f"outside the allowed {settings.min_bvh_frame_time:g}..."
+            f"{settings.max_bvh_frame_time:g} s (STYLIZE_MIN_BVH_FRAME_TIME, "
+            "STYLIZE_MAX_BVH_FRAME_TIME)",
+        )
+    seconds = motion.num_frames * frame_time
+    if seconds > settings.max_bvh_seconds:
+        raise refuse(
+            f"lasts {seconds:.1f} s ({motion.num_frames} frames of {frame_time:g} s)",
+            f"over the limit of {settings.max_bvh_seconds:g} s (STYLIZE_MAX_BVH_SECONDS)",
+        )
+    offsets = np.abs(motion.skeleton.offsets)
+    if offsets.size and not offsets.max() <= settings.max_bvh_offset:
+        joint = motion.skeleton.names[int(np.nanargmax(offsets.max(axis=1)))]
+        raise refuse(
+            f"has OFFSET {offsets.max():g} at joint {joint!r}",
+            f"over the limit of {settings.max_bvh_offset:g} units (STYLIZE_MAX_BVH_OFFSET)",
+        )
+    positions = [motion.root_translation]
+    if motion.translations is not None:
+        positions.append(motion.translations)
+    largest = max(float(np.abs(p).max()) for p in positions)
+    if not largest <= settings.max_bvh_position:
+        raise refuse(
+            f"has a position value of {largest:g}",
+            f"over the limit of {settings.max_bvh_position:g} units (STYLIZE_MAX_BVH_POSITION)",
         )
 
 

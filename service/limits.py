@@ -7,6 +7,8 @@ oversized upload never sits whole in memory or on disk.
 
 from __future__ import annotations
 
+import asyncio
+
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Receive, Scope, Send
 
@@ -51,3 +53,43 @@ class BodyLimitMiddleware:
             return message
 
         await self.app(scope, counted_receive, send)
+
+
+class BodyTimeoutMiddleware:
+    """408 when a request body stops arriving: a client that sends part of a body and then
+    nothing would otherwise hold its connection, and an upload slot, for ever."""
+
+    def __init__(self, app: ASGIApp, seconds: float):
+        self.app = app
+        self.seconds = seconds
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        body_done = False
+
+        async def timed_receive():
+            nonlocal body_done
+            if body_done:  # after the body only http.disconnect comes: wait for it as long
+                return await receive()
+            try:
+                message = await asyncio.wait_for(receive(), self.seconds)
+            except asyncio.TimeoutError:
+                raise BodyTimeout(self.seconds) from None
+            if message["type"] != "http.request" or not message.get("more_body", False):
+                body_done = True
+            return message
+
+        await self.app(scope, timed_receive, send)
+
+
+class BodyTimeout(HTTPException):
+    kind = "body-timeout"
+
+    def __init__(self, seconds: float):
+        super().__init__(
+            408,
+            f"no part of the request body arrived for {seconds:g} s; send it without pauses",
+            headers={"Connection": "close"},
+        )

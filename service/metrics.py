@@ -43,6 +43,11 @@ class Metrics:
             "requests answered 503 because the queue was full",
             registry=self.registry,
         )
+        self.cancelled = Counter(
+            "stylize_cancelled",
+            "requests whose client hung up before the answer; their work was stopped",
+            registry=self.registry,
+        )
 
     def observe_stages(self, stages: dict[str, float]) -> None:
         for name, seconds in stages.items():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 
 def register(subparsers) -> None:
@@ -35,10 +36,12 @@ def serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from service.app import create_app
+    from service.server import protocol
     from service.settings import Settings
     from service.storage import open_store
     from service.storage.local import StoreLockedError
 
+    os.umask(0o077)  # whatever the service writes is its user's only
     overrides = {"data_dir": args.data_dir} if args.data_dir else {}
     settings = Settings(**overrides)
     try:  # say so plainly if another server holds this data dir (uvicorn would only log it)
@@ -53,6 +56,11 @@ def serve(args: argparse.Namespace) -> int:
         flush=True,
     )
     uvicorn.run(
-        app, host=args.host, port=args.port, log_level=args.log_level, timeout_graceful_shutdown=10
+        app,
+        host=args.host,
+        port=args.port,
+        log_level=args.log_level,
+        timeout_graceful_shutdown=10,
+        http=protocol(settings.header_timeout_seconds, settings.max_connections),
     )
     return 0

@@ -24,16 +24,39 @@ class Settings(BaseSettings):
     model_dir: Path | None = None
     max_upload_bytes: int = Field(100 * 1024 * 1024, ge=1)
     max_video_seconds: float = Field(60.0, gt=0)
+    # Pixels per frame (4K UHD): decoding and person detection cost grows with it.
+    max_video_pixels: int = Field(3840 * 2160, ge=1)
     # 20k frames: 11 min at 30 fps, nearly 3 min at 120 fps (minutes of CPU per request).
     max_bvh_frames: int = Field(20_000, ge=1)
     max_bvh_joints: int = Field(512, ge=1)
+    # The work of a transfer follows the clip's duration (it is resampled to the model's
+    # 30 fps), not its frame count: 10 min is 18k frames at 30 fps.
+    max_bvh_seconds: float = Field(600.0, gt=0)
+    # Frame Time range: 1000 fps .. 1 fps.
+    min_bvh_frame_time: float = Field(0.001, gt=0)
+    max_bvh_frame_time: float = Field(1.0, gt=0)
+    # |OFFSET| and |position channel| in the file's units (cm, m, inches...): a skeleton
+    # 100 m long or a root 10 km away is a broken file, and 1e300 overflows.
+    max_bvh_offset: float = Field(1e4, gt=0)
+    max_bvh_position: float = Field(1e6, gt=0)
     # Comma-separated or a JSON list: STYLIZE_CORS_ORIGINS=https://a.example,https://b.example
     cors_origins: Annotated[list[str], NoDecode] = []
-    # When set, every API call must send it in the X-API-Key header.
+    # When set, every API call must send it in the X-API-Key header: the one key of a
+    # single-tenant install (more tenants: `stylize keys add`, service/keys.py).
     api_key: str | None = None
+    # /metrics answers without a key (for a scraper on a private network).
+    metrics_open: bool = False
     workers: int = Field(2, ge=1, le=64)
     queue_length: int = Field(8, ge=0, le=10_000)
     job_result_ttl_seconds: float = Field(3600.0, gt=0)
+    # How long an expired job's id still answers 410 "expired" rather than 404.
+    job_tombstone_seconds: float = Field(7 * 86400.0, ge=0)
+    # Connections: the whole request head must arrive within HEADER_TIMEOUT; a body that
+    # sends nothing for BODY_TIMEOUT seconds is answered 408; past MAX_CONNECTIONS open
+    # connections, new ones are closed at once (each holds a file descriptor).
+    header_timeout_seconds: float = Field(10.0, gt=0)
+    body_timeout_seconds: float = Field(30.0, gt=0)
+    max_connections: int = Field(512, ge=1)
     # Load the models in the background at start (False: load before serving, as tests may want).
     load_in_background: bool = True
     # The 2D keypoint model for videos: a name in pose2d/keypoint_models.py.

@@ -1,7 +1,12 @@
-"""Uploaded files: checked by content, copied under server-chosen names, never client paths."""
+"""Uploaded files: checked by content, copied under server-chosen names, never client paths.
+
+The copying and the zip check run on a thread, not the event loop: a 90 MB copy or a zip
+with 300k entries takes seconds, and /healthz must not wait for them.
+"""
 
 from __future__ import annotations
 
+import asyncio
 import re
 import shutil
 import tempfile
@@ -36,7 +41,7 @@ def _hint(got: str) -> str:
 
 async def read_bvh(upload: UploadFile, field: str) -> bytes:
     """The bytes of an uploaded BVH (bounded by the request size limit)."""
-    data = await upload.read()
+    data = await asyncio.to_thread(upload.file.read)
     kind = sniff(data[:SNIFF_BYTES])
     if kind != "bvh":
         raise _wrong_type(field, kind, "a BVH file (starting with HIERARCHY)", _hint(kind))
@@ -45,7 +50,7 @@ async def read_bvh(upload: UploadFile, field: str) -> bytes:
 
 async def save_video(upload: UploadFile, field: str, tmp_root: Path) -> Path:
     """Copy an uploaded video into a fresh folder under tmp_root; returns its path."""
-    head = await upload.read(SNIFF_BYTES)
+    head = await asyncio.to_thread(upload.file.read, SNIFF_BYTES)
     kind = sniff(head)
     if kind != "video":
         raise _wrong_type(field, kind, f"a video ({VIDEO_FORMATS})", _hint(kind))
@@ -60,7 +65,7 @@ MAX_UNZIPPED_BYTES = 500 * 1024 * 1024  # a zip of keypoint JSON files, unpacked
 
 async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path:
     """Copy uploaded keypoints (OpenPose zip, tracks or COCO JSON) under a server-chosen name."""
-    head = await upload.read(SNIFF_BYTES)
+    head = await asyncio.to_thread(upload.file.read, SNIFF_BYTES)
     kind = sniff(head)
     if kind not in ("zip", "json"):
         raise _wrong_type(
@@ -72,37 +77,46 @@ async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path
     folder = Path(tempfile.mkdtemp(prefix="upload-", dir=tmp_root))
     path = await _copy(upload, head, folder / f"keypoints.{kind}")
     if kind == "zip":
-        import zipfile
-
         try:
-            with zipfile.ZipFile(path) as archive:
-                unpacked = sum(info.file_size for info in archive.infolist())
-        except zipfile.BadZipFile:
+            await asyncio.to_thread(_check_zip, path, field)
+        except BaseException:
             shutil.rmtree(folder, ignore_errors=True)
-            raise Problem(
-                422, f"'{field}' is not a readable zip archive", kind="invalid-input", field=field
-            ) from None
-        if unpacked > MAX_UNZIPPED_BYTES:  # a zip bomb, or far more than a 60 s clip needs
-            shutil.rmtree(folder, ignore_errors=True)
-            raise Problem(
-                413,
-                f"'{field}' unpacks to {unpacked / 1e6:.0f} MB, over the limit "
-                f"of {MAX_UNZIPPED_BYTES / 1e6:.0f} MB",
-                kind="too-large",
-                field=field,
-            )
+            raise
     return path
 
 
-async def _copy(upload: UploadFile, head: bytes, path: Path) -> Path:
-    folder = path.parent
+def _check_zip(path: Path, field: str) -> None:
+    import zipfile
+
     try:
+        with zipfile.ZipFile(path) as archive:
+            unpacked = sum(info.file_size for info in archive.infolist())
+    except zipfile.BadZipFile:
+        raise Problem(
+            422, f"'{field}' is not a readable zip archive", kind="invalid-input", field=field
+        ) from None
+    if unpacked > MAX_UNZIPPED_BYTES:  # a zip bomb, or far more than a 60 s clip needs
+        raise Problem(
+            413,
+            f"'{field}' unpacks to {unpacked / 1e6:.0f} MB, over the limit "
+            f"of {MAX_UNZIPPED_BYTES / 1e6:.0f} MB",
+            kind="too-large",
+            field=field,
+        )
+
+
+async def _copy(upload: UploadFile, head: bytes, path: Path) -> Path:
+    """The rest of the upload after `head`, copied on a thread."""
+
+    def copy() -> None:
         with open(path, "wb") as out:
             out.write(head)
-            while chunk := await upload.read(CHUNK):
-                out.write(chunk)
+            shutil.copyfileobj(upload.file, out, CHUNK)
+
+    try:
+        await asyncio.to_thread(copy)
     except BaseException:
-        shutil.rmtree(folder, ignore_errors=True)
+        shutil.rmtree(path.parent, ignore_errors=True)
         raise
     return path
 

@@ -7,11 +7,10 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, File, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
-from service.dependencies import AppState, StateDep, require_multipart
+from service.dependencies import AppState, OwnerDep, StateDep, require_multipart
 from service.engine import motion_facts, parse_bvh
-from service.jobs import Busy
 from service.problems import Problem, responses
-from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, busy_problem
+from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, run_for_client
 from service.schemas import Motion, MotionList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, display_name, read_bvh
@@ -54,7 +53,7 @@ def motion_document(record: Record) -> dict:
     response_model=Motion,
     responses={
         201: {
-            "description": "Stored (the same file again answers the same id).",
+            "description": "Stored: every upload gets its own id (and its own name).",
             "content": {"application/json": {"example": MOTION_EXAMPLE}},
         },
         **responses(400, 401, 413, 415, 422, 500, 503),
@@ -66,6 +65,7 @@ def motion_document(record: Record) -> dict:
 )
 async def create_motion(
     state: StateDep,
+    owner: OwnerDep,
     request: Request,
     bvh: Annotated[UploadFile | None, File(description="The BVH file.")] = None,
 ) -> JSONResponse:
@@ -74,15 +74,14 @@ async def create_motion(
         raise Problem(400, "send the BVH file in a 'bvh' field", kind="missing-field", field="bvh")
     data = await read_bvh(bvh, "bvh")
 
-    def parse_and_store() -> Record:
+    def parse_and_store(checkpoint) -> Record:
         motion = parse_bvh(data, "bvh", state.settings)
         facts = motion_facts(motion, require_rig=True)
-        return state.store.put("motion", data, {**facts, "name": display_name(bvh.filename)})
+        checkpoint()
+        meta = {**facts, "name": display_name(bvh.filename)}
+        return state.store.put("motion", data, meta, owner=owner)
 
-    try:
-        record = await state.pool.run(parse_and_store)
-    except Busy as exc:
-        raise busy_problem(state, exc) from None
+    record = await run_for_client(state, request, parse_and_store)
     return JSONResponse(
         motion_document(record), status_code=201, headers={"Location": f"/motions/{record.id}"}
     )
@@ -102,17 +101,17 @@ async def create_motion(
 )
 def list_motions(
     state: StateDep,
+    owner: OwnerDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> JSONResponse:
-    records = state.store.list("motion", limit=limit, offset=offset)
-    return JSONResponse(
-        {"total": state.store.count("motion"), "motions": [motion_document(r) for r in records]}
-    )
+    records = state.store.list("motion", limit=limit, offset=offset, owner=owner)
+    total = state.store.count("motion", owner=owner)
+    return JSONResponse({"total": total, "motions": [motion_document(r) for r in records]})
 
 
-def _record(state: AppState, motion_id: str) -> Record:
-    record = state.store.get("motion", motion_id)
+def _record(state: AppState, motion_id: str, owner: str) -> Record:
+    record = state.store.get("motion", motion_id, owner=owner)
     if record is None:
         raise Problem(
             404, f"no stored motion with id '{motion_id}'; see GET /motions", kind="unknown-id"
@@ -133,8 +132,8 @@ def _record(state: AppState, motion_id: str) -> Record:
         **responses(401, 404, 500),
     },
 )
-def get_motion(motion_id: str, state: StateDep) -> Response:
-    record = _record(state, motion_id)
+def get_motion(motion_id: str, state: StateDep, owner: OwnerDep) -> Response:
+    record = _record(state, motion_id, owner)
     return Response(
         state.store.read(record),
         media_type=BVH_MEDIA_TYPE,
@@ -150,7 +149,7 @@ def get_motion(motion_id: str, state: StateDep) -> Response:
     response_class=Response,
     responses=responses(401, 404, 500),
 )
-def delete_motion(motion_id: str, state: StateDep) -> Response:
-    if not state.store.delete("motion", motion_id):
+def delete_motion(motion_id: str, state: StateDep, owner: OwnerDep) -> Response:
+    if not state.store.delete("motion", motion_id, owner=owner):
         raise Problem(404, f"no stored motion with id '{motion_id}'", kind="unknown-id")
     return Response(status_code=204)

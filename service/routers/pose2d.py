@@ -9,9 +9,8 @@ from fastapi.responses import JSONResponse
 
 from service.dependencies import EngineDep, StateDep, require_multipart
 from service.engine import Timings
-from service.jobs import Busy
 from service.problems import Problem, responses
-from service.routers.transfer import busy_problem
+from service.routers.transfer import run_for_client
 from service.schemas import Tracks, multipart_examples
 from service.uploads import check_fields, remove_upload, save_video
 
@@ -60,14 +59,12 @@ async def pose2d(
     path = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
 
-    def track() -> dict:
+    def track(checkpoint) -> dict:
         with timings.stage("pose2d"):
-            return engine.track(path).to_dict()
+            return engine.track(path, checkpoint=checkpoint).to_dict()
 
     try:
-        tracks = await state.pool.run(track)
-    except Busy as exc:
-        raise busy_problem(state, exc) from None
+        tracks = await run_for_client(state, request, track)
     finally:
         remove_upload(path)
     return JSONResponse(tracks, headers={"Server-Timing": timings.header()})

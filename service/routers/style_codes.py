@@ -8,11 +8,10 @@ import numpy as np
 from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
-from service.dependencies import EngineDep, StateDep, require_multipart
+from service.dependencies import EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import CODE_DTYPE, StyleSource, Timings
-from service.jobs import Busy
 from service.problems import Problem, responses
-from service.routers.transfer import busy_problem
+from service.routers.transfer import run_for_client
 from service.schemas import StyleCode, StyleCodeList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
@@ -73,6 +72,7 @@ def code_document(record: Record, code: np.ndarray) -> dict:
 async def create_style_code(
     state: StateDep,
     engine: EngineDep,
+    owner: OwnerDep,
     request: Request,
     video: Annotated[
         UploadFile | None, File(description="A video of a person moving in a style.")
@@ -102,7 +102,7 @@ async def create_style_code(
             kind="conflicting-fields" if given else "missing-field",
             field=given[1] if given else "video",
         )
-    source = StyleSource(keypoints_fps=keypoints_fps)
+    source = StyleSource(keypoints_fps=keypoints_fps, owner=owner)
     if style_bvh is not None:
         source.style_bvh = await read_bvh(style_bvh, "style_bvh")
     elif keypoints is not None:
@@ -112,13 +112,15 @@ async def create_style_code(
         source.video = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
     try:
-        style = await state.pool.run(engine.resolve_style, source, timings)
-    except Busy as exc:
-        raise busy_problem(state, exc) from None
+        style = await run_for_client(
+            state,
+            request,
+            lambda checkpoint: engine.resolve_style(source, timings, checkpoint=checkpoint),
+        )
     finally:
         remove_upload(source.video)
         remove_upload(source.keypoints)
-    record = state.store.get("style_code", style.code_id)
+    record = state.store.get("style_code", style.code_id, owner=owner)
     assert record is not None  # resolve_style stored it
     return JSONResponse(
         code_document(record, style.code),
@@ -143,6 +145,7 @@ async def create_style_code(
 def get_style_code(
     state: StateDep,
     engine: EngineDep,
+    owner: OwnerDep,
     id: Annotated[str | None, Query(max_length=64, description="A stored code's id.")] = None,
     style: Annotated[str | None, Query(max_length=64, description="A library style name.")] = None,
 ) -> JSONResponse:
@@ -167,7 +170,7 @@ def get_style_code(
             }
         )
     assert id is not None  # exactly one of id and style
-    record = engine.require_code(id, "id")
+    record = engine.require_code(id, "id", owner)
     code = np.frombuffer(state.store.read(record), dtype=CODE_DTYPE)
     return JSONResponse(code_document(record, code))
 
@@ -198,13 +201,14 @@ def get_style_code(
 )
 def list_style_codes(
     state: StateDep,
+    owner: OwnerDep,
     limit: Annotated[int, Query(ge=1, le=1000)] = 100,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
 ) -> JSONResponse:
-    records = state.store.list("style_code", limit=limit, offset=offset)
+    records = state.store.list("style_code", limit=limit, offset=offset, owner=owner)
     return JSONResponse(
         {
-            "total": state.store.count("style_code"),
+            "total": state.store.count("style_code", owner=owner),
             "style_codes": [
                 {
                     "id": r.id,
@@ -228,8 +232,9 @@ def list_style_codes(
 )
 def delete_style_code(
     state: StateDep,
+    owner: OwnerDep,
     id: Annotated[str, Query(max_length=64, description="The stored code's id.")],
 ) -> Response:
-    if not state.store.delete("style_code", id):
+    if not state.store.delete("style_code", id, owner=owner):
         raise Problem(404, f"no stored style code with id '{id}'", kind="unknown-id", field="id")
     return Response(status_code=204)

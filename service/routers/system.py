@@ -81,8 +81,9 @@ def readyz(state: StateDep) -> JSONResponse:
                 }
             }
         },
-        **responses(500),
+        **responses(401, 500),
     },
+    dependencies=[Depends(require_api_key)],
 )
 def version(state: StateDep) -> JSONResponse:
     import onnxruntime
@@ -104,7 +105,12 @@ def version(state: StateDep) -> JSONResponse:
     summary="Prometheus metrics",
     response_class=Response,
     operation_id="metrics",
-    responses={200: {"content": {CONTENT_TYPE: {"schema": {"type": "string"}}}}, **responses(500)},
+    responses={
+        200: {"content": {CONTENT_TYPE: {"schema": {"type": "string"}}}},
+        **responses(401, 500),
+    },
+    description="Behind the API key unless the server sets STYLIZE_METRICS_OPEN.",
+    dependencies=[Depends(require_api_key)],
 )
 def metrics(state: StateDep) -> Response:
     state.metrics.queue_depth.set(state.pool.depth)

@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, File, Form, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
-from service.dependencies import AppState, EngineDep, StateDep, require_multipart
+from service.dependencies import AppState, EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
-from service.jobs import Busy
+from service.jobs import Busy, Cancelled, CancelToken
+from service.metrics import Metrics
 from service.problems import Problem, responses
 from service.schemas import Job, multipart_examples
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
@@ -187,6 +192,57 @@ class Prepared:
         remove_upload(self.style.video)
         remove_upload(self.style.keypoints)
 
+    def job_spec(self) -> tuple[dict, dict[str, bytes | Path]]:
+        """What a job stores to run again after a restart: the options, and the input files
+        (bytes to write, upload paths to move) by their names in the job's folder."""
+        style = self.style
+        files: dict[str, bytes | Path] = {}
+        if self.content is not None:
+            files["content.bvh"] = self.content
+        if style.style_bvh is not None:
+            files["style.bvh"] = style.style_bvh
+        if style.video is not None:
+            files["video"] = style.video
+        if style.keypoints is not None:
+            files["keypoints" + style.keypoints.suffix] = style.keypoints
+        spec = {
+            "motion_id": self.motion_id,
+            "strength": self.strength,
+            "foot_fix": self.foot_fix,
+            "velocity_warp": self.velocity_warp,
+            "keypoints_fps": style.keypoints_fps,
+            "code_id": style.code_id,
+            "style": style.style,
+            "mix": style.mix,
+            "owner": style.owner,
+            "files": sorted(files),
+        }
+        return spec, files
+
+    @classmethod
+    def from_job(cls, spec: dict, folder: Path) -> Prepared:
+        files = {name: folder / name for name in spec["files"]}
+        keypoints = next((p for n, p in files.items() if n.startswith("keypoints")), None)
+        style = StyleSource(
+            video=files.get("video"),
+            keypoints=keypoints,
+            keypoints_fps=spec["keypoints_fps"],
+            style_bvh=files["style.bvh"].read_bytes() if "style.bvh" in files else None,
+            code_id=spec["code_id"],
+            style=spec["style"],
+            mix=spec["mix"],
+            owner=spec["owner"],
+        )
+        content = files["content.bvh"].read_bytes() if "content.bvh" in files else None
+        return cls(
+            content,
+            spec["motion_id"],
+            style,
+            spec["strength"],
+            spec["foot_fix"],
+            spec["velocity_warp"],
+        )
+
 
 def _present(form: TransferForm, name: str) -> bool:
     value = getattr(form, name)
@@ -194,7 +250,7 @@ def _present(form: TransferForm, name: str) -> bool:
 
 
 async def prepare(
-    request: Request, form: TransferForm, state: AppState, engine: Engine
+    request: Request, form: TransferForm, state: AppState, engine: Engine, owner: str
 ) -> Prepared:
     await check_fields(request, FIELDS)
     # Content: exactly one of bvh, motion_id.
@@ -208,7 +264,7 @@ async def prepare(
             field="bvh",
         )
     if form.motion_id:
-        engine.require_motion(form.motion_id)
+        engine.require_motion(form.motion_id, owner)
     # Style: exactly one source; mix may combine with one upload (as "input").
     given = [f for f in STYLE_FIELDS if _present(form, f)]
     mix = parse_mix(form.mix) if form.mix else None
@@ -230,7 +286,7 @@ async def prepare(
                 kind="conflicting-fields",
                 field="mix",
             )
-        engine.require_mix_keys(mix)
+        engine.require_mix_keys(mix, owner)
     elif len(given) != 1:
         raise Problem(
             400,
@@ -243,7 +299,7 @@ async def prepare(
     if form.style:
         engine.require_style(form.style)
     if form.style_code_id:
-        engine.require_code(form.style_code_id)
+        engine.require_code(form.style_code_id, owner=owner)
 
     content = await read_bvh(form.bvh, "bvh") if form.bvh is not None else None
     style_bvh = await read_bvh(form.style_bvh, "style_bvh") if form.style_bvh else None
@@ -264,18 +320,27 @@ async def prepare(
         code_id=form.style_code_id or None,
         style=form.style or None,
         mix=mix,
+        owner=owner,
     )
     return Prepared(
         content, form.motion_id or None, source, form.strength, form.foot_fix, form.velocity_warp
     )
 
 
-def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None) -> TransferResult:
+def run_transfer(
+    engine: Engine,
+    job: Prepared,
+    timings: Timings,
+    progress=None,
+    checkpoint: Callable[[], None] | None = None,
+) -> TransferResult:
     content = job.content
     if content is None:
         assert job.motion_id is not None  # prepare() required one of the two
-        content = engine.stored_motion_bytes(job.motion_id)
-    kwargs = {} if progress is None else {"progress": progress}
+        content = engine.stored_motion_bytes(job.motion_id, job.style.owner)
+    kwargs: dict = {} if progress is None else {"progress": progress}
+    if checkpoint is not None:
+        kwargs["checkpoint"] = checkpoint
     return engine.transfer(
         content,
         job.style,
@@ -285,6 +350,46 @@ def run_transfer(engine: Engine, job: Prepared, timings: Timings, progress=None)
         timings=timings,
         **kwargs,
     )
+
+
+def run_job(engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint):
+    """A stored transfer job (service/jobs.py's runner): its result and the headers to keep."""
+    timings = Timings()
+    result = run_transfer(engine, Prepared.from_job(spec, folder), timings, progress, checkpoint)
+    metrics.observe_stages(timings.stages)
+    return result.bvh, {"headers": result_headers(result, timings.header())}
+
+
+async def run_for_client(state: AppState, request: Request, fn: Callable, *args):
+    """fn(*args, checkpoint) on a worker. When the client hangs up, checkpoint() raises at
+    the work's next stage boundary, so the worker is free for requests someone awaits."""
+    token = CancelToken()
+
+    def work():
+        token.check()  # the client left while this waited in the queue
+        return fn(*args, token.check)
+
+    async def watch() -> None:
+        # After the body, the next message is http.disconnect: when the client goes, or
+        # once the response is sent.
+        while (await request.receive())["type"] != "http.disconnect":
+            pass
+        if not token.cancelled:
+            token.cancel()
+            state.metrics.cancelled.inc()
+
+    watcher = asyncio.create_task(watch())
+    try:
+        return await state.pool.run(work)
+    except Busy as exc:
+        raise busy_problem(state, exc) from None
+    except Cancelled:
+        log.info("%s: the client hung up; the work stopped", request.url.path)
+        raise Problem(
+            499, "the client closed the request", kind="cancelled", title="Client Closed Request"
+        ) from None
+    finally:
+        watcher.cancel()
 
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
@@ -386,17 +491,20 @@ TRANSFER_EXAMPLES = {
 async def transfer(
     state: StateDep,
     engine: EngineDep,
+    owner: OwnerDep,
     request: Request,
     form: Annotated[TransferForm, Depends(transfer_form)],
 ) -> Response:
-    prepared = await prepare(request, form, state, engine)
+    prepared = await prepare(request, form, state, engine, owner)
     timings = Timings()
     try:
-        result = await state.pool.run(run_transfer, engine, prepared, timings)
-    except Busy as exc:
-        raise busy_problem(state, exc) from None
+        result = await run_for_client(
+            state,
+            request,
+            lambda checkpoint: run_transfer(engine, prepared, timings, None, checkpoint),
+        )
     finally:
-        prepared.cleanup()
+        await asyncio.to_thread(prepared.cleanup)
     state.metrics.observe_stages(timings.stages)
     log.info(
         "transfer: %s frames, style %s: %s",
@@ -442,23 +550,35 @@ JOB_EXAMPLE = {
 async def start_job(
     state: StateDep,
     engine: EngineDep,
+    owner: OwnerDep,
     request: Request,
     form: Annotated[TransferForm, Depends(transfer_form)],
 ) -> JSONResponse:
-    prepared = await prepare(request, form, state, engine)
-
-    def work(progress):
-        timings = Timings()
-        result = run_transfer(engine, prepared, timings, progress)
-        state.metrics.observe_stages(timings.stages)
-        return result.bvh, {"headers": result_headers(result, timings.header())}
-
+    prepared = await prepare(request, form, state, engine, owner)
+    spec, files = prepared.job_spec()
     try:
-        job = state.jobs.submit(work, cleanup=prepared.cleanup)
+        # Off the loop: it writes and fsyncs the inputs before answering 202.
+        job = await asyncio.to_thread(state.jobs.submit, spec, files, owner)
     except Busy as exc:
-        prepared.cleanup()
         raise busy_problem(state, exc) from None
+    finally:
+        await asyncio.to_thread(prepared.cleanup)  # what the job did not take
     return JSONResponse(job.public(), status_code=202, headers={"Location": f"/jobs/{job.id}"})
+
+
+def _job(state: AppState, job_id: str, owner: str):
+    job = state.jobs.get(job_id, owner)
+    if job is None:
+        raise Problem(404, f"no job with id '{job_id}'", kind="unknown-id")
+    if job.state == "expired":
+        raise Problem(
+            410,
+            f"job '{job_id}' finished and its result expired at "
+            f"{time.strftime('%Y-%m-%d %H:%M:%S UTC', time.gmtime(job.expires))} (results are "
+            f"kept {state.settings.job_result_ttl_seconds:g} s); submit it again",
+            kind="expired",
+        )
+    return job
 
 
 @router.get(
@@ -468,20 +588,12 @@ async def start_job(
     response_model=Job,
     responses={
         200: {"description": "The job.", "content": {"application/json": {"example": JOB_EXAMPLE}}},
-        **responses(401, 404, 500),
+        **responses(401, 404, 410, 500),
     },
     tags=["jobs"],
 )
-def get_job(job_id: str, state: StateDep) -> JSONResponse:
-    job = state.jobs.get(job_id)
-    if job is None:
-        raise Problem(
-            404,
-            f"no job with id '{job_id}' (finished jobs are kept for "
-            f"{state.settings.job_result_ttl_seconds:g} s)",
-            kind="unknown-id",
-        )
-    return JSONResponse(job.public())
+def get_job(job_id: str, state: StateDep, owner: OwnerDep) -> JSONResponse:
+    return JSONResponse(_job(state, job_id, owner).public())
 
 
 @router.get(
@@ -495,16 +607,14 @@ def get_job(job_id: str, state: StateDep) -> JSONResponse:
             "content": {BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE}},
             "headers": TRANSFER_HEADERS,
         },
-        **responses(401, 404, 409, 500),
+        **responses(401, 404, 409, 410, 500),
     },
     tags=["jobs"],
 )
-def get_job_result(job_id: str, state: StateDep) -> Response:
-    record = state.store.get("result", job_id)
+def get_job_result(job_id: str, state: StateDep, owner: OwnerDep) -> Response:
+    record = state.store.get("result", job_id, owner=owner)
     if record is None:
-        job = state.jobs.get(job_id)
-        if job is None:
-            raise Problem(404, f"no job with id '{job_id}'", kind="unknown-id")
+        job = _job(state, job_id, owner)
         raise Problem(
             409,
             f"job '{job_id}' is {job.state}, it has no result"

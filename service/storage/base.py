@@ -19,6 +19,7 @@ class Record:
     created: float  # unix time
     expires: float | None = None  # unix time after which it may be purged
     meta: dict = field(default_factory=dict)
+    owner: str = ""  # the tenant (API key) it belongs to; "" in a single-tenant install
 
 
 class StoreError(RuntimeError):
@@ -35,32 +36,37 @@ class Store(ABC):
         *,
         id: str | None = None,
         expires: float | None = None,
+        owner: str = "",
     ) -> Record:
         """Store data atomically: afterwards the record and its blob both exist, or neither.
 
-        id defaults to one derived from the content, so storing the same bytes twice gives
-        the same record back (the first one's facts are kept).
+        id defaults to a fresh one: every upload is its own record with its own facts and
+        owner (identical bytes may share one blob underneath). Putting an id that exists
+        answers the existing record.
         """
 
+    # Every lookup is scoped to an owner: another owner's record is "not there".
     @abstractmethod
-    def get(self, kind: str, id: str) -> Record | None: ...
+    def get(self, kind: str, id: str, *, owner: str = "") -> Record | None: ...
 
     @abstractmethod
     def read(self, record: Record) -> bytes: ...
 
     @abstractmethod
-    def list(self, kind: str, *, limit: int = 100, offset: int = 0) -> list[Record]:
+    def list(
+        self, kind: str, *, limit: int = 100, offset: int = 0, owner: str = ""
+    ) -> list[Record]:
         """Newest first."""
 
     @abstractmethod
-    def delete(self, kind: str, id: str) -> bool:
-        """False when there was no such record."""
+    def delete(self, kind: str, id: str, *, owner: str = "") -> bool:
+        """False when there was no such record (of this owner)."""
 
     @abstractmethod
     def purge_expired(self, now: float | None = None) -> int: ...
 
     @abstractmethod
-    def count(self, kind: str) -> int: ...
+    def count(self, kind: str, *, owner: str = "") -> int: ...
 
     def close(self) -> None:  # noqa: B027 - optional for implementations
         pass

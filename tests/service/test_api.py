@@ -459,13 +459,18 @@ def test_motions_endpoints(client, xia_bytes):
     assert (doc["joints"], doc["frames"]) == (31, 150)
     assert doc["fps"] == pytest.approx(120, rel=1e-3) and doc["rig"]
     assert doc["duration"] == pytest.approx(1.25, rel=1e-3)
-    again = client.post("/motions", files={"bvh": ("other.bvh", xia_bytes)})
-    assert again.json()["id"] == doc["id"]  # content-addressed
+    # The same bytes again: a record of its own, with its own name; deleting one leaves the
+    # other whole (the blob underneath is shared and reference-counted).
+    again = client.post("/motions", files={"bvh": ("other.bvh", xia_bytes)}).json()
+    assert again["id"] != doc["id"] and again["name"] == "other.bvh"
     assert client.get(f"/motions/{doc['id']}").content == xia_bytes
-    assert doc["id"] in [m["id"] for m in client.get("/motions").json()["motions"]]
+    listed = {m["id"]: m["name"] for m in client.get("/motions").json()["motions"]}
+    assert listed[doc["id"]] == "walk.bvh" and listed[again["id"]] == "other.bvh"
     assert client.delete(f"/motions/{doc['id']}").status_code == 204
     assert_problem(client.get(f"/motions/{doc['id']}"), 404)
     assert_problem(client.delete(f"/motions/{doc['id']}"), 404)
+    assert client.get(f"/motions/{again['id']}").content == xia_bytes
+    assert client.delete(f"/motions/{again['id']}").status_code == 204
 
 
 def test_motion_upload_errors(client, xia_bytes, video_bytes):
@@ -611,17 +616,22 @@ def test_job_results_expire(tmp_path):
 
     store, pool = open_store(tmp_path), WorkerPool(1, 1)
     try:
-        jobs = JobManager(pool, store, ttl_seconds=0.2)
-        job = jobs.submit(lambda progress: (b"HIERARCHY", {}))
+        jobs = JobManager(pool, store, ttl_seconds=0.2, data_dir=tmp_path, tombstone_seconds=0.2)
+        jobs.runner = lambda spec, folder, progress, checkpoint: (b"HIERARCHY", {})
+        job = jobs.submit({}, {})
         deadline = time.time() + 10
         while jobs.get(job.id).state != "done" and time.time() < deadline:
             time.sleep(0.01)
         assert store.get("result", job.id) is not None
         time.sleep(0.3)
+        jobs.purge()  # the result goes; the job is remembered as expired for a while
+        assert jobs.get(job.id).state == "expired" and store.get("result", job.id) is None
+        time.sleep(0.3)
         jobs.purge()
-        assert jobs.get(job.id) is None and store.get("result", job.id) is None
+        assert jobs.get(job.id) is None
     finally:
         pool.shutdown()
+        jobs.close()
         store.close()
 
 
