@@ -11,7 +11,9 @@ info:
 
     Errors are RFC 9457 `application/problem+json` documents; `field` names the form field
 
-    concerned. When the server sets `STYLIZE_API_KEY`, send it in the `X-API-Key` header.
+    concerned. When the server has API keys (`STYLIZE_API_KEY`, or keys made with `stylize keys
+
+    add`), send yours in the `X-API-Key` header; what you store is visible to your key only.
 
     The bundled model was trained on the Bandai Namco Research Motion datasets (CC BY-NC 4.0):
 
@@ -94,17 +96,26 @@ paths:
                   iteration: 18000
                   untrained: false
                 ready: true
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '500':
           description: Internal Server Error
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security:
+      - APIKeyHeader: []
   /metrics:
     get:
       tags:
       - system
       summary: Prometheus metrics
+      description: Behind the API key unless the server sets STYLIZE_METRICS_OPEN.
       operationId: metrics
       responses:
         '200':
@@ -113,12 +124,20 @@ paths:
             text/plain; version=0.0.4; charset=utf-8:
               schema:
                 type: string
+        '401':
+          description: Unauthorized
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '500':
           description: Internal Server Error
           content:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+      security:
+      - APIKeyHeader: []
   /styles:
     get:
       tags:
@@ -404,6 +423,12 @@ paths:
             application/problem+json:
               schema:
                 $ref: '#/components/schemas/Problem'
+        '410':
+          description: Gone
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
         '500':
           description: Internal Server Error
           content:
@@ -476,6 +501,12 @@ paths:
                 $ref: '#/components/schemas/Problem'
         '409':
           description: Conflict
+          content:
+            application/problem+json:
+              schema:
+                $ref: '#/components/schemas/Problem'
+        '410':
+          description: Gone
           content:
             application/problem+json:
               schema:
@@ -820,7 +851,7 @@ paths:
                   bvh: (walk.bvh)
       responses:
         '201':
-          description: Stored (the same file again answers the same id).
+          description: 'Stored: every upload gets its own id (and its own name).'
           content:
             application/json:
               schema:
@@ -1879,6 +1910,6 @@ components:
   securitySchemes:
     APIKeyHeader:
       type: apiKey
-      description: Required when the server sets STYLIZE_API_KEY.
+      description: Required when the server has API keys (STYLIZE_API_KEY or `stylize keys`).
       in: header
       name: X-API-Key

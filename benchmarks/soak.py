@@ -56,10 +56,23 @@ class Server:
 
     def start(self) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "service.cli", "serve", "--port", str(self.port),
-             "--data-dir", str(self.data_dir), "--log-level", "warning"],
-            cwd=ROOT, env=self.env, stdout=self.log, stderr=self.log,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "service.cli",
+                "serve",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(self.data_dir),
+                "--log-level",
+                "warning",
+            ],
+            cwd=ROOT,
+            env=self.env,
+            stdout=self.log,
+            stderr=self.log,
+        )
         deadline = time.time() + 120
         while time.time() < deadline:
             try:
@@ -101,14 +114,25 @@ def hostile_request(client: httpx.Client, rng: random.Random, keys: list[str]) -
     """One hostile input; returns its label. A 5xx or an accepted hostile input is wrong."""
     bvh = rng.choice(BVHS)
     kind = rng.choice(
-        ["frame_time", "offset", "garbage_zip", "garbage_video", "no_key", "bad_key", "path_id",
-         "truncated", "nan", "partial_head"]
-    )  # fmt: skip
+        [
+            "frame_time",
+            "offset",
+            "garbage_zip",
+            "garbage_video",
+            "no_key",
+            "bad_key",
+            "path_id",
+            "truncated",
+            "nan",
+            "partial_head",
+        ]
+    )
     headers = {"X-API-Key": rng.choice(keys)}
     if kind == "frame_time":
         data = re.sub(rb"Frame Time:\s*\S+", b"Frame Time: 33.3", bvh, count=1)
-        r = client.post("/transfer", files={"bvh": ("a.bvh", data)}, data={"style": "proud"},
-                        headers=headers)  # fmt: skip
+        r = client.post(
+            "/transfer", files={"bvh": ("a.bvh", data)}, data={"style": "proud"}, headers=headers
+        )
     elif kind == "offset":
         data = bvh.replace(b"OFFSET", b"OFFSET 1e300 0 0 #", 2).replace(b"#", b"", 2)
         r = client.post("/motions", files={"bvh": ("a.bvh", data)}, headers=headers)
@@ -151,31 +175,40 @@ def normal_request(client, rng, ledger: Ledger, tenant: str, key: str) -> str:
     )[0]
     if action == "upload" or (action in ("transfer_id", "read", "delete") and not mine):
         data = rng.choice(BVHS)
-        r = client.post("/motions", files={"bvh": (f"m{rng.randrange(99)}.bvh", data)},
-                        headers=headers)  # fmt: skip
+        r = client.post(
+            "/motions", files={"bvh": (f"m{rng.randrange(99)}.bvh", data)}, headers=headers
+        )
         if r.status_code == 201:
             with ledger.lock:
                 mine[r.json()["id"]] = ("motion", data)
         return f"upload {r.status_code}"
     if action == "transfer":
-        r = client.post("/transfer", files={"bvh": ("a.bvh", rng.choice(BVHS))},
-                        data={"style": "proud", "strength": "0.7"}, headers=headers)  # fmt: skip
+        r = client.post(
+            "/transfer",
+            files={"bvh": ("a.bvh", rng.choice(BVHS))},
+            data={"style": "proud", "strength": "0.7"},
+            headers=headers,
+        )
         return f"transfer {r.status_code}"
     if action == "transfer_id":
         motion_id = rng.choice([i for i, (k, _) in list(mine.items()) if k == "motion"] or ["x"])
-        r = client.post("/transfer", data={"motion_id": motion_id, "style": "sad"},
-                        headers=headers)  # fmt: skip
+        r = client.post("/transfer", data={"motion_id": motion_id, "style": "sad"}, headers=headers)
         return f"transfer_id {r.status_code}"
     if action == "code":
-        r = client.post("/style-code", files={"style_bvh": ("s.bvh", rng.choice(BVHS))},
-                        headers=headers)  # fmt: skip
+        r = client.post(
+            "/style-code", files={"style_bvh": ("s.bvh", rng.choice(BVHS))}, headers=headers
+        )
         if r.status_code == 201:
             with ledger.lock:
                 mine[r.json()["id"]] = ("style_code", None)
         return f"code {r.status_code}"
     if action == "job":
-        r = client.post("/jobs/transfer", files={"bvh": ("a.bvh", rng.choice(BVHS))},
-                        data={"style": "proud"}, headers=headers)  # fmt: skip
+        r = client.post(
+            "/jobs/transfer",
+            files={"bvh": ("a.bvh", rng.choice(BVHS))},
+            data={"style": "proud"},
+            headers=headers,
+        )
         if r.status_code == 202:
             with ledger.lock:
                 ledger.jobs[tenant].append(r.json()["id"])
@@ -264,14 +297,23 @@ def main() -> int:
 
     work = Path(tempfile.mkdtemp(prefix="stylize-soak-"))
     data_dir = work / "data"
-    env = {**os.environ, "STYLIZE_WORKERS": "2", "STYLIZE_QUEUE_LENGTH": "8",
-           "STYLIZE_ONNX_THREADS": "1", "STYLIZE_HEADER_TIMEOUT_SECONDS": "5"}  # fmt: skip
+    env = {
+        **os.environ,
+        "STYLIZE_WORKERS": "2",
+        "STYLIZE_QUEUE_LENGTH": "8",
+        "STYLIZE_ONNX_THREADS": "1",
+        "STYLIZE_HEADER_TIMEOUT_SECONDS": "5",
+    }
     tenants = []
     for name in ("alice", "bob"):
         out = subprocess.run(
             [sys.executable, "-m", "service.cli", "keys", "--data-dir", str(data_dir), "add", name],
-            cwd=ROOT, env=env, capture_output=True, text=True, check=True,
-        ).stdout  # fmt: skip
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
         tenants.append((out.split()[1].rstrip(";"), out.strip().splitlines()[-1]))
 
     port = free_port()
@@ -302,8 +344,10 @@ def main() -> int:
                 restarting.clear()
                 restarts += 1
                 next_kill = time.time() + args.kill_every
-                print(f"[{time.strftime('%H:%M:%S')}] restart {restarts}; served "
-                      f"{ledger.served}", flush=True)  # fmt: skip
+                print(
+                    f"[{time.strftime('%H:%M:%S')}] restart {restarts}; served {ledger.served}",
+                    flush=True,
+                )
     finally:
         stop.set()
         for t in threads:
