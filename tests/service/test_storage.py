@@ -37,17 +37,24 @@ def test_put_get_read_list_delete(store):
     assert store.count("motion") == 1
 
 
-def test_same_content_same_record_and_shared_blob(store, tmp_path):
+def test_each_upload_its_own_record_over_a_shared_blob(store, tmp_path):
     first = store.put("motion", b"same bytes", {"name": "first"})
-    again = store.put("motion", b"same bytes", {"name": "second"})
-    assert again == first and again.meta == {"name": "first"}
-    # Another record over the same content shares the blob; deleting one keeps it for the other.
+    again = store.put("motion", b"same bytes", {"name": "second"}, owner="kB")
+    assert again.id != first.id and again.meta == {"name": "second"} and again.owner == "kB"
+    assert store.get("motion", first.id).meta == {"name": "first"}
+    assert store.get("motion", again.id) is None  # another owner's
+    # Putting an existing id answers the existing record.
+    assert store.put("motion", b"other", {"name": "x"}, id=first.id) == first
+    # Records over the same content share the blob; it goes with the last of them.
     other = store.put("result", b"same bytes", {}, id="job1")
     blobs = list((tmp_path / "data" / "blobs").glob("*/*"))
     assert len(blobs) == 1
-    store.delete("motion", first.id)
+    assert not store.delete("motion", first.id, owner="kB")  # not kB's to delete
+    assert store.delete("motion", first.id)
     assert store.read(other) == b"same bytes"
-    store.delete("result", "job1")
+    assert store.delete("result", "job1")
+    assert store.read(store.get("motion", again.id, owner="kB")) == b"same bytes"
+    assert store.delete("motion", again.id, owner="kB")
     assert list((tmp_path / "data" / "blobs").glob("*/*")) == []
 
 
