@@ -18,7 +18,7 @@ class GuardedProtocol(HttpToolsProtocol):
     max_connections: int = 512
     _head_timer: asyncio.TimerHandle | None = None
 
-    def connection_made(self, transport) -> None:  # type: ignore[override]
+    def connection_made(self, transport) -> None:
         super().connection_made(transport)
         if len(self.connections) > self.max_connections:
             self.logger.warning("%d connections open; closing a new one", len(self.connections))
