@@ -106,7 +106,8 @@ def with_frame_time(value: str) -> bytes:
 def probe1(work: Path) -> None:
     server = Server(work / "p1").start()
     try:
-        offset = XIA.replace(b"OFFSET", b"OFFSET 1e300 0 0 #", 2).replace(b"#", b"", 2)
+        first, second, rest = XIA.split(b"OFFSET", 2)
+        offset = first + b"OFFSET" + second + b"OFFSET 1e300 0 0\n" + rest.split(b"\n", 1)[1]
         cases = {
             "Frame Time: 33.3": with_frame_time("33.3"),
             "Frame Time: 10": with_frame_time("10"),
@@ -197,35 +198,47 @@ def probe2(work: Path) -> None:
         server.stop()
 
 
+# GET /healthz every 20 ms until stdin closes; prints the latencies (s) as JSON.
+POLLER = """
+import http.client, json, sys, threading, time
+done = threading.Event()
+threading.Thread(target=lambda: (sys.stdin.read(), done.set()), daemon=True).start()
+conn = http.client.HTTPConnection("127.0.0.1", int(sys.argv[1]), timeout=30)
+out = []
+while not done.is_set():
+    t = time.perf_counter()
+    conn.request("GET", "/healthz")
+    conn.getresponse().read()
+    out.append(time.perf_counter() - t)
+    time.sleep(0.02)
+print(json.dumps(out))
+"""
+
+
 def probe3(work: Path) -> None:
     server = Server(work / "p3").start()
     try:
         big = b"\x00\x00\x00\x18ftypmp42" + os.urandom(90 * 1024 * 1024)
-        stop = threading.Event()
-        latencies: list[float] = []
+        big_path = work / "big.mp4"
+        big_path.write_bytes(big)
 
-        def poll() -> None:
-            with httpx.Client(timeout=30) as c:
-                while not stop.is_set():
-                    t = time.perf_counter()
-                    c.get(server.url + "/healthz")
-                    latencies.append(time.perf_counter() - t)
-                    time.sleep(0.02)
-
-        def upload(_):
-            return httpx.post(
-                server.url + "/style-code", files={"video": ("v.mp4", big)}, timeout=600
-            ).status_code
+        def curl(field: str, path: Path) -> int:
+            # Its own process: the client's CPU is not counted against the server's loop.
+            command = ["curl", "-s", "-o", "/dev/null", "-w", "%{http_code}", "-F"]
+            command += [f"{field}=@{path}", server.url + "/style-code"]
+            return int(subprocess.run(command, capture_output=True, text=True).stdout)
 
         def measure(label, fn, count):
-            latencies.clear()
-            stop.clear()
-            poller = threading.Thread(target=poll)
-            poller.start()
+            poller = subprocess.Popen(
+                [sys.executable, "-c", POLLER, str(server.port)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+            )
+            time.sleep(1.0)
             with concurrent.futures.ThreadPoolExecutor(count) as pool:
-                statuses = list(pool.map(fn, range(count)))
-            stop.set()
-            poller.join()
+                statuses = list(pool.map(lambda _: fn(), range(count)))
+            out, _ = poller.communicate(b"")
+            latencies = json.loads(out)
             q = statistics.quantiles(latencies, n=100)
             report(
                 "3",
@@ -237,22 +250,15 @@ def probe3(work: Path) -> None:
                 max_ms=round(max(latencies) * 1000, 1),
             )
 
-        measure("one 90 MB upload", upload, 1)
-        measure("eight 90 MB uploads", upload, 8)
+        measure("one 90 MB upload", lambda: curl("video", big_path), 1)
+        measure("eight 90 MB uploads", lambda: curl("video", big_path), 8)
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as z:
             for k in range(300_000):
                 z.writestr(f"f{k:06d}_keypoints.json", b"{}")
-        zipped = buffer.getvalue()
-        measure(
-            "300k-entry keypoints zip",
-            lambda _: (
-                httpx.post(
-                    server.url + "/style-code", files={"keypoints": ("k.zip", zipped)}, timeout=600
-                ).status_code
-            ),
-            1,
-        )
+        zip_path = work / "k.zip"
+        zip_path.write_bytes(buffer.getvalue())
+        measure("300k-entry keypoints zip", lambda: curl("keypoints", zip_path), 1)
         # Partial request heads: they are closed after the header timeout.
         before = server.fds()
         socks = []
@@ -334,7 +340,7 @@ def probe4(work: Path) -> None:
 
 def probe5(work: Path) -> None:
     data_dir = work / "p5"
-    server = Server(data_dir, STYLIZE_JOB_RESULT_TTL_SECONDS="5", STYLIZE_WORKERS="1").start()
+    server = Server(data_dir, STYLIZE_JOB_RESULT_TTL_SECONDS="60", STYLIZE_WORKERS="1").start()
     jobs = [
         httpx.post(
             server.url + "/jobs/transfer", files={"bvh": ("a.bvh", XIA)}, data={"style": "proud"}
@@ -342,7 +348,7 @@ def probe5(work: Path) -> None:
         for _ in range(6)
     ]
     server.kill()  # with jobs queued and running
-    server = Server(data_dir, STYLIZE_JOB_RESULT_TTL_SECONDS="5", STYLIZE_WORKERS="1").start()
+    server = Server(data_dir, STYLIZE_JOB_RESULT_TTL_SECONDS="60", STYLIZE_WORKERS="1").start()
     try:
         deadline = time.time() + 300
         states = {}
@@ -352,7 +358,7 @@ def probe5(work: Path) -> None:
                 break
             time.sleep(0.5)
         report("5", after_kill_9=sorted(states.values()))
-        time.sleep(6)
+        time.sleep(61)
         r = httpx.get(f"{server.url}/jobs/{jobs[0]}")
         # the purge runs every minute; the state is computed from the expiry anyway
         report(

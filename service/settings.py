@@ -24,6 +24,8 @@ class Settings(BaseSettings):
     model_dir: Path | None = None
     max_upload_bytes: int = Field(100 * 1024 * 1024, ge=1)
     max_video_seconds: float = Field(60.0, gt=0)
+    # Files in a keypoints zip (one OpenPose JSON per frame): 60 s at 240 fps is 14,400.
+    max_keypoint_files: int = Field(20_000, ge=1)
     # Pixels per frame (4K UHD): decoding and person detection cost grows with it.
     max_video_pixels: int = Field(3840 * 2160, ge=1)
     # 20k frames: 11 min at 30 fps, nearly 3 min at 120 fps (minutes of CPU per request).

@@ -63,7 +63,9 @@ async def save_video(upload: UploadFile, field: str, tmp_root: Path) -> Path:
 MAX_UNZIPPED_BYTES = 500 * 1024 * 1024  # a zip of keypoint JSON files, unpacked
 
 
-async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path:
+async def save_keypoints(
+    upload: UploadFile, field: str, tmp_root: Path, max_files: int = 20_000
+) -> Path:
     """Copy uploaded keypoints (OpenPose zip, tracks or COCO JSON) under a server-chosen name."""
     head = await asyncio.to_thread(upload.file.read, SNIFF_BYTES)
     kind = sniff(head)
@@ -78,23 +80,41 @@ async def save_keypoints(upload: UploadFile, field: str, tmp_root: Path) -> Path
     path = await _copy(upload, head, folder / f"keypoints.{kind}")
     if kind == "zip":
         try:
-            await asyncio.to_thread(_check_zip, path, field)
+            await asyncio.to_thread(_check_zip, path, field, max_files)
         except BaseException:
             shutil.rmtree(folder, ignore_errors=True)
             raise
     return path
 
 
-def _check_zip(path: Path, field: str) -> None:
+def _check_zip(path: Path, field: str, max_files: int) -> None:
     import zipfile
 
+    def unreadable() -> Problem:
+        return Problem(
+            422, f"'{field}' is not a readable zip archive", kind="invalid-input", field=field
+        )
+
+    # The entry count from the end record first: listing 300k entries is seconds of
+    # Python (holding the GIL, so the event loop too); the record is one read.
+    with open(path, "rb") as fh:
+        end = zipfile._EndRecData(fh)  # type: ignore[attr-defined]
+    if end is None:
+        raise unreadable()
+    entries = end[zipfile._ECD_ENTRIES_TOTAL]  # type: ignore[attr-defined]
+    if entries > max_files:
+        raise Problem(
+            422,
+            f"'{field}' holds {entries} files, over the limit of {max_files} "
+            "(STYLIZE_MAX_KEYPOINT_FILES; one OpenPose JSON file per frame)",
+            kind="invalid-input",
+            field=field,
+        )
     try:
         with zipfile.ZipFile(path) as archive:
             unpacked = sum(info.file_size for info in archive.infolist())
     except zipfile.BadZipFile:
-        raise Problem(
-            422, f"'{field}' is not a readable zip archive", kind="invalid-input", field=field
-        ) from None
+        raise unreadable() from None
     if unpacked > MAX_UNZIPPED_BYTES:  # a zip bomb, or far more than a 60 s clip needs
         raise Problem(
             413,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, File, Request, UploadFile
@@ -65,6 +66,6 @@ async def pose2d(
 
     try:
         tracks = await run_for_client(state, request, track)
-    finally:
-        remove_upload(path)
+    finally:  # off the loop: unlinking a 90 MB file is not free
+        await asyncio.to_thread(remove_upload, path)
     return JSONResponse(tracks, headers={"Server-Timing": timings.header()})

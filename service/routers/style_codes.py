@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 from typing import Annotated
 
 import numpy as np
@@ -106,7 +107,9 @@ async def create_style_code(
     if style_bvh is not None:
         source.style_bvh = await read_bvh(style_bvh, "style_bvh")
     elif keypoints is not None:
-        source.keypoints = await save_keypoints(keypoints, "keypoints", state.settings.tmp_dir)
+        source.keypoints = await save_keypoints(
+            keypoints, "keypoints", state.settings.tmp_dir, state.settings.max_keypoint_files
+        )
     else:
         assert video is not None  # exactly one of the three was given
         source.video = await save_video(video, "video", state.settings.tmp_dir)
@@ -117,9 +120,9 @@ async def create_style_code(
             request,
             lambda checkpoint: engine.resolve_style(source, timings, checkpoint=checkpoint),
         )
-    finally:
-        remove_upload(source.video)
-        remove_upload(source.keypoints)
+    finally:  # off the loop: unlinking a 90 MB file is not free
+        await asyncio.to_thread(remove_upload, source.video)
+        await asyncio.to_thread(remove_upload, source.keypoints)
     record = state.store.get("style_code", style.code_id, owner=owner)
     assert record is not None  # resolve_style stored it
     return JSONResponse(

@@ -307,7 +307,11 @@ async def prepare(
     video = await save_video(form.video, "video", tmp) if form.video else None
     try:
         keypoints = (
-            await save_keypoints(form.keypoints, "keypoints", tmp) if form.keypoints else None
+            await save_keypoints(
+                form.keypoints, "keypoints", tmp, state.settings.max_keypoint_files
+            )
+            if form.keypoints
+            else None
         )
     except BaseException:
         remove_upload(video)

@@ -622,3 +622,19 @@ def test_an_old_store_is_migrated_to_the_default_tenant(tmp_path):
         assert store.get("motion", "m1", owner="kX") is None
     finally:
         store.close()
+
+
+def test_keypoint_zip_file_count_is_read_from_its_end_record(tmp_path):
+    import io
+    import zipfile
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as z:
+        for k in range(50):
+            z.writestr(f"f{k:04d}_keypoints.json", b"{}")
+    with TestClient(create_app(make_settings(tmp_path, max_keypoint_files=10))) as c:
+        r = c.post("/style-code", files={"keypoints": ("k.zip", buffer.getvalue())})
+        detail = problem(r, 422, "keypoints")["detail"]
+        assert "holds 50 files, over the limit of 10 (STYLIZE_MAX_KEYPOINT_FILES" in detail
+        r = c.post("/style-code", files={"keypoints": ("k.zip", b"PK\x03\x04" + b"x" * 500)})
+        assert "not a readable zip" in problem(r, 422, "keypoints")["detail"]
