@@ -117,3 +117,25 @@ def test_trimming_in_place_and_warp_opt_in(client, xia):
 )
 def test_bad_options_are_422_naming_the_field(client, fields, field):
     assert_problem(post(client, XIA.read_bytes(), **fields), 422, field)
+
+
+def test_a_stored_job_keeps_every_option(tmp_path):
+    """A job's spec (stored in SQLite, run again after a restart) carries issue 15's options
+    and output format as well as issue 14's owner."""
+    import json
+
+    from model.options import build
+    from service.engine import StyleSource
+    from service.routers.transfer import Prepared
+
+    options = build(
+        strength=0.5, in_place=True, start=0.5, end=2.0, up="z", name_map='{"Hips": "pelvis"}'
+    )
+    source = StyleSource(style="x", style_start=1.0, style_end=2.0, owner="tenant")
+    spec, files = Prepared(b"BVH", None, source, options, "glb").job_spec()
+    assert files["content.bvh"] == b"BVH"
+    (tmp_path / "content.bvh").write_bytes(b"BVH")
+    again = Prepared.from_job(json.loads(json.dumps(spec)), tmp_path)
+    assert again.options == options and again.format == "glb"
+    assert (again.style.style_start, again.style.style_end) == (1.0, 2.0)
+    assert again.style.owner == "tenant" and again.content == b"BVH"
