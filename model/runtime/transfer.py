@@ -94,12 +94,20 @@ def decode(
 
     q = rotations(code)
     if weight > 0:
-        error = R.multiply(R.inverse(rotations(content.own_code)), content.rotations)
-        if weight < 1:
-            error = R.slerp(R.identity(error.shape[:-1]), error, np.float64(weight))
-        q = R.normalize(R.multiply(q, error))
+        q = with_residual(q, rotations(content.own_code), content.rotations, weight)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
     return stylizer.canonical_motion(content.canon, q)
+
+
+def with_residual(
+    q: np.ndarray, reconstruction: np.ndarray, content: np.ndarray, weight: float
+) -> np.ndarray:
+    """Decoder rotations q (..., J, 4) turned by (reconstruction^-1 content)^weight: the part
+    of the content the decoder's reconstruction misses, put back (see decode)."""
+    error = R.multiply(R.inverse(reconstruction), content)
+    if weight < 1:
+        error = R.slerp(R.identity(error.shape[:-1]), error, np.float64(weight))
+    return R.normalize(R.multiply(q, error))
 
 
 def residual_weight(strength: float, residual: float) -> float:

@@ -37,7 +37,7 @@ import numpy as np
 
 from model.runtime import representation as rep
 from model.runtime.inference import Stylizer
-from model.runtime.transfer import CONTENT_RESIDUAL
+from model.runtime.transfer import CONTENT_RESIDUAL, with_residual
 
 log = logging.getLogger(__name__)
 
@@ -157,10 +157,7 @@ def transfer_positions(w: Windows, content_rows, codes, residual: float = 0.0) -
         q = rotations(x, c)
         if residual > 0:
             q_content = R.normalize(content.reshape(q.shape).astype(np.float64))
-            error = R.multiply(R.inverse(rotations(x, own)), q_content)
-            if residual < 1:
-                error = R.slerp(R.identity(error.shape[:-1]), error, np.float64(residual))
-            q = R.multiply(q, error)
+            q = with_residual(q, rotations(x, own), q_content, residual)
         return np.stack([w.s.positions_3d(qi.reshape(len(qi), -1)) for qi in q])
 
     own = codes_3d(w, content_rows) if residual else codes
