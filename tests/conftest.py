@@ -6,6 +6,7 @@ Markers (registered in pyproject.toml):
     browser  drives headless Chromium
     slow     takes more than a few seconds on its own (servers, training, fuzzing)
 `pytest -m "not torch and not browser"` is the quick run; ./scripts/test.sh runs everything.
+Both run one test process per core (`-n auto`): session fixtures are built once per process.
 
 A test whose shared input (STYLIZE_SHARED_DIR) or dependency is missing fails; nothing here
 skips.

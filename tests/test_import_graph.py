@@ -4,6 +4,8 @@ service, pose2d and motion reach the model through model.runtime (and model.pipe
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 spec = importlib.util.spec_from_file_location("import_graph", ROOT / "scripts" / "import_graph.py")
 import_graph = importlib.util.module_from_spec(spec)
@@ -14,18 +16,24 @@ spec.loader.exec_module(import_graph)
 COMMAND_LINES = {"service.cli", "model.cli"}
 
 
-def test_no_import_cycles():
-    assert import_graph.cycles(import_graph.graph()) == []
+@pytest.fixture(scope="module")
+def edges():
+    """The import graph of the checkout, parsed once for the module."""
+    return import_graph.graph()
+
+
+def test_no_import_cycles(edges):
+    assert import_graph.cycles(edges) == []
 
 
 def test_torch_only_under_model_training():
-    assert import_graph.torch_importers(), "the scan found no torch import at all"
-    outside = [m for m in import_graph.torch_importers() if not m.startswith("model.training")]
+    importers = import_graph.torch_importers()
+    assert importers, "the scan found no torch import at all"
+    outside = [m for m in importers if not m.startswith("model.training")]
     assert outside == []
 
 
-def test_only_training_imports_training():
-    edges = import_graph.graph()
+def test_only_training_imports_training(edges):
     users = sorted(
         a
         for a, targets in edges.items()
@@ -36,8 +44,7 @@ def test_only_training_imports_training():
     assert users == []
 
 
-def test_runtime_needs_neither_pose2d_nor_the_service():
-    edges = import_graph.graph()
+def test_runtime_needs_neither_pose2d_nor_the_service(edges):
     runtime = {a: t for a, t in edges.items() if a.startswith("model.runtime")}
     assert runtime, "no model.runtime modules found"
     for module, targets in runtime.items():

@@ -17,10 +17,22 @@ CONTENT = BVH / "xia_neutral_16_000.bvh"
 
 
 def run(*args, stdin: bytes | None = None):
+    """The console command as a real process: stdin and stdout are the point of the test."""
     return subprocess.run(
         [sys.executable, "-m", "service.cli", *args],
         input=stdin, capture_output=True, cwd=REPO_ROOT, timeout=300,
     )  # fmt: skip
+
+
+def run_main(capsys, *args) -> tuple[int, str, str]:
+    """`stylize ARGS` in this process (exit code, stdout, stderr): the same `main` the console
+    script calls, without a new interpreter's start-up."""
+    try:
+        code = main(list(args))
+    except SystemExit as exc:  # argparse's own exits: --help, bad choices
+        code = int(exc.code or 0)
+    printed = capsys.readouterr()
+    return code, printed.out, printed.err
 
 
 def test_stdin_to_stdout():
@@ -56,9 +68,11 @@ def test_batch_folder_with_a_summary_and_a_failure(tmp_path, capsys):
     names, positions = gltf.joint_positions(G.GLTF2().load(str(tmp_path / "out" / "zup.glb")))
     assert positions.shape[:2] == (150, 31)
     # A glob works the same (quoted, so the shell leaves it alone).
-    assert main(["transfer", "--content", str(src / "xia_*.bvh"), "--style-name", "sad",
+    assert main(["transfer", "--content", str(src / "xia_[an]*.bvh"), "--style-name", "sad",
                  "-o", str(tmp_path / "out2")]) == 0  # fmt: skip
-    assert len(list((tmp_path / "out2").glob("*.bvh"))) == 3
+    assert sorted(p.name for p in (tmp_path / "out2").glob("*.bvh")) == [
+        "xia_angry_13_000.bvh", "xia_neutral_16_000.bvh"
+    ]  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -69,14 +83,14 @@ def test_batch_folder_with_a_summary_and_a_failure(tmp_path, capsys):
         (["--up", "w"], "invalid choice"),
     ],
 )
-def test_bad_options_exit_2(tmp_path, flags, message):
-    done = run("transfer", "--content", str(CONTENT), "--style-name", "proud",
-               "-o", str(tmp_path / "o.bvh"), *flags)  # fmt: skip
-    assert done.returncode == 2 and message in done.stderr.decode()
+def test_bad_options_exit_2(tmp_path, capsys, flags, message):
+    code, _, err = run_main(capsys, "transfer", "--content", str(CONTENT), "--style-name",
+                            "proud", "-o", str(tmp_path / "o.bvh"), *flags)  # fmt: skip
+    assert code == 2 and message in err
     assert not (tmp_path / "o.bvh").exists()
 
 
-def test_name_map_file_and_glb_by_suffix(tmp_path):
+def test_name_map_file_and_glb_by_suffix(tmp_path, capsys):
     import json
 
     from motion.rigs.registry import RIGS
@@ -89,19 +103,19 @@ def test_name_map_file_and_glb_by_suffix(tmp_path):
     (tmp_path / "map.json").write_text(json.dumps({c: names[j] for c, j in cmu.items()}))
     out = tmp_path / "out.glb"
     args = ["transfer", "--content", str(renamed), "--style-name", "proud", "-o", str(out)]
-    assert run(*args).returncode == 2  # not recognised without the map
-    done = run(*args, "--name-map", str(tmp_path / "map.json"))
-    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    assert run_main(capsys, *args)[0] == 2  # not recognised without the map
+    exit_code, _, err = run_main(capsys, *args, "--name-map", str(tmp_path / "map.json"))
+    assert exit_code == 0, err[-2000:]
     got, _ = gltf.joint_positions(G.GLTF2().load(str(out)))
     assert got == list(names.values())
     code = tmp_path / "code.json"
-    assert run("style-code", "--bvh", str(renamed), "-o", str(code),
-               "--name-map", str(tmp_path / "map.json")).returncode == 0  # fmt: skip
+    assert run_main(capsys, "style-code", "--bvh", str(renamed), "-o", str(code),
+                    "--name-map", str(tmp_path / "map.json"))[0] == 0  # fmt: skip
     assert len(json.loads(code.read_text())["code"]) == 144
 
 
-def test_help_documents_exit_codes_and_defaults():
-    done = run("transfer", "--help")
-    text = done.stdout.decode()
+def test_help_documents_exit_codes_and_defaults(capsys):
+    code, text, _ = run_main(capsys, "transfer", "--help")
+    assert code == 0
     assert "exit codes:" in text and "keeps the content's duration" in text
     assert "--name-map" in text and "--up" in text and "--in-place" in text

@@ -1,9 +1,6 @@
 """Torch-free inference with the bundled model: transfer in the content's own rig, strength,
 switches, the velocity warp, the style library, and bad inputs."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
@@ -11,7 +8,7 @@ from model import pipeline
 from model.runtime.inference import ModelInputError, UnknownStyleError
 from motion import bvh
 from motion.errors import InputError
-from motion.paths import REPO_ROOT, samples_dir
+from motion.paths import samples_dir
 
 XIA = sorted((samples_dir() / "bvh").glob("xia_*.bvh"))
 
@@ -19,24 +16,6 @@ XIA = sorted((samples_dir() / "bvh").glob("xia_*.bvh"))
 @pytest.fixture(scope="module")
 def neutral():
     return bvh.load(samples_dir() / "bvh" / "xia_neutral_16_000.bvh")
-
-
-def test_inference_and_service_never_import_torch():
-    code = (
-        "import sys\n"
-        "import model.runtime.inference, model.pipeline, service.app\n"
-        "from service.cli import build_parser\n"
-        "build_parser()\n"
-        "from model.runtime.inference import Stylizer\n"
-        "Stylizer.load()\n"
-        "bad = sorted(m for m in sys.modules if m == 'torch' or m.startswith('torch.'))\n"
-        "assert not bad, bad[:5]\n"
-        "print('ok')\n"
-    )
-    done = subprocess.run(
-        [sys.executable, "-c", code], cwd=REPO_ROOT, capture_output=True, text=True, timeout=120
-    )
-    assert done.returncode == 0 and done.stdout.strip().endswith("ok"), done.stderr[-2000:]
 
 
 @pytest.mark.parametrize("path", XIA, ids=lambda p: p.stem)

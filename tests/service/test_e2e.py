@@ -130,20 +130,6 @@ def test_transfer_of_the_sample_video_over_http(start):
         assert bad.headers["content-type"].startswith("application/problem+json")
 
 
-def test_stored_motions_and_codes_survive_a_restart(start, tmp_path):
-    server = start()
-    with httpx.Client(base_url=server.url, timeout=60) as http:
-        motion = http.post("/motions", files={"bvh": ("w.bvh", XIA.read_bytes())}).json()
-        angry = (SAMPLES / "bvh" / "xia_angry_13_000.bvh").read_bytes()
-        code = http.post("/style-code", files={"style_bvh": ("a.bvh", angry)}).json()
-    server.stop()
-    again = start(server.data_dir)
-    with httpx.Client(base_url=again.url, timeout=60) as http:
-        assert http.get(f"/motions/{motion['id']}").content == XIA.read_bytes()
-        assert http.get("/style-code", params={"id": code["id"]}).json()["code"] == code["code"]
-        assert [m["id"] for m in http.get("/motions").json()["motions"]] == [motion["id"]]
-
-
 def variant(base: bytes, i: int) -> bytes:
     """The sample BVH with one value changed: distinct content, still a valid file."""
     head, sep, rest = base.partition(b"Frame Time:")
@@ -155,8 +141,13 @@ def variant(base: bytes, i: int) -> bytes:
 
 
 def test_kill_9_during_uploads_loses_nothing_stored(start):
+    """Also the restart test of a real process: what was stored before, a motion and a style
+    code, is served again by the next process on the same data directory."""
     server = start()
     base = XIA.read_bytes()
+    with httpx.Client(base_url=server.url, timeout=60) as http:
+        angry = (SAMPLES / "bvh" / "xia_angry_13_000.bvh").read_bytes()
+        code = http.post("/style-code", files={"style_bvh": ("a.bvh", angry)}).json()
     acknowledged: dict[str, bytes] = {}
     lock = threading.Lock()
     stop = threading.Event()
@@ -195,6 +186,7 @@ def test_kill_9_during_uploads_loses_nothing_stored(start):
             assert r.status_code == 200 and r.content == data
         listed = http.get("/motions", params={"limit": 1000}).json()
         assert set(acknowledged) <= {m["id"] for m in listed["motions"]}
+        assert http.get("/style-code", params={"id": code["id"]}).json()["code"] == code["code"]
     again.stop()
     store = LocalStore(server.data_dir)
     try:

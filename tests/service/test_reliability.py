@@ -532,7 +532,10 @@ def test_jobs_survive_a_restart(tmp_path):
         assert seen == {"spec": {"n": 1}, "content": XIA}
         assert store.read(store.get("result", job.id, owner="kA")) == b"RESULT"
         assert jobs.get(job.id, "kB") is None
-        assert not (tmp_path / "jobs" / job.id).exists()  # its inputs are gone once done
+        # Its inputs are removed once it is done (just after the state is written).
+        while (tmp_path / "jobs" / job.id).exists():
+            assert time.time() < deadline + 10
+            time.sleep(0.01)
     finally:
         pool.shutdown()
         jobs.close()
