@@ -1,6 +1,6 @@
 """The probes of issue 14, against a real server on loopback (2 workers, queue 8, 100 MiB).
 
-    python benchmarks/issue14_probes.py [--only 1,2,3,...]
+    python benchmarks/issue14_probes.py [--only 1,2,3,3h,4,5,6,8] [--rounds 3] [--heads 19990]
 
 Prints one JSON line per probe with what it measured.
 """
@@ -81,6 +81,17 @@ class Server:
     def rss_peak_mb(self) -> float:
         text = Path(f"/proc/{self.proc.pid}/status").read_text()
         return int(re.search(r"VmHWM:\s+(\d+)", text).group(1)) / 1024
+
+    def loop_thread(self) -> tuple[float, float]:
+        """Seconds the main thread (uvicorn's event loop) has run on a CPU and waited for one."""
+        path = f"/proc/{self.proc.pid}/task/{self.proc.pid}/schedstat"
+        ran, waited = Path(path).read_text().split()[:2]
+        return int(ran) / 1e9, int(waited) / 1e9
+
+    def cpu_seconds(self) -> float:
+        """User and system CPU of the whole server process (all its threads)."""
+        fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
     def fds(self) -> int:
         return len(os.listdir(f"/proc/{self.proc.pid}/fd"))
@@ -198,7 +209,7 @@ def probe2(work: Path) -> None:
         server.stop()
 
 
-# GET /healthz every 20 ms until stdin closes; prints the latencies (s) as JSON.
+# GET /healthz every 20 ms until stdin closes; prints (start, latency) pairs (s) as JSON.
 POLLER = """
 import http.client, json, sys, threading, time
 done = threading.Event()
@@ -209,7 +220,7 @@ while not done.is_set():
     t = time.perf_counter()
     conn.request("GET", "/healthz")
     conn.getresponse().read()
-    out.append(time.perf_counter() - t)
+    out.append((t, time.perf_counter() - t))
     time.sleep(0.02)
 print(json.dumps(out))
 """
@@ -228,30 +239,48 @@ def probe3(work: Path) -> None:
             command += [f"{field}=@{path}", server.url + "/style-code"]
             return int(subprocess.run(command, capture_output=True, text=True).stdout)
 
-        def measure(label, fn, count):
+        def measure(label, fn, count, rounds=1):
             poller = subprocess.Popen(
                 [sys.executable, "-c", POLLER, str(server.port)],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE,
             )
             time.sleep(1.0)
-            with concurrent.futures.ThreadPoolExecutor(count) as pool:
-                statuses = list(pool.map(lambda _: fn(), range(count)))
+            loop_before, cpu_before = server.loop_thread(), server.cpu_seconds()
+            start = time.perf_counter()
+            statuses = []
+            for _ in range(rounds):
+                with concurrent.futures.ThreadPoolExecutor(count) as pool:
+                    statuses += pool.map(lambda _: fn(), range(count))
+            took = time.perf_counter() - start
+            loop_after, cpu_after = server.loop_thread(), server.cpu_seconds()
             out, _ = poller.communicate(b"")
-            latencies = json.loads(out)
-            q = statistics.quantiles(latencies, n=100)
+            samples = json.loads(out)
+            latencies = [latency for _, latency in samples]
+            q = statistics.quantiles(latencies, n=100, method="inclusive")
+            slowest = sorted(samples, key=lambda s: -s[1])[:3]
             report(
                 "3",
-                case=label,
+                case=label + (f" x {rounds} rounds" if rounds > 1 else ""),
+                uploads_s=round(took, 1),
                 statuses=sorted(set(statuses)),
                 healthz_n=len(latencies),
                 p50_ms=round(q[49] * 1000, 1),
                 p99_ms=round(q[98] * 1000, 1),
                 max_ms=round(max(latencies) * 1000, 1),
+                # when the slowest answers came (s after the uploads started)
+                slowest_at_s=[round(t - start, 2) for t, _ in slowest],
+                # CPU of the server's event-loop thread and of the whole process during the
+                # uploads, and how long the loop thread waited for a CPU (a shared machine)
+                loop_thread_cpu_s=round(loop_after[0] - loop_before[0], 2),
+                process_cpu_s=round(cpu_after - cpu_before, 2),
+                loop_thread_cpu_wait_s=round(loop_after[1] - loop_before[1], 2),
             )
 
         measure("one 90 MB upload", lambda: curl("video", big_path), 1)
-        measure("eight 90 MB uploads", lambda: curl("video", big_path), 8)
+        measure("eight 90 MB uploads", lambda: curl("video", big_path), 8, ARGS.rounds)
+        if ARGS.uploads_only:
+            return
         buffer = io.BytesIO()
         with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as z:
             for k in range(300_000):
@@ -259,20 +288,49 @@ def probe3(work: Path) -> None:
         zip_path = work / "k.zip"
         zip_path.write_bytes(buffer.getvalue())
         measure("300k-entry keypoints zip", lambda: curl("keypoints", zip_path), 1)
-        # Partial request heads: they are closed after the header timeout.
+    finally:
+        server.stop()
+
+
+def probe3_heads(work: Path, heads: int) -> None:
+    """Partial request heads: the server keeps at most STYLIZE_MAX_CONNECTIONS, closes the
+    rest at once and the kept ones after the header timeout; /healthz answers throughout
+    on a connection opened before (a new one may meet the cap while it is full)."""
+    import resource
+
+    server = Server(work / "p3h").start()
+    try:
+        server_limit = re.search(
+            r"Max open files\s+(\d+)", Path(f"/proc/{server.proc.pid}/limits").read_text()
+        ).group(1)
+        soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+        resource.setrlimit(resource.RLIMIT_NOFILE, (hard, hard))  # the client's side
+        poller = subprocess.Popen(
+            [sys.executable, "-c", POLLER, str(server.port)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+        )
+        time.sleep(1.0)
         before = server.fds()
         socks = []
-        refused = 0
-        for _ in range(2000):
+        failures: dict[str, int] = {}
+        start = time.perf_counter()
+        for _ in range(heads):
             try:
                 s = socket.create_connection(("127.0.0.1", server.port), timeout=5)
                 s.sendall(b"POST /transfer HTTP/1.1\r\nHost: x\r\n")
                 socks.append(s)
-            except OSError:
-                refused += 1
-        time.sleep(1)
+            except OSError as exc:
+                name = type(exc).__name__ + (f" {exc.errno}" if exc.errno else "")
+                failures[name] = failures.get(name, 0) + 1
+        opened_s = time.perf_counter() - start
         during = server.fds()
-        time.sleep(12)
+        # A new connection while they are open.
+        try:
+            fresh = httpx.get(server.url + "/healthz", timeout=5).status_code
+        except httpx.HTTPError as exc:
+            fresh = type(exc).__name__
+        time.sleep(max(0.0, 12 - (time.perf_counter() - start)))
         after = server.fds()
         closed = 0
         for s in socks:
@@ -284,16 +342,25 @@ def probe3(work: Path) -> None:
             except ConnectionResetError:
                 closed += 1
             s.close()
-        healthz = httpx.get(server.url + "/healthz", timeout=5).status_code
+        out, _ = poller.communicate(b"")
+        latencies = [latency for _, latency in json.loads(out)]
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
         report(
             "3",
-            case="2000 partial request heads",
+            case=f"{heads} partial request heads",
+            server_open_files_limit=int(server_limit),
+            client_open_files_limit=hard,
+            opened=len(socks),
+            open_seconds=round(opened_s, 1),
+            connect_failures=failures,
             server_fds_before=before,
             server_fds_during=during,
             server_fds_after_12s=after,
             closed_by_server=closed,
-            connect_failures=refused,
-            healthz_after=healthz,
+            healthz_new_connection_during=fresh,
+            healthz_kept_alive_n=len(latencies),
+            healthz_kept_alive_max_ms=round(max(latencies) * 1000, 1),
+            healthz_after=httpx.get(server.url + "/healthz", timeout=5).status_code,
         )
     finally:
         server.stop()
@@ -458,6 +525,7 @@ PROBES = {
     "1": probe1,
     "2": probe2,
     "3": probe3,
+    "3h": lambda work: probe3_heads(work, ARGS.heads),
     "4": probe4,
     "5": probe5,
     "6": probe6_7,
@@ -465,10 +533,19 @@ PROBES = {
 }
 
 
+ARGS = argparse.Namespace(heads=19_990, uploads_only=False, rounds=3)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--only", default=",".join(PROBES))
-    args = parser.parse_args()
+    parser.add_argument("--heads", type=int, default=19_990, help="partial request heads")
+    parser.add_argument("--rounds", type=int, default=3, help="probe 3: rounds of 8 uploads")
+    parser.add_argument(
+        "--uploads-only", action="store_true", help="probe 3: only the upload cases"
+    )
+    global ARGS
+    args = ARGS = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="stylize-probes-"))
     for key in args.only.split(","):
         PROBES[key](work)

@@ -70,6 +70,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         started = time.perf_counter()
         store = open_store(settings.data_dir, settings.store)  # sweeps tmp/ of leftovers
+        keys.open()
         pool = WorkerPool(settings.workers, settings.queue_length)
         jobs = JobManager(
             pool,

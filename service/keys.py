@@ -62,6 +62,12 @@ class KeyRing:
             self._db = db
         return self._db
 
+    def open(self) -> None:
+        """Open (and create) the key file now: the server does it at start, so the first
+        request's check on the event loop is an index lookup, not a file being set up."""
+        with self._lock:
+            self._conn()
+
     def required(self) -> bool:
         """Whether requests need a key: STYLIZE_API_KEY is set or a key is active."""
         if self.single_key:

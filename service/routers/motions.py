@@ -12,13 +12,14 @@ from motion import up_axis
 from service.dependencies import AppState, OwnerDep, StateDep, require_multipart
 from service.engine import motion_facts, parse_bvh
 from service.errors import about_field
+from service.form import UploadRoute
 from service.problems import Problem, responses
 from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, run_for_client
 from service.schemas import Motion, MotionList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, display_name, read_bvh
 
-router = APIRouter(tags=["motions"])
+router = APIRouter(tags=["motions"], route_class=UploadRoute)
 
 MOTION_EXAMPLE = {
     "id": "9f86d081884c7d659a2feaa0c55ad015",

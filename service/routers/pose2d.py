@@ -10,12 +10,13 @@ from fastapi.responses import JSONResponse
 
 from service.dependencies import EngineDep, StateDep, require_multipart
 from service.engine import Timings
+from service.form import UploadRoute
 from service.problems import Problem, responses
 from service.routers.transfer import run_for_client
 from service.schemas import Tracks, multipart_examples
 from service.uploads import check_fields, remove_upload, save_video
 
-router = APIRouter(tags=["pose2d"])
+router = APIRouter(tags=["pose2d"], route_class=UploadRoute)
 
 TRACKS_EXAMPLE = {
     "fps": 23.976,

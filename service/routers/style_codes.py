@@ -12,13 +12,14 @@ from fastapi.responses import JSONResponse, Response
 from model.options import build
 from service.dependencies import EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import CODE_DTYPE, StyleSource, Timings
+from service.form import UploadRoute
 from service.problems import Problem, responses
 from service.routers.transfer import run_for_client
 from service.schemas import StyleCode, StyleCodeList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
-router = APIRouter(tags=["style codes"])
+router = APIRouter(tags=["style codes"], route_class=UploadRoute)
 
 CODE_EXAMPLE = {
     "id": "5be2f0c1d3a4b5c6d7e8f90112233445",

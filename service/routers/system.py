@@ -26,7 +26,9 @@ router = APIRouter(tags=["system"])
         **responses(500),
     },
 )
-def healthz() -> JSONResponse:
+async def healthz() -> JSONResponse:
+    # async: answered on the event loop itself, without waiting for a free thread (and the
+    # GIL's hand-over) while uploads keep the thread pool busy.
     return JSONResponse({"status": "ok"})
 
 

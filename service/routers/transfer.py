@@ -20,13 +20,14 @@ from model.options import TransferOptions, build
 from model.pipeline import MEDIA_TYPES
 from service.dependencies import AppState, EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
+from service.form import UploadRoute
 from service.jobs import Busy, Cancelled, CancelToken
 from service.metrics import Metrics
 from service.problems import Problem, responses
 from service.schemas import Job, multipart_examples
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
-router = APIRouter(tags=["transfer"])
+router = APIRouter(tags=["transfer"], route_class=UploadRoute)
 log = logging.getLogger(__name__)
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
