@@ -23,8 +23,7 @@ BOUNDARY = "b0undary"
 def body(*parts: tuple[str, bytes]) -> bytes:
     """Multipart parts given as (their head lines, their content)."""
     out = b"".join(
-        f"--{BOUNDARY}\r\n{head}\r\n\r\n".encode("utf-8") + content + b"\r\n"
-        for head, content in parts
+        f"--{BOUNDARY}\r\n{head}\r\n\r\n".encode() + content + b"\r\n" for head, content in parts
     )
     return out + f"--{BOUNDARY}--\r\n".encode()
 
