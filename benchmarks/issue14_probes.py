@@ -330,7 +330,7 @@ def probe3_heads(work: Path, heads: int) -> None:
             fresh = httpx.get(server.url + "/healthz", timeout=5).status_code
         except httpx.HTTPError as exc:
             fresh = type(exc).__name__
-        time.sleep(max(0.0, 12 - (time.perf_counter() - start)))
+        time.sleep(12)  # the header timeout is 10 s
         after = server.fds()
         closed = 0
         for s in socks:
@@ -355,10 +355,14 @@ def probe3_heads(work: Path, heads: int) -> None:
             connect_failures=failures,
             server_fds_before=before,
             server_fds_during=during,
-            server_fds_after_12s=after,
+            server_fds_12s_after_the_last=after,
             closed_by_server=closed,
             healthz_new_connection_during=fresh,
             healthz_kept_alive_n=len(latencies),
+            healthz_kept_alive_p50_ms=round(statistics.median(latencies) * 1000, 1),
+            healthz_kept_alive_p99_ms=round(
+                statistics.quantiles(latencies, n=100, method="inclusive")[98] * 1000, 1
+            ),
             healthz_kept_alive_max_ms=round(max(latencies) * 1000, 1),
             healthz_after=httpx.get(server.url + "/healthz", timeout=5).status_code,
         )

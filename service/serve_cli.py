@@ -62,5 +62,6 @@ def serve(args: argparse.Namespace) -> int:
         log_level=args.log_level,
         timeout_graceful_shutdown=10,
         http=protocol(settings.header_timeout_seconds, settings.max_connections),
+        backlog=settings.listen_backlog,
     )
     return 0

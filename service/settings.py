@@ -59,6 +59,9 @@ class Settings(BaseSettings):
     header_timeout_seconds: float = Field(10.0, gt=0)
     body_timeout_seconds: float = Field(30.0, gt=0)
     max_connections: int = Field(512, ge=1)
+    # Connections the OS queues for accepting: also how many the event loop takes in one go
+    # (uvicorn's 2048 let a flood of connects delay /healthz by 400 ms at a time).
+    listen_backlog: int = Field(128, ge=1)
     # Load the models in the background at start (False: load before serving, as tests may want).
     load_in_background: bool = True
     # The 2D keypoint model for videos: a name in pose2d/keypoint_models.py.

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 import os
 import re
 import socket
@@ -311,6 +312,67 @@ def test_retry_after_follows_the_measured_drain_rate():
         pool.shutdown()
 
 
+@pytest.fixture(scope="module")
+def long_video(tmp_path_factory) -> bytes:
+    """The sample video looped to 50 s at 240x240: tracking it keeps a worker busy for
+    many seconds (the test cancels it at its end)."""
+    path = tmp_path_factory.mktemp("video") / "long.mp4"
+    capture = cv2.VideoCapture(str(VIDEO))
+    frames = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(cv2.resize(frame, (240, 240)))
+    capture.release()
+    fps = 24
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (240, 240))
+    for k in range(50 * fps):
+        writer.write(frames[k % len(frames)])
+    writer.release()
+    return path.read_bytes()
+
+
+def test_a_full_queue_answers_503_with_retry_after_from_the_drain_rate(tmp_path, long_video):
+    """One worker, a queue of one. Two transfers finish GAP seconds apart, so the pool has
+    measured one completion per ~GAP s; two long jobs then fill the worker and the queue.
+    The next request is answered 503 with Retry-After = the one task ahead over that rate,
+    and, as nothing drains, a later one is told to wait longer."""
+    gap = 6.0
+    settings = make_settings(tmp_path, workers=1, queue_length=1)
+    with TestClient(create_app(settings)) as c:
+        style = c.get("/styles").json()["styles"][0]["name"]
+        pool = c.app.state.stylize.pool
+        request = {"files": {"bvh": ("w.bvh", XIA)}, "data": {"style": style}}
+        assert c.post("/transfer", **request).status_code == 200
+        first_done = time.monotonic()
+        time.sleep(gap)
+        assert c.post("/transfer", **request).status_code == 200
+        for _ in range(2):
+            r = c.post(
+                "/jobs/transfer", files={"bvh": ("w.bvh", XIA), "video": ("v.mp4", long_video)}
+            )
+            assert r.status_code == 202, r.text
+        assert pool.depth == pool.capacity == 2  # the jobs are still tracking
+
+        busy = c.post("/transfer", **request)
+        since_first = time.monotonic() - first_done
+        doc = problem(busy, 503)
+        retry_after = int(busy.headers["Retry-After"])
+        # 1 completion over `since_first` s (the drain rate), 1 task ahead of this one.
+        assert math.ceil(since_first) - 1 <= retry_after <= math.ceil(since_first) + 1
+        assert retry_after >= gap  # not the fallback guess from the mean task time
+        assert f"retry in {retry_after} s" in doc["detail"]
+
+        time.sleep(3)
+        later = c.post("/transfer", **request)
+        problem(later, 503)
+        assert pool.depth == 2  # still nothing drained
+        assert int(later.headers["Retry-After"]) >= retry_after + 2
+        # /metrics counts both refusals
+        assert "stylize_rejected_busy_total 2.0" in c.get("/metrics").text
+
+
 # ------------------------------------------------------------------ 3. timeouts
 
 
@@ -370,7 +432,7 @@ def live_server(tmp_path):
         port = s.getsockname()[1]
     app = create_app(make_settings(tmp_path))
     config = uvicorn.Config(
-        app, host="127.0.0.1", port=port, log_level="warning", http=protocol(1.0, 20)
+        app, host="127.0.0.1", port=port, log_level="warning", http=protocol(2.0, 20)
     )
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
@@ -398,14 +460,36 @@ def test_partial_request_heads_time_out_and_connections_are_capped(live_server):
     port = live_server
     slow = socket.create_connection(("127.0.0.1", port))
     slow.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")  # and never the blank line
-    assert closed_within(slow, 3.0)
+    assert not closed_within(slow, 1.0)
+    assert closed_within(slow, 3.0)  # by the header timeout of 2 s
     slow.close()
+    # At the cap of 20, a new connection closes the oldest one still waiting for its head
+    # and is served; a flood of half-sent heads does not lock out a whole request.
     held = [socket.create_connection(("127.0.0.1", port)) for _ in range(20)]
+    time.sleep(0.2)
     extra = socket.create_connection(("127.0.0.1", port))
     try:
-        assert closed_within(extra, 2.0)  # over the cap: closed at once
+        assert closed_within(held[0], 0.5)  # at once, long before its header timeout
+        extra.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        extra.settimeout(5)
+        assert extra.recv(100).startswith(b"HTTP/1.1 200")
+        assert not closed_within(held[1], 0.3)
     finally:
         for s in [*held, extra]:
+            s.close()
+    time.sleep(0.2)
+    # When every open connection has sent its head (uploads under way), a new one is closed.
+    busy = []
+    for _ in range(20):
+        s = socket.create_connection(("127.0.0.1", port))
+        s.sendall(b"POST /motions HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n\r\n")
+        busy.append(s)
+    time.sleep(0.3)
+    extra = socket.create_connection(("127.0.0.1", port))
+    try:
+        assert closed_within(extra, 2.0)
+    finally:
+        for s in [*busy, extra]:
             s.close()
     time.sleep(0.2)
     ok = socket.create_connection(("127.0.0.1", port))
