@@ -87,6 +87,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 state.engine = load_engine(settings, store)
                 jobs.runner = functools.partial(transfer.run_job, state.engine, metrics)
                 jobs.resume()
+                # The schema now, on this thread: FastAPI builds it (and each router's
+                # routing state) on first use, and that use is on the event loop: the
+                # first /openapi.json (0.7 s) and the first request to each router.
+                app.openapi()
                 state.ready_seconds = round(time.perf_counter() - started, 3)
                 log.info("models loaded in %.2f s", state.ready_seconds)
             except Exception as exc:  # readyz reports it; the process stays up for /healthz
