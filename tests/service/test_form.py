@@ -92,12 +92,12 @@ CASES = {
 
 
 # Chunk sizes: byte by byte (every split of a boundary and a header), odd, small and large
-# (byte by byte only for the small cases: megabytes of one-byte chunks take minutes).
+# (the tiny ones only for the small cases: megabytes of 7-byte chunks take half a minute).
 SPLITS = [
     (case, size)
     for case in sorted(CASES)
     for size in (1, 7, 4096, 1 << 20)
-    if size > 1 or len(CASES[case]) < 100_000
+    if size > 7 or len(CASES[case]) < 100_000
 ]
 
 
