@@ -1,4 +1,9 @@
-"""The bundled keypoint model: MediaPipe BlazePose landmarks (lite / full / heavy) in ONNX."""
+"""The bundled keypoint model: MediaPipe BlazePose landmarks (lite / full / heavy) in ONNX.
+
+Variants: "full_int8" (the default: the full model statically quantized to 8 bits by
+pose2d/quantize_blazepose.py, about 1.5x faster at 0.003 lower PCK@0.2 on the sample),
+"full" (full precision), "lite"; "heavy" when built (not bundled).
+"""
 
 from __future__ import annotations
 
@@ -12,7 +17,8 @@ from pose2d.errors import VideoError
 from pose2d.joints import BLAZEPOSE_33
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
-DEFAULT_VARIANT = "full"
+DEFAULT_VARIANT = "full_int8"
+VARIANTS = ("full_int8", "full", "lite")  # the bundled files
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -20,7 +26,7 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 
 class BlazePose:
-    """MediaPipe BlazePose landmark model (lite / full / heavy) converted to ONNX."""
+    """MediaPipe BlazePose landmark model (full_int8 / full / lite / heavy) converted to ONNX."""
 
     joints: tuple[str, ...] = BLAZEPOSE_33
     input_size = 256

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from pose2d.blazepose import DEFAULT_VARIANT, VARIANTS
 from pose2d.video import DEFAULT_MAX_SECONDS, DEFAULT_MAX_SIDE
 
 
@@ -20,7 +21,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("video", type=Path, metavar="VIDEO")
     parser.add_argument("-o", "--output", type=Path, required=True, help="tracks JSON to write")
     parser.add_argument("--preview", type=Path, help="also write an mp4 with the skeleton drawn")
-    parser.add_argument("--variant", choices=["full", "lite"], default="full")
+    parser.add_argument(
+        "--variant",
+        choices=VARIANTS,
+        default=DEFAULT_VARIANT,
+        help="BlazePose model: full_int8 (8-bit, fastest at full's accuracy; default), "
+        "full (full precision) or lite",
+    )
     parser.add_argument("--smoothing", choices=["gaussian", "one_euro", "none"], default="gaussian")
     parser.add_argument("--max-seconds", type=float, default=DEFAULT_MAX_SECONDS)
     parser.add_argument(

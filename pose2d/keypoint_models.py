@@ -11,9 +11,10 @@ from collections.abc import Callable
 from pose2d.blazepose import BlazePose
 from pose2d.detector import KeypointModel
 
-DEFAULT = "blazepose_full"
+DEFAULT = "blazepose_full_int8"
 
 KEYPOINT_MODELS: dict[str, Callable[[int | None], KeypointModel]] = {
+    "blazepose_full_int8": lambda threads: BlazePose("full_int8", threads=threads),
     "blazepose_full": lambda threads: BlazePose("full", threads=threads),
     "blazepose_lite": lambda threads: BlazePose("lite", threads=threads),
 }

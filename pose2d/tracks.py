@@ -18,7 +18,7 @@ class Tracks:
     Attributes:
         fps: nominal source frame rate.
         width, height: source frame size in pixels (after rotation metadata is applied).
-        model: what produced the keypoints ("blazepose_full", "openpose_body25", ...).
+        model: what produced the keypoints ("blazepose_full_int8", "openpose_body25", ...).
         joints: keypoint names, e.g. the 33 BlazePose names (which include COCO-17's).
         keypoints: float32 (T, len(joints), 3): x, y in source pixels and confidence in
             [0, 1]; a frame without data is all NaN; a joint another detector did not find

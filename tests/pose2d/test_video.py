@@ -62,13 +62,27 @@ def test_track_is_temporally_smooth(tracks):
     assert np.median(step) < 0.05 * torso
 
 
-@pytest.mark.parametrize("variant, min_pck", [("full", 0.95), ("lite", 0.90)])
-def test_agrees_with_openpose(variant, min_pck, openpose, tracks):
-    ours = tracks if variant == "full" else track_video(SAMPLE, variant=variant)
-    result = agreement(ours, openpose)
+@pytest.fixture(scope="module")
+def full_precision() -> Tracks:
+    return track_video(SAMPLE, variant="full")
+
+
+@pytest.mark.parametrize("variant, min_pck", [("full_int8", 0.95), ("full", 0.95), ("lite", 0.90)])
+def test_agrees_with_openpose(variant, min_pck, openpose, tracks, full_precision):
+    assert tracks.model == "blazepose_full_int8"  # the default
+    ours = {"full_int8": tracks, "full": full_precision}.get(variant)
+    result = agreement(ours or track_video(SAMPLE, variant=variant), openpose)
     assert result.pck >= min_pck
     assert abs(result.offset) <= 6  # the reference is "offset by a few frames"
     assert result.mean_error < 0.15 * result.median_torso
+
+
+def test_int8_default_keeps_full_precision_accuracy(openpose, tracks, full_precision):
+    # The 8-bit model is the default only as long as it stays within 0.01 PCK@0.2 of FP32.
+    assert full_precision.model == "blazepose_full"
+    int8, full = agreement(tracks, openpose), agreement(full_precision, openpose)
+    assert int8.pck >= full.pck - 0.01
+    assert int8.mean_error < 1.5 * full.mean_error
 
 
 def test_json_round_trip_has_coco_names(tracks):

@@ -1,0 +1,127 @@
+"""Build-time script: the INT8 BlazePose full model (`blazepose_full_int8.onnx`) from the FP32 one.
+
+Not imported by the package. Static quantization with onnxruntime's quantization tools
+(QDQ format, per-channel signed 8-bit weights, unsigned 8-bit activations, min/max
+calibration). Needs the `onnx` package (the `train` extra)::
+
+    .venv/bin/python pose2d/quantize_blazepose.py
+
+Calibration inputs: the crops the FP32 model's own tracker cuts from the sample clip
+(`../shared/data/samples/video/27_Tennage_Hooligan.mp4`), every second one, mirrored left
+to right, so the frames the accuracy check scores are not themselves the calibration
+images. Kept in FP32: the first EXCLUDE_FIRST convolutions (the full-resolution stem,
+6 % of the multiply-adds) and the last EXCLUDE_LAST (everything at 4x4 and 2x2 plus the
+two output heads, 3 %): quantizing those cost 0.017 PCK@0.2 against OpenPose, keeping them
+0.003 (docs/pose2d.md has the measurements). `pose2d/models/PROVENANCE.json` records the
+hashes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+SOURCE = "blazepose_full.onnx"
+TARGET = "blazepose_full_int8.onnx"
+EXCLUDE_FIRST = 3
+EXCLUDE_LAST = 24
+CALIBRATION_STEP = 2
+
+
+def calibration_crops(video: Path, model_path: Path) -> np.ndarray:
+    """The (N, 256, 256, 3) uint8 RGB crops the FP32 tracker feeds its model, mirrored."""
+    from pose2d import tracking
+    from pose2d.blazepose import BlazePose
+
+    crops: list[np.ndarray] = []
+
+    class Recording(BlazePose):
+        def predict(self, crop_rgb):
+            crops.append(crop_rgb.copy())
+            return super().predict(crop_rgb)
+
+    tracking.track_video(video, model=Recording("full", threads=1, model_path=model_path))
+    return np.stack(crops[::CALIBRATION_STEP])[:, :, ::-1]
+
+
+def quantize(source: Path, target: Path, crops: np.ndarray) -> None:
+    import onnx
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        CalibrationMethod,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    class Crops(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.items: Iterator[np.ndarray] = iter(crops)
+
+        def get_next(self) -> dict[str, np.ndarray] | None:
+            crop = next(self.items, None)
+            if crop is None:
+                return None
+            return {"input_1": (crop.astype(np.float32) / 255.0)[None]}
+
+    with tempfile.TemporaryDirectory() as tmp:
+        prepared = Path(tmp) / "prepared.onnx"
+        quant_pre_process(str(source), str(prepared), skip_symbolic_shape=True)
+        convs = [n.name for n in onnx.load(str(prepared)).graph.node if n.op_type == "Conv"]
+        keep_fp32 = convs[:EXCLUDE_FIRST] + convs[len(convs) - EXCLUDE_LAST :]
+        quantize_static(
+            str(prepared),
+            str(target),
+            Crops(),
+            quant_format=QuantFormat.QDQ,
+            per_channel=True,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+            calibrate_method=CalibrationMethod.MinMax,
+            nodes_to_exclude=keep_fp32,
+        )
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def main(argv: list[str] | None = None) -> int:
+    from motion.paths import samples_dir
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--video", type=Path, default=samples_dir() / "video" / "27_Tennage_Hooligan.mp4"
+    )
+    parser.add_argument("--out", type=Path, default=MODELS_DIR)
+    args = parser.parse_args(argv)
+
+    source, target = MODELS_DIR / SOURCE, args.out / TARGET
+    crops = calibration_crops(args.video, source)
+    quantize(source, target, crops)
+    provenance_path = args.out / "PROVENANCE.json"
+    provenance = json.loads(provenance_path.read_text()) if provenance_path.exists() else {}
+    provenance[TARGET] = {
+        "source": f"{SOURCE} (sha256 {sha256(source)})",
+        "converter": "pose2d/quantize_blazepose.py: onnxruntime.quantization.quantize_static, "
+        f"QDQ, per-channel S8 weights, U8 activations, MinMax on {len(crops)} mirrored crops "
+        f"of {args.video.name}; first {EXCLUDE_FIRST} and last {EXCLUDE_LAST} Conv kept FP32",
+        "license": "Apache-2.0",
+        "onnx_sha256": sha256(target),
+    }
+    provenance_path.write_text(json.dumps(provenance, indent=2, sort_keys=True) + "\n")
+    print(f"{target}: {target.stat().st_size / 1e6:.1f} MB from {len(crops)} calibration crops")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
