@@ -89,6 +89,7 @@ def batch_ms(path: Path, threads: int, sizes=(1, 2, 4, 8), frames_count: int = 3
     from model.runtime.onnx import open_session
 
     graph = onnx.load(str(path))
+    del graph.graph.value_info[:]  # inferred shapes: batch 1
     for value in [*graph.graph.input, *graph.graph.output]:
         value.type.tensor_type.shape.dim[0].dim_param = "batch"
     constants = {init.name: init for init in graph.graph.initializer}

@@ -8,6 +8,8 @@ the leg length.
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from functools import lru_cache
 
 import numpy as np
@@ -177,9 +179,46 @@ def _canonical_clearance() -> float:
     return float(pos[list(FEET), 1].min())
 
 
+# Posing a rig takes tens of FK passes (about 0.2 s): each rig is posed once per process and
+# kept, keyed by what the pose depends on (a parsed BVH is a new Skeleton object each time).
+_POSES: OrderedDict[tuple, RigPose] = OrderedDict()
+_POSES_KEPT = 64
+_POSES_LOCK = threading.Lock()
+
+
+def _rig_key(skeleton: Skeleton, name_map) -> tuple:
+    return (
+        skeleton.names,
+        np.asarray(skeleton.parents, np.int64).tobytes(),
+        np.asarray(skeleton.offsets, np.float64).tobytes(),
+        tuple(
+            (j, np.asarray(offset, np.float64).tobytes())
+            for j, offset in sorted(skeleton.end_sites.items())
+        ),
+        None if name_map is None else tuple(sorted(name_map.items())),
+    )
+
+
 def rig_pose(skeleton: Skeleton, name_map=None) -> RigPose:
+    """The skeleton's reference pose (shared: treat it as read-only)."""
     if skeleton is CANONICAL:
         return _canonical_pose()
+    key = _rig_key(skeleton, name_map)
+    with _POSES_LOCK:
+        if key in _POSES:
+            _POSES.move_to_end(key)
+            return _POSES[key]
+    rig = _posed(skeleton, name_map)
+    for array in (rig.locals, rig.positions, rig.globals):
+        array.flags.writeable = False
+    with _POSES_LOCK:
+        _POSES[key] = rig
+        if len(_POSES) > _POSES_KEPT:
+            _POSES.popitem(last=False)
+    return rig
+
+
+def _posed(skeleton: Skeleton, name_map) -> RigPose:
     roles = _roles_for(skeleton, name_map)
     if skeleton.names == CANONICAL_NAMES:
         # The Bandai rest pose (every bone along +-X) is no human pose: use a standing frame.
