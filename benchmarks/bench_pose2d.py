@@ -22,7 +22,6 @@ import argparse
 import os
 import statistics
 import time
-
 from pathlib import Path
 
 import cv2

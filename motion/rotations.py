@@ -107,9 +107,18 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray | float) -> np.ndarray:
 def make_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
     """Flip signs along a time axis so that consecutive quaternions lie in one hemisphere."""
     q = np.moveaxis(np.array(q, dtype=np.float64), axis, 0)
-    for i in range(1, len(q)):
-        flip = np.sum(q[i] * q[i - 1], axis=-1) < 0
-        q[i][flip] *= -1
+    if len(q) < 2:
+        return np.moveaxis(q, 0, axis)
+    # Frame by frame this is: flip q[i] where q[i] . q[i-1] (q[i-1] already flipped) < 0.
+    # Flipping q[i-1] flips the sign of that dot, so the sign each frame gets is the parity
+    # of negative dots of the unflipped neighbours since the last frame whose dot was 0 (or
+    # NaN: neither sign), which starts again unflipped. Same numbers, no Python loop.
+    dots = np.sum(q[1:] * q[:-1], axis=-1)
+    negative = dots < 0
+    restart = ~(negative | (dots > 0))
+    count = np.cumsum(negative, axis=0)
+    since = count - np.maximum.accumulate(np.where(restart, count, 0), axis=0)
+    q[1:][since % 2 == 1] *= -1
     return np.moveaxis(q, 0, axis)
 
 

@@ -117,3 +117,23 @@ def test_soft_reach_keeps_goals_in_reach_and_is_invertible():
     back = retargeting._soft_reach(hip, eased, reach, inverse=True)
     kept = dist <= (1 + retargeting._PELVIS_SLACK) * reach
     assert np.allclose(back[kept], goals[kept], atol=1e-6 * reach)
+
+
+def test_each_rig_is_posed_once_and_shared_read_only():
+    from motion.rigs.reference_pose import rig_pose
+
+    first, again = xia(XIA[0]), xia(XIA[0])  # parsed twice: two Skeleton objects
+    assert first.skeleton is not again.skeleton
+    pose = rig_pose(first.skeleton)
+    assert rig_pose(again.skeleton) is pose
+    assert not pose.locals.flags.writeable and not pose.globals.flags.writeable
+    # A rig of other proportions is posed on its own.
+    bigger = first.skeleton.__class__(
+        first.skeleton.names,
+        first.skeleton.parents,
+        first.skeleton.offsets * 2.0,
+        first.skeleton.channels,
+        first.skeleton.end_sites,
+    )
+    assert rig_pose(bigger) is not pose
+    assert rig_pose(bigger).leg_length == pytest.approx(2.0 * pose.leg_length)

@@ -144,3 +144,28 @@ def test_make_continuous():
     smooth = R.make_continuous(flipped)
     assert (np.sum(smooth[1:] * smooth[:-1], -1) > 0).all()
     assert same_rotation(smooth, q)
+
+
+def frame_by_frame_continuous(q):
+    """The definition make_continuous vectorises: flip each frame against the flipped last."""
+    q = np.array(q, dtype=np.float64)
+    for i in range(1, len(q)):
+        q[i][np.sum(q[i] * q[i - 1], axis=-1) < 0] *= -1
+    return q
+
+
+def test_make_continuous_equals_the_frame_by_frame_rule():
+    q = R.normalize(RNG.normal(size=(300, 5, 4)))
+    q[40] = 0.0  # a zero dot restarts unflipped, as frame by frame
+    q[90, 2, 0] = np.nan
+    np.testing.assert_array_equal(R.make_continuous(q), frame_by_frame_continuous(q), strict=True)
+    moved = np.moveaxis(q, 0, 1)
+    np.testing.assert_array_equal(
+        R.make_continuous(moved, axis=1), np.moveaxis(frame_by_frame_continuous(q), 0, 1)
+    )
+    assert R.make_continuous(q[:1]).shape == (1, 5, 4)
+
+
+def test_cross_equals_numpy():
+    a, b = RNG.normal(size=(7, 1, 3)), RNG.normal(size=(1, 4, 3))
+    np.testing.assert_array_equal(R.cross(a, b), np.cross(a, b))
