@@ -1,6 +1,7 @@
 """Benchmark of the service as users run it: `stylize serve` as a process, over HTTP.
 
     python benchmarks/bench_service.py [--requests 20] [--clients 4] [--json out.json]
+        [--baseline main]
 
 Measures, on the sample video (90 frames, 720x720) and a 4-second BVH (a Bandai Namco clip
 cut to 120 frames at 30 fps):
@@ -10,7 +11,13 @@ cut to 120 frames at 30 fps):
   write);
 - throughput with --clients concurrent clients (requests per second, and their latency);
 - the server's peak resident memory (VmHWM).
-Targets on the 2-core development machine: p50 <= 2.5 s, ready <= 3 s, RSS <= 1 GiB.
+- CPU time of the server process per request (sequential part), and the throughput bound
+  it implies: cores / CPU seconds per request; the 4-client throughput is reported as a
+  share of it.
+With --baseline REV the same is measured for a `git archive` of that revision (its server
+run from a temporary folder), before this tree, and ratios are printed.
+Targets (issue 12): p50 <= 0.6 s, ready <= 1.0 s, peak RSS <= 400 MiB, 4-client throughput
+>= 80 % of cores / CPU seconds per request.
 """
 
 from __future__ import annotations
@@ -62,11 +69,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(data_dir: Path, log) -> tuple[subprocess.Popen, str, dict]:
+def start_server(data_dir: Path, log, tree: Path = REPO) -> tuple[subprocess.Popen, str, dict]:
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    script = Path(sys.executable).with_name("stylize")
-    command = [str(script)] if script.exists() else [sys.executable, "-m", "service.cli"]
+    command = [sys.executable, "-c", "import sys; from service.cli import main; sys.exit(main())"]
     start = time.perf_counter()
     proc = subprocess.Popen(
         [
@@ -79,7 +85,8 @@ def start_server(data_dir: Path, log) -> tuple[subprocess.Popen, str, dict]:
             "--log-level",
             "warning",
         ],
-        cwd=REPO,
+        cwd=tree,
+        env=dict(os.environ, PYTHONPATH=str(tree)),
         stdout=log,
         stderr=subprocess.STDOUT,
     )
@@ -141,14 +148,23 @@ def peak_rss_mib(pid: int) -> float:
     return float("nan")
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--requests", type=int, default=20)
-    parser.add_argument("--clients", type=int, default=4)
-    parser.add_argument("--json", type=Path, help="also write the figures here")
-    args = parser.parse_args()
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (all its threads)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
-    content, video = four_second_bvh(), VIDEO.read_bytes()
+
+def export(revision: str, into: Path) -> Path:
+    archive = into / "baseline.tar"
+    with open(archive, "wb") as f:
+        subprocess.run(["git", "archive", revision], cwd=REPO, stdout=f, check=True)
+    with tarfile.open(archive) as tar:
+        tar.extractall(into / "tree", filter="data")
+    archive.unlink()
+    return into / "tree"
+
+
+def measure(tree: Path, args, content: bytes, video: bytes) -> dict:
     results: dict = {
         "machine": f"{os.cpu_count()} CPUs",
         "requests": args.requests,
@@ -156,20 +172,25 @@ def main() -> int:
     }
     with tempfile.TemporaryDirectory() as tmp:
         log = open(Path(tmp) / "serve.log", "wb")  # noqa: SIM115
-        proc, url, startup = start_server(Path(tmp) / "data", log)
+        proc, url, startup = start_server(Path(tmp) / "data", log, tree)
         results["startup"] = startup
         try:
             with httpx.Client(base_url=url, timeout=300) as http:
-                transfer(http, content, video)  # warm-up: first-run allocations
+                first, _ = transfer(http, content, video)  # warm-up: first-run allocations
+                results["first_request_s"] = round(first, 3)
                 latencies, stages = [], {}
+                cpu_before = cpu_seconds(proc.pid)
                 for _ in range(args.requests):
                     elapsed, timing = transfer(http, content, video)
                     latencies.append(elapsed)
                     for name, seconds in timing.items():
                         stages.setdefault(name, []).append(seconds)
+                cpu_per_request = (cpu_seconds(proc.pid) - cpu_before) / args.requests
                 results["sequential"] = {
                     "latency_s": percentiles(latencies),
                     "stages_s": {k: percentiles(v) for k, v in stages.items()},
+                    "cpu_s_per_request": round(cpu_per_request, 3),
+                    "throughput_bound_rps": round((os.cpu_count() or 1) / cpu_per_request, 3),
                 }
 
             per_client = max(1, args.requests // args.clients)
@@ -195,29 +216,78 @@ def main() -> int:
                 "throughput_rps": round(len(concurrent_latencies) / wall, 3),
                 "latency_s": percentiles(concurrent_latencies),
             }
+            results["concurrent"]["share_of_bound"] = round(
+                results["concurrent"]["throughput_rps"]
+                / results["sequential"]["throughput_bound_rps"],
+                3,
+            )
             results["peak_rss_mib"] = peak_rss_mib(proc.pid)
         finally:
             proc.terminate()
             proc.wait(timeout=30)
             log.close()
+    return results
 
-    seq = results["sequential"]
-    print(f"machine: {results['machine']}")
+
+def report(name: str, results: dict, args) -> None:
+    startup, seq = results["startup"], results["sequential"]
+    print(f"== {name}: {results['machine']}, load average {os.getloadavg()[0]:.2f}")
     print(f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s")
+    print(f"first request after ready: {results['first_request_s']} s")
     print(
         f"POST /transfer x{args.requests}: p50 {seq['latency_s']['p50']} s, "
-        f"p95 {seq['latency_s']['p95']} s"
+        f"p95 {seq['latency_s']['p95']} s; server CPU {seq['cpu_s_per_request']} s a request"
     )
-    for name, p in seq["stages_s"].items():
-        print(f"  {name:28s} p50 {p['p50']:.3f} s  p95 {p['p95']:.3f} s")
+    for stage, p in seq["stages_s"].items():
+        print(f"  {stage:28s} p50 {p['p50']:.3f} s  p95 {p['p95']:.3f} s")
     conc = results["concurrent"]
     print(
         f"{args.clients} clients: {conc['throughput_rps']} req/s over {conc['requests']} "
-        f"requests, latency p50 {conc['latency_s']['p50']} s, p95 {conc['latency_s']['p95']} s"
+        f"requests ({conc['share_of_bound']:.2f} of cores / CPU per request = "
+        f"{seq['throughput_bound_rps']} req/s), latency p50 {conc['latency_s']['p50']} s, "
+        f"p95 {conc['latency_s']['p95']} s"
     )
     print(f"peak RSS: {results['peak_rss_mib']} MiB")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--requests", type=int, default=20)
+    parser.add_argument("--clients", type=int, default=4)
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--baseline", help="git revision measured first, for ratios")
+    args = parser.parse_args()
+
+    content, video = four_second_bvh(), VIDEO.read_bytes()
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        if args.baseline:
+            runs[f"baseline {args.baseline}"] = measure(
+                export(args.baseline, Path(tmp)), args, content, video
+            )
+        runs["this tree"] = measure(REPO, args, content, video)
+    for name, results in runs.items():
+        report(name, results, args)
+    if args.baseline:
+        base, ours = runs[f"baseline {args.baseline}"], runs["this tree"]
+        pairs = {
+            "ready_s": (base["startup"]["ready_s"], ours["startup"]["ready_s"]),
+            "p50_s": (
+                base["sequential"]["latency_s"]["p50"],
+                ours["sequential"]["latency_s"]["p50"],
+            ),
+            "cpu_s_per_request": (
+                base["sequential"]["cpu_s_per_request"],
+                ours["sequential"]["cpu_s_per_request"],
+            ),
+            "peak_rss_mib": (base["peak_rss_mib"], ours["peak_rss_mib"]),
+        }
+        for key, (b, o) in pairs.items():
+            print(f"{key:18s} baseline {b:8.3f}  this tree {o:8.3f}  ratio {b / o:5.2f}")
+        rps = base["concurrent"]["throughput_rps"], ours["concurrent"]["throughput_rps"]
+        print(f"{'throughput_rps':18s} baseline {rps[0]:8.3f}  this tree {rps[1]:8.3f}")
     if args.json:
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        args.json.write_text(json.dumps(runs, indent=1) + "\n")
     return 0
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from motion import rotations as R
 from motion.errors import InputError
@@ -57,6 +56,8 @@ MIN_SPLINE_FRAMES = 4
 
 def _spline(source: np.ndarray, frames: int):
     """x (frames, ...) -> the cubic spline through its frames, at fractional frames `source`."""
+    from scipy.interpolate import CubicSpline  # here: importing scipy.interpolate takes ~0.6 s
+
     keys = np.arange(frames, dtype=np.float64)
     return lambda x: CubicSpline(keys, x, axis=0)(source)
 

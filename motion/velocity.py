@@ -10,7 +10,6 @@ factors swapped gives the original back.
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from motion import rigs
 from motion import rotations as R
@@ -70,6 +69,8 @@ def time_warp(motion: Motion, factor: float) -> Motion:
 
 def _spline(values: np.ndarray, times: np.ndarray) -> np.ndarray:
     """Quintic interpolating spline through values[0..n-1] (lower order for short clips)."""
+    from scipy.interpolate import make_interp_spline  # here: a slow import (see resample)
+
     n = len(values)
     if n == 1:
         return np.repeat(values, len(times), axis=0)

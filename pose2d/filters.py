@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from motion.gaps import fill_gaps as interpolate
 from motion.gaps import runs
@@ -26,6 +25,8 @@ def fill_gaps(keypoints: np.ndarray, max_gap: int) -> tuple[np.ndarray, np.ndarr
 
 def gaussian_smooth(keypoints: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian filter of x, y over time (sigma in frames), separately within each segment."""
+    from scipy.ndimage import gaussian_filter1d  # here: a slow import (see motion.resample)
+
     smoothed = keypoints.copy()
     for start, stop in runs(np.isfinite(keypoints[:, :, 0]).all(axis=1)):
         smoothed[start:stop, :, :2] = gaussian_filter1d(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import functools
+import importlib
 import logging
 import threading
 import time
@@ -61,6 +62,17 @@ def load_engine(settings: Settings, store: Store) -> Engine:
         return Engine(settings, store, stylizer.result(), keypoints.result())
 
 
+# Imported by the first transfer, not at start-up (about 0.7 s of CPU between them): the
+# loading thread imports them once the service is ready, so they are there for the first
+# request unless it arrives within that time (then it waits for the same import).
+DEFERRED_IMPORTS = ("scipy.interpolate", "scipy.ndimage")
+
+
+def warm_up() -> None:
+    for name in DEFERRED_IMPORTS:
+        importlib.import_module(name)
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     metrics = Metrics()
@@ -93,6 +105,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 state.load_error = f"{type(exc).__name__}: {exc}"
             finally:
                 state.loaded.set()
+            warm_up()
 
         if settings.load_in_background:
             threading.Thread(target=load, name="stylize-load", daemon=True).start()
