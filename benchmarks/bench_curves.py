@@ -4,11 +4,13 @@
         [--clients 1 2 4 8] [--out docs] [--only video bvh clients]
 
 - video: the sample clip (90 frames, 720x720) looped into an mp4 of each length (written
-  under a temporary folder), then `track_video` on it in a fresh process: wall time, CPU
+  under a temporary folder), then `track_video` on it in a fresh process (model loaded and
+  imports done first, as in a running service): wall time, CPU
   time and peak RSS (VmHWM). The baseline is decoding alone (the same decoder, same file,
   same process), whose time is plotted alongside; the ratio pose2d / decode is printed.
 - bvh: a 4 s Bandai clip (benchmarks/bench_service.py) looped to each length, one transfer
-  (library style, foot cleanup on) in a fresh process: wall time and peak RSS; the baseline
+  (library style, foot cleanup on) in a fresh process, after a warm-up transfer of its
+  first 4 s: wall time and peak RSS; the baseline
   is reading the same BVH (parse) in that process.
 - clients: `stylize serve` once, then N clients each sending the sample video and the 4 s
   BVH to POST /transfer: requests per second, latency and the server's peak RSS over each
@@ -71,16 +73,19 @@ def peak_rss_mib(pid: int | str = "self") -> float:
 
 
 def video_worker(path: str) -> dict:
-    from pose2d import track_video
+    from pose2d import keypoint_models, track_video
     from pose2d.video import frames, probe
+    from service.app import warm_up
 
+    warm_up()  # as the service does once ready: the imports of the first request
+    model = keypoint_models.create()  # loaded once, as in the service
     info = probe(path, max_seconds=3600)
     start = time.perf_counter()
     decoded = sum(1 for _ in frames(info, max_seconds=3600))
     decode_s = time.perf_counter() - start
     base_rss = peak_rss_mib()
     start, cpu = time.perf_counter(), time.process_time()
-    tracks = track_video(path, max_seconds=3600)
+    tracks = track_video(path, max_seconds=3600, model=model)
     return {
         "frames": decoded,
         "found": int(tracks.person_found.sum()),
@@ -102,6 +107,13 @@ def bvh_worker(path: str) -> dict:
     start = time.perf_counter()
     content = bvh.loads(text)
     parse_s = time.perf_counter() - start
+    # Warm-up on the first 4 s: imports, and the rig posed once (as in a running service).
+    head = content.copy(
+        rotations=content.rotations[:120],
+        root_translation=content.root_translation[:120],
+        translations=None if content.translations is None else content.translations[:120],
+    )
+    stylizer.transfer(head, code)
     base_rss = peak_rss_mib()
     start = time.perf_counter()
     out, _ = stylizer.transfer(content, code)
