@@ -22,7 +22,7 @@ VARIANTS = ("full_int8", "full", "lite")  # the bundled files
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
-    return 1.0 / (1.0 + np.exp(-x))
+    return 1.0 / (1.0 + np.exp(-np.clip(x, -80.0, 80.0)))  # no overflow for wild logits
 
 
 class BlazePose:

@@ -10,9 +10,10 @@ Calibration inputs: the crops the FP32 model's own tracker cuts from the sample 
 (`../shared/data/samples/video/27_Tennage_Hooligan.mp4`), every second one, mirrored left
 to right, so the frames the accuracy check scores are not themselves the calibration
 images. Kept in FP32: the first EXCLUDE_FIRST convolutions (the full-resolution stem,
-6 % of the multiply-adds) and the last EXCLUDE_LAST (everything at 4x4 and 2x2 plus the
-two output heads, 3 %): quantizing those cost 0.017 PCK@0.2 against OpenPose, keeping them
-0.003 (docs/pose2d.md has the measurements). `pose2d/models/PROVENANCE.json` records the
+6 % of the multiply-adds) and everything from the last EXCLUDE_LAST convolutions on (all
+at 4x4 and 2x2, the two output heads and the score's Sigmoid, 3 %): quantizing those cost
+0.017 PCK@0.2 against OpenPose, keeping them 0.002 (docs/performance.md has the
+measurements), and a quantized score Sigmoid saw a person in empty frames. `pose2d/models/PROVENANCE.json` records the
 hashes.
 """
 
@@ -76,8 +77,12 @@ def quantize(source: Path, target: Path, crops: np.ndarray) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         prepared = Path(tmp) / "prepared.onnx"
         quant_pre_process(str(source), str(prepared), skip_symbolic_shape=True)
-        convs = [n.name for n in onnx.load(str(prepared)).graph.node if n.op_type == "Conv"]
-        keep_fp32 = convs[:EXCLUDE_FIRST] + convs[len(convs) - EXCLUDE_LAST :]
+        nodes = onnx.load(str(prepared)).graph.node
+        convs = [n.name for n in nodes if n.op_type == "Conv"]
+        # The tail's other nodes too: a quantized score Sigmoid, calibrated on crops with a
+        # person (scores ~1), answered 0.502 for any input, so empty frames had a "person".
+        tail = [n.name for n in nodes[_index(nodes, convs[-EXCLUDE_LAST]) :]]
+        keep_fp32 = convs[:EXCLUDE_FIRST] + tail
         quantize_static(
             str(prepared),
             str(target),
@@ -89,6 +94,10 @@ def quantize(source: Path, target: Path, crops: np.ndarray) -> None:
             calibrate_method=CalibrationMethod.MinMax,
             nodes_to_exclude=keep_fp32,
         )
+
+
+def _index(nodes, name: str) -> int:
+    return next(i for i, node in enumerate(nodes) if node.name == name)
 
 
 def sha256(path: Path) -> str:
@@ -114,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
         "source": f"{SOURCE} (sha256 {sha256(source)})",
         "converter": "pose2d/quantize_blazepose.py: onnxruntime.quantization.quantize_static, "
         f"QDQ, per-channel S8 weights, U8 activations, MinMax on {len(crops)} mirrored crops "
-        f"of {args.video.name}; first {EXCLUDE_FIRST} and last {EXCLUDE_LAST} Conv kept FP32",
+        f"of {args.video.name}; first {EXCLUDE_FIRST} Conv and all from the last "
+        f"{EXCLUDE_LAST} Conv on kept FP32",
         "license": "Apache-2.0",
         "onnx_sha256": sha256(target),
     }
