@@ -35,6 +35,8 @@ STYLE = "elderly"
 
 def worker(cases: dict[str, str], repeats: int, out_dir: Path) -> dict:
     """Runs in the side's own process: time each case, save its output arrays."""
+    import scipy.interpolate  # noqa: F401  (the baseline imports it at start, this tree on use)
+
     from model.runtime.inference import Stylizer
     from motion import bvh
 

@@ -54,7 +54,8 @@ def fix_foot_contacts(
         toes = found.get(f"Toes_{side}")
         if not (contacts[:, cols[0]].any() or contacts[:, cols[1]].any()):
             continue
-        positions, glob = forward_kinematics(out)
+        leg = [ankle] if toes is None else [ankle, toes]
+        positions, glob = forward_kinematics(out, only=leg)  # the leg and what carries it
         path = positions[:, ankle]
         floor = (lambda c: None) if heights is None else (lambda c: heights[:, c])
         offset, weight = _pin_offsets(path, contacts[:, cols[0]], blend, floor(cols[0]))
@@ -83,7 +84,7 @@ def fix_foot_contacts(
             # Toes down too: turn the foot about the (now held) ankle onto the toes' pin, by
             # as much of that turn as the toes' weight says (all of it during the contact).
             toe_pin = positions[:, toes] + toe_offset
-            positions, glob = forward_kinematics(out)
+            positions, glob = forward_kinematics(out, only=leg)
             turn = R.between(
                 positions[:, toes] - positions[:, ankle], toe_pin - positions[:, ankle]
             )

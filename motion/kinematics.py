@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from motion import rotations as R
@@ -11,16 +13,32 @@ UP = np.array([0.0, 1.0, 0.0])  # every rig in the project is Y-up
 
 
 def forward_kinematics_arrays(
-    parents: np.ndarray, local_rotations: np.ndarray, local_translations: np.ndarray
+    parents: np.ndarray,
+    local_rotations: np.ndarray,
+    local_translations: np.ndarray,
+    only: Iterable[int] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """World positions (..., J, 3) and global rotations (..., J, 4) of a joint hierarchy.
 
-    local_translations[..., 0, :] is the root's world position.
+    local_translations[..., 0, :] is the root's world position. only: compute just these
+    joints and their ancestors (the same numbers; every other joint is NaN), for callers
+    that need one limb of a long clip.
     """
     num_joints = len(parents)
-    positions = np.empty(local_translations.shape)
-    globals_ = np.empty(local_rotations.shape)
-    for j in range(num_joints):
+    if only is None:
+        joints: Iterable[int] = range(num_joints)
+        positions = np.empty(local_translations.shape)
+        globals_ = np.empty(local_rotations.shape)
+    else:
+        needed: set[int] = set()
+        for j in only:
+            while j >= 0 and j not in needed:
+                needed.add(j)
+                j = parents[j]
+        joints = sorted(needed)  # parents come before their children
+        positions = np.full(local_translations.shape, np.nan)
+        globals_ = np.full(local_rotations.shape, np.nan)
+    for j in joints:
         p = parents[j]
         if p < 0:
             globals_[..., j, :] = local_rotations[..., j, :]
@@ -33,10 +51,13 @@ def forward_kinematics_arrays(
     return positions, globals_
 
 
-def forward_kinematics(motion: Motion) -> tuple[np.ndarray, np.ndarray]:
-    """(T, J, 3) world joint positions and (T, J, 4) global rotations of a motion."""
+def forward_kinematics(
+    motion: Motion, only: Iterable[int] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(T, J, 3) world joint positions and (T, J, 4) global rotations of a motion (only:
+    just these joints and their ancestors, the others NaN)."""
     return forward_kinematics_arrays(
-        motion.skeleton.parents, motion.rotations, motion.local_translations()
+        motion.skeleton.parents, motion.rotations, motion.local_translations(), only
     )
 
 

@@ -13,8 +13,8 @@ images. Kept in FP32: the first EXCLUDE_FIRST convolutions (the full-resolution 
 6 % of the multiply-adds) and everything from the last EXCLUDE_LAST convolutions on (all
 at 4x4 and 2x2, the two output heads and the score's Sigmoid, 3 %): quantizing those cost
 0.017 PCK@0.2 against OpenPose, keeping them 0.002 (docs/performance.md has the
-measurements), and a quantized score Sigmoid saw a person in empty frames. `pose2d/models/PROVENANCE.json` records the
-hashes.
+measurements), and a quantized score Sigmoid saw a person in empty frames.
+`pose2d/models/PROVENANCE.json` records the hashes.
 """
 
 from __future__ import annotations

@@ -22,11 +22,11 @@ from model.runtime import representation as rep
 from model.runtime.errors import ModelInputError
 from model.runtime.timings import Timings
 from motion import rotations as R
-from motion.contacts import foot_contacts
+from motion.contacts import contacts_from_positions
 from motion.foot_cleanup import fix_foot_contacts
 from motion.kinematics import forward_kinematics
 from motion.resample import resample
-from motion.rigs import CANONICAL_NAMES, FEET, retarget
+from motion.rigs import CANONICAL_NAMES, FEET, leg_length, retarget
 from motion.skeleton import Motion
 from motion.velocity import time_warp
 
@@ -120,11 +120,14 @@ def residual_weight(strength: float, residual: float) -> float:
 
 def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
     """The output with its feet pinned where the content input's feet were planted."""
-    # (T, 4): left ankle, left toes, right ankle, right toes
-    contacts = foot_contacts(content.canon)
+    # (T, 4): left ankle, left toes, right ankle, right toes (motion.contacts.foot_contacts
+    # on the canonical rig, from one FK pass of the feet shared with the heights below)
+    canon = content.canon
+    positions, _ = forward_kinematics(canon, only=FEET)
+    feet = positions[:, list(FEET)]
+    contacts = contacts_from_positions(feet, canon.frame_time, leg_length(canon.skeleton))
     # The pins stand at the content's foot heights: the output's feet may hover.
-    positions, _ = forward_kinematics(content.canon)
-    heights = positions[:, list(FEET), 1]
+    heights = feet[..., 1]
     fixed = fix_foot_contacts(output, contacts, heights=heights)
     return fixed, {"contact_share": [round(float(v), 3) for v in contacts.mean(axis=0)]}
 
