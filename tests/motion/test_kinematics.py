@@ -76,3 +76,21 @@ def test_facing_direction_and_yaw():
     forward = K.facing_direction(turned, 0, 1, 2, 3)
     np.testing.assert_allclose(forward, [1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(R.rotate(K.yaw_rotation(forward), [0, 0, 1.0]), forward, atol=1e-12)
+
+
+def test_fk_of_one_limb_gives_the_same_numbers_and_nan_elsewhere():
+    from motion import rigs
+    from tests.motion.motion_data import XIA, xia
+
+    motion = xia(XIA[1])
+    foot = rigs.joint_map(motion.skeleton)["Foot_L"]
+    chain, j = [], foot
+    while j >= 0:
+        chain.append(j)
+        j = motion.skeleton.parents[j]
+    full_p, full_g = K.forward_kinematics(motion)
+    part_p, part_g = K.forward_kinematics(motion, only=[foot])
+    np.testing.assert_array_equal(part_p[:, chain], full_p[:, chain])
+    np.testing.assert_array_equal(part_g[:, chain], full_g[:, chain])
+    others = [k for k in range(motion.skeleton.num_joints) if k not in chain]
+    assert np.isnan(part_p[:, others]).all() and np.isnan(part_g[:, others]).all()
