@@ -12,8 +12,8 @@ to right, so the frames the accuracy check scores are not themselves the calibra
 images. Kept in FP32: the first EXCLUDE_FIRST convolutions (the full-resolution stem,
 6 % of the multiply-adds) and everything from the last EXCLUDE_LAST convolutions on (all
 at 4x4 and 2x2, the two output heads and the score's Sigmoid, 3 %): quantizing those cost
-0.017 PCK@0.2 against OpenPose, keeping them 0.002 (docs/performance.md has the
-measurements), and a quantized score Sigmoid saw a person in empty frames.
+0.017 PCK@0.2 against OpenPose, keeping them nothing (0.982 against FP32 0.981; see the
+measurements in docs/pose2d.md), and a quantized score Sigmoid saw a person in empty frames.
 `pose2d/models/PROVENANCE.json` records the hashes.
 """
 
