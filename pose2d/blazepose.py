@@ -1,7 +1,7 @@
 """The bundled keypoint model: MediaPipe BlazePose landmarks (lite / full / heavy) in ONNX.
 
 Variants: "full_int8" (the default: the full model statically quantized to 8 bits by
-pose2d/quantize_blazepose.py, about 1.5x faster at 0.003 lower PCK@0.2 on the sample),
+pose2d/quantize_blazepose.py: 1.5x less model CPU, PCK@0.2 0.982 against 0.981 on the sample),
 "full" (full precision), "lite"; "heavy" when built (not bundled).
 """
 
