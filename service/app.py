@@ -30,7 +30,7 @@ from service.metrics import Metrics, MetricsMiddleware
 from service.routers import motions, pose2d, style_codes, system, transfer
 from service.schemas import GltfDocument, Problem
 from service.settings import Settings
-from service.storage import Store, open_store
+from service.storage import Store, store_for
 
 log = logging.getLogger(__name__)
 
@@ -64,19 +64,25 @@ def load_engine(settings: Settings, store: Store) -> Engine:
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     metrics = Metrics()
-    keys = KeyRing(settings.data_dir, settings.api_key)
+    keys = KeyRing(settings.data_dir, settings.api_key, settings.database_url)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         started = time.perf_counter()
-        store = open_store(settings.data_dir, settings.store)  # sweeps tmp/ of leftovers
+        store = store_for(settings)  # sweeps tmp/ of leftovers
         pool = WorkerPool(settings.workers, settings.queue_length)
+        queue = None
+        if settings.queue_url is not None:  # jobs go to `stylize worker` processes
+            from service.queue import JobQueue
+
+            queue = JobQueue(settings.queue_url, settings.queue_heartbeat_seconds)
         jobs = JobManager(
             pool,
             store,
             settings.job_result_ttl_seconds,
             settings.data_dir,
             settings.job_tombstone_seconds,
+            queue=queue,
         )
         state = AppState(settings, store, pool, jobs, metrics, keys, started=started)
         app.state.stylize = state
@@ -107,6 +113,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await asyncio.to_thread(pool.shutdown)
             state.loaded.wait(timeout=30)  # do not close the store under a loading thread
             jobs.close()
+            if queue is not None:
+                queue.close()
             store.close()
             keys.close()
 

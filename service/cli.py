@@ -7,11 +7,11 @@ from model import cli as model_cli
 from motion import cli as motion_cli
 from motion.errors import InputError
 from pose2d import cli as pose2d_cli
-from service import keys, serve_cli
+from service import keys, serve_cli, worker_cli
 
 # Packages that contribute subcommands, in --help order. Each imports its heavy modules
 # inside its handlers (torch only in the training commands).
-COMMAND_MODULES = [motion_cli, pose2d_cli, model_cli, serve_cli, keys]
+COMMAND_MODULES = [motion_cli, pose2d_cli, model_cli, serve_cli, worker_cli, keys]
 
 
 def build_parser() -> argparse.ArgumentParser:

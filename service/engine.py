@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -49,6 +50,9 @@ class StyleSource:
     style_end: float | None = None
     up: str | None = None  # style_bvh's up axis, None: detected
     owner: str = ""  # the tenant: stored codes are looked up and stored as its
+    # When set (a job's id), computed codes are stored under ids derived from it, so a job
+    # that runs twice (redelivered after its worker died) keeps one code, not two.
+    id_seed: str | None = None
 
 
 @dataclass
@@ -288,7 +292,9 @@ class Engine:
                 "height": tracks.height,
                 "person_frames": int(np.count_nonzero(tracks.person_found)),
             }
-            return self._store_code(style.code, style.velocity, source, facts, src.owner)
+            return self._store_code(
+                style.code, style.velocity, source, facts, src.owner, src.id_seed
+            )
         assert src.style_bvh is not None  # the callers pass an upload: video, keypoints or BVH
         with timings.stage("parse_style"):
             motion = self.parse_bvh(src.style_bvh, "style_bvh")
@@ -296,7 +302,7 @@ class Engine:
             progress("style", 0.3)
             style = pipeline.style_from_motion(self.stylizer, motion, src.name_map, src.up)
         return self._store_code(
-            style.code, style.velocity, "bvh", self.motion_facts(motion), src.owner
+            style.code, style.velocity, "bvh", self.motion_facts(motion), src.owner, src.id_seed
         )
 
     def resolve_style(
@@ -315,7 +321,7 @@ class Engine:
             if not src.mix:
                 return uploaded
         if src.mix:
-            return self._mix(src.mix, uploaded, timings, src.owner)
+            return self._mix(src.mix, uploaded, timings, src.owner, src.id_seed)
         if src.code_id:
             return self.stored_code(src.code_id, owner=src.owner)
         assert src.style is not None  # the router requires exactly one style source
@@ -323,7 +329,12 @@ class Engine:
             return self.library_style(src.style)
 
     def _mix(
-        self, weights: dict[str, float], uploaded: Style | None, timings: Timings, owner: str
+        self,
+        weights: dict[str, float],
+        uploaded: Style | None,
+        timings: Timings,
+        owner: str,
+        id_seed: str | None = None,
     ) -> Style:
         parts: list[Style] = []
         with timings.stage("mix"):
@@ -340,9 +351,13 @@ class Engine:
                 [pipeline.Style(p.code, p.velocity) for p in parts],
                 list(weights.values()),
             )
-        return self._store_code(mixed.code, mixed.velocity, "mix", {"mix": dict(weights)}, owner)
+        return self._store_code(
+            mixed.code, mixed.velocity, "mix", {"mix": dict(weights)}, owner, id_seed
+        )
 
-    def _store_code(self, code, velocity, source: str, facts: dict, owner: str) -> Style:
+    def _store_code(
+        self, code, velocity, source: str, facts: dict, owner: str, id_seed: str | None = None
+    ) -> Style:
         code = np.asarray(code, dtype=np.float32).reshape(-1)
         if not np.isfinite(code).all():
             raise UnusableInput(
@@ -352,7 +367,12 @@ class Engine:
         velocity = None if velocity is None or not math.isfinite(velocity) else float(velocity)
         nearest = self.nearest(code)
         meta = {"source": source, "velocity": velocity, "facts": facts, "nearest_styles": nearest}
-        record = self.store.put("style_code", code.astype(CODE_DTYPE).tobytes(), meta, owner=owner)
+        code_id = (
+            uuid.uuid5(uuid.NAMESPACE_URL, f"stylize:{id_seed}/{source}").hex if id_seed else None
+        )
+        record = self.store.put(
+            "style_code", code.astype(CODE_DTYPE).tobytes(), meta, id=code_id, owner=owner
+        )
         return Style(code, velocity, record.id, source, facts)
 
     def nearest(self, code, k: int = 3) -> list[dict]:

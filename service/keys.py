@@ -1,4 +1,4 @@
-"""API keys, one tenant each, stored hashed in keys.sqlite3 in the data dir.
+"""API keys, one tenant each, stored hashed in the database's `keys` table (service/db.py).
 
 A key is `sk_<id>_<secret>`: the id names the tenant (it owns the motions, style codes and
 jobs made with the key), the secret is 256 random bits. Only the key's SHA-256 is stored.
@@ -11,8 +11,9 @@ microseconds, on the event loop, before any body is read.
 which also owns everything stored before tenants existed). With neither that nor any active
 key here, the server is open and everything belongs to tenant "".
 
-Its own SQLite file (not the store's) so `stylize keys` works while a server runs; the
-server looks keys up per request, so a revoked key stops working at once.
+`stylize keys` opens the database without the data dir's lock, so it works while a server
+runs (and, with STYLIZE_DATABASE_URL, from any machine for all API processes); the server
+looks keys up per request, so a revoked key stops working at once.
 """
 
 from __future__ import annotations
@@ -21,22 +22,15 @@ import argparse
 import hashlib
 import hmac
 import secrets
-import sqlite3
 import threading
 import time
 from pathlib import Path
 
-from service.storage.local import private_dir, write_private
+import sqlalchemy as sa
 
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS keys (
-    id      TEXT PRIMARY KEY,
-    name    TEXT NOT NULL,
-    hash    TEXT NOT NULL UNIQUE,
-    created REAL NOT NULL,
-    revoked REAL
-);
-"""
+from service.db import KEYS, connect
+from service.settings import sqlite_url
+
 PREFIX = "sk_"
 
 
@@ -45,32 +39,27 @@ def _hash(key: str) -> str:
 
 
 class KeyRing:
-    def __init__(self, data_dir: Path, single_key: str | None = None):
-        self.path = Path(data_dir) / "keys.sqlite3"
+    def __init__(
+        self, data_dir: Path, single_key: str | None = None, database_url: str | None = None
+    ):
+        self.url = database_url or sqlite_url(Path(data_dir))
         self.single_key = single_key or None
-        self._db: sqlite3.Connection | None = None
+        self._db: sa.Engine | None = None
         self._lock = threading.Lock()
 
-    def _conn(self) -> sqlite3.Connection:
-        if self._db is None:
-            private_dir(self.path.parent)
-            if not self.path.exists():
-                write_private(self.path, b"")
-            db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
-            db.execute("PRAGMA journal_mode=WAL")
-            db.executescript(SCHEMA)
-            self._db = db
-        return self._db
+    def _conn(self) -> sa.Engine:
+        with self._lock:
+            if self._db is None:
+                self._db = connect(self.url)
+            return self._db
 
     def required(self) -> bool:
         """Whether requests need a key: STYLIZE_API_KEY is set or a key is active."""
         if self.single_key:
             return True
-        with self._lock:
-            return (
-                self._conn().execute("SELECT 1 FROM keys WHERE revoked IS NULL LIMIT 1").fetchone()
-                is not None
-            )
+        with self._conn().connect() as conn:
+            query = sa.select(KEYS.c.id).where(KEYS.c.revoked.is_(None)).limit(1)
+            return conn.execute(query).first() is not None
 
     def tenant(self, key: str) -> str | None:
         """The tenant a presented key belongs to, None if it is not a valid key."""
@@ -78,46 +67,46 @@ class KeyRing:
             return ""
         if not key.startswith(PREFIX):
             return None
-        with self._lock:
-            row = (
-                self._conn()
-                .execute("SELECT id FROM keys WHERE hash = ? AND revoked IS NULL", (_hash(key),))
-                .fetchone()
-            )
-        return row[0] if row else None
+        query = sa.select(KEYS.c.id).where(KEYS.c.hash == _hash(key), KEYS.c.revoked.is_(None))
+        with self._conn().connect() as conn:
+            return conn.execute(query).scalar()
 
     def add(self, name: str) -> tuple[str, str]:
         """A new key: (its id, the key itself; shown once, never stored)."""
         key_id = "k" + secrets.token_hex(8)
         key = f"{PREFIX}{key_id}_{secrets.token_urlsafe(32)}"
-        with self._lock:
-            self._conn().execute(
-                "INSERT INTO keys VALUES (?, ?, ?, ?, NULL)",
-                (key_id, name, _hash(key), time.time()),
+        with self._conn().begin() as conn:
+            conn.execute(
+                sa.insert(KEYS).values(id=key_id, name=name, hash=_hash(key), created=time.time())
             )
         return key_id, key
 
+    def hash_of(self, key_id: str) -> str | None:
+        """What is stored of a key: its hash."""
+        with self._conn().connect() as conn:
+            return conn.execute(sa.select(KEYS.c.hash).where(KEYS.c.id == key_id)).scalar()
+
     def list(self) -> list[dict]:
-        with self._lock:
-            rows = (
-                self._conn()
-                .execute("SELECT id, name, created, revoked FROM keys ORDER BY created")
-                .fetchall()
-            )
+        query = sa.select(KEYS.c.id, KEYS.c.name, KEYS.c.created, KEYS.c.revoked).order_by(
+            KEYS.c.created
+        )
+        with self._conn().connect() as conn:
+            rows = conn.execute(query).fetchall()
         return [dict(zip(("id", "name", "created", "revoked"), row, strict=True)) for row in rows]
 
     def revoke(self, key_id: str) -> bool:
-        with self._lock:
-            cursor = self._conn().execute(
-                "UPDATE keys SET revoked = ? WHERE id = ? AND revoked IS NULL",
-                (time.time(), key_id),
+        with self._conn().begin() as conn:
+            result = conn.execute(
+                sa.update(KEYS)
+                .where(KEYS.c.id == key_id, KEYS.c.revoked.is_(None))
+                .values(revoked=time.time())
             )
-        return cursor.rowcount > 0
+        return result.rowcount > 0
 
     def close(self) -> None:
         with self._lock:
             if self._db is not None:
-                self._db.close()
+                self._db.dispose()
                 self._db = None
 
 
@@ -129,8 +118,9 @@ def register(subparsers) -> None:
         "keys",
         help="manage API keys (one tenant each)",
         description="API keys of the server whose data dir is given (default $STYLIZE_DATA_DIR "
-        "or ~/.local/share/stylize). Each key's motions, style codes and jobs are its own. "
-        "Works while the server runs; a revoked key stops working at once.",
+        "or ~/.local/share/stylize), or of the database STYLIZE_DATABASE_URL names. Each "
+        "key's motions, style codes and jobs are its own. Works while the server "
+        "runs; a revoked key stops working at once.",
     )
     parser.add_argument("--data-dir", default=None, help="the server's data dir")
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
@@ -146,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     from service.settings import Settings
 
     settings = Settings(**({"data_dir": args.data_dir} if args.data_dir else {}))
-    ring = KeyRing(settings.data_dir)
+    ring = KeyRing(settings.data_dir, database_url=settings.database_url)
     try:
         if args.action == "add":
             key_id, key = ring.add(args.name)

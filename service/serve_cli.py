@@ -12,7 +12,9 @@ def register(subparsers) -> None:
         help="run the HTTP service (bundled models, embedded store)",
         description="Run the HTTP service. Settings come from STYLIZE_* environment variables "
         "(STYLIZE_DATA_DIR, STYLIZE_MODEL_DIR, STYLIZE_MAX_UPLOAD_BYTES, STYLIZE_API_KEY, "
-        "STYLIZE_CORS_ORIGINS, STYLIZE_WORKERS, ...); options here override them.",
+        "STYLIZE_CORS_ORIGINS, STYLIZE_WORKERS, ...); options here override them. With "
+        "STYLIZE_QUEUE_URL (redis://... or amqp://...) jobs go to `stylize worker` processes; "
+        "STYLIZE_DATABASE_URL and STYLIZE_BLOB_URL share the data between machines.",
     )
     parser.add_argument(
         "--host",
@@ -38,15 +40,14 @@ def serve(args: argparse.Namespace) -> int:
     from service.app import create_app
     from service.server import protocol
     from service.settings import Settings
-    from service.storage import open_store
-    from service.storage.local import StoreLockedError
+    from service.storage import StoreError, store_for
 
     os.umask(0o077)  # whatever the service writes is its user's only
     overrides = {"data_dir": args.data_dir} if args.data_dir else {}
     settings = Settings(**overrides)
-    try:  # say so plainly if another server holds this data dir (uvicorn would only log it)
-        open_store(settings.data_dir).close()
-    except StoreLockedError as exc:
+    try:  # say so plainly if another server holds this data dir or a URL is wrong
+        store_for(settings).close()  # (uvicorn would only log it); migrates the database
+    except (StoreError, ValueError) as exc:
         print(f"stylize: error: {exc}", flush=True)
         return 2
     app = create_app(settings)

@@ -67,6 +67,22 @@ class Settings(BaseSettings):
     onnx_threads: int | None = Field(None, ge=1, le=64)
     # Where records and blobs live: a name in service/storage/__init__.py's STORES.
     store: str = "local"
+    # Scale-out (docs: README "Scale-out"). None: the embedded defaults, all under data_dir.
+    # The database of records, jobs and keys: sqlite:///PATH or postgresql://USER@HOST/DB
+    # (None: sqlite under data_dir, store.sqlite3). Migrated to the newest schema at start.
+    database_url: str | None = None
+    # Where blobs live: a folder (None: data_dir/blobs) or s3://BUCKET/PREFIX; an
+    # S3-compatible server (MinIO...) by its endpoint, credentials from the standard
+    # AWS_ACCESS_KEY_ID / AWS_SECRET_ACCESS_KEY / AWS_DEFAULT_REGION variables.
+    blob_url: str | None = None
+    s3_endpoint_url: str | None = None
+    # Where jobs run: None runs them in this process (the thread pool above); a broker URL
+    # (redis://HOST:6379/0 or amqp://USER:PASS@HOST:5672/) queues them for `stylize worker`
+    # processes, and this process only accepts, stores and answers.
+    queue_url: str | None = None
+    # Broker mode: a worker that stopped heartbeating this long is taken for dead and its
+    # unacknowledged jobs go to another (Redis; RabbitMQ redelivers when the connection drops).
+    queue_heartbeat_seconds: float = Field(30.0, gt=0)
 
     @field_validator("cors_origins", mode="before")
     @classmethod
@@ -83,3 +99,17 @@ class Settings(BaseSettings):
     @property
     def tmp_dir(self) -> Path:
         return self.data_dir / "tmp"
+
+    @property
+    def database(self) -> str:
+        """The database URL in force: the setting, else SQLite under the data dir."""
+        return self.database_url or sqlite_url(self.data_dir)
+
+    @property
+    def queued(self) -> bool:
+        """Whether jobs go to a broker for separate workers (else they run in this process)."""
+        return self.queue_url is not None
+
+
+def sqlite_url(data_dir: Path) -> str:
+    return f"sqlite:///{Path(data_dir).resolve() / 'store.sqlite3'}"

@@ -20,7 +20,7 @@ from model.options import TransferOptions, build
 from model.pipeline import MEDIA_TYPES
 from service.dependencies import AppState, EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
-from service.jobs import Busy, Cancelled, CancelToken
+from service.jobs import Busy, Cancelled, CancelToken, QueueUnavailable
 from service.metrics import Metrics
 from service.problems import Problem, responses
 from service.schemas import Job, multipart_examples
@@ -307,6 +307,9 @@ class Prepared:
             style_start=spec.get("style_start"),
             style_end=spec.get("style_end"),
             owner=spec["owner"],
+            # The folder is named by the job's id: a job run again stores its codes again
+            # under the same ids, not as new ones.
+            id_seed=folder.name,
         )
         content = files["content.bvh"].read_bytes() if "content.bvh" in files else None
         if "options" in spec:
@@ -688,6 +691,13 @@ async def start_job(
         job = await asyncio.to_thread(state.jobs.submit, spec, files, owner)
     except Busy as exc:
         raise busy_problem(state, exc) from None
+    except QueueUnavailable:
+        raise Problem(
+            503,
+            "the job queue is unreachable; nothing was kept, retry in a moment",
+            kind="busy",
+            headers={"Retry-After": "5"},
+        ) from None
     finally:
         await asyncio.to_thread(prepared.cleanup)  # what the job did not take
     return JSONResponse(job.public(), status_code=202, headers={"Location": f"/jobs/{job.id}"})

@@ -446,8 +446,8 @@ def test_each_key_sees_only_its_own(tmp_path, style):
     ring = KeyRing(tmp_path)
     id_a, key_a = ring.add("alice")
     _, key_b = ring.add("bob")
-    row = ring._conn().execute("SELECT hash FROM keys WHERE id = ?", (id_a,)).fetchone()
-    assert key_a not in row[0] and len(row[0]) == 64  # stored hashed
+    stored = ring.hash_of(id_a)
+    assert key_a not in stored and len(stored) == 64  # stored hashed
     ring.close()
     with TestClient(create_app(make_settings(tmp_path, api_key="single"))) as c:
         a, b = {"X-API-Key": key_a}, {"X-API-Key": key_b}
@@ -493,7 +493,7 @@ def test_keys_command(tmp_path, capsys):
     assert key.startswith("sk_" + key_id + "_")
     assert main(["keys", "--data-dir", str(tmp_path), "list"]) == 0
     assert f"{key_id}\tactive" in capsys.readouterr().out
-    assert key not in (tmp_path / "keys.sqlite3").read_bytes().decode("latin-1")
+    assert key not in (tmp_path / "store.sqlite3").read_bytes().decode("latin-1")
     assert main(["keys", "--data-dir", str(tmp_path), "revoke", key_id]) == 0
     assert main(["keys", "--data-dir", str(tmp_path), "revoke", key_id]) == 2
 
