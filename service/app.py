@@ -75,7 +75,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if settings.queue_url is not None:  # jobs go to `stylize worker` processes
             from service.queue import JobQueue
 
-            queue = JobQueue(settings.queue_url, settings.queue_heartbeat_seconds)
+            queue = JobQueue(
+                settings.queue_url, settings.queue_heartbeat_seconds, settings.queue_name
+            )
         jobs = JobManager(
             pool,
             store,

@@ -9,7 +9,9 @@ each worker's messages in its own set with a heartbeat, which another worker's
 maintenance puts back on the queue once the heartbeat is older than
 STYLIZE_QUEUE_HEARTBEAT_SECONDS (Celery on Redis waits for a visibility timeout that is
 also the longest a job may run). Consumers (fetching, heartbeats) run on their own threads,
-apart from the worker threads that run the jobs, so a long job does not look dead.
+apart from the worker threads that run the jobs; on Redis a worker whose threads are all
+busy fetches nothing, and fetching is what heartbeats, so `keep_alive` heartbeats on its
+own thread too: a long job does not look dead.
 
 A message carries only a job id: the job (its spec, state and result) is in the database
 and its inputs in the blob store (service/jobs.py), so running a message twice is safe:
@@ -19,13 +21,13 @@ the worker that finds the job done, failed or its result stored does nothing mor
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Callable
 
 import dramatiq
 
 log = logging.getLogger(__name__)
 
-QUEUE_NAME = "stylize-jobs"
 ACTOR_NAME = "stylize_job"
 # The longest a job may run before the worker gives up on it (Dramatiq's TimeLimit).
 TIME_LIMIT_MS = 3 * 3600 * 1000
@@ -59,12 +61,14 @@ def broker_for(url: str, heartbeat_seconds: float = 30.0) -> dramatiq.Broker:
 class JobQueue:
     """Send job ids (API) and run them (worker) through one broker."""
 
-    def __init__(self, url: str, heartbeat_seconds: float = 30.0):
+    def __init__(self, url: str, heartbeat_seconds: float = 30.0, name: str = "stylize-jobs"):
         self.broker = broker_for(url, heartbeat_seconds)
+        self.name = name
+        self.heartbeat_seconds = heartbeat_seconds
         self.handler: Callable[[str], None] | None = None
         self.actor = dramatiq.actor(
             actor_name=ACTOR_NAME,
-            queue_name=QUEUE_NAME,
+            queue_name=name,
             broker=self.broker,
             time_limit=TIME_LIMIT_MS,
             max_retries=MAX_RETRIES,
@@ -81,11 +85,27 @@ class JobQueue:
         self.actor.send(job_id)
 
     def worker(self, threads: int) -> dramatiq.Worker:
-        worker = dramatiq.Worker(self.broker, queues={QUEUE_NAME}, worker_threads=threads)
+        worker = dramatiq.Worker(self.broker, queues={self.name}, worker_threads=threads)
         # Take one message per thread: a worker holds no more jobs than it runs, so the
         # others go to idle workers (and fewer come back after a SIGKILL).
         worker.queue_prefetch = threads
         return worker
+
+    def keep_alive(self, stop: threading.Event) -> threading.Thread:
+        """Heartbeat until `stop` is set (Redis: see the module's docstring). Any broker
+        command heartbeats; `qsize` changes nothing."""
+
+        def beat() -> None:
+            while not stop.wait(self.heartbeat_seconds / 4):
+                try:
+                    self.broker.do_qsize(self.name)  # type: ignore[attr-defined]
+                except Exception:
+                    log.warning("heartbeat to the broker failed", exc_info=True)
+
+        thread = threading.Thread(target=beat, name="stylize-heartbeat", daemon=True)
+        if type(self.broker).__name__ == "RedisBroker":
+            thread.start()
+        return thread
 
     def close(self) -> None:
         self.broker.close()

@@ -83,6 +83,8 @@ class Settings(BaseSettings):
     # Broker mode: a worker that stopped heartbeating this long is taken for dead and its
     # unacknowledged jobs go to another (Redis; RabbitMQ redelivers when the connection drops).
     queue_heartbeat_seconds: float = Field(30.0, gt=0)
+    # The broker's queue: API processes and workers of one install share it.
+    queue_name: str = Field("stylize-jobs", pattern=r"^[A-Za-z0-9_.-]{1,100}$")
 
     @field_validator("cors_origins", mode="before")
     @classmethod

@@ -60,7 +60,7 @@ def run_worker(settings, stop: threading.Event | None = None) -> int:
     except (StoreError, ValueError) as exc:
         print(f"stylize: error: {exc}", flush=True)
         return 2
-    queue = JobQueue(settings.queue_url, settings.queue_heartbeat_seconds)
+    queue = JobQueue(settings.queue_url, settings.queue_heartbeat_seconds, settings.queue_name)
     stop = stop or threading.Event()
     try:
         jobs = JobManager(
@@ -79,6 +79,7 @@ def run_worker(settings, stop: threading.Event | None = None) -> int:
                 signal.signal(sig, lambda *_: stop.set())
         worker = queue.worker(settings.workers)
         worker.start()
+        queue.keep_alive(stop)
         print(
             f"stylize: worker ready ({settings.workers} threads) on "
             f"{settings.queue_url.rsplit('@', 1)[-1]}",

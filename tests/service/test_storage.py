@@ -1,5 +1,8 @@
-"""The embedded store: atomic puts, content addressing, expiry, restart, and kill -9 safety."""
+"""The store on every backend (SQLite or PostgreSQL records, folder or S3 blobs: the
+`backend` fixture, tests/service/conftest.py): atomic puts, content addressing, expiry,
+restart, and kill -9 safety."""
 
+import json
 import os
 import signal
 import subprocess
@@ -17,10 +20,14 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
-def store(tmp_path):
-    s = open_store(tmp_path / "data")
+def store(tmp_path, backend):
+    s = open_store(tmp_path / "data", **backend)
     yield s
     s.close()
+
+
+def blobs(store) -> list[str]:
+    return [n for n in store.blobs.names() if not n.startswith("jobs/")]
 
 
 def test_put_get_read_list_delete(store):
@@ -37,7 +44,7 @@ def test_put_get_read_list_delete(store):
     assert store.count("motion") == 1
 
 
-def test_each_upload_its_own_record_over_a_shared_blob(store, tmp_path):
+def test_each_upload_its_own_record_over_a_shared_blob(store):
     first = store.put("motion", b"same bytes", {"name": "first"})
     again = store.put("motion", b"same bytes", {"name": "second"}, owner="kB")
     assert again.id != first.id and again.meta == {"name": "second"} and again.owner == "kB"
@@ -47,15 +54,14 @@ def test_each_upload_its_own_record_over_a_shared_blob(store, tmp_path):
     assert store.put("motion", b"other", {"name": "x"}, id=first.id) == first
     # Records over the same content share the blob; it goes with the last of them.
     other = store.put("result", b"same bytes", {}, id="job1")
-    blobs = list((tmp_path / "data" / "blobs").glob("*/*"))
-    assert len(blobs) == 1
+    assert len(blobs(store)) == 1
     assert not store.delete("motion", first.id, owner="kB")  # not kB's to delete
     assert store.delete("motion", first.id)
     assert store.read(other) == b"same bytes"
     assert store.delete("result", "job1")
     assert store.read(store.get("motion", again.id, owner="kB")) == b"same bytes"
     assert store.delete("motion", again.id, owner="kB")
-    assert list((tmp_path / "data" / "blobs").glob("*/*")) == []
+    assert blobs(store) == []
 
 
 def test_expired_records_are_purged(store):
@@ -72,13 +78,13 @@ def test_unknown_kind_is_refused(store):
         store.put("video", b"x", {})
 
 
-def test_survives_reopen_and_locks_the_data_dir(tmp_path):
-    s = open_store(tmp_path / "d")
+def test_survives_reopen_and_locks_the_data_dir(tmp_path, backend):
+    s = open_store(tmp_path / "d", **backend)
     rec = s.put("style_code", b"\x00\x01", {"source": "bvh"})
     with pytest.raises(StoreLockedError):
-        open_store(tmp_path / "d")  # one process per data dir
+        open_store(tmp_path / "d", **backend)  # one process per data dir
     s.close()
-    s = open_store(tmp_path / "d")
+    s = open_store(tmp_path / "d", **backend)
     assert s.get("style_code", rec.id) == rec and s.read(rec) == b"\x00\x01"
     s.close()
 
@@ -99,9 +105,9 @@ def test_reopen_sweeps_what_a_crash_leaves(tmp_path):
 
 
 WRITER = textwrap.dedent("""
-    import os, sys
+    import json, os, sys
     from service.storage import open_store
-    store = open_store(sys.argv[1])
+    store = open_store(sys.argv[1], **json.loads(sys.argv[2]))
     i = 0
     while True:
         # big enough that a kill lands mid-write some of the time
@@ -112,12 +118,12 @@ WRITER = textwrap.dedent("""
 """)
 
 
-def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path):
+def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path, backend):
     data_dir = tmp_path / "d"
     acknowledged = []
     for round_ in range(3):
         proc = subprocess.Popen(
-            [sys.executable, "-c", WRITER, str(data_dir)],
+            [sys.executable, "-c", WRITER, str(data_dir), json.dumps(backend)],
             cwd=REPO,
             stdout=subprocess.PIPE,
             text=True,
@@ -131,14 +137,18 @@ def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path):
         lines += [line.split() for line in proc.stdout.read().splitlines()]
         acknowledged += [tuple(x) for x in lines if len(x) == 2]
         assert len(acknowledged) >= 5
-    store = LocalStore(data_dir)
+    store = LocalStore(data_dir, **backend)
     try:
         for record_id, digest in acknowledged:
             record = store.get("motion", record_id)
             assert record is not None and record.digest == digest
         assert store.verify() == []
         assert list((data_dir / "tmp").iterdir()) == []
-        blobs = {p.name for p in (data_dir / "blobs").glob("*/*")}
-        assert blobs == {r.digest for r in store.list("motion", limit=1000)}
+        stored = {name.rpartition("/")[2] for name in blobs(store)}
+        recorded = {r.digest for r in store.list("motion", limit=1000)}
+        if store.blobs.private:  # swept at the start: exactly the records' blobs
+            assert stored == recorded
+        else:  # a shared store keeps a blob a crash left before its record: never fewer
+            assert recorded <= stored
     finally:
         store.close()
