@@ -44,8 +44,9 @@ def work(args: argparse.Namespace) -> int:
     return run_worker(settings)
 
 
-def run_worker(settings, stop: threading.Event | None = None) -> int:
-    """Serve the queue until SIGTERM / SIGINT (or `stop` is set)."""
+def run_worker(settings, stop: threading.Event | None = None, runner=None) -> int:
+    """Serve the queue until SIGTERM / SIGINT (or `stop` is set). runner: what runs a job
+    (service/jobs.py's Runner; default: the transfer on the models the settings name)."""
     import functools
 
     from service.app import load_engine
@@ -71,8 +72,10 @@ def run_worker(settings, stop: threading.Event | None = None) -> int:
             settings.job_tombstone_seconds,
             queue=queue,
         )
-        engine = load_engine(settings, store)
-        jobs.runner = functools.partial(transfer.run_job, engine, Metrics())
+        if runner is None:
+            engine = load_engine(settings, store)
+            runner = functools.partial(transfer.run_job, engine, Metrics())
+        jobs.runner = runner
         queue.handler = jobs.execute
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGINT):
