@@ -48,6 +48,8 @@ JOBS = sa.Table(
     sa.Column("progress", sa.Double, nullable=False, server_default="0"),
     # Times a worker started it: more than 1 after a redelivery or a restart.
     sa.Column("attempts", sa.Integer, nullable=False, server_default="0"),
+    # The worker (host:pid) that started it last; None for a job run in the API process.
+    sa.Column("worker", sa.Text),
     sa.Index("jobs_state", "state", "created"),
 )
 

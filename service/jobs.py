@@ -35,6 +35,7 @@ import logging
 import math
 import os
 import shutil
+import socket
 import threading
 import time
 import uuid
@@ -400,7 +401,12 @@ class JobManager:
             conn.execute(
                 sa.update(JOBS)
                 .where(JOBS.c.id == job_id)
-                .values(state="running", stage="running", attempts=JOBS.c.attempts + 1)
+                .values(
+                    state="running",
+                    stage="running",
+                    attempts=JOBS.c.attempts + 1,
+                    worker=f"{socket.gethostname()}:{os.getpid()}",
+                )
             )
         job, spec = self._row_job(row), json.loads(row[9])
         if self.store.get("result", job_id, owner=job.owner) is not None:

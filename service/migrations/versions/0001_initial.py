@@ -55,7 +55,7 @@ def _adopt_embedded_files(bind) -> None:
         old = folder / name
         if not old.exists():
             continue
-        names = [c.name for c in table.columns if c.name not in ("progress", "attempts")]
+        names = [c.name for c in table.columns if c.name not in ("progress", "attempts", "worker")]
         source = sqlite3.connect(old)
         try:
             found = source.execute(
