@@ -29,6 +29,9 @@ if command -v npm >/dev/null 2>&1; then
     (cd tests/js && npm ci --silent --no-audit --no-fund)
 fi
 
+# PostgreSQL, Redis and RabbitMQ for the scale-out tests (tests/service/conftest.py).
+./scripts/start-servers.sh
+
 # The checks pre-commit runs (.pre-commit-config.yaml), so CI enforces them too.
 .venv/bin/ruff check .
 .venv/bin/ruff format --check .

@@ -85,7 +85,11 @@ class JobQueue:
         self.actor.send(job_id)
 
     def worker(self, threads: int) -> dramatiq.Worker:
-        worker = dramatiq.Worker(self.broker, queues={self.name}, worker_threads=threads)
+        # worker_timeout: an idle Redis consumer polls at most this far apart (ms), which is
+        # the wait a job sent to idle workers sees (Dramatiq's default, 1000, adds ~0.5 s).
+        worker = dramatiq.Worker(
+            self.broker, queues={self.name}, worker_threads=threads, worker_timeout=100
+        )
         # Take one message per thread: a worker holds no more jobs than it runs, so the
         # others go to idle workers (and fewer come back after a SIGKILL).
         worker.queue_prefetch = threads

@@ -40,3 +40,23 @@ def test_dependencies_are_installed_before_the_sources_are_copied():
     assert any("pip install --no-deps ." in line for line in lines)
     ignore = (REPO_ROOT / "docker" / "Dockerfile.dockerignore").read_text()
     assert "!docker/requirements.lock" in ignore
+
+
+def test_compose_runs_the_single_container_and_the_scale_out_profile():
+    import yaml
+
+    from service.settings import Settings
+
+    services = yaml.safe_load((REPO_ROOT / "docker" / "compose.yaml").read_text())["services"]
+    default = [name for name, s in services.items() if "profiles" not in s]
+    assert default == ["stylize"]  # `up` alone: the single container, as before
+    scale_out = {name for name, s in services.items() if "scale-out" in s.get("profiles", [])}
+    assert {"postgres", "redis", "minio", "api-1", "api-2", "worker"} <= scale_out
+    assert services["worker"]["command"] == ["stylize", "worker"]
+    assert services["worker"]["deploy"]["replicas"] == 2
+    # Every STYLIZE_* variable the file sets is a setting (no typo goes unnoticed).
+    fields = set(Settings.model_fields)
+    for service in services.values():
+        for name in service.get("environment", {}):
+            if name.startswith("STYLIZE_"):
+                assert name.removeprefix("STYLIZE_").lower() in fields, name

@@ -149,7 +149,12 @@ class S3Blobs(BlobStore):
         self.client = boto3.client(
             "s3",
             endpoint_url=endpoint_url or None,
-            config=Config(retries={"max_attempts": 5, "mode": "standard"}),
+            # Path-style URLs (endpoint/bucket/key) for S3-compatible servers: MinIO and
+            # others do not serve bucket names as host names.
+            config=Config(
+                retries={"max_attempts": 5, "mode": "standard"},
+                s3={"addressing_style": "path" if endpoint_url else "auto"},
+            ),
         )
 
     def _key(self, name: str) -> str:
