@@ -49,6 +49,20 @@ class Problem(Exception):
         self.headers = headers or {}
         self.extra = extra
 
+    @classmethod
+    def from_document(cls, doc: dict) -> Problem:
+        """The problem a document describes (a failed job's error, answered again)."""
+        known = {"type", "title", "status", "detail", "field", "instance"}
+        kind = doc.get("type", "")
+        return cls(
+            int(doc.get("status", 500)),
+            str(doc.get("detail", "")),
+            kind=kind[len(TYPE_PREFIX) :] if kind.startswith(TYPE_PREFIX) else None,
+            title=doc.get("title"),
+            field=doc.get("field"),
+            **{k: v for k, v in doc.items() if k not in known},
+        )
+
     def document(self, instance: str | None = None) -> dict:
         doc = {
             "type": TYPE_PREFIX + self.kind if self.kind else "about:blank",

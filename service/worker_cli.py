@@ -12,9 +12,10 @@ import threading
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "worker",
-        help="run queued transfer jobs (scale-out: STYLIZE_QUEUE_URL)",
+        help="run queued jobs for API processes (scale-out: STYLIZE_QUEUE_URL)",
         description="Take jobs from the broker STYLIZE_QUEUE_URL names (redis://... or "
-        "amqp://...) and run them: transfers, with the style codes they compute. Uses the "
+        "amqp://...) and run them: transfer jobs and, with a broker, POST /transfer and POST "
+        "/style-code, which API processes then hand over. Uses the "
         "same settings as `stylize serve` (STYLIZE_DATABASE_URL, STYLIZE_BLOB_URL, "
         "STYLIZE_S3_ENDPOINT_URL, STYLIZE_MODEL_DIR, ...); STYLIZE_WORKERS jobs run at once. "
         "A job is acknowledged once its result is stored: a worker that dies leaves its "

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import asyncio
+import json
+from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
@@ -11,9 +13,10 @@ from fastapi.responses import JSONResponse, Response
 
 from model.options import build
 from service.dependencies import EngineDep, OwnerDep, StateDep, require_multipart
-from service.engine import CODE_DTYPE, StyleSource, Timings
+from service.engine import CODE_DTYPE, Engine, StyleSource, Timings
+from service.metrics import Metrics
 from service.problems import Problem, responses
-from service.routers.transfer import run_for_client
+from service.routers.transfer import run_for_client, run_in_worker
 from service.schemas import StyleCode, StyleCodeList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
@@ -132,21 +135,74 @@ async def create_style_code(
         source.video = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
     try:
-        style = await run_for_client(
-            state,
-            request,
-            lambda checkpoint: engine.resolve_style(source, timings, checkpoint=checkpoint),
-        )
+        if state.jobs.queue is not None:  # the workers compute it
+            spec, files = style_code_job(source)
+            result = await run_in_worker(state, request, spec, files, owner)
+            code_id = json.loads(await asyncio.to_thread(state.store.read, result))["code_id"]
+            timing_header = result.meta["headers"]["Server-Timing"]
+            code = None
+        else:
+            style = await run_for_client(
+                state,
+                request,
+                lambda checkpoint: engine.resolve_style(source, timings, checkpoint=checkpoint),
+            )
+            code_id, timing_header, code = style.code_id, timings.header(), style.code
     finally:  # off the loop: unlinking a 90 MB file is not free
         await asyncio.to_thread(remove_upload, source.video)
         await asyncio.to_thread(remove_upload, source.keypoints)
-    record = state.store.get("style_code", style.code_id, owner=owner)
+    record = state.store.get("style_code", code_id, owner=owner)
     assert record is not None  # resolve_style stored it
+    if code is None:
+        code = np.frombuffer(await asyncio.to_thread(state.store.read, record), dtype=CODE_DTYPE)
     return JSONResponse(
-        code_document(record, style.code),
+        code_document(record, code),
         status_code=201,
-        headers={"Location": f"/style-code?id={record.id}", "Server-Timing": timings.header()},
+        headers={"Location": f"/style-code?id={record.id}", "Server-Timing": timing_header},
     )
+
+
+def style_code_job(source: StyleSource) -> tuple[dict, dict[str, bytes | Path]]:
+    """POST /style-code as a job for the workers (with a broker): its spec and input files."""
+    files: dict[str, bytes | Path] = {}
+    if source.video is not None:
+        files["video"] = source.video
+    if source.keypoints is not None:
+        files["keypoints" + source.keypoints.suffix] = source.keypoints
+    if source.style_bvh is not None:
+        files["style.bvh"] = source.style_bvh
+    spec = {
+        "kind": "style_code",
+        "keypoints_fps": source.keypoints_fps,
+        "name_map": source.name_map,
+        "up": source.up,
+        "owner": source.owner,
+        "files": sorted(files),
+    }
+    return spec, files
+
+
+def run_style_code_job(
+    engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint
+) -> tuple[bytes, dict]:
+    """A style-code job (service/jobs.py's runner): the stored code's id, as JSON."""
+    files = {name: folder / name for name in spec["files"]}
+    keypoints = next((p for n, p in files.items() if n.startswith("keypoints")), None)
+    source = StyleSource(
+        video=files.get("video"),
+        keypoints=keypoints,
+        keypoints_fps=spec["keypoints_fps"],
+        style_bvh=files["style.bvh"].read_bytes() if "style.bvh" in files else None,
+        name_map=spec["name_map"],
+        up=spec["up"],
+        owner=spec["owner"],
+        id_seed=folder.name,  # a job run again stores no second code
+    )
+    timings = Timings()
+    style = engine.resolve_style(source, timings, progress, checkpoint)
+    metrics.observe_stages(timings.stages)
+    data = json.dumps({"code_id": style.code_id}).encode()
+    return data, {"media_type": "application/json", "headers": {"Server-Timing": timings.header()}}
 
 
 @router.get(

@@ -24,6 +24,7 @@ from service.jobs import Busy, Cancelled, CancelToken, QueueUnavailable
 from service.metrics import Metrics
 from service.problems import Problem, responses
 from service.schemas import Job, multipart_examples
+from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["transfer"])
@@ -443,7 +444,12 @@ def run_transfer(
 
 
 def run_job(engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint):
-    """A stored transfer job (service/jobs.py's runner): its result and the headers to keep."""
+    """A stored job (service/jobs.py's runner): its result and the headers to keep. A
+    transfer, or (spec kind "style_code", POST /style-code with a broker) a style code."""
+    if spec.get("kind") == "style_code":
+        from service.routers.style_codes import run_style_code_job  # it imports this module
+
+        return run_style_code_job(engine, metrics, spec, folder, progress, checkpoint)
     timings = Timings()
     result = run_transfer(engine, Prepared.from_job(spec, folder), timings, progress, checkpoint)
     metrics.observe_stages(timings.stages)
@@ -481,6 +487,46 @@ async def run_for_client(state: AppState, request: Request, fn: Callable, *args)
         ) from None
     finally:
         watcher.cancel()
+
+
+def queue_problem() -> Problem:
+    return Problem(
+        503,
+        "the job queue is unreachable; nothing was kept, retry in a moment",
+        kind="busy",
+        headers={"Retry-After": "5"},
+    )
+
+
+async def run_in_worker(
+    state: AppState, request: Request, spec: dict, files: dict[str, bytes | Path], owner: str
+) -> Record:
+    """With a broker (STYLIZE_QUEUE_URL), a synchronous endpoint's work: a job for the
+    workers, awaited; answers its result record, or raises its problem. When the client
+    hangs up the API stops waiting (the job finishes and its result expires as any job's)."""
+    try:
+        job = await asyncio.to_thread(state.jobs.submit, spec, files, owner)
+    except QueueUnavailable:
+        raise queue_problem() from None
+    delay = 0.01
+    while True:
+        found = await asyncio.to_thread(state.jobs.get, job.id, owner)
+        if found is not None and found.state == "done":
+            record = await asyncio.to_thread(state.store.get, "result", job.id, owner=owner)
+            if record is not None:
+                return record
+        if found is not None and found.state == "failed":
+            raise Problem.from_document(found.error or {})
+        if await request.is_disconnected():
+            state.metrics.cancelled.inc()
+            raise Problem(
+                499,
+                "the client closed the request",
+                kind="cancelled",
+                title="Client Closed Request",
+            )
+        await asyncio.sleep(delay)
+        delay = min(delay * 1.5, 0.2)
 
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
@@ -626,6 +672,14 @@ async def transfer(
     form: Annotated[TransferForm, Depends(transfer_form)],
 ) -> Response:
     prepared = await prepare(request, form, state, engine, owner)
+    if state.jobs.queue is not None:  # the workers compute it
+        spec, files = prepared.job_spec()
+        try:
+            record = await run_in_worker(state, request, spec, files, owner)
+        finally:
+            await asyncio.to_thread(prepared.cleanup)
+        data = await asyncio.to_thread(state.store.read, record)
+        return Response(data, media_type=record.meta["media_type"], headers=record.meta["headers"])
     timings = Timings()
     try:
         result = await run_for_client(
@@ -692,12 +746,7 @@ async def start_job(
     except Busy as exc:
         raise busy_problem(state, exc) from None
     except QueueUnavailable:
-        raise Problem(
-            503,
-            "the job queue is unreachable; nothing was kept, retry in a moment",
-            kind="busy",
-            headers={"Retry-After": "5"},
-        ) from None
+        raise queue_problem() from None
     finally:
         await asyncio.to_thread(prepared.cleanup)  # what the job did not take
     return JSONResponse(job.public(), status_code=202, headers={"Location": f"/jobs/{job.id}"})

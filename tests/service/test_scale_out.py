@@ -4,7 +4,8 @@ loopback, sharing PostgreSQL, an S3 bucket and a Redis queue, running the real m
 Jobs go to both APIs; the worker running a video job is killed with SIGKILL mid-job and an
 API is restarted; every job still completes, once (one result each, one style code per
 video job although a video job ran twice), and every result reads the same from either API.
-A worker's result equals what the embedded path computes for the same request.
+The synchronous endpoints go through the workers too, and a worker's result equals what
+the embedded path computes for the same request.
 """
 
 from __future__ import annotations
@@ -18,9 +19,12 @@ from pathlib import Path
 import httpx
 import pytest
 import sqlalchemy as sa
+from fastapi.testclient import TestClient
 
 from motion.paths import samples_dir
+from service.app import create_app
 from service.db import JOBS
+from service.settings import Settings
 
 from .conftest import S3_ENV
 from .test_e2e import REPO, free_port, stylize_command
@@ -147,6 +151,15 @@ def test_two_apis_two_workers_a_sigkill_and_a_restart(
             answers = [httpx.get(f"{api.url}/jobs/{job_id}/result").content for api in apis]
             assert answers[0] == answers[1] and answers[0].startswith(b"HIERARCHY")
             results[job_id] = answers[0]
+        # What the embedded path (one process, SQLite, its own threads) makes of the same.
+        with TestClient(create_app(Settings(data_dir=tmp_path / "embedded"))) as embedded:
+            wait_for(lambda: embedded.get("/readyz").status_code == 200, 60, "embedded")
+            reference = embedded.post(
+                "/transfer",
+                files={"bvh": ("walk.bvh", XIA)},
+                data={"style": style, "strength": "0.8"},
+            )
+        assert reference.status_code == 200 and reference.content == results[library_jobs[0]]
         with db.connect() as conn:
             rows = dict(conn.execute(sa.select(JOBS.c.id, JOBS.c.attempts)).fetchall())
             counts = dict(
@@ -155,7 +168,7 @@ def test_two_apis_two_workers_a_sigkill_and_a_restart(
         assert rows[killed_job] == 2  # run again by the other worker
         assert counts["result"] == len(jobs)  # one result per job
         assert counts["style_code"] == len(video_jobs)  # the rerun stored no second code
-        # The queued path computes what the embedded one does for the same request.
+        # POST /transfer and POST /style-code answer at once, computed by a worker too.
         same = httpx.post(
             apis[1].url + "/transfer",
             files={"bvh": ("walk.bvh", XIA)},
@@ -163,6 +176,23 @@ def test_two_apis_two_workers_a_sigkill_and_a_restart(
             timeout=60,
         )
         assert same.status_code == 200 and same.content == results[library_jobs[0]]
+        assert same.headers["X-Style"] == style
+        code = httpx.post(
+            apis[0].url + "/style-code", files={"style_bvh": ("s.bvh", XIA)}, timeout=60
+        )
+        assert code.status_code == 201, code.text
+        again = httpx.get(apis[1].url + "/style-code", params={"id": code.json()["id"]})
+        assert again.json()["code"] == code.json()["code"]
+        with db.connect() as conn:
+            ran = conn.execute(sa.select(JOBS.c.worker).where(JOBS.c.id.not_in(jobs))).scalars()
+            assert len([w for w in ran if w]) == 2  # both by a worker
+        bad = httpx.post(
+            apis[0].url + "/transfer",
+            files={"bvh": ("walk.bvh", XIA[:-200])},  # cut: passes the sniff, fails the parse
+            data={"style": style},
+            timeout=60,
+        )
+        assert bad.status_code == 422 and bad.json()["field"] == "bvh", bad.text
     finally:
         db.dispose()
         for p in apis + workers:
