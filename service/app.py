@@ -19,7 +19,7 @@ from fastapi.staticfiles import StaticFiles
 
 from model.runtime.inference import Stylizer
 from pose2d import keypoint_models
-from service import __version__, problems
+from service import __version__, job_kinds, problems
 from service.auth import AuthMiddleware, is_open
 from service.dependencies import AppState, require_api_key
 from service.engine import Engine
@@ -92,7 +92,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         def load() -> None:
             try:
                 state.engine = load_engine(settings, store)
-                jobs.runner = functools.partial(transfer.run_job, state.engine, metrics)
+                jobs.runner = functools.partial(job_kinds.run, state.engine, metrics)
                 jobs.resume()
                 state.ready_seconds = round(time.perf_counter() - started, 3)
                 log.info("models loaded in %.2f s", state.ready_seconds)

@@ -102,16 +102,7 @@ class Settings(BaseSettings):
     def tmp_dir(self) -> Path:
         return self.data_dir / "tmp"
 
-    @property
-    def database(self) -> str:
-        """The database URL in force: the setting, else SQLite under the data dir."""
-        return self.database_url or sqlite_url(self.data_dir)
-
-    @property
-    def queued(self) -> bool:
-        """Whether jobs go to a broker for separate workers (else they run in this process)."""
-        return self.queue_url is not None
-
 
 def sqlite_url(data_dir: Path) -> str:
+    """The embedded database: store.sqlite3 in the data dir (STYLIZE_DATABASE_URL unset)."""
     return f"sqlite:///{Path(data_dir).resolve() / 'store.sqlite3'}"

@@ -14,8 +14,8 @@ def register(subparsers) -> None:
         "worker",
         help="run queued jobs for API processes (scale-out: STYLIZE_QUEUE_URL)",
         description="Take jobs from the broker STYLIZE_QUEUE_URL names (redis://... or "
-        "amqp://...) and run them: transfer jobs and, with a broker, POST /transfer and POST "
-        "/style-code, which API processes then hand over. Uses the "
+        "amqp://...) and run them: transfer jobs, and the POST /transfer and POST /style-code "
+        "requests that API processes hand over. Uses the "
         "same settings as `stylize serve` (STYLIZE_DATABASE_URL, STYLIZE_BLOB_URL, "
         "STYLIZE_S3_ENDPOINT_URL, STYLIZE_MODEL_DIR, ...); STYLIZE_WORKERS jobs run at once. "
         "A job is acknowledged once its result is stored: a worker that dies leaves its "
@@ -50,11 +50,11 @@ def run_worker(settings, stop: threading.Event | None = None, runner=None) -> in
     (service/jobs.py's Runner; default: the transfer on the models the settings name)."""
     import functools
 
+    from service import job_kinds
     from service.app import load_engine
     from service.jobs import JobManager
     from service.metrics import Metrics
     from service.queue import JobQueue
-    from service.routers import transfer
     from service.storage import StoreError, store_for
 
     try:
@@ -75,7 +75,7 @@ def run_worker(settings, stop: threading.Event | None = None, runner=None) -> in
         )
         if runner is None:
             engine = load_engine(settings, store)
-            runner = functools.partial(transfer.run_job, engine, Metrics())
+            runner = functools.partial(job_kinds.run, engine, Metrics())
         jobs.runner = runner
         queue.handler = jobs.execute
         if threading.current_thread() is threading.main_thread():

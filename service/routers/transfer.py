@@ -444,12 +444,7 @@ def run_transfer(
 
 
 def run_job(engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint):
-    """A stored job (service/jobs.py's runner): its result and the headers to keep. A
-    transfer, or (spec kind "style_code", POST /style-code with a broker) a style code."""
-    if spec.get("kind") == "style_code":
-        from service.routers.style_codes import run_style_code_job  # it imports this module
-
-        return run_style_code_job(engine, metrics, spec, folder, progress, checkpoint)
+    """A stored transfer job: its result and the headers to keep."""
     timings = Timings()
     result = run_transfer(engine, Prepared.from_job(spec, folder), timings, progress, checkpoint)
     metrics.observe_stages(timings.stages)
@@ -517,6 +512,8 @@ async def run_in_worker(
                 return record
         if found is not None and found.state == "failed":
             raise Problem.from_document(found.error or {})
+        if found is None or found.state == "expired":  # only with a TTL shorter than the job
+            raise Problem(500, f"job {job.id}'s result expired before it was answered")
         if await request.is_disconnected():
             state.metrics.cancelled.inc()
             raise Problem(
