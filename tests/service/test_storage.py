@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -152,3 +153,34 @@ def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path, backend
             assert recorded <= stored
     finally:
         store.close()
+
+
+
+@pytest.mark.parametrize("backend", ["postgres+folder"], indirect=True)
+def test_a_blob_is_never_deleted_under_a_record_another_process_just_made(tmp_path, backend):
+    """Store A deletes the last record of a blob while store B (another process, as far as
+    locks go: its own data dir) puts the same bytes. B must not reuse the blob A is about
+    to remove: the advisory lock on the digest makes B wait for A's delete to finish."""
+    a = open_store(tmp_path / "a", **backend)
+    b = open_store(tmp_path / "b", **backend)
+    try:
+        first = a.put("motion", b"shared bytes", {})
+        real_delete = a.blobs.delete
+        deleting = threading.Event()
+
+        def slow_delete(name):  # widen the window between the commit and the unlink
+            deleting.set()
+            time.sleep(0.5)
+            real_delete(name)
+
+        a.blobs.delete = slow_delete
+        worker = threading.Thread(target=a.delete, args=("motion", first.id))
+        worker.start()
+        assert deleting.wait(10)
+        second = b.put("motion", b"shared bytes", {})
+        worker.join()
+        assert b.read(second) == b"shared bytes"
+        assert b.verify() == []
+    finally:
+        a.close()
+        b.close()
