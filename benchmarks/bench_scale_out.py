@@ -1,6 +1,7 @@
 """Benchmark of the scale-out path against the embedded one, in one run on this machine.
 
-    python benchmarks/bench_scale_out.py [--jobs 12] [--latency-runs 5] [--json out.json]
+    python benchmarks/bench_scale_out.py [--jobs 12] [--latency-runs 5] [--rounds 2]
+        [--blob-store s3|folder] [--json out.json]
 
 Four set-ups, each as real processes on loopback, each with the same transfer job (the
 sample BVH in a library style; POST /jobs/transfer, then GET /jobs/{id} until done):
@@ -9,7 +10,9 @@ sample BVH in a library style; POST /jobs/transfer, then GET /jobs/{id} until do
   each) sharing PostgreSQL, an S3-compatible server (moto's, on loopback) and Redis.
 For each: jobs per second for --jobs jobs submitted at once (from submitting the first to
 the last one done), and the latency of one job alone (submit to done, median of
---latency-runs). Printed as ratios: 2 against 1 worker, queued against embedded.
+--latency-runs). The four set-ups run in turn, --rounds times, and each figure is the
+median over the rounds (the machine is shared: interleaving spreads its noise over all
+four). Printed as ratios: 2 against 1 worker, queued against embedded.
 Needs the servers of scripts/start-servers.sh. Every process uses one onnxruntime thread.
 """
 
@@ -152,6 +155,8 @@ def embedded(tmp: Path, threads: int, args) -> dict:
 
 
 def queued(tmp: Path, workers: int, args, s3_endpoint: str) -> dict:
+    """One API and `workers` workers; blobs in the S3 test server, or with --blob-store
+    folder in a folder they share (which leaves the S3 server's own cost out)."""
     import boto3
     import psycopg
 
@@ -163,7 +168,9 @@ def queued(tmp: Path, workers: int, args, s3_endpoint: str) -> dict:
     env = {
         **S3_ENV,
         "STYLIZE_DATABASE_URL": POSTGRES.rsplit("/", 1)[0] + "/" + name,
-        "STYLIZE_BLOB_URL": f"s3://{bucket}/blobs",
+        "STYLIZE_BLOB_URL": f"s3://{bucket}/blobs"
+        if args.blob_store == "s3"
+        else str(tmp / f"{name}-blobs"),
         "STYLIZE_S3_ENDPOINT_URL": s3_endpoint,
         "STYLIZE_QUEUE_URL": REDIS,
         "STYLIZE_QUEUE_NAME": name,
@@ -195,6 +202,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--jobs", type=int, default=12)
     parser.add_argument("--latency-runs", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--blob-store", choices=["s3", "folder"], default="s3")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
 
@@ -213,14 +222,23 @@ def main() -> None:
                 break
             except OSError:
                 time.sleep(0.1)
-        with tempfile.TemporaryDirectory() as tmp_name:
-            tmp = Path(tmp_name)
-            results = {
-                "embedded_1": embedded(tmp, 1, args),
-                "embedded_2": embedded(tmp, 2, args),
-                "queued_1": queued(tmp, 1, args, s3_endpoint),
-                "queued_2": queued(tmp, 2, args, s3_endpoint),
-            }
+        rounds: dict[str, list[dict]] = {}
+        for round_ in range(args.rounds):
+            with tempfile.TemporaryDirectory() as tmp_name:
+                tmp = Path(tmp_name)
+                runs = {
+                    "embedded_1": (embedded, tmp, 1, args),
+                    "embedded_2": (embedded, tmp, 2, args),
+                    "queued_1": (queued, tmp, 1, args, s3_endpoint),
+                    "queued_2": (queued, tmp, 2, args, s3_endpoint),
+                }
+                for name, (run, *run_args) in runs.items():
+                    rounds.setdefault(name, []).append(run(*run_args))
+                    print(f"round {round_ + 1} {name}: {rounds[name][-1]}", flush=True)
+        results = {
+            name: {key: statistics.median(r[key] for r in runs_) for key in runs_[0]}
+            for name, runs_ in rounds.items()
+        }
     finally:
         moto.terminate()
         moto.wait()
@@ -245,7 +263,9 @@ def main() -> None:
         print(f"{name:<44} {value:6.2f}x")
     print(f"queue + object store overhead per job (latency): {overhead * 1000:+.0f} ms")
     if args.json:
-        args.json.write_text(json.dumps({"results": results, "ratios": ratios}, indent=2))
+        args.json.write_text(
+            json.dumps({"results": results, "rounds": rounds, "ratios": ratios}, indent=2)
+        )
 
 
 if __name__ == "__main__":

@@ -195,7 +195,8 @@ Runner = Callable[
 ]
 
 PENDING = ("queued", "running")
-PROGRESS_WRITE_S = 0.5  # a running job's progress is written at most this often (and per stage)
+# A worker writes a running job's progress at most this often (and at each new stage).
+PROGRESS_WRITE_S = 0.5
 # Faults of the servers, not of the job: in a worker the message is retried (the job stays
 # pending); in-process they fail the job as any other unexpected error.
 INFRASTRUCTURE = (StoreError, BlobError, sa.exc.OperationalError, sa.exc.InterfaceError)
@@ -444,6 +445,8 @@ class JobManager:
         def progress(stage: str, fraction: float) -> None:
             nonlocal last_stage, last_write
             job.stage, job.progress = stage, min(1.0, max(job.progress, fraction))
+            if self.queue is None:  # in-process: GET /jobs/{id} reads the live job
+                return
             now = time.monotonic()
             if stage != last_stage or now - last_write >= PROGRESS_WRITE_S:
                 last_stage, last_write = stage, now

@@ -89,7 +89,7 @@ def test_a_killed_workers_job_is_redelivered_and_runs_once(
         "s3_endpoint_url": s3_endpoint,
         "queue_url": queue_url,
         "queue_name": queue_name,
-        "queue_heartbeat_seconds": 2.0,
+        "queue_heartbeat_seconds": 5.0,
         "workers": 1,
     }
     store = open_store(
@@ -98,7 +98,7 @@ def test_a_killed_workers_job_is_redelivered_and_runs_once(
         blob_url=s3_blob_url,
         s3_endpoint_url=s3_endpoint,
     )
-    queue = JobQueue(queue_url, 2.0, queue_name)
+    queue = JobQueue(queue_url, 5.0, queue_name)
     jobs = JobManager(None, store, 3600, tmp_path / "api", queue=queue)
     workers = []
     try:

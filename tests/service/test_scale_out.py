@@ -94,7 +94,7 @@ def test_two_apis_two_workers_a_sigkill_and_a_restart(
         "STYLIZE_S3_ENDPOINT_URL": s3_endpoint,
         "STYLIZE_QUEUE_URL": redis_url,
         "STYLIZE_QUEUE_NAME": queue_name,
-        "STYLIZE_QUEUE_HEARTBEAT_SECONDS": "3",
+        "STYLIZE_QUEUE_HEARTBEAT_SECONDS": "5",
         "STYLIZE_WORKERS": "1",
         "STYLIZE_ONNX_THREADS": "1",
     }

@@ -155,7 +155,6 @@ def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path, backend
         store.close()
 
 
-
 @pytest.mark.parametrize("backend", ["postgres+folder"], indirect=True)
 def test_a_blob_is_never_deleted_under_a_record_another_process_just_made(tmp_path, backend):
     """Store A deletes the last record of a blob while store B (another process, as far as
