@@ -1,8 +1,8 @@
 """Scale-out end to end: two `stylize serve` and two `stylize worker` processes on
 loopback, sharing PostgreSQL, an S3 bucket and a Redis queue, running the real models.
 
-Jobs go to both APIs; the worker running a video job is killed with SIGKILL mid-job and an
-API is restarted; every job still completes, once (one result each, one style code per
+Jobs go to both APIs; the worker running a video job is killed with SIGKILL mid-job and
+both APIs are restarted; every job still completes, once (one result each, one style code per
 video job although a video job ran twice), and every result reads the same from either API.
 The synchronous endpoints go through the workers too, and a worker's result equals what
 the embedded path computes for the same request.
@@ -84,7 +84,7 @@ def wait_for(predicate, seconds: float, what: str):
     return value
 
 
-def test_two_apis_two_workers_a_sigkill_and_a_restart(
+def test_two_apis_two_workers_a_sigkill_and_restarts(
     tmp_path, postgres_url, s3_blob_url, s3_endpoint, redis_url, queue_name
 ):
     env = {
@@ -134,9 +134,10 @@ def test_two_apis_two_workers_a_sigkill_and_a_restart(
         victim = next(w for w in workers if worker_id.endswith(f":{w.proc.pid}"))
         victim.stop(signal.SIGKILL)  # mid-job: the message is not acknowledged
 
-        apis[0].stop()  # every API process restarts in turn; jobs are in the database
-        apis[0] = start("serve", "api1")
-        wait_for(apis[0].ready, 120, "the restarted API")
+        for i, name in enumerate(("api1", "api2")):  # every API process restarts in turn
+            apis[i].stop()
+            apis[i] = start("serve", name)
+            wait_for(apis[i].ready, 120, "the restarted API")
 
         def finished(job_id: str) -> bool:
             job = httpx.get(f"{apis[1].url}/jobs/{job_id}").json()
