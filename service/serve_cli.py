@@ -9,7 +9,7 @@ import os
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "serve",
-        help="run the HTTP service (bundled models, embedded store)",
+        help="run the HTTP service (bundled models; embedded store unless STYLIZE_*_URL say)",
         description="Run the HTTP service. Settings come from STYLIZE_* environment variables "
         "(STYLIZE_DATA_DIR, STYLIZE_MODEL_DIR, STYLIZE_MAX_UPLOAD_BYTES, STYLIZE_API_KEY, "
         "STYLIZE_CORS_ORIGINS, STYLIZE_WORKERS, ...); options here override them. With "
