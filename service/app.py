@@ -20,7 +20,7 @@ from fastapi.staticfiles import StaticFiles
 
 from model.runtime.inference import Stylizer
 from pose2d import keypoint_models
-from service import __version__, problems
+from service import __version__, job_kinds, problems
 from service.auth import AuthMiddleware, is_open
 from service.dependencies import AppState, require_api_key
 from service.engine import Engine
@@ -31,7 +31,7 @@ from service.metrics import Metrics, MetricsMiddleware
 from service.routers import motions, pose2d, style_codes, system, transfer
 from service.schemas import GltfDocument, Problem
 from service.settings import Settings
-from service.storage import Store, open_store
+from service.storage import Store, store_for
 
 log = logging.getLogger(__name__)
 
@@ -76,20 +76,28 @@ def warm_up() -> None:
 def create_app(settings: Settings | None = None) -> FastAPI:
     settings = settings or Settings()
     metrics = Metrics()
-    keys = KeyRing(settings.data_dir, settings.api_key)
+    keys = KeyRing(settings.data_dir, settings.api_key, settings.database_url)
 
     @contextlib.asynccontextmanager
     async def lifespan(app: FastAPI):
         started = time.perf_counter()
-        store = open_store(settings.data_dir, settings.store)  # sweeps tmp/ of leftovers
+        store = store_for(settings)  # sweeps tmp/ of leftovers
         keys.open()
         pool = WorkerPool(settings.workers, settings.queue_length)
+        queue = None
+        if settings.queue_url is not None:  # jobs go to `stylize worker` processes
+            from service.queue import JobQueue
+
+            queue = JobQueue(
+                settings.queue_url, settings.queue_heartbeat_seconds, settings.queue_name
+            )
         jobs = JobManager(
             pool,
             store,
             settings.job_result_ttl_seconds,
             settings.data_dir,
             settings.job_tombstone_seconds,
+            queue=queue,
         )
         state = AppState(settings, store, pool, jobs, metrics, keys, started=started)
         app.state.stylize = state
@@ -97,7 +105,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         def load() -> None:
             try:
                 state.engine = load_engine(settings, store)
-                jobs.runner = functools.partial(transfer.run_job, state.engine, metrics)
+                jobs.runner = functools.partial(job_kinds.run, state.engine, metrics)
                 jobs.resume()
                 # The schema now, on this thread: FastAPI builds it (and each router's
                 # routing state) on first use, and that use is on the event loop: the
@@ -125,6 +133,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await asyncio.to_thread(pool.shutdown)
             state.loaded.wait(timeout=30)  # do not close the store under a loading thread
             jobs.close()
+            if queue is not None:
+                queue.close()
             store.close()
             keys.close()
 

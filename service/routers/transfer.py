@@ -21,10 +21,11 @@ from model.pipeline import MEDIA_TYPES
 from service.dependencies import AppState, EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.form import UploadRoute
-from service.jobs import Busy, Cancelled, CancelToken
+from service.jobs import Busy, Cancelled, CancelToken, QueueUnavailable
 from service.metrics import Metrics
 from service.problems import Problem, responses
 from service.schemas import Job, multipart_examples
+from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video
 
 router = APIRouter(tags=["transfer"], route_class=UploadRoute)
@@ -308,6 +309,9 @@ class Prepared:
             style_start=spec.get("style_start"),
             style_end=spec.get("style_end"),
             owner=spec["owner"],
+            # The folder is named by the job's id: a job run again stores its codes again
+            # under the same ids, not as new ones.
+            id_seed=folder.name,
         )
         content = files["content.bvh"].read_bytes() if "content.bvh" in files else None
         if "options" in spec:
@@ -441,7 +445,7 @@ def run_transfer(
 
 
 def run_job(engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint):
-    """A stored transfer job (service/jobs.py's runner): its result and the headers to keep."""
+    """A stored transfer job: its result and the headers to keep."""
     timings = Timings()
     result = run_transfer(engine, Prepared.from_job(spec, folder), timings, progress, checkpoint)
     metrics.observe_stages(timings.stages)
@@ -479,6 +483,48 @@ async def run_for_client(state: AppState, request: Request, fn: Callable, *args)
         ) from None
     finally:
         watcher.cancel()
+
+
+def queue_problem() -> Problem:
+    return Problem(
+        503,
+        "the job queue is unreachable; nothing was kept, retry in a moment",
+        kind="busy",
+        headers={"Retry-After": "5"},
+    )
+
+
+async def run_in_worker(
+    state: AppState, request: Request, spec: dict, files: dict[str, bytes | Path], owner: str
+) -> Record:
+    """With a broker (STYLIZE_QUEUE_URL), a synchronous endpoint's work: a job for the
+    workers, awaited; answers its result record, or raises its problem. When the client
+    hangs up the API stops waiting (the job finishes and its result expires as any job's)."""
+    try:
+        job = await asyncio.to_thread(state.jobs.submit, spec, files, owner)
+    except QueueUnavailable:
+        raise queue_problem() from None
+    delay = 0.01
+    while True:
+        found = await asyncio.to_thread(state.jobs.get, job.id, owner)
+        if found is not None and found.state == "done":
+            record = await asyncio.to_thread(state.store.get, "result", job.id, owner=owner)
+            if record is not None:
+                return record
+        if found is not None and found.state == "failed":
+            raise Problem.from_document(found.error or {})
+        if found is None or found.state == "expired":  # only with a TTL shorter than the job
+            raise Problem(500, f"job {job.id}'s result expired before it was answered")
+        if await request.is_disconnected():
+            state.metrics.cancelled.inc()
+            raise Problem(
+                499,
+                "the client closed the request",
+                kind="cancelled",
+                title="Client Closed Request",
+            )
+        await asyncio.sleep(delay)
+        delay = min(delay * 1.5, 0.2)
 
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
@@ -624,6 +670,14 @@ async def transfer(
     form: Annotated[TransferForm, Depends(transfer_form)],
 ) -> Response:
     prepared = await prepare(request, form, state, engine, owner)
+    if state.jobs.queue is not None:  # the workers compute it
+        spec, files = prepared.job_spec()
+        try:
+            record = await run_in_worker(state, request, spec, files, owner)
+        finally:
+            await asyncio.to_thread(prepared.cleanup)
+        data = await asyncio.to_thread(state.store.read, record)
+        return Response(data, media_type=record.meta["media_type"], headers=record.meta["headers"])
     timings = Timings()
     try:
         result = await run_for_client(
@@ -689,6 +743,8 @@ async def start_job(
         job = await asyncio.to_thread(state.jobs.submit, spec, files, owner)
     except Busy as exc:
         raise busy_problem(state, exc) from None
+    except QueueUnavailable:
+        raise queue_problem() from None
     finally:
         await asyncio.to_thread(prepared.cleanup)  # what the job did not take
     return JSONResponse(job.public(), status_code=202, headers={"Location": f"/jobs/{job.id}"})
