@@ -2,7 +2,12 @@
 
     python benchmarks/issue14_probes.py [--only 1,2,3,3h,4,5,6,8] [--rounds 3] [--heads 19990]
 
-Prints one JSON line per probe with what it measured.
+Prints one JSON line per probe with what it measured. Probe 3 polls /healthz from another
+process while curl processes upload (latencies, and the CPU the server's event-loop thread
+used and waited for: on a shared machine the waits are often most of the latency); 3h
+opens --heads connections that each send half a request head (the client raises its own
+open-files limit to the hard limit) and reports the server's file descriptors, what it
+closed, and /healthz on a kept-alive and on a new connection meanwhile.
 """
 
 from __future__ import annotations
@@ -343,7 +348,9 @@ def probe3_heads(work: Path, heads: int) -> None:
                 closed += 1
             s.close()
         out, _ = poller.communicate(b"")
-        latencies = [latency for _, latency in json.loads(out)]
+        samples = json.loads(out)
+        latencies = [latency for _, latency in samples]
+        slowest = sorted(samples, key=lambda s: -s[1])[:3]
         resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
         report(
             "3",
@@ -364,6 +371,7 @@ def probe3_heads(work: Path, heads: int) -> None:
                 statistics.quantiles(latencies, n=100, method="inclusive")[98] * 1000, 1
             ),
             healthz_kept_alive_max_ms=round(max(latencies) * 1000, 1),
+            slowest_at_s=[round(t - start, 2) for t, _ in slowest],  # after the first connect
             healthz_after=httpx.get(server.url + "/healthz", timeout=5).status_code,
         )
     finally:
