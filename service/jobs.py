@@ -518,10 +518,10 @@ class JobManager:
             job.state = "expired"
         return job
 
-    def purge(self) -> None:
+    def purge(self, now: float | None = None) -> None:
         """Delete expired results, forget jobs past their tombstone time, and queue stored
-        jobs the pool had no room for."""
-        now = time.time()
+        jobs the pool had no room for (`now`: the clock to judge by, for tests)."""
+        now = time.time() if now is None else now
         self.store.purge_expired(now)
         with self.db.begin() as conn:
             conn.execute(

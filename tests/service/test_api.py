@@ -623,11 +623,14 @@ def test_job_results_expire(tmp_path):
         while jobs.get(job.id).state != "done" and time.time() < deadline:
             time.sleep(0.01)
         assert store.get("result", job.id) is not None
-        time.sleep(0.3)
-        jobs.purge()  # the result goes; the job is remembered as expired for a while
+        expires = jobs.get(job.id).expires
+        while time.time() <= expires:
+            time.sleep(0.01)
+        # Within the tombstone time the result goes but the job is remembered as expired;
+        # past it, the job is forgotten. (Explicit clocks: a loaded machine can't skew it.)
+        jobs.purge(now=expires + 0.1)
         assert jobs.get(job.id).state == "expired" and store.get("result", job.id) is None
-        time.sleep(0.3)
-        jobs.purge()
+        jobs.purge(now=expires + 0.3)
         assert jobs.get(job.id) is None
     finally:
         pool.shutdown()
