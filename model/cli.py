@@ -41,11 +41,43 @@ def _style(stylizer, args) -> tuple:
             name_map, up = options.name_map, options.up_axis
         motion = pipeline.load_motion(path)
         return pipeline.style_from_motion(stylizer, motion, name_map, up), {"bvh": str(path)}
+    if getattr(args, "timeline", None):
+        return _timeline(stylizer, args.timeline), {"timeline": str(args.timeline)}
     if getattr(args, "video", None):
         tracks = pipeline.track_video(args.video)
         return pipeline.style_from_tracks(stylizer, tracks), {"video": str(args.video)}
     tracks = pipeline.read_keypoints(args.tracks)
     return pipeline.style_from_tracks(stylizer, tracks), {"tracks": str(args.tracks)}
+
+
+def _timeline(stylizer, path: str) -> list:
+    """The --timeline file's segments (model/options.py TimelineEntry), styles resolved."""
+    import numpy as np
+
+    from model import pipeline
+    from model.options import OptionsError, parse_timeline
+
+    entries = parse_timeline(_read_text(path, "--timeline"), field="--timeline")
+    out = []
+    for k, entry in enumerate(entries):
+        if entry.style_code_id:
+            raise OptionsError(
+                f"--timeline: segment {k}: style_code_id names a code stored by the service; "
+                "here give a library 'style', a 'mix' of library styles or the 'code' itself"
+            )
+        if entry.style:
+            style = pipeline.library_style(stylizer, entry.style)
+        elif entry.mix:
+            names = list(entry.mix)
+            style = pipeline.mix_styles(
+                stylizer,
+                [pipeline.library_style(stylizer, n) for n in names],
+                [entry.mix[n] for n in names],
+            )
+        else:
+            style = pipeline.Style(np.asarray(entry.code, dtype=np.float32), None)
+        out.append(pipeline.TimedStyle(entry.start, style, entry.blend))
+    return out
 
 
 EXIT_CODES = """exit codes:
@@ -125,6 +157,10 @@ def cmd_transfer(args) -> int:
     files = _content_files(args.content)
     if files is not None:
         return _batch(args, options, files)
+    if args.variations is not None:
+        return _variations(args, options)
+    if args.seed is not None:
+        raise InputError("--seed goes with --variations")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
@@ -147,6 +183,33 @@ def cmd_transfer(args) -> int:
     )
     if args.info:
         Path(args.info).write_text(json.dumps(info, indent=1, default=float) + "\n")
+    return 0
+
+
+def _variations(args, options) -> int:
+    """--variations N: N performances of the content in the style, into the folder -o
+    (variation_01.bvh, ...); the same --seed writes the same files."""
+    from model import pipeline
+    from motion.errors import InputError
+
+    if args.timeline:
+        raise InputError("--variations of a --timeline are not supported; give one style")
+    outdir = Path(args.output)
+    if args.output == "-" or (outdir.exists() and not outdir.is_dir()):
+        raise InputError("-o: --variations writes into a folder; give a folder name")
+    fmt = args.format or "bvh"
+    stylizer = _stylizer(args)
+    style, _ = _style(stylizer, args)
+    content = _read_content(args.content)
+    outs = pipeline.variations(
+        stylizer, content, style, options, count=args.variations, seed=args.seed or 0
+    )
+    outdir.mkdir(parents=True, exist_ok=True)
+    for i, (motion, info) in enumerate(outs):
+        (outdir / pipeline.variation_name(i, fmt)).write_bytes(
+            pipeline.output_bytes(motion, fmt, info["up_axis"])
+        )
+    print(f"wrote {len(outs)} variations ({fmt}, seed {args.seed or 0}) into {outdir}")
     return 0
 
 
@@ -249,6 +312,23 @@ def register(subparsers) -> None:
         "--style-name",
         dest="style_name",
         help="a library style, or several joined by '+' to mix them equally",
+    )
+    src.add_argument(
+        "--timeline",
+        metavar="FILE.json",
+        help='styles that change over the clip: a JSON list of {"start": seconds, "style": '
+        'NAME (or "mix": {NAME: weight}, or "code": [144 values]), "blend": seconds of '
+        "crossfade (default 0.5)}; the first starts at 0, each lasts at least 1.07 s",
+    )
+    tr.add_argument(
+        "--variations",
+        type=int,
+        metavar="N",
+        help="write N (1-32) different performances in the style into the folder -o "
+        "(variation_01.bvh, ...), with codes sampled within the style's training spread",
+    )
+    tr.add_argument(
+        "--seed", type=int, metavar="S", help="seed of --variations (same seed, same files)"
     )
     tr.add_argument(
         "--strength",

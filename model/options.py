@@ -89,3 +89,78 @@ def build(**values) -> TransferOptions:
         error = OptionsError(f"{where}: {message}" if where else message)
         error.field = where or ("end" if "end must be" in message else None)
         raise error from None
+
+
+MAX_TIMELINE_SEGMENTS = 64
+
+
+class TimelineEntry(BaseModel):
+    """One segment of a style timeline as the CLI's --timeline file and the API's `timeline`
+    field give it: a start (seconds from the content's first frame used), exactly one style
+    (a library `style` name, a stored `style_code_id` (API only), a `mix` of weights over
+    library names or stored code ids, or the 144 values of a `code`), and the seconds of
+    crossfade into it (`blend`, centred on its start)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    start: float = Field(ge=0.0)
+    style: str | None = Field(None, min_length=1, max_length=64)
+    style_code_id: str | None = Field(None, min_length=1, max_length=64)
+    mix: dict[str, float] | None = None
+    code: list[float] | None = None
+    blend: float = Field(0.5, ge=0.0, le=10.0)
+
+    @model_validator(mode="after")
+    def _one_style(self):
+        given = [k for k in ("style", "style_code_id", "mix", "code") if getattr(self, k)]
+        if len(given) != 1:
+            raise ValueError(
+                "each segment needs exactly one of style, style_code_id, mix, code"
+                + (f" (got {', '.join(given)})" if given else "")
+            )
+        if self.mix is not None:
+            if len(self.mix) > 8 or any(not (w >= 0) for w in self.mix.values()):
+                raise ValueError("mix: at most 8 weights, each >= 0")
+            if sum(self.mix.values()) <= 0:
+                raise ValueError("mix weights must not all be zero")
+        return self
+
+
+def parse_timeline(value, field: str = "timeline") -> list[TimelineEntry]:
+    """A timeline from JSON text or a list of dicts, its starts increasing, or OptionsError
+    naming `field`. (Whether the clip can carry it is checked at transfer time:
+    model/runtime/timeline.py.)"""
+
+    def fail(message: str) -> OptionsError:
+        error = OptionsError(f"{field}: {message}")
+        error.field = field
+        return error
+
+    if isinstance(value, str):
+        try:
+            value = json.loads(value)
+        except ValueError as exc:
+            raise fail(f"not JSON: {exc}") from None
+    if not isinstance(value, list) or not value:
+        raise fail(
+            'a JSON list of segments, e.g. [{"start": 0, "style": "proud"}, '
+            '{"start": 3, "style": "exhausted", "blend": 0.5}]'
+        )
+    if len(value) > MAX_TIMELINE_SEGMENTS:
+        raise fail(f"{len(value)} segments; at most {MAX_TIMELINE_SEGMENTS}")
+    entries = []
+    for k, item in enumerate(value):
+        try:
+            entries.append(TimelineEntry.model_validate(item))
+        except ValidationError as exc:
+            first = exc.errors()[0]
+            where = ".".join(str(p) for p in first["loc"])
+            message = first["msg"].removeprefix("Value error, ")
+            raise fail(f"segment {k}: {where + ': ' if where else ''}{message}") from None
+    for k in range(1, len(entries)):
+        if entries[k].start <= entries[k - 1].start:
+            raise fail(
+                f"segment {k}: starts must increase ({entries[k].start:g} s after "
+                f"{entries[k - 1].start:g} s)"
+            )
+    return entries

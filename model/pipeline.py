@@ -6,12 +6,17 @@
     style_from_tracks            Tracks -> Style (E_S^2D code, velocity factor)
     style_from_motion            Motion -> Style (E_S^3D code, velocity factor)
     library_style, mix_styles    named or stored styles -> Style
+    TimedStyle                   a segment of a style timeline (a list of them: a Style
+                                 that changes over the clip, model/runtime/timeline.py)
     transfer                     content Motion + Style + TransferOptions -> stylized Motion,
                                  in the content's rig, up axis and frame time (the network
                                  steps: model/runtime/transfer.py; around them: trimming, the
                                  up axis, the content's own joints, contact heights, in_place)
+    variations                   content + Style -> N transfers with codes sampled within
+                                 the style's training spread (model/runtime/variations.py)
     bvh_bytes / save_bvh         Motion -> BVH
     output_bytes                 Motion -> BVH, or glTF (.glb / .gltf: motion/gltf.py)
+    zip_bytes                    several outputs -> one zip (variations), reproducible
 
 The service (service/engine.py) and the command line (model/cli.py) both run
 these; the networks are in model/runtime, the keypoints come from pose2d.
@@ -28,6 +33,8 @@ import pose2d
 from model.options import TransferOptions
 from model.runtime.errors import ModelInputError
 from model.runtime.inference import Stylizer
+from model.runtime.timeline import DEFAULT_BLEND, Segment, Timeline
+from model.runtime.variations import variation_codes
 from motion import bvh, rigs, up_axis
 from motion import rotations as R
 from motion.contacts import foot_contacts
@@ -45,6 +52,16 @@ from pose2d.video import DEFAULT_MAX_SECONDS
 class Style:
     code: np.ndarray  # (144,) float32 style code z_s
     velocity: float | None  # its global velocity factor V (paper eq. 2), None when unknown
+
+
+@dataclass(frozen=True)
+class TimedStyle:
+    """One segment of a style timeline: the style from `start` seconds of the (trimmed)
+    content until the next segment, crossfaded into over `blend` seconds around its start."""
+
+    start: float
+    style: Style
+    blend: float = DEFAULT_BLEND
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -117,10 +134,15 @@ def mix_styles(stylizer: Stylizer, styles: list[Style], weights: list[float]) ->
 
 
 def transfer(
-    stylizer: Stylizer, content: Motion, style: Style, options: TransferOptions | None = None
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style | list[TimedStyle],
+    options: TransferOptions | None = None,
 ) -> tuple[Motion, dict]:
     """The content performed in the style, in its own rig, up axis and frame time, and an
     info dict (ms per step, velocity factors, warp factor, foot contacts, up axis, frames).
+    `style` may be a timeline (TimedStyle segments, model/runtime/timeline.py): the style
+    then changes over the clip, its times counted from `options.start`.
 
     Around the networks' steps (model/runtime/transfer.py): the content is trimmed to
     start/end and turned Y-up; afterwards the joints the canonical rig lacks get the
@@ -133,13 +155,23 @@ def transfer(
     axis = up_axis.detect(content, name_map, options.up_axis)
     first, stop = frame_range(content, options.start, options.end)
     work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
+    code: np.ndarray | Timeline
+    if isinstance(style, Style):
+        code, velocity = style.code, style.velocity
+    else:
+        if options.velocity_warp:
+            error = InputError("velocity_warp cannot follow a style timeline; turn it off")
+            error.field = "velocity_warp"
+            raise error
+        code = Timeline(tuple(Segment(s.start, s.style.code, s.blend) for s in style))
+        velocity = None
     out, info = stylizer.transfer(
         work,
-        style.code,
+        code,
         strength=options.strength,
         foot_fix=options.foot_fix,
         velocity_warp=options.velocity_warp,
-        style_velocity=style.velocity,
+        style_velocity=velocity,
         name_map=name_map,
     )
     out = keep_own_joints(out, work, name_map)
@@ -248,6 +280,32 @@ def remove_travel(out: Motion, name_map=None) -> Motion:
     return fixed
 
 
+def variations(
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style,
+    options: TransferOptions | None = None,
+    *,
+    count: int,
+    seed: int = 0,
+    amount: float = 1.0,
+) -> list[tuple[Motion, dict]]:
+    """`count` different performances of the content in the style: transfers with codes
+    sampled around the style's within the spread of its nearest library style's training
+    windows (model/runtime/variations.py). Same seed, same motions."""
+    nearest = stylizer.nearest_styles(style.code, k=1)
+    if not nearest:
+        raise ModelInputError("the model has no style library to take a spread from")
+    directions, scales = stylizer.library.spread(nearest[0][0])
+    codes = variation_codes(style.code, directions, scales, count, seed, amount)
+    out = []
+    for i, code in enumerate(codes):
+        motion, info = transfer(stylizer, content, Style(code, style.velocity), options)
+        info.update(variation=i, seed=int(seed), spread_of=nearest[0][0])
+        out.append((motion, info))
+    return out
+
+
 # --- output ---------------------------------------------------------------------------------
 
 
@@ -282,6 +340,25 @@ def output_bytes(motion: Motion, fmt: str = "bvh", up: str | None = None) -> byt
     y_up = up_axis.to_y_up(motion, axis)
     scale = units.metres_per_unit(y_up)
     return gltf.glb_bytes(y_up, scale) if fmt == "glb" else gltf.gltf_bytes(y_up, scale)
+
+
+def variation_name(index: int, fmt: str) -> str:
+    return f"variation_{index + 1:02d}.{fmt}"
+
+
+def zip_bytes(files: list[tuple[str, bytes]]) -> bytes:
+    """A zip of (name, data) files, the same bytes for the same files (fixed timestamps)."""
+    import io
+    import zipfile
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in files:
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, data)
+    return buffer.getvalue()
 
 
 def save_bvh(motion: Motion, path: Path) -> None:

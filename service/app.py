@@ -152,6 +152,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "X-Frames",
                 "X-Style-Frame-Range",
                 "X-Style-Confidence",
+                "X-Variations",
+                "X-Seed",
                 "Location",
                 "Retry-After",
             ],

@@ -48,6 +48,7 @@ class StyleSource:
     style_start: float | None = None  # seconds of the video / keypoints to use
     style_end: float | None = None
     up: str | None = None  # style_bvh's up axis, None: detected
+    timeline: list[dict] | None = None  # model/options.py TimelineEntry dicts
     owner: str = ""  # the tenant: stored codes are looked up and stored as its
 
 
@@ -67,10 +68,11 @@ class TransferResult:
     info: dict
     content_facts: dict
     format: str = "bvh"
+    variations: int = 0  # > 0: data is a zip of that many files
 
     @property
     def media_type(self) -> str:
-        return pipeline.MEDIA_TYPES[self.format]
+        return "application/zip" if self.variations else pipeline.MEDIA_TYPES[self.format]
 
 
 Progress = Callable[[str, float], None]
@@ -144,17 +146,20 @@ class Engine:
                 field="style",
             )
 
-    def require_mix_keys(self, mix: dict[str, float], owner: str = "") -> None:
+    def require_mix_keys(
+        self, mix: dict[str, float], owner: str = "", field_name: str = "mix"
+    ) -> None:
         for key in mix:
             if (
-                key != "input"
+                (key != "input" or field_name != "mix")
                 and key not in self.styles
                 and (self.store.get("style_code", key, owner=owner) is None)
             ):
+                prefix = "" if field_name == "mix" else f"{field_name}: "
                 raise UnknownId(
-                    f"mix names {key!r}, which is neither a library style "
+                    f"{prefix}mix names {key!r}, which is neither a library style "
                     "(GET /styles) nor a stored style code id",
-                    field="mix",
+                    field=field_name,
                 )
 
     # -- content ------------------------------------------------------------------------
@@ -325,22 +330,63 @@ class Engine:
     def _mix(
         self, weights: dict[str, float], uploaded: Style | None, timings: Timings, owner: str
     ) -> Style:
-        parts: list[Style] = []
         with timings.stage("mix"):
-            for key in weights:
-                if key == "input":
-                    assert uploaded is not None  # the router pairs "input" with an upload
-                    parts.append(uploaded)
-                elif key in self.styles:
-                    parts.append(self.library_style(key))
-                else:
-                    parts.append(self.stored_code(key, "mix", owner))
-            mixed = pipeline.mix_styles(
-                self.stylizer,
-                [pipeline.Style(p.code, p.velocity) for p in parts],
-                list(weights.values()),
-            )
+            mixed = self._mixed(weights, uploaded, owner)
         return self._store_code(mixed.code, mixed.velocity, "mix", {"mix": dict(weights)}, owner)
+
+    def _mixed(
+        self, weights: dict[str, float], uploaded: Style | None, owner: str, field_name="mix"
+    ) -> pipeline.Style:
+        parts: list[Style] = []
+        for key in weights:
+            if key == "input":
+                assert uploaded is not None  # the router pairs "input" with an upload
+                parts.append(uploaded)
+            elif key in self.styles:
+                parts.append(self.library_style(key))
+            else:
+                parts.append(self.stored_code(key, field_name, owner))
+        return pipeline.mix_styles(
+            self.stylizer,
+            [pipeline.Style(p.code, p.velocity) for p in parts],
+            list(weights.values()),
+        )
+
+    def require_timeline(self, timeline: list[dict], owner: str = "") -> None:
+        """404 (field `timeline`) for a segment naming an unknown style, code or mix key,
+        before any upload is read."""
+        for entry in timeline:
+            if entry.get("style") and entry["style"] not in self.styles:
+                raise UnknownStyle(
+                    f"timeline: no library style {entry['style']!r}; the styles are: "
+                    + ", ".join(self.styles),
+                    field="timeline",
+                )
+            if entry.get("style_code_id"):
+                self.require_code(entry["style_code_id"], "timeline", owner)
+            if entry.get("mix"):
+                self.require_mix_keys(entry["mix"], owner, field_name="timeline")
+
+    def resolve_timeline(self, src: StyleSource) -> list[pipeline.TimedStyle]:
+        """The segments of a request's style timeline (model/options.py TimelineEntry
+        dicts), each with its style resolved; unknown names and ids are 404s naming
+        `timeline`."""
+        assert src.timeline is not None
+        out = []
+        self.require_timeline(src.timeline, src.owner)
+        for entry in src.timeline:
+            if entry.get("style"):
+                library = self.library_style(entry["style"])
+                style = pipeline.Style(library.code, library.velocity)
+            elif entry.get("style_code_id"):
+                stored = self.stored_code(entry["style_code_id"], "timeline", src.owner)
+                style = pipeline.Style(stored.code, stored.velocity)
+            elif entry.get("mix"):
+                style = self._mixed(entry["mix"], None, src.owner, "timeline")
+            else:
+                style = pipeline.Style(np.asarray(entry["code"], dtype=np.float32), None)
+            out.append(pipeline.TimedStyle(float(entry["start"]), style, float(entry["blend"])))
+        return out
 
     def _store_code(self, code, velocity, source: str, facts: dict, owner: str) -> Style:
         code = np.asarray(code, dtype=np.float32).reshape(-1)
@@ -373,18 +419,32 @@ class Engine:
         fmt: str = "bvh",
         progress: Progress = _no_progress,
         checkpoint: Callable[[], None] = _no_checkpoint,
+        variations: int | None = None,
+        seed: int = 0,
     ) -> TransferResult:
+        """The stylized content as `fmt` bytes; with `variations`, a zip of that many
+        variations (pipeline.variations) with `seed`."""
         progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
             motion = self.parse_bvh(content, "bvh")
             facts = self.motion_facts(motion, require_rig=True, name_map=options.name_map)
-        style = self.resolve_style(src, timings, progress, checkpoint)
+        target: pipeline.Style | list[pipeline.TimedStyle]
+        if src.timeline is not None:
+            with timings.stage("style"):
+                target = self.resolve_timeline(src)
+            style = Style(target[0].style.code, None, None, "timeline", {})
+        else:
+            style = self.resolve_style(src, timings, progress, checkpoint)
+            target = pipeline.Style(style.code, style.velocity)
+        if variations is not None:
+            assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
+            return self._variations(
+                motion, style, target, options, fmt, variations, seed, facts, timings, progress
+            )
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            out, info = pipeline.transfer(
-                self.stylizer, motion, pipeline.Style(style.code, style.velocity), options
-            )
+            out, info = pipeline.transfer(self.stylizer, motion, target, options)
         for stage, ms in info["timings_ms"].items():
             if stage != "total":
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0
@@ -392,6 +452,24 @@ class Engine:
             progress("write", 0.95)
             data = pipeline.output_bytes(out, fmt, info["up_axis"])
         return TransferResult(data, style, _jsonable(info), facts, fmt)
+
+    def _variations(
+        self, motion, style: Style, target, options, fmt, count, seed, facts, timings, progress
+    ) -> TransferResult:
+        with timings.stage("transfer"), about_field("bvh"):
+            progress("transfer", 0.7)
+            outs = pipeline.variations(
+                self.stylizer, motion, target, options, count=count, seed=seed
+            )
+        with timings.stage("write"):
+            progress("write", 0.95)
+            files = [
+                (pipeline.variation_name(i, fmt), pipeline.output_bytes(m, fmt, info["up_axis"]))
+                for i, (m, info) in enumerate(outs)
+            ]
+            data = pipeline.zip_bytes(files)
+        info = {**outs[0][1], "variations": count, "seed": seed}
+        return TransferResult(data, style, _jsonable(info), facts, fmt, variations=count)
 
 
 def _clip_tracks(tracks, start: float | None, end: float | None, field_name: str):

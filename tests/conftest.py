@@ -67,3 +67,21 @@ def pytest_ignore_collect(collection_path: Path, config) -> bool | None:
     if "not torch" in markexpr and TRAINING_TESTS in (collection_path, *collection_path.parents):
         return True
     return None
+
+
+@pytest.fixture(scope="session")
+def held_out_walk():
+    """dataset-1_walk_happy_001 (7.1 s, held out from training, model/training/split.json):
+    a content long enough for a style timeline."""
+    import json
+
+    from model.training.data import iter_archive
+    from motion import bvh
+    from motion.paths import REPO_ROOT, bandai_dir
+
+    stem = "dataset-1_walk_happy_001"
+    test = json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"]
+    assert stem in test, "the clip must be held out from training"
+    archive = shared(bandai_dir() / "dataset-1.tar.xz")
+    data = next(d for s, d, _ in iter_archive(archive) if s == stem and d is not None)
+    return bvh.loads(data)

@@ -16,6 +16,7 @@ Bad input raises a subclass of motion.errors.InputError.
 from __future__ import annotations
 
 import json
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,9 @@ from model.runtime import representation as rep
 from model.runtime import transfer as steps
 from model.runtime.errors import ModelInputError, UnknownStyleError
 from model.runtime.library import LIBRARY_FILE, StyleLibrary
+from model.runtime.modulation import split_decoder
 from model.runtime.onnx import open_session
+from model.runtime.timeline import Timeline
 from motion import rotations as R
 from motion.gaps import fill_gaps
 from motion.resample import resample
@@ -65,6 +68,7 @@ class Stylizer:
         self.description = description
         self.stats = stats
         self.fps = float(description["fps"])
+        self.window = int(description.get("window", 32))  # frames of a training window
         self.joints = tuple(description["rotation_joints"])
         self.parents = np.asarray(stats["parents"], dtype=np.int64)
         self.offsets = np.asarray(stats["offsets"], dtype=np.float64)
@@ -73,6 +77,9 @@ class Stylizer:
         self.library = library
         self.styles: list[str] = library.names
         self.velocity_2d_calibration = library.velocity_2d_calibration
+        self._split: dict = {}  # the decoder split at its modulation, made on first use
+        self._split_lock = threading.Lock()
+        self.threads: int | None = None
 
     # --- loading ------------------------------------------------------------------------
 
@@ -86,7 +93,9 @@ class Stylizer:
             stats = {k: z[k] for k in z.files}
         files = description.get("export", {}).get("files", NETWORKS)
         sessions = {name: open_session(model_dir / files[name], threads) for name in NETWORKS}
-        return cls(model_dir, sessions, description, stats, StyleLibrary.load(model_dir))
+        stylizer = cls(model_dir, sessions, description, stats, StyleLibrary.load(model_dir))
+        stylizer.threads = threads
+        return stylizer
 
     # --- the networks, batched ----------------------------------------------------------
 
@@ -94,6 +103,36 @@ class Stylizer:
         """One ONNX network on a batch: inputs named as in model/CONTRACT.md, (N, C, T)."""
         feed = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in inputs.items()}
         return self.sessions[network].run(None, feed)[0]
+
+    def modulated_sessions(self) -> dict:
+        """{"mlp", "modulated"}: the decoder split at its style modulation
+        (model/runtime/modulation.py), from the loaded decoder's own file, made once."""
+        with self._split_lock:
+            if not self._split:
+                files = self.description.get("export", {}).get("files", NETWORKS)
+                split = split_decoder((self.model_dir / files["decoder"]).read_bytes())
+                self._split = {
+                    "mlp": open_session(split.mlp, self.threads),
+                    "modulated": open_session(split.modulated, self.threads),
+                }
+            return self._split
+
+    def decode_frames(self, content_code: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        """F(content_code | a style code per frame): content_code (1, 144, T/2) from E_C,
+        codes (T', 144) one per frame at the model's rate (T' <= T; the last is held to
+        T); (84, T) normalised rotations, as the decoder's. The AdaIN parameters of each of
+        F's half-rate steps come from the mean code of the two frames it spans."""
+        sessions = self.modulated_sessions()
+        half = content_code.shape[2]
+        index = np.minimum(np.arange(2 * half), len(codes) - 1)
+        per_step = codes[index].reshape(half, 2, -1).mean(axis=1)
+        feed = {"style_code": np.ascontiguousarray(per_step, dtype=np.float32)}
+        adain = sessions["mlp"].run(None, feed)[0]  # (T/2, P)
+        feed = {
+            "content_code": np.ascontiguousarray(content_code, dtype=np.float32),
+            "adain": np.ascontiguousarray(adain.T[None], dtype=np.float32),
+        }
+        return sessions["modulated"].run(None, feed)[0][0]
 
     # --- representations ----------------------------------------------------------------
 
@@ -301,7 +340,7 @@ class Stylizer:
     def transfer(
         self,
         content: Motion,
-        style_code: np.ndarray,
+        style_code: np.ndarray | Timeline,
         *,
         strength: float = 1.0,
         foot_fix: bool = True,

@@ -1,6 +1,8 @@
-"""The named style library (model/bundled/styles.json): a mean style code per training style.
+"""The named style library (model/bundled/styles.json): a mean style code per training style,
+and the spread of each style's training-window codes around it (style_spread.npz: principal
+directions and the standard deviation along each), which variations sample within.
 
-model/training/library.py builds it; this reads it and answers lookups.
+model/training/library.py builds both; this reads them and answers lookups.
 """
 
 from __future__ import annotations
@@ -10,14 +12,19 @@ from pathlib import Path
 
 import numpy as np
 
-from model.runtime.errors import UnknownStyleError
+from model.runtime.errors import ModelInputError, UnknownStyleError
 
 LIBRARY_FILE = "styles.json"
+SPREAD_FILE = "style_spread.npz"
 
 
 class StyleLibrary:
-    def __init__(self, document: dict):
+    def __init__(
+        self, document: dict, spread: dict[str, tuple[np.ndarray, np.ndarray]] | None = None
+    ):
         self.document = document
+        # style -> ((K, 144) principal directions, (K,) std along each) of its window codes
+        self.spreads = spread or {}
         entries = document.get("styles", {})
         self.names: list[str] = sorted(entries)
         self._codes = {k: np.asarray(v["code"], dtype=np.float32) for k, v in entries.items()}
@@ -30,7 +37,12 @@ class StyleLibrary:
     def load(cls, model_dir: Path) -> StyleLibrary:
         """The library of a model folder (empty when it has none)."""
         path = Path(model_dir) / LIBRARY_FILE
-        return cls(json.loads(path.read_text()) if path.exists() else {})
+        spread: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        if (Path(model_dir) / SPREAD_FILE).exists():
+            with np.load(Path(model_dir) / SPREAD_FILE) as z:
+                for k, name in enumerate(z["styles"].tolist()):
+                    spread[str(name)] = (z["directions"][k], z["scales"][k])
+        return cls(json.loads(path.read_text()) if path.exists() else {}, spread)
 
     def code(self, style: str) -> np.ndarray:
         if style not in self._codes:
@@ -49,3 +61,14 @@ class StyleLibrary:
         """The k styles nearest to `code`, by Euclidean distance, nearest first."""
         dist = sorted((float(np.linalg.norm(code - c)), n) for n, c in self._codes.items())
         return [(n, d) for d, n in dist[: max(0, int(k))]]
+
+    def spread(self, style: str) -> tuple[np.ndarray, np.ndarray]:
+        """((K, 144) principal directions, (K,) standard deviations) of the style's training
+        window codes; ModelInputError when the model has no spread for it."""
+        self.code(style)
+        if style not in self.spreads:
+            raise ModelInputError(
+                f"the model has no recorded spread for style {style!r} ({SPREAD_FILE}); "
+                "build it with `stylize data spread`"
+            )
+        return self.spreads[style]

@@ -12,12 +12,14 @@ def default_threads() -> int:
     return max(1, min(4, os.cpu_count() or 1))
 
 
-def open_session(path: str | Path, threads: int | None = None) -> ort.InferenceSession:
-    """A CPU session on `threads` intra-op threads (default: the CPU count, at most 4)."""
+def open_session(path: str | Path | bytes, threads: int | None = None) -> ort.InferenceSession:
+    """A CPU session on `threads` intra-op threads (default: the CPU count, at most 4), of an
+    ONNX file or of a serialised model (bytes)."""
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads or default_threads()
     options.inter_op_num_threads = 1
     # Spinning workers steal the cores the decode thread and other processes need; on a
     # shared 2-core box that made inference 2x slower when the machine was busy.
     options.add_session_config_entry("session.intra_op.allow_spinning", "0")
-    return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    model = path if isinstance(path, bytes) else str(path)
+    return ort.InferenceSession(model, options, providers=["CPUExecutionProvider"])

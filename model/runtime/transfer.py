@@ -14,12 +14,13 @@ for its networks and statistics.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from model.runtime import representation as rep
 from model.runtime.errors import ModelInputError
+from model.runtime.timeline import Timeline
 from model.runtime.timings import Timings
 from motion import rotations as R
 from motion.contacts import foot_contacts
@@ -71,6 +72,10 @@ def decode(
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
+    style_code is one code (144,), or one per frame of the content at the model's rate
+    (T, 144): a style timeline; F then runs with per-frame AdaIN parameters
+    (Stylizer.decode_frames).
+
     residual in [0, 1]: how much of the decoder's reconstruction error to take out at full
     strength. The decoder's rotations q_style are turned by (q_own^-1 q_content)^w, q_own
     being its output for the content's own code, with w = 1 - strength (1 - residual): at
@@ -87,7 +92,10 @@ def decode(
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
 
     def rotations(z: np.ndarray) -> np.ndarray:  # (T, J, 4), root facing +Z
-        y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
+        if z.ndim == 2:
+            y = stylizer.decode_frames(content_code, z)[:, :t]
+        else:
+            y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
         return rep.rotations_from_features(
             rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
         )
@@ -161,7 +169,7 @@ def to_content_rig(
 def transfer(
     stylizer,
     content: Motion,
-    style_code: np.ndarray,
+    style_code: np.ndarray | Timeline,
     *,
     strength: float = 1.0,
     foot_fix: bool = True,
@@ -171,18 +179,24 @@ def transfer(
     stages: dict[str, Motion] | None = None,
     name_map: dict[str, str] | None = None,
 ) -> tuple[Motion, dict]:
-    """The content performed in the style of `style_code`, and an info dict (ms per stage,
+    """The content performed in the style of `style_code` (or of a Timeline of codes,
+    model/runtime/timeline.py), and an info dict (ms per stage,
     velocity factors, ...). See Stylizer.transfer. `stages`, when given, receives the motion
     after each step (the per-stage quality table of model/README.md). name_map: the
     content rig's {canonical joint: joint}, used on the way in and out."""
     if not np.isfinite(strength):
         raise ModelInputError("strength must be a finite number")
-    style_code = stylizer.check_code(style_code)
+    timeline = style_code if isinstance(style_code, Timeline) else None
+    if timeline is None:
+        style_code = stylizer.check_code(style_code)
     timings = Timings()
     info: dict = {"timings_ms": {}, "strength": float(strength)}
 
     with timings.stage("to_canonical"):
         canon = stylizer.canonical(content, name_map)
+    if timeline is not None:
+        timeline, style_code = timeline_codes(stylizer, timeline, canon)
+        info["timeline"] = timeline_info(timeline, canon.num_frames, stylizer.fps)
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
@@ -222,6 +236,24 @@ def transfer(
     if not (np.isfinite(out.rotations).all() and np.isfinite(out.root_translation).all()):
         raise RuntimeError("transfer produced non-finite values")  # a bug, not bad input
     return out, info
+
+
+def timeline_codes(stylizer, timeline: Timeline, canon: Motion) -> tuple[Timeline, np.ndarray]:
+    """(the timeline with its codes checked, (T, 144) the code at each of the canonical
+    content's frames), or ModelInputError (field `timeline`) for one the clip cannot carry."""
+    checked = Timeline(
+        tuple(replace(s, code=stylizer.check_code(s.code)) for s in timeline.segments)
+    )
+    checked.check(canon.num_frames / stylizer.fps, stylizer.window / stylizer.fps)
+    return checked, checked.codes(canon.num_frames, stylizer.fps)
+
+
+def timeline_info(timeline: Timeline, frames: int, fps: float) -> dict:
+    mask = timeline.blend_mask(frames, fps)
+    return {
+        "segments": [{"start": s.start, "blend": s.blend} for s in timeline.segments],
+        "blend_frames": int(mask.sum()),
+    }
 
 
 def even_frames(x: np.ndarray, multiple: int = 4) -> np.ndarray:

@@ -75,6 +75,21 @@ def cmd_export(args) -> int:
 
         lib = build_library(Path(args.output), Path(args.library))
         print(f"style library: {len(lib['styles'])} styles")
+        _spread(Path(args.output), Path(args.library))
+    return 0
+
+
+def _spread(model_dir: Path, cache: Path) -> None:
+    from model.training.library import build_spread
+
+    spread = build_spread(model_dir, cache)
+    print(f"style spread: {len(spread['styles'])} styles, {spread['scales'].shape[1]} directions")
+
+
+def cmd_spread(args) -> int:
+    from model.runtime.inference import BUNDLED_DIR
+
+    _spread(Path(args.model) if args.model else BUNDLED_DIR, Path(args.cache))
     return 0
 
 
@@ -114,6 +129,14 @@ def register_data_and_train(subparsers) -> None:
     prep.add_argument("--config", help="JSON config file (fields of model.training.config.Config)")
     prep.add_argument("--output", help="cache file (default cache/bandai.npz)")
     prep.set_defaults(func=cmd_prepare)
+    spread = data_sub.add_parser(
+        "spread",
+        help="record each library style's spread of training-window codes "
+        "(style_spread.npz, for variations) with the model's ONNX style encoder",
+    )
+    spread.add_argument("--cache", default="cache/bandai.npz", help="prepared data cache")
+    spread.add_argument("--model", help="model folder (default: the bundled model)")
+    spread.set_defaults(func=cmd_spread)
 
     tr = subparsers.add_parser("train", help="train the style transfer network (PyTorch)")
     tr.add_argument("--config", help="JSON config file (fields of model.training.config.Config)")

@@ -98,3 +98,52 @@ def velocity_2d_calibration(stylizer: Stylizer, prepared, rng, samples: int = 20
         hips = list(stylizer.style2d_joints).index("Hips")
         ratios.append(velocity_factor(proj, stylizer.fps, 1.0, hips) / v3)
     return float(np.mean(ratios)) if ratios else 1.0
+
+
+SPREAD_COMPONENTS = 8
+
+
+def build_spread(
+    model_dir: Path,
+    cache: Path,
+    per_style: int = 2000,
+    seed: int = 0,
+    components: int = SPREAD_COMPONENTS,
+) -> dict[str, np.ndarray]:
+    """Write model_dir/style_spread.npz: for each library style, the principal directions of
+    its training windows' E_S^3D codes around their mean and the spread (standard deviation)
+    along each, `components` of them; return the arrays.
+
+    The variations of a transfer (model/runtime/variations.py) sample codes within this
+    spread. Same cache, model and seed: the same windows and the same file.
+    """
+    from model.runtime.library import SPREAD_FILE
+    from model.training.data import load
+
+    prepared = load(cache)
+    stylizer = Stylizer.load(model_dir, threads=1)
+    rng = np.random.default_rng(seed)
+    train = ~prepared.window_is_test
+    wstyle = prepared.window_styles()
+    names, directions, scales, counts = [], [], [], []
+    for s, name in enumerate(prepared.styles):
+        rows = np.flatnonzero(train & (wstyle == s))
+        if len(rows) <= components or name not in stylizer.styles:
+            continue
+        if len(rows) > per_style:
+            rows = np.sort(rng.choice(rows, per_style, replace=False))
+        codes = style_codes(stylizer, prepared, rows).astype(np.float64)
+        centred = codes - codes.mean(0)
+        _, singular, vt = np.linalg.svd(centred, full_matrices=False)
+        names.append(name)
+        directions.append(vt[:components].astype(np.float32))
+        scales.append((singular[:components] / np.sqrt(len(rows) - 1)).astype(np.float32))
+        counts.append(len(rows))
+    arrays = {
+        "styles": np.array(names),
+        "directions": np.stack(directions),  # (S, K, 144) unit rows
+        "scales": np.stack(scales),  # (S, K) std of the window codes along each
+        "windows": np.array(counts),
+    }
+    np.savez(Path(model_dir) / SPREAD_FILE, **arrays)
+    return arrays

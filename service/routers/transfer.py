@@ -16,8 +16,9 @@ from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
 from model import pipeline
-from model.options import TransferOptions, build
+from model.options import TransferOptions, build, parse_timeline
 from model.pipeline import MEDIA_TYPES
+from model.runtime.variations import MAX_VARIATIONS
 from service.dependencies import AppState, EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.jobs import Busy, Cancelled, CancelToken
@@ -52,6 +53,9 @@ FIELDS = {
     "format",
     "style_start",
     "style_end",
+    "timeline",
+    "variations",
+    "seed",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -79,6 +83,9 @@ class TransferForm:
     format: str = "bvh"
     style_start: float | None = None
     style_end: float | None = None
+    timeline: str | None = None
+    variations: int | None = None
+    seed: int | None = None
 
 
 def transfer_form(
@@ -191,6 +198,32 @@ def transfer_form(
         float | None,
         Form(gt=0, description="Use the style `video` / `keypoints` up to this second."),
     ] = None,
+    timeline: Annotated[
+        str | None,
+        Form(
+            max_length=20000,
+            description="Style: a JSON list of segments instead of one style, each "
+            '`{"start": seconds, "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding '
+            'until the next, with `"blend"`: seconds of crossfade into it around its start '
+            "(default 0.5). The first starts at 0; times count from `start`; each segment "
+            "must last at least one network window (32 frames at 30 fps, 1.07 s), else 422.",
+            examples=['[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'],
+        ),
+    ] = None,
+    variations: Annotated[
+        int | None,
+        Form(
+            ge=1,
+            le=MAX_VARIATIONS,
+            description="Answer a zip of this many different performances (1-32) of the "
+            "content in the style, with codes sampled within the spread of the style's "
+            "training windows (each file: variation_NN.bvh, or .glb/.gltf with `format`).",
+        ),
+    ] = None,
+    seed: Annotated[
+        int | None,
+        Form(ge=0, le=2**32 - 1, description="Seed of `variations`: same seed, same bytes."),
+    ] = None,
 ) -> TransferForm:
     return TransferForm(
         bvh,
@@ -213,6 +246,9 @@ def transfer_form(
         format,
         style_start,
         style_end,
+        timeline,
+        variations,
+        seed,
     )
 
 
@@ -259,6 +295,8 @@ class Prepared:
     style: StyleSource
     options: TransferOptions
     format: str
+    variations: int | None = None
+    seed: int | None = None
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -287,6 +325,9 @@ class Prepared:
             "mix": style.mix,
             "style_start": style.style_start,
             "style_end": style.style_end,
+            "timeline": style.timeline,
+            "variations": self.variations,
+            "seed": self.seed,
             "owner": style.owner,
             "files": sorted(files),
         }
@@ -306,6 +347,7 @@ class Prepared:
             mix=spec["mix"],
             style_start=spec.get("style_start"),
             style_end=spec.get("style_end"),
+            timeline=spec.get("timeline"),
             owner=spec["owner"],
         )
         content = files["content.bvh"].read_bytes() if "content.bvh" in files else None
@@ -317,7 +359,15 @@ class Prepared:
                 foot_fix=spec.get("foot_fix"),
                 velocity_warp=spec.get("velocity_warp"),
             )
-        return cls(content, spec["motion_id"], style, options, spec.get("format", "bvh"))
+        return cls(
+            content,
+            spec["motion_id"],
+            style,
+            options,
+            spec.get("format", "bvh"),
+            spec.get("variations"),
+            spec.get("seed"),
+        )
 
 
 def _present(form: TransferForm, name: str) -> bool:
@@ -358,7 +408,27 @@ async def prepare(
     given = [f for f in STYLE_FIELDS if _present(form, f)]
     mix = parse_mix(form.mix) if form.mix else None
     uploads = [f for f in given if f in UPLOAD_FIELDS]
-    if mix is not None:
+    timeline = None
+    if _present(form, "timeline"):
+        timeline = [e.model_dump() for e in parse_timeline(form.timeline)]
+        others = given + (["mix"] if mix is not None else [])
+        if others:
+            raise Problem(
+                400,
+                f"'timeline' names its styles itself; drop {others[0]!r} (or put it into "
+                "a segment)",
+                kind="conflicting-fields",
+                field=others[0],
+            )
+        if form.variations is not None:
+            raise Problem(
+                400,
+                "'variations' of a timeline are not supported; give one style",
+                kind="conflicting-fields",
+                field="variations",
+            )
+        engine.require_timeline(timeline, owner)
+    elif mix is not None:
         others = [f for f in given if f not in UPLOAD_FIELDS] + uploads[1:]
         if others:
             raise Problem(
@@ -380,7 +450,7 @@ async def prepare(
         raise Problem(
             400,
             "give exactly one style: a 'video', 'keypoints', a 'style_bvh', a "
-            "'style_code_id', a library 'style' or a 'mix'"
+            "'style_code_id', a library 'style', a 'mix' or a 'timeline'"
             + (f" (got {', '.join(given)})" if given else ""),
             kind="conflicting-fields" if given else "missing-field",
             field=given[1] if given else "video",
@@ -415,9 +485,20 @@ async def prepare(
         mix=mix,
         style_start=form.style_start,
         style_end=form.style_end,
+        timeline=timeline,
         owner=owner,
     )
-    return Prepared(content, form.motion_id or None, source, options, form.format)
+    if form.seed is not None and form.variations is None:
+        raise Problem(400, "'seed' goes with 'variations'", kind="conflicting-fields", field="seed")
+    return Prepared(
+        content,
+        form.motion_id or None,
+        source,
+        options,
+        form.format,
+        form.variations,
+        form.seed,
+    )
 
 
 def run_transfer(
@@ -434,6 +515,8 @@ def run_transfer(
     kwargs: dict = {} if progress is None else {"progress": progress}
     if checkpoint is not None:
         kwargs["checkpoint"] = checkpoint
+    if job.variations is not None:
+        kwargs.update(variations=job.variations, seed=job.seed or 0)
     return engine.transfer(
         content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )
@@ -482,8 +565,9 @@ async def run_for_client(state: AppState, request: Request, fn: Callable, *args)
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
     info = result.info
+    suffix = "zip" if result.variations else result.format
     headers = {
-        "Content-Disposition": f'attachment; filename="stylized.{result.format}"',
+        "Content-Disposition": f'attachment; filename="stylized.{suffix}"',
         "Server-Timing": timing_header,
         "X-Style-Source": result.style.source,
         "X-Up-Axis": str(info.get("up_axis", "Y")),
@@ -500,6 +584,9 @@ def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]
         headers["X-Style-Confidence"] = f"{facts['confidence']:.3f}"
     if result.content_facts.get("rig"):
         headers["X-Content-Rig"] = result.content_facts["rig"]
+    if result.variations:
+        headers["X-Variations"] = str(result.variations)
+        headers["X-Seed"] = str(info.get("seed", 0))
     return headers
 
 
@@ -558,6 +645,16 @@ TRANSFER_HEADERS = {
         "schema": {"type": "string"},
         "example": "0.871",
     },
+    "X-Variations": {
+        "description": "With `variations`: how many files the zip holds.",
+        "schema": {"type": "string"},
+        "example": "4",
+    },
+    "X-Seed": {
+        "description": "With `variations`: the seed used (0 unless `seed` was given).",
+        "schema": {"type": "string"},
+        "example": "0",
+    },
 }
 BVH_EXAMPLE = (
     "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
@@ -567,6 +664,7 @@ BVH_EXAMPLE = (
 
 RESULT_CONTENT = {
     BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE},
+    "application/zip": {"schema": {"type": "string", "format": "binary"}},
     "model/gltf-binary": {"schema": {"type": "string", "format": "binary"}},
     "model/gltf+json": {"schema": {"$ref": "#/components/schemas/GltfDocument"}},
 }
@@ -587,6 +685,18 @@ TRANSFER_EXAMPLES = {
             "foot_fix": True,
             "velocity_warp": False,
         },
+    },
+    "timeline": {
+        "summary": "Proud for 4 s, then a half-second crossfade into exhausted",
+        "value": {
+            "bvh": "(walk.bvh)",
+            "timeline": '[{"start": 0, "style": "proud"}, '
+            '{"start": 4, "style": "exhausted", "blend": 0.5}]',
+        },
+    },
+    "variations": {
+        "summary": "Eight elderly walks that do not move in lockstep (a zip)",
+        "value": {"bvh": "(walk.bvh)", "style": "elderly", "variations": 8, "seed": 7},
     },
     "mix": {
         "summary": "Half a library style, half a stored style code",
