@@ -202,6 +202,19 @@ paths:
                   strength: 0.7
                   foot_fix: true
                   velocity_warp: false
+              timeline:
+                summary: Proud for 4 s, then a half-second crossfade into exhausted
+                value:
+                  bvh: (walk.bvh)
+                  timeline: '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted", "blend":
+                    0.5}]'
+              variations:
+                summary: Eight elderly walks that do not move in lockstep (a zip)
+                value:
+                  bvh: (walk.bvh)
+                  style: elderly
+                  variations: 8
+                  seed: 7
               mix:
                 summary: Half a library style, half a stored style code
                 value:
@@ -259,6 +272,16 @@ paths:
               schema:
                 type: string
               example: '0.871'
+            X-Variations:
+              description: 'With `variations`: how many files the zip holds.'
+              schema:
+                type: string
+              example: '4'
+            X-Seed:
+              description: 'With `variations`: the seed used (0 unless `seed` was given).'
+              schema:
+                type: string
+              example: '0'
           content:
             text/plain; charset=utf-8:
               schema:
@@ -266,6 +289,10 @@ paths:
               example: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition\
                 \ Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\nFrame Time: 0.0333333\n\
                 ..."
+            application/zip:
+              schema:
+                type: string
+                format: binary
             model/gltf-binary:
               schema:
                 type: string
@@ -350,6 +377,19 @@ paths:
                   strength: 0.7
                   foot_fix: true
                   velocity_warp: false
+              timeline:
+                summary: Proud for 4 s, then a half-second crossfade into exhausted
+                value:
+                  bvh: (walk.bvh)
+                  timeline: '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted", "blend":
+                    0.5}]'
+              variations:
+                summary: Eight elderly walks that do not move in lockstep (a zip)
+                value:
+                  bvh: (walk.bvh)
+                  style: elderly
+                  variations: 8
+                  seed: 7
               mix:
                 summary: Half a library style, half a stored style code
                 value:
@@ -517,6 +557,10 @@ paths:
               example: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition\
                 \ Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\nFrame Time: 0.0333333\n\
                 ..."
+            application/zip:
+              schema:
+                type: string
+                format: binary
             model/gltf-binary:
               schema:
                 type: string
@@ -572,6 +616,16 @@ paths:
               schema:
                 type: string
               example: '0.871'
+            X-Variations:
+              description: 'With `variations`: how many files the zip holds.'
+              schema:
+                type: string
+              example: '4'
+            X-Seed:
+              description: 'With `variations`: the seed used (0 unless `seed` was given).'
+              schema:
+                type: string
+              example: '0'
         '401':
           description: Unauthorized
           content:
@@ -1463,6 +1517,37 @@ components:
           - type: 'null'
           title: Style End
           description: Use the style `video` / `keypoints` up to this second.
+        timeline:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Timeline
+          description: 'Style: a JSON list of segments instead of one style, each `{"start": seconds,
+            "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding until the next, with `"blend"`:
+            seconds of crossfade into it around its start (default 0.5). The first starts at 0; times
+            count from `start`; each segment must last at least one network window (32 frames at 30 fps,
+            1.07 s), else 422.'
+          examples:
+          - '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'
+        variations:
+          anyOf:
+          - type: integer
+            maximum: 32.0
+            minimum: 1.0
+          - type: 'null'
+          title: Variations
+          description: 'Answer a zip of this many different performances (1-32) of the content in the
+            style, with codes sampled within the spread of the style''s training windows (each file: variation_NN.bvh,
+            or .glb/.gltf with `format`).'
+        seed:
+          anyOf:
+          - type: integer
+            maximum: 4294967295.0
+            minimum: 0.0
+          - type: 'null'
+          title: Seed
+          description: 'Seed of `variations`: same seed, same bytes.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1636,6 +1721,37 @@ components:
           - type: 'null'
           title: Style End
           description: Use the style `video` / `keypoints` up to this second.
+        timeline:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Timeline
+          description: 'Style: a JSON list of segments instead of one style, each `{"start": seconds,
+            "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding until the next, with `"blend"`:
+            seconds of crossfade into it around its start (default 0.5). The first starts at 0; times
+            count from `start`; each segment must last at least one network window (32 frames at 30 fps,
+            1.07 s), else 422.'
+          examples:
+          - '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'
+        variations:
+          anyOf:
+          - type: integer
+            maximum: 32.0
+            minimum: 1.0
+          - type: 'null'
+          title: Variations
+          description: 'Answer a zip of this many different performances (1-32) of the content in the
+            style, with codes sampled within the spread of the style''s training windows (each file: variation_NN.bvh,
+            or .glb/.gltf with `format`).'
+        seed:
+          anyOf:
+          - type: integer
+            maximum: 4294967295.0
+            minimum: 0.0
+          - type: 'null'
+          title: Seed
+          description: 'Seed of `variations`: same seed, same bytes.'
       type: object
       title: Body_transfer
     Body_uploadMotion:

@@ -187,20 +187,20 @@ def transfer(
     if not np.isfinite(strength):
         raise ModelInputError("strength must be a finite number")
     timeline = style_code if isinstance(style_code, Timeline) else None
-    if timeline is None:
-        style_code = stylizer.check_code(style_code)
+    code = None if isinstance(style_code, Timeline) else stylizer.check_code(style_code)
     timings = Timings()
     info: dict = {"timings_ms": {}, "strength": float(strength)}
 
     with timings.stage("to_canonical"):
         canon = stylizer.canonical(content, name_map)
     if timeline is not None:
-        timeline, style_code = timeline_codes(stylizer, timeline, canon)
+        timeline, code = timeline_codes(stylizer, timeline, canon)
         info["timeline"] = timeline_info(timeline, canon.num_frames, stylizer.fps)
+    assert code is not None
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
-        out = decode(stylizer, encoded, style_code, strength, residual)
+        out = decode(stylizer, encoded, code, strength, residual)
     info["content_residual"] = residual_weight(strength, residual)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)

@@ -145,5 +145,5 @@ def build_spread(
         "scales": np.stack(scales),  # (S, K) std of the window codes along each
         "windows": np.array(counts),
     }
-    np.savez(Path(model_dir) / SPREAD_FILE, **arrays)
+    np.savez(Path(model_dir) / SPREAD_FILE, **arrays)  # type: ignore[arg-type]
     return arrays

@@ -1,0 +1,167 @@
+"""Style timelines and variations through POST /transfer, POST /jobs/transfer and the CLI,
+on the bundled model and a real held-out walk (7.1 s)."""
+
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+from motion import bvh
+from service.app import create_app
+from service.cli import main
+from tests.service.test_api import assert_problem, make_settings, wait_for_job
+
+TIMELINE = [{"start": 0, "style": "proud"}, {"start": 3.5, "style": "elderly", "blend": 0.5}]
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    app = create_app(make_settings(tmp_path_factory.mktemp("data")))
+    with TestClient(app) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def walk(held_out_walk):
+    return bvh.dumps(held_out_walk).encode()
+
+
+def post(client, walk, path="/transfer", **data):
+    return client.post(path, files={"bvh": ("walk.bvh", walk)}, data=data)
+
+
+def test_a_timeline_answers_a_bvh_that_changes_style(client, walk):
+    r = post(client, walk, timeline=json.dumps(TIMELINE))
+    assert r.status_code == 200, r.text
+    assert r.headers["x-style-source"] == "timeline"
+    out = bvh.loads(r.text)
+    proud = bvh.loads(post(client, walk, style="proud").text)
+    elderly = bvh.loads(post(client, walk, style="elderly").text)
+    assert out.num_frames == proud.num_frames
+    cut = int(3.5 * out.fps)
+    early, late = slice(0, cut - 30), slice(cut + 30, None)
+
+    def off(a, b, frames):
+        return np.abs(a.rotations[frames] - b.rotations[frames]).mean()
+
+    assert off(out, proud, early) < off(out, elderly, early)
+    assert off(out, elderly, late) < off(out, proud, late)
+
+
+def test_a_timeline_job_runs(client, walk):
+    r = post(client, walk, "/jobs/transfer", timeline=json.dumps(TIMELINE))
+    assert r.status_code == 202, r.text
+    done = wait_for_job(client, r.json()["id"])
+    assert done["state"] == "done", done
+    assert bvh.loads(client.get(done["result"]).text).num_frames > 200
+
+
+@pytest.mark.parametrize(
+    ("timeline", "status", "words"),
+    [
+        ([{"start": 0, "style": "proud"}, {"start": 0.5, "style": "sad"}], 422, "segment 0"),
+        ([{"start": 0, "style": "proud"}, {"start": 6.5, "style": "sad"}], 422, "segment 1"),
+        ([{"start": 1, "style": "proud"}], 422, "first segment must start at 0"),
+        ([{"start": 0, "style": "proud"}, {"start": 0, "style": "sad"}], 422, "must increase"),
+        ([{"start": 0}], 422, "exactly one of style"),
+        ([{"start": 0, "style": "proud", "mix": {"sad": 1}}], 422, "exactly one of style"),
+        ([{"start": 0, "style": "proud", "speed": 2}], 422, "speed"),
+        ("not json", 422, "not JSON"),
+        ({"start": 0, "style": "proud"}, 422, "a JSON list of segments"),
+        ([{"start": 0, "style": "nonexistent"}], 404, "no library style 'nonexistent'"),
+        ([{"start": 0, "style_code_id": "0" * 32}], 404, "no stored style code"),
+        ([{"start": 0, "mix": {"proud": 1, "nope": 1}}], 404, "mix names 'nope'"),
+    ],
+)
+def test_bad_timelines_are_clear_problems(client, walk, timeline, status, words):
+    text = timeline if isinstance(timeline, str) else json.dumps(timeline)
+    doc = assert_problem(post(client, walk, timeline=text), status, "timeline")
+    assert words in doc["detail"], doc["detail"]
+
+
+def test_a_timeline_conflicts_with_another_style_and_with_velocity_warp(client, walk):
+    assert_problem(post(client, walk, timeline=json.dumps(TIMELINE), style="sad"), 400, "style")
+    assert_problem(
+        post(client, walk, timeline=json.dumps(TIMELINE), velocity_warp="true"),
+        422,
+        "velocity_warp",
+    )
+
+
+def test_a_timeline_with_a_mix_and_a_stored_code(client, walk):
+    code = client.post("/style-code", files={"style_bvh": ("walk.bvh", walk)}).json()["id"]
+    timeline = [
+        {"start": 0, "mix": {"proud": 0.5, "sad": 0.5}},
+        {"start": 3, "style_code_id": code, "blend": 1.0},
+    ]
+    r = post(client, walk, timeline=json.dumps(timeline))
+    assert r.status_code == 200, r.text
+
+
+def test_variations_answer_a_zip_and_repeat_with_the_seed(client, walk):
+    r = post(client, walk, style="elderly", variations="3", seed="5")
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"] == "application/zip"
+    assert r.headers["x-variations"] == "3" and r.headers["x-seed"] == "5"
+    assert 'filename="stylized.zip"' in r.headers["content-disposition"]
+    with zipfile.ZipFile(io.BytesIO(r.content)) as z:
+        names = z.namelist()
+        motions = [bvh.loads(z.read(n).decode()) for n in names]
+    assert names == ["variation_01.bvh", "variation_02.bvh", "variation_03.bvh"]
+    assert not np.allclose(motions[0].rotations, motions[1].rotations, atol=1e-3)
+    assert post(client, walk, style="elderly", variations="3", seed="5").content == r.content
+    assert post(client, walk, style="elderly", variations="3", seed="6").content != r.content
+    glb = post(client, walk, style="elderly", variations="2", format="glb")
+    with zipfile.ZipFile(io.BytesIO(glb.content)) as z:
+        assert z.namelist() == ["variation_01.glb", "variation_02.glb"]
+        assert z.read("variation_01.glb")[:4] == b"glTF"
+
+
+def test_variation_jobs_keep_the_zip(client, walk):
+    r = post(client, walk, "/jobs/transfer", style="sad", variations="2", seed="1")
+    done = wait_for_job(client, r.json()["id"])
+    assert done["state"] == "done", done
+    result = client.get(done["result"])
+    assert result.headers["content-type"] == "application/zip"
+    assert result.content == post(client, walk, style="sad", variations="2", seed="1").content
+
+
+@pytest.mark.parametrize(
+    ("data", "status", "field"),
+    [
+        ({"style": "sad", "variations": "0"}, 422, "variations"),
+        ({"style": "sad", "variations": "33"}, 422, "variations"),
+        ({"style": "sad", "variations": "2", "seed": "-1"}, 422, "seed"),
+        ({"style": "sad", "seed": "3"}, 400, "seed"),
+        ({"timeline": json.dumps(TIMELINE), "variations": "2"}, 400, "variations"),
+    ],
+)
+def test_bad_variations_are_clear_problems(client, walk, data, status, field):
+    assert_problem(post(client, walk, **data), status, field)
+
+
+def test_the_cli_takes_a_timeline_and_writes_variations(tmp_path, walk):
+    content, timeline = tmp_path / "walk.bvh", tmp_path / "timeline.json"
+    content.write_bytes(walk)
+    timeline.write_text(json.dumps(TIMELINE))
+    out = tmp_path / "out.bvh"
+    args = ["transfer", "--content", str(content), "-o", str(out)]
+    assert main([*args, "--timeline", str(timeline)]) == 0
+    assert bvh.load(out).num_frames == bvh.loads(walk.decode()).num_frames
+    timeline.write_text(
+        json.dumps([{"start": 0, "style": "proud"}, {"start": 6.5, "style": "sad"}])
+    )
+    assert main([*args, "--timeline", str(timeline)]) == 2
+
+    folder = tmp_path / "variations"
+    many = ["transfer", "--content", str(content), "--style-name", "sad", "-o", str(folder)]
+    assert main([*many, "--variations", "2", "--seed", "9"]) == 0
+    files = sorted(p.name for p in folder.iterdir())
+    assert files == ["variation_01.bvh", "variation_02.bvh"]
+    first = (folder / "variation_01.bvh").read_bytes()
+    assert main([*many, "--variations", "2", "--seed", "9"]) == 0
+    assert (folder / "variation_01.bvh").read_bytes() == first
+    assert main([*many, "--variations", "40"]) == 2
