@@ -1,0 +1,266 @@
+"""Style timelines and variations, measured on the held-out takes (issue 16, part 4).
+
+Usage: python benchmarks/bench_timeline_variations.py [--cache cache/bandai.npz]
+           [--classifiers cache/eval_classifiers.pt] [--clips N] [--json out.json]
+           [--figures docs/]
+
+Contents: the held-out clips of dataset-1 (model/training/split.json) of at least 4.5 s,
+through the whole transfer (model/pipeline.py, the service's defaults). The judge is the
+style classifier of `stylize evaluate` (model/training/evaluate.py: same training rows,
+iterations and seed, so with --classifiers both use the very same one; needs torch).
+
+Timelines: each clip gets a two-segment timeline, style A then style B from the middle
+(0.5 s blend), A and B drawn at random. Reported, against the constant-style transfers of A
+and of B of the same clip in the same run: the share of the classifier's windows (32 frames,
+step 8, wholly inside a segment and outside the blend) labelled with the segment's style,
+and its ratio to the constant transfer's share on the same windows (target >= 0.9); and the
+blend smoothness, the largest ratio over joints of the peak acceleration in the blend to the
+joint's own 99th percentile over the clip (target <= 1.5).
+
+Variations: 4 variations (seed 0) of each clip in one style. Reported: the mean pairwise
+distance between variations (mean joint distance, in body heights) against the distance
+between the outputs of two different styles of the same clip, and the classifier's accuracy
+on the variations' windows against the plain transfer's (target >= 0.95 of it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from model import pipeline
+from model.runtime.inference import Stylizer
+from model.runtime.timeline import Segment, Timeline, blend_acceleration_ratio
+from motion.kinematics import forward_kinematics
+from motion.paths import REPO_ROOT, bandai_dir
+
+WINDOW, STEP = 32, 8
+MIN_SECONDS = 4.5
+BLEND = 0.5
+
+
+def held_out_clips(limit: int):
+    from model.training.data import iter_archive
+
+    test = set(json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"])
+    clips = []
+    for stem, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz"):
+        if data is None or stem not in test:
+            continue
+        motion = pipeline.read_motion(data)
+        if motion.duration >= MIN_SECONDS:
+            clips.append((stem, motion))
+    return sorted(clips, key=lambda c: c[0])[:limit]
+
+
+def style_classifier(cache: Path, classifiers: Path | None):
+    """evaluate.py's style classifier: same rows, iterations and seed, cached by its key."""
+    from model.training import evaluate as ev
+    from model.training.data import load
+
+    prepared = load(cache)
+    stylizer = Stylizer.load(threads=2)
+    w = ev.Windows(prepared, stylizer)
+    rng = np.random.default_rng(0)
+    train_rows = np.flatnonzero(~w.test)
+    cap = rng.permutation(train_rows)[:60000]
+    iters = 1000
+    key = f"style-{ev._cache_identity(prepared, iters, 0, len(cap))}"
+    predict = ev.cached_classifier(
+        classifiers, key, cap, w, w.style, len(prepared.styles), iters, 0
+    )
+    test_rows = np.flatnonzero(w.test)
+    real = float(np.mean(predict(w.positions(test_rows)) == w.style[test_rows]))
+    return predict, list(prepared.styles), real
+
+
+def window_positions(stylizer: Stylizer, motion, starts) -> np.ndarray:
+    """(N, 32, J, 3) the classifier's input (root-relative, facing-aligned positions) of the
+    windows of `motion` starting at the given frames (the model's 30 fps)."""
+    canon = stylizer.canonical(motion)
+    _, _, features = stylizer.content_input(canon)
+    positions = stylizer.positions_3d(features)
+    return np.stack([positions[s : s + WINDOW] for s in starts])
+
+
+def windows_inside(first: int, stop: int) -> list[int]:
+    return list(range(first, stop - WINDOW + 1, STEP))
+
+
+def body_height(positions: np.ndarray) -> float:
+    return float(np.median(positions[..., 1].max(axis=1) - positions[..., 1].min(axis=1)))
+
+
+def filmstrip(path: Path, motions: list, titles: list[str], frames: list[int], title: str) -> None:
+    """Side views of each motion (rows) at the given frames (columns)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(
+        len(motions), len(frames), figsize=(1.6 * len(frames), 2.4 * len(motions))
+    )
+    axes = np.atleast_2d(axes)
+    for r, (motion, name) in enumerate(zip(motions, titles, strict=True)):
+        positions, _ = forward_kinematics(motion)
+        parents = motion.skeleton.parents
+        for c, f in enumerate(frames):
+            ax = axes[r, c]
+            p = positions[f] - positions[f, :1] * np.array([1, 0, 1])
+            for j, parent in enumerate(parents):
+                if parent >= 0:
+                    ax.plot(p[[parent, j], 2], p[[parent, j], 1], color=f"C{r}", lw=1.5)
+            ax.set_xlim(-60, 60)
+            ax.set_ylim(-5, 185)
+            ax.set_aspect("equal")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"{f / motion.fps:.1f} s", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(name, fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--cache", default="cache/bandai.npz")
+    parser.add_argument("--classifiers", help="evaluate's classifier cache (.pt)")
+    parser.add_argument("--clips", type=int, default=12)
+    parser.add_argument("--json", help="also write the figures as JSON here")
+    parser.add_argument("--figures", help="write the filmstrips into this folder")
+    args = parser.parse_args()
+
+    started = time.time()
+    predict, styles, real = style_classifier(
+        Path(args.cache), Path(args.classifiers) if args.classifiers else None
+    )
+    print(
+        f"style classifier: accuracy {real:.3f} on real test windows "
+        f"({time.time() - started:.0f} s)"
+    )
+    stylizer = Stylizer.load(threads=2)
+    rng = np.random.default_rng(0)
+    clips = held_out_clips(args.clips)
+    label = {name: k for k, name in enumerate(styles)}
+    rows = []
+    for stem, content in clips:
+        a, b = rng.choice(stylizer.styles, size=2, replace=False)
+        sa, sb = (pipeline.library_style(stylizer, n) for n in (a, b))
+        middle = round(content.duration / 2, 2)
+        timeline = [pipeline.TimedStyle(0.0, sa), pipeline.TimedStyle(middle, sb, BLEND)]
+        out, _ = pipeline.transfer(stylizer, content, timeline)
+        plain_a, _ = pipeline.transfer(stylizer, content, sa)
+        plain_b, _ = pipeline.transfer(stylizer, content, sb)
+        fps = stylizer.fps
+        frames = stylizer.canonical(content).num_frames
+        edge = int(round((middle - BLEND / 2) * fps)), int(round((middle + BLEND / 2) * fps))
+        seg = {a: windows_inside(0, edge[0]), b: windows_inside(edge[1] + 1, frames)}
+        row = {"clip": stem, "A": str(a), "B": str(b)}
+        for name, plain in ((a, plain_a), (b, plain_b)):
+            starts = seg[name]
+            got = predict(window_positions(stylizer, out, starts))
+            ref = predict(window_positions(stylizer, plain, starts))
+            row[f"timeline_{'A' if name == a else 'B'}"] = float(np.mean(got == label[name]))
+            row[f"constant_{'A' if name == a else 'B'}"] = float(np.mean(ref == label[name]))
+        mask = Timeline((Segment(0.0, sa.code), Segment(middle, sb.code, BLEND))).blend_mask(
+            out.num_frames, out.fps
+        )
+        positions = forward_kinematics(out)[0]
+        row["blend_acceleration_ratio"] = blend_acceleration_ratio(positions, mask, out.fps)
+
+        # Variations of style A.
+        variations = pipeline.variations(stylizer, content, sa, count=4, seed=0)
+        vp = [forward_kinematics(m)[0] for m, _ in variations]
+        height = body_height(forward_kinematics(plain_a)[0])
+        pair = [
+            np.linalg.norm(vp[i] - vp[j], axis=-1).mean() / height
+            for i in range(4)
+            for j in range(i + 1, 4)
+        ]
+        pa, pb = forward_kinematics(plain_a)[0], forward_kinematics(plain_b)[0]
+        row["variation_pairwise_h"] = float(np.mean(pair))
+        row["between_styles_h"] = float(np.linalg.norm(pa - pb, axis=-1).mean() / height)
+        every = windows_inside(0, frames)
+        row["variation_accuracy"] = float(
+            np.mean(
+                [
+                    np.mean(predict(window_positions(stylizer, m, every)) == label[a])
+                    for m, _ in variations
+                ]
+            )
+        )
+        row["plain_accuracy"] = float(
+            np.mean(predict(window_positions(stylizer, plain_a, every)) == label[a])
+        )
+        rows.append(row)
+        print(
+            f"{stem:38s} {a:>13s} -> {b:13s} segment acc {row['timeline_A']:.2f}/"
+            f"{row['constant_A']:.2f} {row['timeline_B']:.2f}/{row['constant_B']:.2f}  blend "
+            f"acc ratio {row['blend_acceleration_ratio']:.2f}  variations "
+            f"{row['variation_pairwise_h']:.4f} h vs styles {row['between_styles_h']:.4f} h, "
+            f"acc {row['variation_accuracy']:.2f}/{row['plain_accuracy']:.2f}"
+        )
+        if args.figures and stem == clips[0][0]:
+            folder = Path(args.figures)
+            folder.mkdir(parents=True, exist_ok=True)
+            ticks = list(np.linspace(0, out.num_frames - 1, 9).astype(int))
+            filmstrip(
+                folder / "timeline-filmstrip.png",
+                [content, plain_a, out, plain_b],
+                [
+                    "content",
+                    f"{a} (constant)",
+                    f"timeline {a}->{b} at {middle:g} s",
+                    f"{b} (constant)",
+                ],
+                ticks,
+                f"{stem}: a style timeline against the constant transfers",
+            )
+            filmstrip(
+                folder / "variations-filmstrip.png",
+                [plain_a] + [m for m, _ in variations],
+                [f"{a} (plain)"] + [f"variation {i + 1}" for i in range(4)],
+                ticks,
+                f"{stem}: 4 variations of {a} (seed 0)",
+            )
+
+    def mean(key):
+        return float(np.mean([r[key] for r in rows]))
+
+    tl = (mean("timeline_A") + mean("timeline_B")) / 2
+    const = (mean("constant_A") + mean("constant_B")) / 2
+    summary = {
+        "clips": len(rows),
+        "timeline_segment_accuracy": tl,
+        "constant_accuracy_same_windows": const,
+        "timeline_vs_constant": tl / max(const, 1e-9),
+        "blend_acceleration_ratio_max": max(r["blend_acceleration_ratio"] for r in rows),
+        "blend_acceleration_ratio_median": float(
+            np.median([r["blend_acceleration_ratio"] for r in rows])
+        ),
+        "variation_pairwise_h": mean("variation_pairwise_h"),
+        "between_styles_h": mean("between_styles_h"),
+        "variation_vs_between_styles": mean("variation_pairwise_h") / mean("between_styles_h"),
+        "variation_accuracy": mean("variation_accuracy"),
+        "plain_accuracy": mean("plain_accuracy"),
+        "variation_vs_plain_accuracy": mean("variation_accuracy")
+        / max(mean("plain_accuracy"), 1e-9),
+        "classifier_real_test_accuracy": real,
+        "seconds": round(time.time() - started, 1),
+    }
+    print(json.dumps(summary, indent=1))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"summary": summary, "clips": rows}, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
