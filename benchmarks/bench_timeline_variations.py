@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/bench_timeline_variations.py [--cache cache/bandai.npz]
            [--classifiers cache/eval_classifiers.pt] [--clips N] [--json out.json]
-           [--figures docs/]
+           [--figures docs/] [--amount A]
 
 Contents: the held-out clips of dataset-1 (model/training/split.json) of at least 4.5 s,
 through the whole transfer (model/pipeline.py, the service's defaults). The judge is the
@@ -15,7 +15,11 @@ and of B of the same clip in the same run: the share of the classifier's windows
 step 8, wholly inside a segment and outside the blend) labelled with the segment's style,
 and its ratio to the constant transfer's share on the same windows (target >= 0.9); and the
 blend smoothness, the largest ratio over joints of the peak acceleration in the blend to the
-joint's own 99th percentile over the clip (target <= 1.5).
+joint's own 99th percentile over the clip (target <= 1.5). For the network alone (no foot
+cleanup), the two ways of following a timeline side by side: F's outputs mixed per frame
+(what the transfer does) and F's AdaIN layers given a code per frame (Stylizer.decode_frames):
+how far each strays from the constant transfers inside the segments ("leak", in units of
+the distance between the two constant transfers) and its blend ratio.
 
 Variations: 4 variations (seed 0) of each clip in one style. Reported: the mean pairwise
 distance between variations (mean joint distance, in body heights) against the distance
@@ -78,6 +82,35 @@ def style_classifier(cache: Path, classifiers: Path | None):
     return predict, list(prepared.styles), real
 
 
+def network_timeline(stylizer: Stylizer, content, timeline: Timeline, per_frame: bool):
+    """The network's part of a timeline transfer (decode with the content residual, no foot
+    cleanup), canonical rig: F's outputs mixed per frame (what the transfer does), or
+    per_frame: F's AdaIN layers given the per-frame code (Stylizer.decode_frames)."""
+    from model.runtime import representation as rep
+    from model.runtime import transfer as steps
+    from motion import rotations as R
+
+    canon = stylizer.canonical(content)
+    enc = steps.encode_content(stylizer, canon)
+    if not per_frame:
+        codes = np.stack([s.code for s in timeline.segments])
+        weights = timeline.weights(canon.num_frames, stylizer.fps)
+        return steps.decode(stylizer, enc, codes, 1.0, weights=weights)
+    t = enc.x.shape[1]
+    content_code = stylizer.run("content_encoder", content=steps.even_frames(enc.x)[None])
+
+    def rotations(y):
+        f = rep.denormalise(y[:, :t], stylizer.stats["content_mean"], stylizer.stats["content_std"])
+        return rep.rotations_from_features(f)
+
+    q = rotations(stylizer.decode_frames(content_code, timeline.codes(t, stylizer.fps)))
+    own = stylizer.run("decoder", content_code=content_code, style_code=enc.own_code[None])[0]
+    weight = steps.residual_weight(1.0, steps.CONTENT_RESIDUAL)
+    q = steps.with_residual(q, rotations(own), enc.rotations, weight)
+    q[:, 0] = R.multiply(enc.yaw, q[:, 0])
+    return stylizer.canonical_motion(canon, q)
+
+
 def window_positions(stylizer: Stylizer, motion, starts) -> np.ndarray:
     """(N, 32, J, 3) the classifier's input (root-relative, facing-aligned positions) of the
     windows of `motion` starting at the given frames (the model's 30 fps)."""
@@ -137,6 +170,9 @@ def main() -> None:
     parser.add_argument("--clips", type=int, default=12)
     parser.add_argument("--json", help="also write the figures as JSON here")
     parser.add_argument("--figures", help="write the filmstrips into this folder")
+    parser.add_argument(
+        "--amount", type=float, default=1.0, help="variations' amount (default 1: the spread)"
+    )
     args = parser.parse_args()
 
     started = time.time()
@@ -176,9 +212,31 @@ def main() -> None:
         )
         positions = forward_kinematics(out)[0]
         row["blend_acceleration_ratio"] = blend_acceleration_ratio(positions, mask, out.fps)
+        # The network alone: the per-frame mix of F's outputs against per-frame AdaIN codes.
+        tl = Timeline((Segment(0.0, sa.code), Segment(middle, sb.code, BLEND)))
+        for per_frame in (False, True):
+            net = network_timeline(stylizer, content, tl, per_frame)
+            consts = [
+                network_timeline(stylizer, content, Timeline((Segment(0.0, s.code),)), False)
+                for s in (sa, sb)
+            ]
+            p, pa, pb = (forward_kinematics(m)[0] for m in (net, *consts))
+            between = np.linalg.norm(pa - pb, axis=-1).mean()
+            inside = slice(0, edge[0]), slice(edge[1] + 1, None)
+            leak = np.mean(
+                [
+                    np.linalg.norm(p[inside[0]] - pa[inside[0]], axis=-1).mean(),
+                    np.linalg.norm(p[inside[1]] - pb[inside[1]], axis=-1).mean(),
+                ]
+            )
+            key = "per_frame_adain" if per_frame else "output_mix"
+            row[f"network_{key}_leak"] = float(leak / between)
+            row[f"network_{key}_blend_ratio"] = blend_acceleration_ratio(
+                p, tl.blend_mask(net.num_frames, fps), fps
+            )
 
         # Variations of style A.
-        variations = pipeline.variations(stylizer, content, sa, count=4, seed=0)
+        variations = pipeline.variations(stylizer, content, sa, count=4, seed=0, amount=args.amount)
         vp = [forward_kinematics(m)[0] for m, _ in variations]
         height = body_height(forward_kinematics(plain_a)[0])
         pair = [
@@ -246,6 +304,14 @@ def main() -> None:
         "blend_acceleration_ratio_max": max(r["blend_acceleration_ratio"] for r in rows),
         "blend_acceleration_ratio_median": float(
             np.median([r["blend_acceleration_ratio"] for r in rows])
+        ),
+        "network_output_mix_leak": mean("network_output_mix_leak"),
+        "network_output_mix_blend_ratio_max": max(
+            r["network_output_mix_blend_ratio"] for r in rows
+        ),
+        "network_per_frame_adain_leak": mean("network_per_frame_adain_leak"),
+        "network_per_frame_adain_blend_ratio_max": max(
+            r["network_per_frame_adain_blend_ratio"] for r in rows
         ),
         "variation_pairwise_h": mean("variation_pairwise_h"),
         "between_styles_h": mean("between_styles_h"),

@@ -5,6 +5,9 @@
     read_keypoints               OpenPose / COCO / tracks JSON -> Tracks
     style_from_tracks            Tracks -> Style (E_S^2D code, velocity factor)
     style_from_motion            Motion -> Style (E_S^3D code, velocity factor)
+    style_segments_from_tracks   Tracks whose style changes -> stable stretches, a Style
+                                 each (model/runtime/segments.py); timeline_from_stretches
+                                 makes a content's timeline of them
     library_style, mix_styles    named or stored styles -> Style
     TimedStyle                   a segment of a style timeline (a list of them: a Style
                                  that changes over the clip, model/runtime/timeline.py)
@@ -31,6 +34,7 @@ import numpy as np
 
 import pose2d
 from model.options import TransferOptions
+from model.runtime import segments
 from model.runtime.errors import ModelInputError
 from model.runtime.inference import Stylizer
 from model.runtime.timeline import DEFAULT_BLEND, Segment, Timeline
@@ -97,12 +101,66 @@ def read_keypoints(path: Path, fps: float = 30.0) -> Tracks:
 
 def style_from_tracks(stylizer: Stylizer, tracks: Tracks) -> Style:
     """E_S^2D code and velocity factor of 2D tracks from any source."""
+    positions = _style_positions_2d(stylizer, tracks)
+    return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
+
+
+def _style_positions_2d(stylizer: Stylizer, tracks: Tracks) -> np.ndarray:
     try:
         pixels, confidence = pose2d.style_input(_without_unseen_keypoints(tracks), fps=stylizer.fps)
     except KeyError as exc:
         raise ModelInputError(f"the tracks lack a joint the style encoder needs: {exc}") from exc
-    positions = stylizer.positions_2d(pixels, confidence > 0, STYLE_JOINTS)
-    return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
+    return stylizer.positions_2d(pixels, confidence > 0, STYLE_JOINTS)
+
+
+@dataclass(frozen=True)
+class StyleStretch:
+    """A stable stretch of a style clip whose style changes: seconds from its first frame."""
+
+    start: float
+    end: float
+    style: Style
+
+
+def style_segments_from_tracks(stylizer: Stylizer, tracks: Tracks) -> list[StyleStretch]:
+    """The stable stretches of 2D tracks whose style may change (model/runtime/segments.py:
+    per-window codes, change points), each with its own E_S^2D code of all its frames; one
+    stretch for a steady clip."""
+    positions = _style_positions_2d(stylizer, tracks)
+    codes, centres = segments.window_codes(stylizer, positions)
+    shortest = max(stylizer.window, segments.WINDOW)
+    points = segments.change_points(codes, int(np.ceil(shortest / segments.STEP)))
+    out = []
+    for first, stop in segments.stretches(len(positions), centres, points):
+        part = positions[first:stop]
+        style = Style(stylizer.code_2d(part), stylizer.velocity_2d(part))
+        out.append(StyleStretch(first / stylizer.fps, stop / stylizer.fps, style))
+    return out
+
+
+def timeline_from_stretches(
+    stretches: list[StyleStretch], duration: float, shortest: float, blend: float = DEFAULT_BLEND
+) -> list[TimedStyle]:
+    """A timeline for a content of `duration` seconds that follows the stretches in
+    proportion (a stretch over the first third of the style clip holds over the first third
+    of the content). A stretch that would last less than `shortest` seconds (one network
+    window) on the content is left out: its neighbour before it holds on."""
+    total = stretches[-1].end if stretches else 0.0
+    scale = duration / total if total > 0 else 0.0
+    out: list[TimedStyle] = []
+    for k, stretch in enumerate(stretches):
+        start = 0.0 if k == 0 else round(stretch.start * scale, 4)
+        end = duration if k == len(stretches) - 1 else stretch.end * scale
+        if out and (end - start < shortest or start - out[-1].start < shortest):
+            continue
+        out.append(TimedStyle(start, stretch.style, blend))
+    # The blends may not be longer than the segments they join.
+    lengths = [b.start - a.start for a, b in zip(out[:-1], out[1:], strict=True)]
+    lengths.append(duration - out[-1].start if out else 0.0)
+    return [
+        replace(t, blend=min(t.blend, lengths[k - 1], lengths[k])) if k else t
+        for k, t in enumerate(out)
+    ]
 
 
 def style_from_motion(

@@ -16,7 +16,9 @@ go. With the same parameters at every frame the modulated graph computes exactly
 tests check it); with the parameters of a code that changes from frame to frame, the
 decoder's style follows it frame by frame (model/runtime/timeline.py).
 
-Needs the `onnx` package (to edit the graph); onnxruntime runs the two parts.
+Needs the `onnx` package (the `train` extra) to edit the graph; onnxruntime runs the two
+parts. The transfer itself does not use it (transfer.decode mixes F's outputs instead);
+benchmarks/bench_timeline_variations.py measures both.
 """
 
 from __future__ import annotations

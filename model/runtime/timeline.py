@@ -2,12 +2,13 @@
 
 A timeline is a list of segments, each a start time (seconds from the clip's first frame),
 a style code and a blend time: the segment holds from its start until the next one starts,
-and the change into it is a crossfade of `blend` seconds centred on its start. The
-decoder's style code then follows the timeline frame by frame (transfer.decode runs F with
-per-frame AdaIN parameters, model/runtime/modulation.py), so the motion changes style
-without a cut. The crossfade's weight is a smoothstep (zero slope at both ends), so the
-code's rate of change, and with it the motion's acceleration, has no jump where a blend
-starts or ends.
+and the change into it is a crossfade of `blend` seconds centred on its start. The decoder
+then follows the timeline frame by frame: transfer.decode runs F with each segment's code
+and mixes its outputs with the per-frame weights (Timeline.weights), so the motion changes
+style without a cut. The crossfade's weight is a smoothstep (zero slope at both ends), so
+the mix's rate of change, and with it the motion's acceleration, has no jump where a blend
+starts or ends. (Stylizer.decode_frames, the other way, gives F's AdaIN layers a code per
+frame, Timeline.codes; benchmarks/bench_timeline_variations.py compares the two.)
 
 Rules, checked against the clip (ModelInputError naming the field `timeline`): the first
 segment starts at 0, starts increase, every segment lasts at least one network window

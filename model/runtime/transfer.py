@@ -69,12 +69,17 @@ def decode(
     style_code: np.ndarray,
     strength: float,
     residual: float = CONTENT_RESIDUAL,
+    weights: np.ndarray | None = None,
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
-    style_code is one code (144,), or one per frame of the content at the model's rate
-    (T, 144): a style timeline; F then runs with per-frame AdaIN parameters
-    (Stylizer.decode_frames).
+    A style timeline: style_code holds its K segments' codes (K, 144) and `weights` (T, K)
+    each one's share at each frame (model/runtime/timeline.py); F runs once per code on the
+    whole content (one batch) and its outputs are mixed frame by frame with those weights.
+    Away from the blends each segment is then exactly the constant-style transfer of its
+    code; AdaIN parameters that change over time inside F leak from one segment into the
+    others through its instance normalisation over the whole clip (measured in
+    docs/timeline-variations.md).
 
     residual in [0, 1]: how much of the decoder's reconstruction error to take out at full
     strength. The decoder's rotations q_style are turned by (q_own^-1 q_content)^w, q_own
@@ -91,16 +96,18 @@ def decode(
     t = content.x.shape[1]
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
 
-    def rotations(z: np.ndarray) -> np.ndarray:  # (T, J, 4), root facing +Z
-        if z.ndim == 2:
-            y = stylizer.decode_frames(content_code, z)[:, :t]
-        else:
+    def rotations(z: np.ndarray, weights=None) -> np.ndarray:  # (T, J, 4), root facing +Z
+        if weights is None:
             y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
+        else:
+            batch = np.repeat(content_code, len(z), axis=0)
+            ys = stylizer.run("decoder", content_code=batch, style_code=z)[:, :, :t]
+            y = np.einsum("tk,kct->ct", weights, ys)
         return rep.rotations_from_features(
             rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
         )
 
-    q = rotations(code)
+    q = rotations(code, weights)
     if weight > 0:
         q = with_residual(q, rotations(content.own_code), content.rotations, weight)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
@@ -193,14 +200,17 @@ def transfer(
 
     with timings.stage("to_canonical"):
         canon = stylizer.canonical(content, name_map)
+    weights = None
     if timeline is not None:
-        timeline, code = timeline_codes(stylizer, timeline, canon)
+        timeline = checked_timeline(stylizer, timeline, canon)
+        code = np.stack([s.code for s in timeline.segments])
+        weights = timeline.weights(canon.num_frames, stylizer.fps)
         info["timeline"] = timeline_info(timeline, canon.num_frames, stylizer.fps)
     assert code is not None
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
-        out = decode(stylizer, encoded, code, strength, residual)
+        out = decode(stylizer, encoded, code, strength, residual, weights)
     info["content_residual"] = residual_weight(strength, residual)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)
@@ -238,14 +248,14 @@ def transfer(
     return out, info
 
 
-def timeline_codes(stylizer, timeline: Timeline, canon: Motion) -> tuple[Timeline, np.ndarray]:
-    """(the timeline with its codes checked, (T, 144) the code at each of the canonical
-    content's frames), or ModelInputError (field `timeline`) for one the clip cannot carry."""
+def checked_timeline(stylizer, timeline: Timeline, canon: Motion) -> Timeline:
+    """The timeline with its codes checked, or ModelInputError (field `timeline`) for one
+    the canonical content cannot carry."""
     checked = Timeline(
         tuple(replace(s, code=stylizer.check_code(s.code)) for s in timeline.segments)
     )
     checked.check(canon.num_frames / stylizer.fps, stylizer.window / stylizer.fps)
-    return checked, checked.codes(canon.num_frames, stylizer.fps)
+    return checked
 
 
 def timeline_info(timeline: Timeline, frames: int, fps: float) -> dict:

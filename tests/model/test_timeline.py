@@ -1,10 +1,10 @@
 """Style timelines (model/runtime/timeline.py) on the bundled model and a real held-out walk.
 
-The decoder split at its modulation computes exactly the bundled decoder when the AdaIN
-parameters are the same at every frame; a timeline's output follows each segment's style
-away from the blends and meets the smoothness criterion in them (no joint's acceleration
-over 1.5x its own 99th percentile), which a hard cut between the two styles' transfers
-does not.
+A timeline's output is each segment's constant-style transfer away from the blends and
+meets the smoothness criterion in them (no joint's acceleration over 1.5x its own 99th
+percentile), which a hard cut between the two styles' transfers does not. The decoder
+split at its modulation (Stylizer.decode_frames) computes exactly the bundled decoder when
+the AdaIN parameters are the same at every frame.
 """
 
 import re
@@ -26,6 +26,7 @@ from motion.kinematics import forward_kinematics
 BOUNDARY = 3.5  # seconds into the 7.1 s walk
 
 
+@pytest.mark.torch  # the train extra: the graph split needs the onnx package
 def test_modulated_decoder_is_the_decoder_with_constant_parameters(stylizer, held_out_walk):
     canon = stylizer.canonical(held_out_walk)
     encoded = steps.encode_content(stylizer, canon)
@@ -99,9 +100,10 @@ def test_a_timeline_follows_its_segments_and_blends_smoothly(outputs):
     def distance(a, b, frames):
         return np.linalg.norm(a[frames] - b[frames], axis=-1).mean()
 
-    # Away from the blend, each part is the transfer of its own style, not of the other's.
-    assert distance(positions, proud, before) < 0.3 * distance(positions, elderly, before)
-    assert distance(positions, elderly, after) < 0.3 * distance(positions, proud, after)
+    # Away from the blend, each part is the transfer of its own style (the foot cleanup,
+    # which sees the whole clip, may move the feet a little).
+    assert distance(positions, proud, before) < 0.05 * distance(positions, elderly, before)
+    assert distance(positions, elderly, after) < 0.05 * distance(positions, proud, after)
 
     mask = Timeline(
         (Segment(0.0, np.zeros(144)), Segment(BOUNDARY, np.zeros(144), 0.5))
