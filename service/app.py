@@ -152,6 +152,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "X-Frames",
                 "X-Style-Frame-Range",
                 "X-Style-Confidence",
+                "X-Timeline",
                 "X-Variations",
                 "X-Seed",
                 "Location",

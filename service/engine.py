@@ -49,6 +49,7 @@ class StyleSource:
     style_end: float | None = None
     up: str | None = None  # style_bvh's up axis, None: detected
     timeline: list[dict] | None = None  # model/options.py TimelineEntry dicts
+    auto_timeline: bool = False  # the video's (or keypoints') own stretches as the timeline
     owner: str = ""  # the tenant: stored codes are looked up and stored as its
 
 
@@ -269,30 +270,10 @@ class Engine:
         """The style of an uploaded video, keypoints or style BVH, stored so it can be
         reused by id."""
         if src.video is not None or src.keypoints is not None:
-            if src.video is not None:
-                field_name = source = "video"
-                with timings.stage("pose2d"):
-                    progress("pose2d", 0.05)
-                    tracks = self.track(src.video, progress, checkpoint)
-            else:
-                assert src.keypoints is not None  # the enclosing if: video or keypoints
-                field_name = source = "keypoints"
-                with timings.stage("keypoints"):
-                    tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
-            tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
-            with timings.stage("style"), about_field(field_name):
+            tracks, source, facts = self._upload_tracks(src, timings, progress, checkpoint)
+            with timings.stage("style"), about_field(source):
                 progress("style", 0.6)
                 style = pipeline.style_from_tracks(self.stylizer, tracks)
-            seen = tracks.keypoints[..., 2][tracks.person_found]
-            facts = {
-                "frame_range": used,
-                "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
-                "frames": len(tracks),
-                "fps": round(float(tracks.fps), 6),
-                "width": tracks.width,
-                "height": tracks.height,
-                "person_frames": int(np.count_nonzero(tracks.person_found)),
-            }
             return self._store_code(style.code, style.velocity, source, facts, src.owner)
         assert src.style_bvh is not None  # the callers pass an upload: video, keypoints or BVH
         with timings.stage("parse_style"):
@@ -303,6 +284,62 @@ class Engine:
         return self._store_code(
             style.code, style.velocity, "bvh", self.motion_facts(motion), src.owner
         )
+
+    def _upload_tracks(
+        self, src: StyleSource, timings: Timings, progress: Progress, checkpoint
+    ) -> tuple:
+        """(tracks between style_start and style_end, "video" or "keypoints", facts)."""
+        if src.video is not None:
+            field_name = "video"
+            with timings.stage("pose2d"):
+                progress("pose2d", 0.05)
+                tracks = self.track(src.video, progress, checkpoint)
+        else:
+            assert src.keypoints is not None  # the callers pass a video or keypoints
+            field_name = "keypoints"
+            with timings.stage("keypoints"):
+                tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
+        tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
+        seen = tracks.keypoints[..., 2][tracks.person_found]
+        facts = {
+            "frame_range": used,
+            "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
+            "frames": len(tracks),
+            "fps": round(float(tracks.fps), 6),
+            "width": tracks.width,
+            "height": tracks.height,
+            "person_frames": int(np.count_nonzero(tracks.person_found)),
+        }
+        return tracks, field_name, facts
+
+    def style_segments(
+        self,
+        src: StyleSource,
+        timings: Timings,
+        progress: Progress = _no_progress,
+        checkpoint: Callable[[], None] = _no_checkpoint,
+    ) -> tuple[Style, list[tuple[float, float, Style]]]:
+        """The whole clip's style and its stable stretches (pipeline.style_segments_from_
+        tracks) as (start s, end s, Style), every code stored, of an uploaded video or
+        keypoints."""
+        progress = _checked(progress, checkpoint)
+        tracks, source, facts = self._upload_tracks(src, timings, progress, checkpoint)
+        with timings.stage("style"), about_field(source):
+            progress("style", 0.6)
+            whole = pipeline.style_from_tracks(self.stylizer, tracks)
+            stretches = pipeline.style_segments_from_tracks(self.stylizer, tracks)
+        stored = self._store_code(whole.code, whole.velocity, source, facts, src.owner)
+        out = []
+        for stretch in stretches:
+            part = self._store_code(
+                stretch.style.code,
+                stretch.style.velocity,
+                f"{source}-segment",
+                {"start": stretch.start, "end": stretch.end, "of": stored.code_id},
+                src.owner,
+            )
+            out.append((stretch.start, stretch.end, part))
+        return stored, out
 
     def resolve_style(
         self,
@@ -430,7 +467,9 @@ class Engine:
             motion = self.parse_bvh(content, "bvh")
             facts = self.motion_facts(motion, require_rig=True, name_map=options.name_map)
         target: pipeline.Style | list[pipeline.TimedStyle]
-        if src.timeline is not None:
+        if src.auto_timeline:
+            target, style = self._auto_timeline(src, motion, options, timings, progress, checkpoint)
+        elif src.timeline is not None:
             with timings.stage("style"):
                 target = self.resolve_timeline(src)
             style = Style(target[0].style.code, None, None, "timeline", {})
@@ -452,6 +491,26 @@ class Engine:
             progress("write", 0.95)
             data = pipeline.output_bytes(out, fmt, info["up_axis"])
         return TransferResult(data, style, _jsonable(info), facts, fmt)
+
+    def _auto_timeline(self, src, motion, options, timings, progress, checkpoint):
+        """(the timeline of the uploaded clip's stretches on the content, a Style for the
+        headers whose facts list the segments used): pipeline.timeline_from_stretches."""
+        whole, stretches = self.style_segments(src, timings, progress, checkpoint)
+        with about_field("bvh"):
+            first, stop = pipeline.frame_range(motion, options.start, options.end)
+        stored = [
+            (pipeline.StyleStretch(a, b, pipeline.Style(s.code, s.velocity)), s.code_id)
+            for a, b, s in stretches
+        ]
+        target = pipeline.timeline_from_stretches(
+            [stretch for stretch, _ in stored],
+            (stop - first) / motion.fps,
+            (self.stylizer.window + 1) / self.stylizer.fps,
+        )
+        ids = {id(stretch.style): code_id for stretch, code_id in stored}
+        used = [{"start": round(t.start, 3), "style_code_id": ids[id(t.style)]} for t in target]
+        facts = {**whole.facts, "timeline": used}
+        return target, Style(whole.code, None, whole.code_id, "timeline", facts)
 
     def _variations(
         self, motion, style: Style, target, options, fmt, count, seed, facts, timings, progress

@@ -130,6 +130,13 @@ class NearestStyle(BaseModel):
     distance: float = Field(description="Euclidean distance between the codes.")
 
 
+class StyleSegment(BaseModel):
+    start: float = Field(description="Where the stretch starts, seconds of the style clip.")
+    end: float = Field(description="Where it ends, seconds of the style clip.")
+    id: str = Field(description="Its own stored code's id (a timeline's `style_code_id`).")
+    nearest_styles: list[NearestStyle] = Field(description="The closest library styles.")
+
+
 class StyleCode(BaseModel):
     id: str | None = Field(description="The stored code's id; null for a library style.")
     code: list[float] = Field(description="The style code (the model's style vector).")
@@ -150,6 +157,10 @@ class StyleCode(BaseModel):
         "and person_frames for a video or keypoints; rig, joints, "
         "frames, fps and duration for a BVH; the weights for a mix; "
         "empty for a library style."
+    )
+    segments: list[StyleSegment] | SkipJsonSchema[None] = left_out_unless(
+        "With `segments=true`: the stable stretches of a video (or keypoints) whose style "
+        "changes, each with its own stored code; one stretch for a steady clip."
     )
 
 

@@ -5,9 +5,9 @@ a style code and a blend time: the segment holds from its start until the next o
 and the change into it is a crossfade of `blend` seconds centred on its start. The decoder
 then follows the timeline frame by frame: transfer.decode runs F with each segment's code
 and mixes its outputs with the per-frame weights (Timeline.weights), so the motion changes
-style without a cut. The crossfade's weight is a smoothstep (zero slope at both ends), so
-the mix's rate of change, and with it the motion's acceleration, has no jump where a blend
-starts or ends. (Stylizer.decode_frames, the other way, gives F's AdaIN layers a code per
+style without a cut. The crossfade's weight is a quintic smoothstep (zero slope and
+curvature at both ends), so the motion's velocity and acceleration have no jump where a
+blend starts or ends. (Stylizer.decode_frames, the other way, gives F's AdaIN layers a code per
 frame, Timeline.codes; benchmarks/bench_timeline_variations.py compares the two.)
 
 Rules, checked against the clip (ModelInputError naming the field `timeline`): the first
@@ -98,11 +98,13 @@ class Timeline:
 
 
 def _ramp(t: np.ndarray, centre: float, width: float) -> np.ndarray:
-    """0 before centre - width/2, 1 after centre + width/2, a smoothstep between."""
+    """0 before centre - width/2, 1 after centre + width/2, between them the quintic
+    smoothstep 6x^5 - 15x^4 + 10x^3: its first and second derivatives are 0 at both ends,
+    so the mix adds no jump in velocity or acceleration where a blend starts or ends."""
     if width <= 0:
         return (t >= centre).astype(np.float64)
     x = np.clip((t - (centre - width / 2)) / width, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
 
 
 def _error(message: str) -> ModelInputError:

@@ -101,9 +101,18 @@ async def create_style_code(
         Literal["auto", "y", "z", "x"],
         Form(description="The `style_bvh`'s up axis (auto: detected)."),
     ] = "auto",
+    segments: Annotated[
+        bool,
+        Form(
+            description="Also find where the style of a `video` (or `keypoints`) changes: "
+            "the answer's `segments` are its stable stretches, each with its own stored "
+            "code (per-window codes, change points between them)."
+        ),
+    ] = False,
 ) -> JSONResponse:
     await check_fields(
-        request, {"video", "style_bvh", "keypoints", "keypoints_fps", "name_map", "up"}
+        request,
+        {"video", "style_bvh", "keypoints", "keypoints_fps", "name_map", "up", "segments"},
     )
     options = build(name_map=name_map, up=up)
     given = [
@@ -118,6 +127,13 @@ async def create_style_code(
             kind="conflicting-fields" if given else "missing-field",
             field=given[1] if given else "video",
         )
+    if segments and style_bvh is not None:
+        raise Problem(
+            400,
+            "'segments' are found in a video or keypoints, not in a style_bvh",
+            kind="conflicting-fields",
+            field="segments",
+        )
     source = StyleSource(
         keypoints_fps=keypoints_fps, name_map=options.name_map, up=options.up_axis, owner=owner
     )
@@ -131,19 +147,38 @@ async def create_style_code(
         assert video is not None  # exactly one of the three was given
         source.video = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
+    stretches = None
     try:
-        style = await run_for_client(
-            state,
-            request,
-            lambda checkpoint: engine.resolve_style(source, timings, checkpoint=checkpoint),
-        )
+        if segments:
+            style, stretches = await run_for_client(
+                state,
+                request,
+                lambda checkpoint: engine.style_segments(source, timings, checkpoint=checkpoint),
+            )
+        else:
+            style = await run_for_client(
+                state,
+                request,
+                lambda checkpoint: engine.resolve_style(source, timings, checkpoint=checkpoint),
+            )
     finally:  # off the loop: unlinking a 90 MB file is not free
         await asyncio.to_thread(remove_upload, source.video)
         await asyncio.to_thread(remove_upload, source.keypoints)
     record = state.store.get("style_code", style.code_id, owner=owner)
     assert record is not None  # resolve_style stored it
+    document = code_document(record, style.code)
+    if stretches is not None:
+        document["segments"] = [
+            {
+                "start": round(start, 3),
+                "end": round(end, 3),
+                "id": part.code_id,
+                "nearest_styles": engine.nearest(part.code),
+            }
+            for start, end, part in stretches
+        ]
     return JSONResponse(
-        code_document(record, style.code),
+        document,
         status_code=201,
         headers={"Location": f"/style-code?id={record.id}", "Server-Timing": timings.header()},
     )

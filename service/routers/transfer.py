@@ -206,7 +206,10 @@ def transfer_form(
             '`{"start": seconds, "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding '
             'until the next, with `"blend"`: seconds of crossfade into it around its start '
             "(default 0.5). The first starts at 0; times count from `start`; each segment "
-            "must last at least one network window (32 frames at 30 fps, 1.07 s), else 422.",
+            "must last at least one network window (32 frames at 30 fps, 1.07 s), else 422. "
+            "`auto` with a `video` or `keypoints`: the clip's own stable stretches (as POST "
+            "/style-code with segments=true finds them), spread over the content in "
+            "proportion; the segments used are in `X-Timeline`.",
             examples=['[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'],
         ),
     ] = None,
@@ -326,6 +329,7 @@ class Prepared:
             "style_start": style.style_start,
             "style_end": style.style_end,
             "timeline": style.timeline,
+            "auto_timeline": style.auto_timeline,
             "variations": self.variations,
             "seed": self.seed,
             "owner": style.owner,
@@ -348,6 +352,7 @@ class Prepared:
             style_start=spec.get("style_start"),
             style_end=spec.get("style_end"),
             timeline=spec.get("timeline"),
+            auto_timeline=spec.get("auto_timeline", False),
             owner=spec["owner"],
         )
         content = files["content.bvh"].read_bytes() if "content.bvh" in files else None
@@ -409,7 +414,25 @@ async def prepare(
     mix = parse_mix(form.mix) if form.mix else None
     uploads = [f for f in given if f in UPLOAD_FIELDS]
     timeline = None
-    if _present(form, "timeline"):
+    auto_timeline = (form.timeline or "").strip() == "auto"
+    if auto_timeline:
+        if uploads not in (["video"], ["keypoints"]) or len(given) != 1 or mix is not None:
+            raise Problem(
+                400,
+                "timeline=auto follows the stretches of one uploaded 'video' or 'keypoints' "
+                "and nothing else as the style"
+                + (f" (got {', '.join(given + (['mix'] if mix else []))})" if given else ""),
+                kind="conflicting-fields" if given else "missing-field",
+                field="timeline",
+            )
+        if form.variations is not None:
+            raise Problem(
+                400,
+                "'variations' of a timeline are not supported; give one style",
+                kind="conflicting-fields",
+                field="variations",
+            )
+    elif _present(form, "timeline"):
         timeline = [e.model_dump() for e in parse_timeline(form.timeline)]
         others = given + (["mix"] if mix is not None else [])
         if others:
@@ -486,6 +509,7 @@ async def prepare(
         style_start=form.style_start,
         style_end=form.style_end,
         timeline=timeline,
+        auto_timeline=auto_timeline,
         owner=owner,
     )
     if form.seed is not None and form.variations is None:
@@ -584,6 +608,8 @@ def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]
         headers["X-Style-Confidence"] = f"{facts['confidence']:.3f}"
     if result.content_facts.get("rig"):
         headers["X-Content-Rig"] = result.content_facts["rig"]
+    if "timeline" in facts:
+        headers["X-Timeline"] = json.dumps(facts["timeline"], separators=(",", ":"))
     if result.variations:
         headers["X-Variations"] = str(result.variations)
         headers["X-Seed"] = str(info.get("seed", 0))
@@ -644,6 +670,12 @@ TRANSFER_HEADERS = {
         "description": "Mean keypoint confidence (0-1) over the style frames used.",
         "schema": {"type": "string"},
         "example": "0.871",
+    },
+    "X-Timeline": {
+        "description": "With timeline=auto: the segments used, a JSON list of "
+        '{"start", "style_code_id"} (a `timeline` for another transfer).',
+        "schema": {"type": "string"},
+        "example": '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445"}]',
     },
     "X-Variations": {
         "description": "With `variations`: how many files the zip holds.",
