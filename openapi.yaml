@@ -272,6 +272,12 @@ paths:
               schema:
                 type: string
               example: '0.871'
+            X-Timeline:
+              description: 'With timeline=auto: the segments used, a JSON list of {"start", "style_code_id",
+                "blend"} (a `timeline` for another transfer).'
+              schema:
+                type: string
+              example: '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445","blend":0.5}]'
             X-Variations:
               description: 'With `variations`: how many files the zip holds.'
               schema:
@@ -616,6 +622,12 @@ paths:
               schema:
                 type: string
               example: '0.871'
+            X-Timeline:
+              description: 'With timeline=auto: the segments used, a JSON list of {"start", "style_code_id",
+                "blend"} (a `timeline` for another transfer).'
+              schema:
+                type: string
+              example: '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445","blend":0.5}]'
             X-Variations:
               description: 'With `variations`: how many files the zip holds.'
               schema:
@@ -1356,6 +1368,13 @@ components:
           title: Up
           description: 'The `style_bvh`''s up axis (auto: detected).'
           default: auto
+        segments:
+          type: boolean
+          title: Segments
+          description: 'Also find where the style of a `video` (or `keypoints`) changes: the answer''s
+            `segments` are its stable stretches, each with its own stored code (per-window codes, change
+            points between them).'
+          default: false
       type: object
       title: Body_createStyleCode
     Body_startTransferJob:
@@ -1527,7 +1546,9 @@ components:
             "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding until the next, with `"blend"`:
             seconds of crossfade into it around its start (default 0.5). The first starts at 0; times
             count from `start`; each segment must last at least one network window (32 frames at 30 fps,
-            1.07 s), else 422.'
+            1.07 s), else 422. `auto` with a `video` or `keypoints`: the clip''s own stable stretches
+            (as POST /style-code with segments=true finds them), spread over the content in proportion;
+            the segments used are in `X-Timeline`.'
           examples:
           - '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'
         variations:
@@ -1731,7 +1752,9 @@ components:
             "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding until the next, with `"blend"`:
             seconds of crossfade into it around its start (default 0.5). The first starts at 0; times
             count from `start`; each segment must last at least one network window (32 frames at 30 fps,
-            1.07 s), else 422.'
+            1.07 s), else 422. `auto` with a `video` or `keypoints`: the clip''s own stable stretches
+            (as POST /style-code with segments=true finds them), spread over the content in proportion;
+            the segments used are in `X-Timeline`.'
           examples:
           - '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'
         variations:
@@ -2129,6 +2152,13 @@ components:
           description: 'About the input: frames, fps, width, height and person_frames for a video or keypoints;
             rig, joints, frames, fps and duration for a BVH; the weights for a mix; empty for a library
             style.'
+        segments:
+          items:
+            $ref: '#/components/schemas/StyleSegment'
+          type: array
+          title: Segments
+          description: 'With `segments=true`: the stable stretches of a video (or keypoints) whose style
+            changes, each with its own stored code; one stretch for a steady clip.'
       type: object
       required:
       - id
@@ -2196,6 +2226,33 @@ components:
       required:
       - styles
       title: StyleList
+    StyleSegment:
+      properties:
+        start:
+          type: number
+          title: Start
+          description: Where the stretch starts, seconds of the style clip.
+        end:
+          type: number
+          title: End
+          description: Where it ends, seconds of the style clip.
+        id:
+          type: string
+          title: Id
+          description: Its own stored code's id (a timeline's `style_code_id`).
+        nearest_styles:
+          items:
+            $ref: '#/components/schemas/NearestStyle'
+          type: array
+          title: Nearest Styles
+          description: The closest library styles.
+      type: object
+      required:
+      - start
+      - end
+      - id
+      - nearest_styles
+      title: StyleSegment
     Tracks:
       properties:
         fps:

@@ -149,7 +149,7 @@ def timeline_from_stretches(
     scale = duration / total if total > 0 else 0.0
     out: list[TimedStyle] = []
     for k, stretch in enumerate(stretches):
-        start = 0.0 if k == 0 else round(stretch.start * scale, 4)
+        start = 0.0 if k == 0 else round(stretch.start * scale, 3)
         end = duration if k == len(stretches) - 1 else stretch.end * scale
         if out and (end - start < shortest or start - out[-1].start < shortest):
             continue

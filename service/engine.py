@@ -508,7 +508,10 @@ class Engine:
             (self.stylizer.window + 1) / self.stylizer.fps,
         )
         ids = {id(stretch.style): code_id for stretch, code_id in stored}
-        used = [{"start": round(t.start, 3), "style_code_id": ids[id(t.style)]} for t in target]
+        used = [
+            {"start": t.start, "style_code_id": ids[id(t.style)], "blend": round(t.blend, 6)}
+            for t in target
+        ]
         facts = {**whole.facts, "timeline": used}
         return target, Style(whole.code, None, whole.code_id, "timeline", facts)
 

@@ -673,9 +673,9 @@ TRANSFER_HEADERS = {
     },
     "X-Timeline": {
         "description": "With timeline=auto: the segments used, a JSON list of "
-        '{"start", "style_code_id"} (a `timeline` for another transfer).',
+        '{"start", "style_code_id", "blend"} (a `timeline` for another transfer).',
         "schema": {"type": "string"},
-        "example": '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445"}]',
+        "example": '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445","blend":0.5}]',
     },
     "X-Variations": {
         "description": "With `variations`: how many files the zip holds.",

@@ -165,3 +165,96 @@ def test_the_cli_takes_a_timeline_and_writes_variations(tmp_path, walk):
     assert main([*many, "--variations", "2", "--seed", "9"]) == 0
     assert (folder / "variation_01.bvh").read_bytes() == first
     assert main([*many, "--variations", "40"]) == 2
+
+
+@pytest.fixture(scope="module")
+def spliced_tracks():
+    """Keypoint tracks (POST /pose2d's JSON) of two held-out walks of different styles,
+    spliced: happy for 7.1 s, then old."""
+    from model.training.data import iter_archive
+    from motion.paths import bandai_dir
+    from tests.model.test_inference_video import render_tracks
+    from tests.model.test_segments import FIRST, SECOND, splice
+
+    found = {
+        stem: bvh.loads(data)
+        for stem, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz")
+        if data is not None and stem in (FIRST, SECOND)
+    }
+    return render_tracks(splice(found[FIRST], found[SECOND]), 20.0).to_json().encode()
+
+
+def test_style_code_segments_of_a_clip_whose_style_changes(client, spliced_tracks):
+    r = client.post(
+        "/style-code",
+        files={"keypoints": ("tracks.json", spliced_tracks)},
+        data={"segments": "true", "keypoints_fps": "20"},
+    )
+    assert r.status_code == 201, r.text
+    doc = r.json()
+    parts = doc["segments"]
+    assert len(parts) >= 2 and parts[0]["start"] == 0
+    assert min(abs(p["start"] - 7.1) for p in parts[1:]) < 0.5
+    for p in parts:
+        stored = client.get("/style-code", params={"id": p["id"]}).json()
+        assert stored["source"] == "keypoints-segment" and stored["facts"]["of"] == doc["id"]
+        assert p["nearest_styles"] and p["end"] > p["start"]
+    plain = client.post("/style-code", files={"keypoints": ("tracks.json", spliced_tracks)})
+    assert "segments" not in plain.json()
+
+
+def test_transfer_with_timeline_auto_follows_the_clips_stretches(client, walk, spliced_tracks):
+    r = client.post(
+        "/transfer",
+        files={"bvh": ("walk.bvh", walk), "keypoints": ("tracks.json", spliced_tracks)},
+        data={"timeline": "auto", "keypoints_fps": "20"},
+    )
+    assert r.status_code == 200, r.text
+    used = json.loads(r.headers["x-timeline"])
+    assert len(used) >= 2 and used[0]["start"] == 0
+    assert r.headers["x-style-source"] == "timeline"
+    # the same timeline, given explicitly, gives the same motion
+    again = post(client, walk, timeline=json.dumps(used))
+    assert again.status_code == 200 and again.text == r.text
+
+
+def test_timeline_auto_and_segments_need_a_video_or_keypoints(client, walk):
+    assert_problem(post(client, walk, timeline="auto", style="proud"), 400, "timeline")
+    assert_problem(post(client, walk, timeline="auto"), 400, "timeline")
+    r = client.post(
+        "/style-code", files={"style_bvh": ("walk.bvh", walk)}, data={"segments": "true"}
+    )
+    assert_problem(r, 400, "segments")
+
+
+@pytest.mark.video
+def test_segments_of_the_sample_video_and_its_slowed_copy(client, tmp_path):
+    """The test clip from the samples: the sample video, then a copy of it at half speed
+    (each frame twice), made here. The bundled 2D encoder does not tell the slowed walk from
+    the walk (docs/timeline-variations.md); the answer's stretches still cover the clip
+    without gaps, each with its own stored code."""
+    import cv2
+
+    from tests.conftest import SAMPLE_VIDEO, shared
+
+    capture = cv2.VideoCapture(str(shared(SAMPLE_VIDEO)))
+    fps, frames = capture.get(cv2.CAP_PROP_FPS), []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(cv2.resize(frame, (360, 360)))
+    path = tmp_path / "spliced.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (360, 360))
+    for frame in frames + [f for f in frames for _ in range(2)]:
+        writer.write(frame)
+    writer.release()
+    r = client.post(
+        "/style-code", files={"video": ("spliced.mp4", path.read_bytes())}, data={"segments": "1"}
+    )
+    assert r.status_code == 201, r.text
+    parts = r.json()["segments"]
+    seconds = 3 * len(frames) / fps
+    assert parts[0]["start"] == 0 and parts[-1]["end"] == pytest.approx(seconds, abs=0.2)
+    assert all(a["end"] == b["start"] for a, b in zip(parts[:-1], parts[1:], strict=True))
+    assert len({p["id"] for p in parts}) == len(parts)
