@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/bench_timeline_variations.py [--cache cache/bandai.npz]
            [--classifiers cache/eval_classifiers.pt] [--clips N] [--json out.json]
-           [--figures docs/] [--amount A]
+           [--figures docs/] [--amount A] [--only-figures]
 
 Contents: the held-out clips of dataset-1 (model/training/split.json) of at least 4.5 s,
 through the whole transfer (model/pipeline.py, the service's defaults). The judge is the
@@ -142,12 +142,19 @@ def filmstrip(path: Path, motions: list, titles: list[str], frames: list[int], t
     for r, (motion, name) in enumerate(zip(motions, titles, strict=True)):
         positions, _ = forward_kinematics(motion)
         parents = motion.skeleton.parents
+        hips = motion.skeleton.index("Hips")
+        # A side view: along the hips' overall travel (z when they stay in place), and up.
+        travel = positions[-1, hips] - positions[0, hips]
+        travel[1] = 0.0
+        norm = np.linalg.norm(travel)
+        along = travel / norm if norm > 1.0 else np.array([0.0, 0.0, 1.0])
         for c, f in enumerate(frames):
             ax = axes[r, c]
-            p = positions[f] - positions[f, :1] * np.array([1, 0, 1])
+            p = positions[f] - positions[f, hips] * np.array([1, 0, 1])
+            x, y = p @ along, p[:, 1]
             for j, parent in enumerate(parents):
                 if parent >= 0:
-                    ax.plot(p[[parent, j], 2], p[[parent, j], 1], color=f"C{r}", lw=1.5)
+                    ax.plot(x[[parent, j]], y[[parent, j]], color=f"C{r}", lw=1.5)
             ax.set_xlim(-60, 60)
             ax.set_ylim(-5, 185)
             ax.set_aspect("equal")
@@ -163,17 +170,95 @@ def filmstrip(path: Path, motions: list, titles: list[str], frames: list[int], t
     plt.close(fig)
 
 
+FIGURE_CLIP = "dataset-1_walk_happy_001"  # held out
+
+
+def figures(stylizer: Stylizer, folder: Path) -> None:
+    """Filmstrips of a timeline (proud, then exhausted from 3.5 s) and of 4 variations of
+    elderly on a held-out walk, and the acceleration curve through the blend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from model.training.data import iter_archive
+
+    content = next(
+        pipeline.read_motion(d)
+        for s, d, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz")
+        if s == FIGURE_CLIP and d is not None
+    )
+    folder.mkdir(parents=True, exist_ok=True)
+    proud, tired = (pipeline.library_style(stylizer, n) for n in ("proud", "exhausted"))
+    change = 3.5
+    out, _ = pipeline.transfer(
+        stylizer, content, [pipeline.TimedStyle(0.0, proud), pipeline.TimedStyle(change, tired)]
+    )
+    plain_a, _ = pipeline.transfer(stylizer, content, proud)
+    plain_b, _ = pipeline.transfer(stylizer, content, tired)
+    ticks = [int(f) for f in np.linspace(0, out.num_frames - 1, 10)]
+    filmstrip(
+        folder / "timeline-filmstrip.png",
+        [content, plain_a, out, plain_b],
+        ["content", "proud", f"proud -> exhausted\nat {change:g} s", "exhausted"],
+        ticks,
+        f"{FIGURE_CLIP} (held out): a style timeline against the constant transfers",
+    )
+    elderly = pipeline.library_style(stylizer, "elderly")
+    plain, _ = pipeline.transfer(stylizer, content, elderly)
+    variations = pipeline.variations(stylizer, content, elderly, count=4, seed=0)
+    filmstrip(
+        folder / "variations-filmstrip.png",
+        [plain] + [m for m, _ in variations],
+        ["elderly"] + [f"variation {i + 1}" for i in range(4)],
+        ticks,
+        f"{FIGURE_CLIP} (held out): 4 variations of elderly (seed 0)",
+    )
+    # The acceleration through the blend: the largest over joints of acceleration / the
+    # joint's own 99th percentile, for the timeline and for the two transfers cut together.
+    from model.runtime.timeline import acceleration
+
+    cut = int(change * out.fps)
+    p = forward_kinematics(out)[0]
+    spliced = np.concatenate(
+        [forward_kinematics(plain_a)[0][:cut], forward_kinematics(plain_b)[0][cut:]]
+    )
+    t = np.arange(out.num_frames) / out.fps
+    fig, ax = plt.subplots(figsize=(9, 3))
+    for name, positions in (
+        ("timeline (0.5 s blend)", p),
+        ("the two transfers cut at 3.5 s", spliced),
+    ):
+        acc = acceleration(positions, out.fps)
+        moving = np.percentile(acc, 99, axis=0) > 1e-6  # not the static joint_Root
+        ratio = acc[:, moving] / np.percentile(acc[:, moving], 99, axis=0)
+        ax.plot(t, ratio.max(axis=1), label=name, lw=1)
+    ax.axvspan(change - 0.25, change + 0.25, color="0.85", label="blend")
+    ax.axhline(1.5, color="k", ls="--", lw=0.8, label="1.5x the joint's own 99th percentile")
+    ax.set_xlabel("s")
+    ax.set_ylabel("max over joints of\nacceleration / own p99")
+    ax.set_ylim(0, 4)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(folder / "timeline-acceleration.png", dpi=90)
+    plt.close(fig)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cache", default="cache/bandai.npz")
     parser.add_argument("--classifiers", help="evaluate's classifier cache (.pt)")
     parser.add_argument("--clips", type=int, default=12)
     parser.add_argument("--json", help="also write the figures as JSON here")
-    parser.add_argument("--figures", help="write the filmstrips into this folder")
+    parser.add_argument("--figures", help="write the filmstrips and curves into this folder")
     parser.add_argument(
         "--amount", type=float, default=1.0, help="variations' amount (default 1: the spread)"
     )
+    parser.add_argument("--only-figures", action="store_true", help="draw the figures only")
     args = parser.parse_args()
+    if args.only_figures:
+        figures(Stylizer.load(threads=2), Path(args.figures or "docs"))
+        return
 
     started = time.time()
     predict, styles, real = style_classifier(
@@ -267,29 +352,6 @@ def main() -> None:
             f"{row['variation_pairwise_h']:.4f} h vs styles {row['between_styles_h']:.4f} h, "
             f"acc {row['variation_accuracy']:.2f}/{row['plain_accuracy']:.2f}"
         )
-        if args.figures and stem == clips[0][0]:
-            folder = Path(args.figures)
-            folder.mkdir(parents=True, exist_ok=True)
-            ticks = list(np.linspace(0, out.num_frames - 1, 9).astype(int))
-            filmstrip(
-                folder / "timeline-filmstrip.png",
-                [content, plain_a, out, plain_b],
-                [
-                    "content",
-                    f"{a} (constant)",
-                    f"timeline {a}->{b} at {middle:g} s",
-                    f"{b} (constant)",
-                ],
-                ticks,
-                f"{stem}: a style timeline against the constant transfers",
-            )
-            filmstrip(
-                folder / "variations-filmstrip.png",
-                [plain_a] + [m for m, _ in variations],
-                [f"{a} (plain)"] + [f"variation {i + 1}" for i in range(4)],
-                ticks,
-                f"{stem}: 4 variations of {a} (seed 0)",
-            )
 
     def mean(key):
         return float(np.mean([r[key] for r in rows]))
@@ -324,6 +386,8 @@ def main() -> None:
         "seconds": round(time.time() - started, 1),
     }
     print(json.dumps(summary, indent=1))
+    if args.figures:
+        figures(stylizer, Path(args.figures))
     if args.json:
         Path(args.json).write_text(json.dumps({"summary": summary, "clips": rows}, indent=1) + "\n")
 

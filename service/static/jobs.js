@@ -4,8 +4,10 @@ import { ApiError, request } from "./api.js";
 import { $, sleep } from "./dom.js";
 import { clearAllErrors, setStatus, showApiError, showError } from "./errors.js";
 import { chosenKind } from "./upload.js";
+import { timelineField } from "./timeline.js";
 import { styleRange } from "./webcam.js";
-import { clearResult, offerDownload, setPlaying, showMotion, view } from "./viewer.js";
+import { clearResult, offerDownload, setPlaying, showMotion, showVariations, view } from "./viewer.js";
+import { readZip } from "./zip.js";
 
 const POLL_MS = 300;
 
@@ -27,10 +29,21 @@ function buildForm() {
     if (file) fd.append("video", file, file.name);
     else ok = showError("video", "Choose or record a video, or pick a library style.") && ok;
     styleRange(fd);
+  } else if (chosenKind("style-kind") === "timeline") {
+    try {
+      fd.append("timeline", timelineField());
+    } catch (err) {
+      ok = showError("timeline", err.message) && ok;
+    }
   } else {
     const style = $("style").value;
     if (style) fd.append("style", style);
     else ok = showError("style", "Pick a library style, or upload a video.") && ok;
+  }
+  const variations = $("variations").value.trim();
+  if (variations) {
+    fd.append("variations", variations);
+    fd.append("seed", $("seed").value.trim() || "0");
   }
   fd.append("strength", $("strength").value);
   fd.append("foot_fix", String($("foot_fix").checked));
@@ -66,7 +79,19 @@ async function runJob(form) {
   }
   showProgress({ ...job, stage: "downloading result" });
   const response = await request(job.result);
-  return { text: await response.text(), headers: response.headers, result: job.result };
+  const zip = (response.headers.get("Content-Type") || "").includes("zip");
+  const body = zip ? await response.blob() : await response.text();
+  return { body, zip, headers: response.headers, result: job.result };
+}
+
+// The variations' zip: each BVH shown side by side, the first also as "the" result.
+async function showZip(blob) {
+  const files = await readZip(await blob.arrayBuffer());
+  const decoder = new TextDecoder();
+  const texts = files.map((f) => ({ name: f.name, text: decoder.decode(f.data) }));
+  showMotion("result", texts[0].text, "result");
+  showVariations(texts);
+  return texts.length;
 }
 
 // What the service used: the content's frames and up axis, the style clip's frames and
@@ -109,19 +134,22 @@ export async function onSubmit(event) {
   $("download-glb").hidden = true;
   $("result-facts").textContent = "";
   try {
-    const { text, headers, result } = await runJob(form);
+    const { body, zip, headers, result } = await runJob(form);
+    let count = 0;
     try {
-      showMotion("result", text, "result");
+      if (zip) count = await showZip(body);
+      else showMotion("result", body, "result");
     } catch (err) {
-      throw new ApiError({ detail: `The service answered a BVH the page cannot read: ${err.message}.` }, 0);
+      throw new ApiError({ detail: `The service answered a result the page cannot read: ${err.message}.` }, 0);
     }
-    offerDownload(text);
+    offerDownload(body);
     describeResult(headers);
-    glbResult = result;
-    $("download-glb").hidden = false;
+    glbResult = zip ? null : result;
+    $("download-glb").hidden = zip;
     view.time = 0;
     setPlaying(true);
-    setStatus("done", "Done: the stylized motion is on the right.");
+    setStatus("done", zip ? `Done: ${count} variations, side by side below.`
+      : "Done: the stylized motion is on the right.");
   } catch (err) {
     setStatus("error", "The transfer did not finish.");
     showApiError(err);

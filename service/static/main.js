@@ -8,7 +8,8 @@ import {
   loadPickers, motionNames, onBvhChosen, onContentKindChanged, onStoredMotionChosen, setupChoice,
   setupDrop,
 } from "./upload.js";
-import { advance, renderSkeletons, setupSkeletonViews } from "./viewer.js";
+import { addSegment, renderTimelineBar, setupTimelineEditor } from "./timeline.js";
+import { advance, contentDuration, renderSkeletons, setupSkeletonViews, view } from "./viewer.js";
 import { setupTimeline, setupWebcam } from "./webcam.js";
 
 let lastTick = null;
@@ -16,14 +17,21 @@ let lastTick = null;
 function tick(now) {
   if (lastTick !== null) advance((now - lastTick) / 1000);
   lastTick = now;
-  if (!$("preview-section").hidden) renderSkeletons();
+  if (!$("preview-section").hidden) {
+    renderSkeletons();
+    renderTimelineBar(view.time, contentDuration());
+  }
   if (!$("video-section").hidden) drawKeypoints();
   requestAnimationFrame(tick);
 }
 
 function start() {
   setupChoice("content-kind", onContentKindChanged);
-  setupChoice("style-kind");
+  setupChoice("style-kind", (kind) => {
+    $("timeline-bar").hidden = kind !== "timeline";
+    if (kind === "timeline" && !$("timeline-rows").children.length) addSegment(0);
+  });
+  setupTimelineEditor(contentDuration);
   setupDrop("bvh-drop", $("bvh"));
   setupDrop("video-drop", $("video"));
   setupSkeletonViews();

@@ -8,6 +8,7 @@ const { parseBVH, forwardKinematics } = window.StylizeBVH; // static/bvh.js, a c
 export const view = {
   content: null, // {bvh, fk, name, text}
   result: null, // {bvh, fk, name, text}
+  variations: [], // [{bvh, fk, name, text}], drawn side by side
   yaw: 0.6,
   pitch: 0.25,
   playing: true,
@@ -21,7 +22,7 @@ function describe(bvh) {
 }
 
 function shown() {
-  return [view.content, view.result].filter(Boolean);
+  return [view.content, view.result, ...view.variations].filter(Boolean);
 }
 
 // The clip that sets the timeline: the longer of the two.
@@ -45,6 +46,10 @@ export function renderSkeletons() {
   const cam = fitCamera(shown().map((m) => m.fk), view.yaw, view.pitch);
   drawSkeleton($("content-canvas"), view.content, frameAt(view.content, view.time), "#2f6fdf", cam);
   drawSkeleton($("result-canvas"), view.result, frameAt(view.result, view.time), "#e0722b", cam);
+  const canvases = $("variations-grid").querySelectorAll("canvas");
+  view.variations.forEach((motion, k) => {
+    if (canvases[k]) drawSkeleton(canvases[k], motion, frameAt(motion, view.time), "#3a9d5d", cam);
+  });
   const m = master();
   if (m) {
     const scrub = $("scrub");
@@ -70,7 +75,29 @@ export function showMotion(slot, text, name) {
   $("preview-section").hidden = false;
 }
 
+// Several results (the variations), each on its own canvas on the shared clock and camera.
+export function showVariations(files) {
+  const grid = $("variations-grid");
+  grid.replaceChildren();
+  view.variations = files.map(({ name, text }) => {
+    const bvh = parseBVH(text);
+    const figure = document.createElement("figure");
+    const canvas = document.createElement("canvas");
+    canvas.className = "skeleton-view";
+    const caption = document.createElement("figcaption");
+    caption.textContent = name;
+    figure.append(canvas, caption);
+    grid.append(figure);
+    return { bvh, fk: forwardKinematics(bvh), name, text };
+  });
+  $("variations-info").textContent = `(${files.length}, side by side)`;
+  $("variations-section").hidden = files.length === 0;
+}
+
 export function clearResult() {
+  view.variations = [];
+  $("variations-grid").replaceChildren();
+  $("variations-section").hidden = true;
   view.result = null;
   $("result-info").textContent = "";
   const link = $("download");
@@ -85,13 +112,21 @@ export function clearContent() {
   $("content-info").textContent = "";
 }
 
-export function offerDownload(text) {
+// The download link: the BVH text, or a zip (Blob) of variations.
+export function offerDownload(data) {
   const link = $("download");
   if (link.href) URL.revokeObjectURL(link.href);
-  link.href = URL.createObjectURL(new Blob([text], { type: "text/plain" }));
+  const zip = data instanceof Blob;
+  link.href = URL.createObjectURL(zip ? data : new Blob([data], { type: "text/plain" }));
   const base = (view.content && view.content.name ? view.content.name : "motion").replace(/\.bvh$/i, "");
-  link.download = `${base}_stylized.bvh`;
+  link.download = zip ? `${base}_variations.zip` : `${base}_stylized.bvh`;
+  link.textContent = zip ? "Download ZIP" : "Download BVH";
   link.hidden = false;
+}
+
+// The clip length the timeline editor works in: the content's, in seconds.
+export function contentDuration() {
+  return view.content ? view.content.fk.frames * view.content.fk.frameTime : 0;
 }
 
 export function setupSkeletonViews() {
