@@ -1569,6 +1569,16 @@ components:
           - type: 'null'
           title: Seed
           description: 'Seed of `variations`: same seed, same bytes.'
+        variation_spread:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Spread
+          description: 'How far `variations` stray, in standard deviations of the style''s training windows
+            along each direction (default 1: as far as a typical window; 2 doubles the differences; docs/timeline-variations.md
+            has what it costs).'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1775,6 +1785,16 @@ components:
           - type: 'null'
           title: Seed
           description: 'Seed of `variations`: same seed, same bytes.'
+        variation_spread:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Spread
+          description: 'How far `variations` stray, in standard deviations of the style''s training windows
+            along each direction (default 1: as far as a typical window; 2 doubles the differences; docs/timeline-variations.md
+            has what it costs).'
       type: object
       title: Body_transfer
     Body_uploadMotion:

@@ -153,7 +153,7 @@ def filmstrip(path: Path, motions: list, titles: list[str], frames: list[int], t
             p = positions[f] - positions[f, hips] * np.array([1, 0, 1])
             x, y = p @ along, p[:, 1]
             for j, parent in enumerate(parents):
-                if parent >= 0:
+                if parent >= 0 and motion.skeleton.names[parent] != "joint_Root":  # static
                     ax.plot(x[[parent, j]], y[[parent, j]], color=f"C{r}", lw=1.5)
             ax.set_xlim(-60, 60)
             ax.set_ylim(-5, 185)

@@ -159,8 +159,8 @@ def cmd_transfer(args) -> int:
         return _batch(args, options, files)
     if args.variations is not None:
         return _variations(args, options)
-    if args.seed is not None:
-        raise InputError("--seed goes with --variations")
+    if args.seed is not None or args.variation_spread is not None:
+        raise InputError("--seed and --variation-spread go with --variations")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
@@ -202,7 +202,13 @@ def _variations(args, options) -> int:
     style, _ = _style(stylizer, args)
     content = _read_content(args.content)
     outs = pipeline.variations(
-        stylizer, content, style, options, count=args.variations, seed=args.seed or 0
+        stylizer,
+        content,
+        style,
+        options,
+        count=args.variations,
+        seed=args.seed or 0,
+        amount=1.0 if args.variation_spread is None else args.variation_spread,
     )
     outdir.mkdir(parents=True, exist_ok=True)
     for i, (motion, info) in enumerate(outs):
@@ -329,6 +335,13 @@ def register(subparsers) -> None:
     )
     tr.add_argument(
         "--seed", type=int, metavar="S", help="seed of --variations (same seed, same files)"
+    )
+    tr.add_argument(
+        "--variation-spread",
+        type=float,
+        metavar="X",
+        help="how far --variations stray, in standard deviations of the style's training "
+        "windows (0-2, default 1)",
     )
     tr.add_argument(
         "--strength",

@@ -458,6 +458,7 @@ class Engine:
         checkpoint: Callable[[], None] = _no_checkpoint,
         variations: int | None = None,
         seed: int = 0,
+        variation_spread: float = 1.0,
     ) -> TransferResult:
         """The stylized content as `fmt` bytes; with `variations`, a zip of that many
         variations (pipeline.variations) with `seed`."""
@@ -478,8 +479,9 @@ class Engine:
             target = pipeline.Style(style.code, style.velocity)
         if variations is not None:
             assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
+            how = (variations, seed, variation_spread)
             return self._variations(
-                motion, style, target, options, fmt, variations, seed, facts, timings, progress
+                motion, style, target, options, fmt, how, facts, timings, progress
             )
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
@@ -516,12 +518,13 @@ class Engine:
         return target, Style(whole.code, None, whole.code_id, "timeline", facts)
 
     def _variations(
-        self, motion, style: Style, target, options, fmt, count, seed, facts, timings, progress
+        self, motion, style: Style, target, options, fmt, how, facts, timings, progress
     ) -> TransferResult:
+        count, seed, spread = how
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
             outs = pipeline.variations(
-                self.stylizer, motion, target, options, count=count, seed=seed
+                self.stylizer, motion, target, options, count=count, seed=seed, amount=spread
             )
         with timings.stage("write"):
             progress("write", 0.95)
@@ -530,7 +533,7 @@ class Engine:
                 for i, (m, info) in enumerate(outs)
             ]
             data = pipeline.zip_bytes(files)
-        info = {**outs[0][1], "variations": count, "seed": seed}
+        info = {**outs[0][1], "variations": count, "seed": seed, "variation_spread": spread}
         return TransferResult(data, style, _jsonable(info), facts, fmt, variations=count)
 
 

@@ -56,6 +56,7 @@ FIELDS = {
     "timeline",
     "variations",
     "seed",
+    "variation_spread",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -86,6 +87,7 @@ class TransferForm:
     timeline: str | None = None
     variations: int | None = None
     seed: int | None = None
+    variation_spread: float | None = None
 
 
 def transfer_form(
@@ -227,6 +229,16 @@ def transfer_form(
         int | None,
         Form(ge=0, le=2**32 - 1, description="Seed of `variations`: same seed, same bytes."),
     ] = None,
+    variation_spread: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=2,
+            description="How far `variations` stray, in standard deviations of the style's "
+            "training windows along each direction (default 1: as far as a typical window; "
+            "2 doubles the differences; docs/timeline-variations.md has what it costs).",
+        ),
+    ] = None,
 ) -> TransferForm:
     return TransferForm(
         bvh,
@@ -252,6 +264,7 @@ def transfer_form(
         timeline,
         variations,
         seed,
+        variation_spread,
     )
 
 
@@ -300,6 +313,7 @@ class Prepared:
     format: str
     variations: int | None = None
     seed: int | None = None
+    variation_spread: float | None = None
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -332,6 +346,7 @@ class Prepared:
             "auto_timeline": style.auto_timeline,
             "variations": self.variations,
             "seed": self.seed,
+            "variation_spread": self.variation_spread,
             "owner": style.owner,
             "files": sorted(files),
         }
@@ -372,6 +387,7 @@ class Prepared:
             spec.get("format", "bvh"),
             spec.get("variations"),
             spec.get("seed"),
+            spec.get("variation_spread"),
         )
 
 
@@ -512,8 +528,11 @@ async def prepare(
         auto_timeline=auto_timeline,
         owner=owner,
     )
-    if form.seed is not None and form.variations is None:
-        raise Problem(400, "'seed' goes with 'variations'", kind="conflicting-fields", field="seed")
+    for name in ("seed", "variation_spread"):
+        if getattr(form, name) is not None and form.variations is None:
+            raise Problem(
+                400, f"'{name}' goes with 'variations'", kind="conflicting-fields", field=name
+            )
     return Prepared(
         content,
         form.motion_id or None,
@@ -522,6 +541,7 @@ async def prepare(
         form.format,
         form.variations,
         form.seed,
+        form.variation_spread,
     )
 
 
@@ -541,6 +561,8 @@ def run_transfer(
         kwargs["checkpoint"] = checkpoint
     if job.variations is not None:
         kwargs.update(variations=job.variations, seed=job.seed or 0)
+        if job.variation_spread is not None:
+            kwargs["variation_spread"] = job.variation_spread
     return engine.transfer(
         content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )

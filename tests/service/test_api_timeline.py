@@ -114,6 +114,14 @@ def test_variations_answer_a_zip_and_repeat_with_the_seed(client, walk):
     assert not np.allclose(motions[0].rotations, motions[1].rotations, atol=1e-3)
     assert post(client, walk, style="elderly", variations="3", seed="5").content == r.content
     assert post(client, walk, style="elderly", variations="3", seed="6").content != r.content
+    wider = post(client, walk, style="elderly", variations="3", seed="5", variation_spread="2")
+    with zipfile.ZipFile(io.BytesIO(wider.content)) as z:
+        far = [bvh.loads(z.read(n).decode()) for n in names]
+
+    def spread(ms):
+        return np.mean([np.abs(a.rotations - b.rotations).mean() for a in ms for b in ms])
+
+    assert spread(far) > 1.5 * spread(motions)  # twice the spread: about twice as different
     glb = post(client, walk, style="elderly", variations="2", format="glb")
     with zipfile.ZipFile(io.BytesIO(glb.content)) as z:
         assert z.namelist() == ["variation_01.glb", "variation_02.glb"]
@@ -136,6 +144,8 @@ def test_variation_jobs_keep_the_zip(client, walk):
         ({"style": "sad", "variations": "33"}, 422, "variations"),
         ({"style": "sad", "variations": "2", "seed": "-1"}, 422, "seed"),
         ({"style": "sad", "seed": "3"}, 400, "seed"),
+        ({"style": "sad", "variations": "2", "variation_spread": "2.5"}, 422, "variation_spread"),
+        ({"style": "sad", "variation_spread": "1"}, 400, "variation_spread"),
         ({"timeline": json.dumps(TIMELINE), "variations": "2"}, 400, "variations"),
     ],
 )
