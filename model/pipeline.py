@@ -19,6 +19,8 @@
                                  the style's training spread (model/runtime/variations.py)
     bvh_bytes / save_bvh         Motion -> BVH
     output_bytes                 Motion -> BVH, or glTF (.glb / .gltf: motion/gltf.py)
+    extended                     a cyclic content prolonged (motion/cycles.py) and
+                                 performed with a chain of variations
     zip_bytes                    several outputs -> one zip (variations), reproducible
 
 The service (service/engine.py) and the command line (model/cli.py) both run
@@ -38,8 +40,8 @@ from model.runtime import segments
 from model.runtime.errors import ModelInputError
 from model.runtime.inference import Stylizer
 from model.runtime.timeline import DEFAULT_BLEND, Segment, Timeline
-from model.runtime.variations import variation_codes
-from motion import bvh, rigs, up_axis
+from model.runtime.variations import MAX_VARIATIONS, variation_codes
+from motion import bvh, cycles, rigs, up_axis
 from motion import rotations as R
 from motion.contacts import foot_contacts
 from motion.errors import InputError, RigError
@@ -362,6 +364,49 @@ def variations(
         info.update(variation=i, seed=int(seed), spread_of=nearest[0][0])
         out.append((motion, info))
     return out
+
+
+EXTEND_SEGMENT_SECONDS = 3.0  # one variation per this many seconds of an extended clip
+
+
+def extended(
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style,
+    options: TransferOptions | None = None,
+    *,
+    seconds: float,
+    seed: int = 0,
+    amount: float = 1.0,
+) -> tuple[Motion, dict]:
+    """A cyclic content (a walk, a run) prolonged to `seconds` (motion/cycles.py: its cycle
+    repeated, each repeat continuing from where the last one ended) and performed in the
+    style with a chain of variations over it: a new variation every ~3 s, crossfaded over
+    1 s (a style timeline), so the repeats are not performed alike. Same seed, same motion."""
+    options = options or TransferOptions()
+    name_map = options.name_map
+    rigs.joint_map(content.skeleton, name_map)
+    axis = up_axis.detect(content, name_map, options.up_axis)
+    first, stop = frame_range(content, options.start, options.end)
+    work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
+    long, loop = cycles.extend(work, seconds, name_map)
+    long = up_axis.from_y_up(long, axis.axis, content.skeleton)
+    count = int(min(MAX_VARIATIONS, max(1, np.ceil(seconds / EXTEND_SEGMENT_SECONDS))))
+    nearest = stylizer.nearest_styles(style.code, k=1)
+    if not nearest:
+        raise ModelInputError("the model has no style library to take a spread from")
+    directions, scales = stylizer.library.spread(nearest[0][0])
+    codes = variation_codes(style.code, directions, scales, count, seed, amount)
+    step = long.duration / count
+    timeline = [
+        TimedStyle(round(k * step, 3), Style(code, style.velocity), min(1.0, step / 2))
+        for k, code in enumerate(codes)
+    ]
+    plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
+    out, info = transfer(stylizer, long, timeline, plain)
+    info.update(extend={**loop, "seconds": float(seconds), "variations": count, "seed": seed})
+    info["frame_range"] = [first, stop]
+    return out, info
 
 
 # --- output ---------------------------------------------------------------------------------
