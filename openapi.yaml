@@ -1579,6 +1579,17 @@ components:
           description: 'How far `variations` stray, in standard deviations of the style''s training windows
             along each direction (default 1: as far as a typical window; 2 doubles the differences; docs/timeline-variations.md
             has what it costs).'
+        extend:
+          anyOf:
+          - type: number
+            maximum: 300.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Extend
+          description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
+            each repeat continuing from where the last ended, performed with a chain of variations of
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
+            only: not with `timeline` or `variations`.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1795,6 +1806,17 @@ components:
           description: 'How far `variations` stray, in standard deviations of the style''s training windows
             along each direction (default 1: as far as a typical window; 2 doubles the differences; docs/timeline-variations.md
             has what it costs).'
+        extend:
+          anyOf:
+          - type: number
+            maximum: 300.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Extend
+          description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
+            each repeat continuing from where the last ended, performed with a chain of variations of
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
+            only: not with `timeline` or `variations`.'
       type: object
       title: Body_transfer
     Body_uploadMotion:

@@ -159,13 +159,27 @@ def cmd_transfer(args) -> int:
         return _batch(args, options, files)
     if args.variations is not None:
         return _variations(args, options)
-    if args.seed is not None or args.variation_spread is not None:
-        raise InputError("--seed and --variation-spread go with --variations")
+    if (args.seed is not None or args.variation_spread is not None) and args.extend is None:
+        raise InputError("--seed and --variation-spread go with --variations or --extend")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
     content = _read_content(args.content)
-    out, info = pipeline.transfer(stylizer, content, style, options)
+    if args.extend is not None:
+        if not isinstance(style, pipeline.Style):
+            raise InputError("--extend prolongs the content in one style, not a --timeline")
+        spread = 1.0 if args.variation_spread is None else args.variation_spread
+        out, info = pipeline.extended(
+            stylizer,
+            content,
+            style,
+            options,
+            seconds=args.extend,
+            seed=args.seed or 0,
+            amount=spread,
+        )
+    else:
+        out, info = pipeline.transfer(stylizer, content, style, options)
     data = pipeline.output_bytes(out, fmt, info["up_axis"])
     if args.output == "-":
         sys.stdout.buffer.write(data)
@@ -192,8 +206,8 @@ def _variations(args, options) -> int:
     from model import pipeline
     from motion.errors import InputError
 
-    if args.timeline:
-        raise InputError("--variations of a --timeline are not supported; give one style")
+    if args.timeline or args.extend is not None:
+        raise InputError("--variations go with one style: not with --timeline or --extend")
     outdir = Path(args.output)
     if args.output == "-" or (outdir.exists() and not outdir.is_dir()):
         raise InputError("-o: --variations writes into a folder; give a folder name")
@@ -335,6 +349,13 @@ def register(subparsers) -> None:
     )
     tr.add_argument(
         "--seed", type=int, metavar="S", help="seed of --variations (same seed, same files)"
+    )
+    tr.add_argument(
+        "--extend",
+        type=float,
+        metavar="S",
+        help="prolong a cyclic content (a walk, a run) to S seconds: its best loop repeated, "
+        "performed with a chain of variations of the style (--seed, --variation-spread)",
     )
     tr.add_argument(
         "--variation-spread",

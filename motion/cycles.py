@@ -27,7 +27,7 @@ MIN_CYCLE_SECONDS = 0.6
 GOOD_MATCH = 1.25
 
 
-def _body(motion: Motion, name_map=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _body(motion: Motion, name_map=None) -> tuple[np.ndarray, np.ndarray, int]:
     """(world positions (T, J, 3), facing yaw quaternions (T, 4), hips index)."""
     found = rigs.joint_map(motion.skeleton, name_map)
     positions, _ = forward_kinematics(motion)

@@ -459,6 +459,7 @@ class Engine:
         variations: int | None = None,
         seed: int = 0,
         variation_spread: float = 1.0,
+        extend: float | None = None,
     ) -> TransferResult:
         """The stylized content as `fmt` bytes; with `variations`, a zip of that many
         variations (pipeline.variations) with `seed`."""
@@ -485,7 +486,19 @@ class Engine:
             )
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            out, info = pipeline.transfer(self.stylizer, motion, target, options)
+            if extend is not None:
+                assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
+                out, info = pipeline.extended(
+                    self.stylizer,
+                    motion,
+                    target,
+                    options,
+                    seconds=extend,
+                    seed=seed,
+                    amount=variation_spread,
+                )
+            else:
+                out, info = pipeline.transfer(self.stylizer, motion, target, options)
         for stage, ms in info["timings_ms"].items():
             if stage != "total":
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0

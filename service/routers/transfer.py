@@ -32,6 +32,7 @@ log = logging.getLogger(__name__)
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
 MAX_MIX = 8
+MAX_EXTEND_SECONDS = 300.0
 FIELDS = {
     "bvh",
     "motion_id",
@@ -57,6 +58,7 @@ FIELDS = {
     "variations",
     "seed",
     "variation_spread",
+    "extend",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -88,6 +90,7 @@ class TransferForm:
     variations: int | None = None
     seed: int | None = None
     variation_spread: float | None = None
+    extend: float | None = None
 
 
 def transfer_form(
@@ -239,6 +242,18 @@ def transfer_form(
             "2 doubles the differences; docs/timeline-variations.md has what it costs).",
         ),
     ] = None,
+    extend: Annotated[
+        float | None,
+        Form(
+            gt=0,
+            le=MAX_EXTEND_SECONDS,
+            description="Prolong a cyclic content (a walk, a run) to this many seconds: its "
+            "best loop repeated, each repeat continuing from where the last ended, performed "
+            "with a chain of variations of the style (a new one every ~3 s, 1 s crossfades; "
+            "`seed`, `variation_spread` apply). One style only: not with `timeline` or "
+            "`variations`.",
+        ),
+    ] = None,
 ) -> TransferForm:
     return TransferForm(
         bvh,
@@ -265,6 +280,7 @@ def transfer_form(
         variations,
         seed,
         variation_spread,
+        extend,
     )
 
 
@@ -314,6 +330,7 @@ class Prepared:
     variations: int | None = None
     seed: int | None = None
     variation_spread: float | None = None
+    extend: float | None = None
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -347,6 +364,7 @@ class Prepared:
             "variations": self.variations,
             "seed": self.seed,
             "variation_spread": self.variation_spread,
+            "extend": self.extend,
             "owner": style.owner,
             "files": sorted(files),
         }
@@ -388,6 +406,7 @@ class Prepared:
             spec.get("variations"),
             spec.get("seed"),
             spec.get("variation_spread"),
+            spec.get("extend"),
         )
 
 
@@ -529,9 +548,21 @@ async def prepare(
         owner=owner,
     )
     for name in ("seed", "variation_spread"):
-        if getattr(form, name) is not None and form.variations is None:
+        if getattr(form, name) is not None and form.variations is None and form.extend is None:
             raise Problem(
-                400, f"'{name}' goes with 'variations'", kind="conflicting-fields", field=name
+                400,
+                f"'{name}' goes with 'variations' or 'extend'",
+                kind="conflicting-fields",
+                field=name,
+            )
+    if form.extend is not None:
+        other = next((n for n in ("timeline", "variations") if _present(form, n)), None)
+        if other:
+            raise Problem(
+                400,
+                f"'extend' prolongs the content in one style; drop {other!r}",
+                kind="conflicting-fields",
+                field="extend",
             )
     return Prepared(
         content,
@@ -542,6 +573,7 @@ async def prepare(
         form.variations,
         form.seed,
         form.variation_spread,
+        form.extend,
     )
 
 
@@ -561,8 +593,10 @@ def run_transfer(
         kwargs["checkpoint"] = checkpoint
     if job.variations is not None:
         kwargs.update(variations=job.variations, seed=job.seed or 0)
-        if job.variation_spread is not None:
-            kwargs["variation_spread"] = job.variation_spread
+    if job.extend is not None:
+        kwargs.update(extend=job.extend, seed=job.seed or 0)
+    if job.variation_spread is not None:
+        kwargs["variation_spread"] = job.variation_spread
     return engine.transfer(
         content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )

@@ -55,3 +55,23 @@ def test_variations_are_different_performances_of_the_same_style(stylizer, held_
 def test_the_zip_is_the_same_bytes_for_the_same_files():
     files = [("variation_01.bvh", b"one"), ("variation_02.bvh", b"two")]
     assert pipeline.zip_bytes(files) == pipeline.zip_bytes(list(files))
+
+
+def test_an_extended_walk_chains_variations_without_a_jump(stylizer, held_out_walk):
+    from model.runtime.timeline import acceleration
+
+    elderly = pipeline.library_style(stylizer, "elderly")
+    out, info = pipeline.extended(stylizer, held_out_walk, elderly, seconds=20.0, seed=2)
+    again, _ = pipeline.extended(stylizer, held_out_walk, elderly, seconds=20.0, seed=2)
+    assert pipeline.bvh_bytes(out) == pipeline.bvh_bytes(again)
+    assert out.num_frames == round(20.0 * held_out_walk.fps)
+    assert info["extend"]["variations"] == 7 and len(info["timeline"]["segments"]) == 7
+    i, j = info["extend"]["loop_frames"]
+    acc = acceleration(forward_kinematics(out)[0], out.fps)
+    moving = np.percentile(acc, 99, axis=0) > 1e-6
+    ratio = acc[:, moving] / np.percentile(acc[:, moving], 99, axis=0)
+    seams = [j + k * (j - i) for k in range(info["extend"]["repeats"])]
+    assert max(ratio[s - 2 : s + 3].max() for s in seams if s + 3 < len(ratio)) <= 1.5
+    # the repeats are not performed alike: the same content frame, two repeats apart
+    q = out.rotations
+    assert not np.allclose(q[j + 10], q[j + 10 + 2 * (j - i)], atol=1e-4)

@@ -268,3 +268,36 @@ def test_segments_of_the_sample_video_and_its_slowed_copy(client, tmp_path):
     assert parts[0]["start"] == 0 and parts[-1]["end"] == pytest.approx(seconds, abs=0.2)
     assert all(a["end"] == b["start"] for a, b in zip(parts[:-1], parts[1:], strict=True))
     assert len({p["id"] for p in parts}) == len(parts)
+
+
+def test_extend_prolongs_a_walk(client, walk):
+    r = post(client, walk, style="elderly", extend="15", seed="3")
+    assert r.status_code == 200, r.text
+    out = bvh.loads(r.text)
+    assert out.num_frames == round(15 * out.fps) == int(r.headers["x-frames"])
+    assert post(client, walk, style="elderly", extend="15", seed="3").text == r.text
+    job = post(client, walk, "/jobs/transfer", style="elderly", extend="15", seed="3")
+    done = wait_for_job(client, job.json()["id"])
+    assert client.get(done["result"]).text == r.text
+
+
+@pytest.mark.parametrize(
+    ("data", "status", "field"),
+    [
+        ({"style": "sad", "extend": "3"}, 422, "extend"),  # not longer than the 7.1 s walk
+        ({"style": "sad", "extend": "400"}, 422, "extend"),
+        ({"style": "sad", "extend": "20", "variations": "2"}, 400, "extend"),
+        ({"timeline": json.dumps(TIMELINE), "extend": "20"}, 400, "extend"),
+    ],
+)
+def test_bad_extends_are_clear_problems(client, walk, data, status, field):
+    assert_problem(post(client, walk, **data), status, field)
+
+
+def test_the_cli_extends(tmp_path, walk):
+    content, out = tmp_path / "walk.bvh", tmp_path / "long.bvh"
+    content.write_bytes(walk)
+    args = ["transfer", "--content", str(content), "--style-name", "proud", "-o", str(out)]
+    assert main([*args, "--extend", "12", "--seed", "1"]) == 0
+    assert bvh.load(out).num_frames == 360
+    assert main([*args, "--extend", "2"]) == 2

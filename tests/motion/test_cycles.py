@@ -1,0 +1,46 @@
+"""Prolonging a cyclic motion (motion/cycles.py) on a real held-out walk."""
+
+import numpy as np
+import pytest
+
+from motion import cycles
+from motion.errors import InputError
+from motion.kinematics import forward_kinematics
+from motion.rigs import joint_map
+
+
+def test_a_walk_is_prolonged_without_a_jump(held_out_walk):
+    i, j, mismatch = cycles.find_loop(held_out_walk)
+    assert j - i >= cycles.MIN_CYCLE_SECONDS * held_out_walk.fps
+    long, info = cycles.extend(held_out_walk, 20.0)
+    assert long.num_frames == round(20.0 * held_out_walk.fps)
+    assert info["loop_frames"] == [i, j] and info["repeats"] >= 1
+    np.testing.assert_array_equal(long.rotations[:j], held_out_walk.rotations[:j])
+    hips = joint_map(long.skeleton)["Hips"]
+    path = forward_kinematics(long)[0][:, hips]
+    step = np.linalg.norm(np.diff(path[:, [0, 2]], axis=0), axis=1)
+    own = np.linalg.norm(
+        np.diff(forward_kinematics(held_out_walk)[0][:, hips][:, [0, 2]], axis=0), axis=1
+    )
+    # At each seam the hips move on by about one frame's step, not jump back to the loop's
+    # start, and their height stays the clip's.
+    seams = [j - 1 + k * (j - i) for k in range(info["repeats"])]
+    assert step[[s for s in seams if s < len(step)]].max() < 2 * own.max()
+    assert path[:, 1].min() > forward_kinematics(held_out_walk)[0][:, hips, 1].min() - 1e-6
+    # the walk goes on: it ends far from where the clip ended
+    assert np.linalg.norm(path[-1, [0, 2]] - path[held_out_walk.num_frames - 1, [0, 2]]) > 100
+
+
+def test_extend_refuses_what_it_cannot_do(held_out_walk):
+    with pytest.raises(InputError, match="not longer than the content") as e:
+        cycles.extend(held_out_walk, 3.0)
+    assert e.value.field == "extend"
+    short = held_out_walk.copy(
+        rotations=held_out_walk.rotations[:20],
+        root_translation=held_out_walk.root_translation[:20],
+        translations=None
+        if held_out_walk.translations is None
+        else held_out_walk.translations[:20],
+    )
+    with pytest.raises(InputError, match="needs a cyclic clip"):
+        cycles.extend(short, 10.0)
