@@ -156,6 +156,8 @@ def cmd_transfer(args) -> int:
     options = _options(args)  # bad options fail before the model loads
     files = _content_files(args.content)
     if files is not None:
+        if args.variations is not None or args.extend is not None:
+            raise InputError("--variations and --extend take one --content file, not a batch")
         return _batch(args, options, files)
     if args.variations is not None:
         return _variations(args, options)
@@ -348,7 +350,10 @@ def register(subparsers) -> None:
         "(variation_01.bvh, ...), with codes sampled within the style's training spread",
     )
     tr.add_argument(
-        "--seed", type=int, metavar="S", help="seed of --variations (same seed, same files)"
+        "--seed",
+        type=int,
+        metavar="S",
+        help="seed of --variations or --extend (same seed, same files)",
     )
     tr.add_argument(
         "--extend",

@@ -461,8 +461,10 @@ class Engine:
         variation_spread: float = 1.0,
         extend: float | None = None,
     ) -> TransferResult:
-        """The stylized content as `fmt` bytes; with `variations`, a zip of that many
-        variations (pipeline.variations) with `seed`."""
+        """The stylized content as `fmt` bytes: in one style, or a timeline of them
+        (src.timeline, src.auto_timeline); with `variations`, a zip of that many variations
+        (pipeline.variations); with `extend`, the content prolonged to that many seconds
+        (pipeline.extended). `seed` and `variation_spread` go with the last two."""
         progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
