@@ -202,6 +202,19 @@ paths:
                   strength: 0.7
                   foot_fix: true
                   velocity_warp: false
+              timeline:
+                summary: Proud for 4 s, then a half-second crossfade into exhausted
+                value:
+                  bvh: (walk.bvh)
+                  timeline: '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted", "blend":
+                    0.5}]'
+              variations:
+                summary: Eight elderly walks that do not move in lockstep (a zip)
+                value:
+                  bvh: (walk.bvh)
+                  style: elderly
+                  variations: 8
+                  seed: 7
               mix:
                 summary: Half a library style, half a stored style code
                 value:
@@ -259,6 +272,22 @@ paths:
               schema:
                 type: string
               example: '0.871'
+            X-Timeline:
+              description: 'With timeline=auto: the segments used, a JSON list of {"start", "style_code_id",
+                "blend"} (a `timeline` for another transfer).'
+              schema:
+                type: string
+              example: '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445","blend":0.5}]'
+            X-Variations:
+              description: 'With `variations`: how many files the zip holds.'
+              schema:
+                type: string
+              example: '4'
+            X-Seed:
+              description: 'With `variations`: the seed used (0 unless `seed` was given).'
+              schema:
+                type: string
+              example: '0'
           content:
             text/plain; charset=utf-8:
               schema:
@@ -266,6 +295,10 @@ paths:
               example: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition\
                 \ Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\nFrame Time: 0.0333333\n\
                 ..."
+            application/zip:
+              schema:
+                type: string
+                format: binary
             model/gltf-binary:
               schema:
                 type: string
@@ -350,6 +383,19 @@ paths:
                   strength: 0.7
                   foot_fix: true
                   velocity_warp: false
+              timeline:
+                summary: Proud for 4 s, then a half-second crossfade into exhausted
+                value:
+                  bvh: (walk.bvh)
+                  timeline: '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted", "blend":
+                    0.5}]'
+              variations:
+                summary: Eight elderly walks that do not move in lockstep (a zip)
+                value:
+                  bvh: (walk.bvh)
+                  style: elderly
+                  variations: 8
+                  seed: 7
               mix:
                 summary: Half a library style, half a stored style code
                 value:
@@ -517,6 +563,10 @@ paths:
               example: "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition Zposition\
                 \ Zrotation Xrotation Yrotation\n\t...\n}\nMOTION\nFrames: 120\nFrame Time: 0.0333333\n\
                 ..."
+            application/zip:
+              schema:
+                type: string
+                format: binary
             model/gltf-binary:
               schema:
                 type: string
@@ -572,6 +622,22 @@ paths:
               schema:
                 type: string
               example: '0.871'
+            X-Timeline:
+              description: 'With timeline=auto: the segments used, a JSON list of {"start", "style_code_id",
+                "blend"} (a `timeline` for another transfer).'
+              schema:
+                type: string
+              example: '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445","blend":0.5}]'
+            X-Variations:
+              description: 'With `variations`: how many files the zip holds.'
+              schema:
+                type: string
+              example: '4'
+            X-Seed:
+              description: 'With `variations`: the seed used (0 unless `seed` was given).'
+              schema:
+                type: string
+              example: '0'
         '401':
           description: Unauthorized
           content:
@@ -1302,6 +1368,13 @@ components:
           title: Up
           description: 'The `style_bvh`''s up axis (auto: detected).'
           default: auto
+        segments:
+          type: boolean
+          title: Segments
+          description: 'Also find where the style of a `video` (or `keypoints`) changes: the answer''s
+            `segments` are its stable stretches, each with its own stored code (per-window codes, change
+            points between them).'
+          default: false
       type: object
       title: Body_createStyleCode
     Body_startTransferJob:
@@ -1463,6 +1536,60 @@ components:
           - type: 'null'
           title: Style End
           description: Use the style `video` / `keypoints` up to this second.
+        timeline:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Timeline
+          description: 'Style: a JSON list of segments instead of one style, each `{"start": seconds,
+            "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding until the next, with `"blend"`:
+            seconds of crossfade into it around its start (default 0.5). The first starts at 0; times
+            count from `start`; each segment must last at least one network window (32 frames at 30 fps,
+            1.07 s), else 422. `auto` with a `video` or `keypoints`: the clip''s own stable stretches
+            (as POST /style-code with segments=true finds them), spread over the content in proportion;
+            the segments used are in `X-Timeline`.'
+          examples:
+          - '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'
+        variations:
+          anyOf:
+          - type: integer
+            maximum: 32.0
+            minimum: 1.0
+          - type: 'null'
+          title: Variations
+          description: 'Answer a zip of this many different performances (1-32) of the content in the
+            style, with codes sampled within the spread of the style''s training windows (each file: variation_NN.bvh,
+            or .glb/.gltf with `format`).'
+        seed:
+          anyOf:
+          - type: integer
+            maximum: 4294967295.0
+            minimum: 0.0
+          - type: 'null'
+          title: Seed
+          description: 'Seed of `variations`: same seed, same bytes.'
+        variation_spread:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Spread
+          description: 'How far `variations` stray, in standard deviations of the style''s training windows
+            along each direction (default 1: as far as a typical window; 2 doubles the differences; docs/timeline-variations.md
+            has what it costs).'
+        extend:
+          anyOf:
+          - type: number
+            maximum: 300.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Extend
+          description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
+            each repeat continuing from where the last ended, performed with a chain of variations of
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
+            only: not with `timeline` or `variations`.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1636,6 +1763,60 @@ components:
           - type: 'null'
           title: Style End
           description: Use the style `video` / `keypoints` up to this second.
+        timeline:
+          anyOf:
+          - type: string
+            maxLength: 20000
+          - type: 'null'
+          title: Timeline
+          description: 'Style: a JSON list of segments instead of one style, each `{"start": seconds,
+            "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding until the next, with `"blend"`:
+            seconds of crossfade into it around its start (default 0.5). The first starts at 0; times
+            count from `start`; each segment must last at least one network window (32 frames at 30 fps,
+            1.07 s), else 422. `auto` with a `video` or `keypoints`: the clip''s own stable stretches
+            (as POST /style-code with segments=true finds them), spread over the content in proportion;
+            the segments used are in `X-Timeline`.'
+          examples:
+          - '[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'
+        variations:
+          anyOf:
+          - type: integer
+            maximum: 32.0
+            minimum: 1.0
+          - type: 'null'
+          title: Variations
+          description: 'Answer a zip of this many different performances (1-32) of the content in the
+            style, with codes sampled within the spread of the style''s training windows (each file: variation_NN.bvh,
+            or .glb/.gltf with `format`).'
+        seed:
+          anyOf:
+          - type: integer
+            maximum: 4294967295.0
+            minimum: 0.0
+          - type: 'null'
+          title: Seed
+          description: 'Seed of `variations`: same seed, same bytes.'
+        variation_spread:
+          anyOf:
+          - type: number
+            maximum: 2.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Spread
+          description: 'How far `variations` stray, in standard deviations of the style''s training windows
+            along each direction (default 1: as far as a typical window; 2 doubles the differences; docs/timeline-variations.md
+            has what it costs).'
+        extend:
+          anyOf:
+          - type: number
+            maximum: 300.0
+            exclusiveMinimum: 0.0
+          - type: 'null'
+          title: Extend
+          description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
+            each repeat continuing from where the last ended, performed with a chain of variations of
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
+            only: not with `timeline` or `variations`.'
       type: object
       title: Body_transfer
     Body_uploadMotion:
@@ -2013,6 +2194,13 @@ components:
           description: 'About the input: frames, fps, width, height and person_frames for a video or keypoints;
             rig, joints, frames, fps and duration for a BVH; the weights for a mix; empty for a library
             style.'
+        segments:
+          items:
+            $ref: '#/components/schemas/StyleSegment'
+          type: array
+          title: Segments
+          description: 'With `segments=true`: the stable stretches of a video (or keypoints) whose style
+            changes, each with its own stored code; one stretch for a steady clip.'
       type: object
       required:
       - id
@@ -2080,6 +2268,33 @@ components:
       required:
       - styles
       title: StyleList
+    StyleSegment:
+      properties:
+        start:
+          type: number
+          title: Start
+          description: Where the stretch starts, seconds of the style clip.
+        end:
+          type: number
+          title: End
+          description: Where it ends, seconds of the style clip.
+        id:
+          type: string
+          title: Id
+          description: Its own stored code's id (a timeline's `style_code_id`).
+        nearest_styles:
+          items:
+            $ref: '#/components/schemas/NearestStyle'
+          type: array
+          title: Nearest Styles
+          description: The closest library styles.
+      type: object
+      required:
+      - start
+      - end
+      - id
+      - nearest_styles
+      title: StyleSegment
     Tracks:
       properties:
         fps:

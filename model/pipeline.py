@@ -5,13 +5,23 @@
     read_keypoints               OpenPose / COCO / tracks JSON -> Tracks
     style_from_tracks            Tracks -> Style (E_S^2D code, velocity factor)
     style_from_motion            Motion -> Style (E_S^3D code, velocity factor)
+    style_segments_from_tracks   Tracks whose style changes -> stable stretches, a Style
+                                 each (model/runtime/segments.py); timeline_from_stretches
+                                 makes a content's timeline of them
     library_style, mix_styles    named or stored styles -> Style
+    TimedStyle                   a segment of a style timeline (a list of them: a Style
+                                 that changes over the clip, model/runtime/timeline.py)
     transfer                     content Motion + Style + TransferOptions -> stylized Motion,
                                  in the content's rig, up axis and frame time (the network
                                  steps: model/runtime/transfer.py; around them: trimming, the
                                  up axis, the content's own joints, contact heights, in_place)
+    variations                   content + Style -> N transfers with codes sampled within
+                                 the style's training spread (model/runtime/variations.py)
     bvh_bytes / save_bvh         Motion -> BVH
     output_bytes                 Motion -> BVH, or glTF (.glb / .gltf: motion/gltf.py)
+    extended                     a cyclic content prolonged (motion/cycles.py) and
+                                 performed with a chain of variations
+    zip_bytes                    several outputs -> one zip (variations), reproducible
 
 The service (service/engine.py) and the command line (model/cli.py) both run
 these; the networks are in model/runtime, the keypoints come from pose2d.
@@ -26,9 +36,12 @@ import numpy as np
 
 import pose2d
 from model.options import TransferOptions
+from model.runtime import segments
 from model.runtime.errors import ModelInputError
 from model.runtime.inference import Stylizer
-from motion import bvh, rigs, up_axis
+from model.runtime.timeline import DEFAULT_BLEND, Segment, Timeline
+from model.runtime.variations import MAX_VARIATIONS, variation_codes
+from motion import bvh, cycles, rigs, up_axis
 from motion import rotations as R
 from motion.contacts import foot_contacts
 from motion.errors import InputError, RigError
@@ -45,6 +58,16 @@ from pose2d.video import DEFAULT_MAX_SECONDS
 class Style:
     code: np.ndarray  # (144,) float32 style code z_s
     velocity: float | None  # its global velocity factor V (paper eq. 2), None when unknown
+
+
+@dataclass(frozen=True)
+class TimedStyle:
+    """One segment of a style timeline: the style from `start` seconds of the (trimmed)
+    content until the next segment, crossfaded into over `blend` seconds around its start."""
+
+    start: float
+    style: Style
+    blend: float = DEFAULT_BLEND
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -80,12 +103,66 @@ def read_keypoints(path: Path, fps: float = 30.0) -> Tracks:
 
 def style_from_tracks(stylizer: Stylizer, tracks: Tracks) -> Style:
     """E_S^2D code and velocity factor of 2D tracks from any source."""
+    positions = _style_positions_2d(stylizer, tracks)
+    return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
+
+
+def _style_positions_2d(stylizer: Stylizer, tracks: Tracks) -> np.ndarray:
     try:
         pixels, confidence = pose2d.style_input(_without_unseen_keypoints(tracks), fps=stylizer.fps)
     except KeyError as exc:
         raise ModelInputError(f"the tracks lack a joint the style encoder needs: {exc}") from exc
-    positions = stylizer.positions_2d(pixels, confidence > 0, STYLE_JOINTS)
-    return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
+    return stylizer.positions_2d(pixels, confidence > 0, STYLE_JOINTS)
+
+
+@dataclass(frozen=True)
+class StyleStretch:
+    """A stable stretch of a style clip whose style changes: seconds from its first frame."""
+
+    start: float
+    end: float
+    style: Style
+
+
+def style_segments_from_tracks(stylizer: Stylizer, tracks: Tracks) -> list[StyleStretch]:
+    """The stable stretches of 2D tracks whose style may change (model/runtime/segments.py:
+    per-window codes, change points), each with its own E_S^2D code of all its frames; one
+    stretch for a steady clip."""
+    positions = _style_positions_2d(stylizer, tracks)
+    codes, centres = segments.window_codes(stylizer, positions)
+    shortest = max(stylizer.window, segments.WINDOW)
+    points = segments.change_points(codes, int(np.ceil(shortest / segments.STEP)))
+    out = []
+    for first, stop in segments.stretches(len(positions), centres, points):
+        part = positions[first:stop]
+        style = Style(stylizer.code_2d(part), stylizer.velocity_2d(part))
+        out.append(StyleStretch(first / stylizer.fps, stop / stylizer.fps, style))
+    return out
+
+
+def timeline_from_stretches(
+    stretches: list[StyleStretch], duration: float, shortest: float, blend: float = DEFAULT_BLEND
+) -> list[TimedStyle]:
+    """A timeline for a content of `duration` seconds that follows the stretches in
+    proportion (a stretch over the first third of the style clip holds over the first third
+    of the content). A stretch that would last less than `shortest` seconds (one network
+    window) on the content is left out: its neighbour before it holds on."""
+    total = stretches[-1].end if stretches else 0.0
+    scale = duration / total if total > 0 else 0.0
+    out: list[TimedStyle] = []
+    for k, stretch in enumerate(stretches):
+        start = 0.0 if k == 0 else round(stretch.start * scale, 3)
+        end = duration if k == len(stretches) - 1 else stretch.end * scale
+        if out and (end - start < shortest or start - out[-1].start < shortest):
+            continue
+        out.append(TimedStyle(start, stretch.style, blend))
+    # The blends may not be longer than the segments they join.
+    lengths = [b.start - a.start for a, b in zip(out[:-1], out[1:], strict=True)]
+    lengths.append(duration - out[-1].start if out else 0.0)
+    return [
+        replace(t, blend=min(t.blend, lengths[k - 1], lengths[k])) if k else t
+        for k, t in enumerate(out)
+    ]
 
 
 def style_from_motion(
@@ -117,10 +194,15 @@ def mix_styles(stylizer: Stylizer, styles: list[Style], weights: list[float]) ->
 
 
 def transfer(
-    stylizer: Stylizer, content: Motion, style: Style, options: TransferOptions | None = None
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style | list[TimedStyle],
+    options: TransferOptions | None = None,
 ) -> tuple[Motion, dict]:
     """The content performed in the style, in its own rig, up axis and frame time, and an
     info dict (ms per step, velocity factors, warp factor, foot contacts, up axis, frames).
+    `style` may be a timeline (TimedStyle segments, model/runtime/timeline.py): the style
+    then changes over the clip, its times counted from `options.start`.
 
     Around the networks' steps (model/runtime/transfer.py): the content is trimmed to
     start/end and turned Y-up; afterwards the joints the canonical rig lacks get the
@@ -133,13 +215,23 @@ def transfer(
     axis = up_axis.detect(content, name_map, options.up_axis)
     first, stop = frame_range(content, options.start, options.end)
     work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
+    code: np.ndarray | Timeline
+    if isinstance(style, Style):
+        code, velocity = style.code, style.velocity
+    else:
+        if options.velocity_warp:
+            error = InputError("velocity_warp cannot follow a style timeline; turn it off")
+            error.field = "velocity_warp"
+            raise error
+        code = Timeline(tuple(Segment(s.start, s.style.code, s.blend) for s in style))
+        velocity = None
     out, info = stylizer.transfer(
         work,
-        style.code,
+        code,
         strength=options.strength,
         foot_fix=options.foot_fix,
         velocity_warp=options.velocity_warp,
-        style_velocity=style.velocity,
+        style_velocity=velocity,
         name_map=name_map,
     )
     out = keep_own_joints(out, work, name_map)
@@ -248,6 +340,75 @@ def remove_travel(out: Motion, name_map=None) -> Motion:
     return fixed
 
 
+def variations(
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style,
+    options: TransferOptions | None = None,
+    *,
+    count: int,
+    seed: int = 0,
+    amount: float = 1.0,
+) -> list[tuple[Motion, dict]]:
+    """`count` different performances of the content in the style: transfers with codes
+    sampled around the style's within the spread of its nearest library style's training
+    windows (model/runtime/variations.py). Same seed, same motions."""
+    nearest = stylizer.nearest_styles(style.code, k=1)
+    if not nearest:
+        raise ModelInputError("the model has no style library to take a spread from")
+    directions, scales = stylizer.library.spread(nearest[0][0])
+    codes = variation_codes(style.code, directions, scales, count, seed, amount)
+    out = []
+    for i, code in enumerate(codes):
+        motion, info = transfer(stylizer, content, Style(code, style.velocity), options)
+        info.update(variation=i, seed=int(seed), spread_of=nearest[0][0])
+        out.append((motion, info))
+    return out
+
+
+EXTEND_SEGMENT_SECONDS = 3.0  # one variation per this many seconds of an extended clip
+
+
+def extended(
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style,
+    options: TransferOptions | None = None,
+    *,
+    seconds: float,
+    seed: int = 0,
+    amount: float = 1.0,
+) -> tuple[Motion, dict]:
+    """A cyclic content (a walk, a run) prolonged to `seconds` (motion/cycles.py: its cycle
+    repeated, each repeat continuing from where the last one ended) and performed in the
+    style with a chain of variations over it: a new variation every ~3 s, crossfaded over
+    1 s (a style timeline), so the repeats are not performed alike. Same seed, same motion."""
+    options = options or TransferOptions()
+    name_map = options.name_map
+    rigs.joint_map(content.skeleton, name_map)
+    axis = up_axis.detect(content, name_map, options.up_axis)
+    first, stop = frame_range(content, options.start, options.end)
+    work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
+    long, loop = cycles.extend(work, seconds, name_map)
+    long = up_axis.from_y_up(long, axis.axis, content.skeleton)
+    count = int(min(MAX_VARIATIONS, max(1, np.ceil(seconds / EXTEND_SEGMENT_SECONDS))))
+    nearest = stylizer.nearest_styles(style.code, k=1)
+    if not nearest:
+        raise ModelInputError("the model has no style library to take a spread from")
+    directions, scales = stylizer.library.spread(nearest[0][0])
+    codes = variation_codes(style.code, directions, scales, count, seed, amount)
+    step = long.duration / count
+    timeline = [
+        TimedStyle(round(k * step, 3), Style(code, style.velocity), min(1.0, step / 2))
+        for k, code in enumerate(codes)
+    ]
+    plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
+    out, info = transfer(stylizer, long, timeline, plain)
+    info.update(extend={**loop, "seconds": float(seconds), "variations": count, "seed": seed})
+    info["frame_range"] = [first, stop]
+    return out, info
+
+
 # --- output ---------------------------------------------------------------------------------
 
 
@@ -282,6 +443,25 @@ def output_bytes(motion: Motion, fmt: str = "bvh", up: str | None = None) -> byt
     y_up = up_axis.to_y_up(motion, axis)
     scale = units.metres_per_unit(y_up)
     return gltf.glb_bytes(y_up, scale) if fmt == "glb" else gltf.gltf_bytes(y_up, scale)
+
+
+def variation_name(index: int, fmt: str) -> str:
+    return f"variation_{index + 1:02d}.{fmt}"
+
+
+def zip_bytes(files: list[tuple[str, bytes]]) -> bytes:
+    """A zip of (name, data) files, the same bytes for the same files (fixed timestamps)."""
+    import io
+    import zipfile
+
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
+        for name, data in files:
+            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            archive.writestr(info, data)
+    return buffer.getvalue()
 
 
 def save_bvh(motion: Motion, path: Path) -> None:

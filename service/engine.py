@@ -49,6 +49,8 @@ class StyleSource:
     style_start: float | None = None  # seconds of the video / keypoints to use
     style_end: float | None = None
     up: str | None = None  # style_bvh's up axis, None: detected
+    timeline: list[dict] | None = None  # model/options.py TimelineEntry dicts
+    auto_timeline: bool = False  # the video's (or keypoints') own stretches as the timeline
     owner: str = ""  # the tenant: stored codes are looked up and stored as its
     # When set (a job's id), computed codes are stored under ids derived from it, so a job
     # that runs twice (redelivered after its worker died) keeps one code, not two.
@@ -71,10 +73,11 @@ class TransferResult:
     info: dict
     content_facts: dict
     format: str = "bvh"
+    variations: int = 0  # > 0: data is a zip of that many files
 
     @property
     def media_type(self) -> str:
-        return pipeline.MEDIA_TYPES[self.format]
+        return "application/zip" if self.variations else pipeline.MEDIA_TYPES[self.format]
 
 
 Progress = Callable[[str, float], None]
@@ -148,17 +151,20 @@ class Engine:
                 field="style",
             )
 
-    def require_mix_keys(self, mix: dict[str, float], owner: str = "") -> None:
+    def require_mix_keys(
+        self, mix: dict[str, float], owner: str = "", field_name: str = "mix"
+    ) -> None:
         for key in mix:
             if (
-                key != "input"
+                (key != "input" or field_name != "mix")
                 and key not in self.styles
                 and (self.store.get("style_code", key, owner=owner) is None)
             ):
+                prefix = "" if field_name == "mix" else f"{field_name}: "
                 raise UnknownId(
-                    f"mix names {key!r}, which is neither a library style "
+                    f"{prefix}mix names {key!r}, which is neither a library style "
                     "(GET /styles) nor a stored style code id",
-                    field="mix",
+                    field=field_name,
                 )
 
     # -- content ------------------------------------------------------------------------
@@ -268,30 +274,10 @@ class Engine:
         """The style of an uploaded video, keypoints or style BVH, stored so it can be
         reused by id."""
         if src.video is not None or src.keypoints is not None:
-            if src.video is not None:
-                field_name = source = "video"
-                with timings.stage("pose2d"):
-                    progress("pose2d", 0.05)
-                    tracks = self.track(src.video, progress, checkpoint)
-            else:
-                assert src.keypoints is not None  # the enclosing if: video or keypoints
-                field_name = source = "keypoints"
-                with timings.stage("keypoints"):
-                    tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
-            tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
-            with timings.stage("style"), about_field(field_name):
+            tracks, source, facts = self._upload_tracks(src, timings, progress, checkpoint)
+            with timings.stage("style"), about_field(source):
                 progress("style", 0.6)
                 style = pipeline.style_from_tracks(self.stylizer, tracks)
-            seen = tracks.keypoints[..., 2][tracks.person_found]
-            facts = {
-                "frame_range": used,
-                "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
-                "frames": len(tracks),
-                "fps": round(float(tracks.fps), 6),
-                "width": tracks.width,
-                "height": tracks.height,
-                "person_frames": int(np.count_nonzero(tracks.person_found)),
-            }
             return self._store_code(
                 style.code, style.velocity, source, facts, src.owner, src.id_seed
             )
@@ -304,6 +290,62 @@ class Engine:
         return self._store_code(
             style.code, style.velocity, "bvh", self.motion_facts(motion), src.owner, src.id_seed
         )
+
+    def _upload_tracks(
+        self, src: StyleSource, timings: Timings, progress: Progress, checkpoint
+    ) -> tuple:
+        """(tracks between style_start and style_end, "video" or "keypoints", facts)."""
+        if src.video is not None:
+            field_name = "video"
+            with timings.stage("pose2d"):
+                progress("pose2d", 0.05)
+                tracks = self.track(src.video, progress, checkpoint)
+        else:
+            assert src.keypoints is not None  # the callers pass a video or keypoints
+            field_name = "keypoints"
+            with timings.stage("keypoints"):
+                tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
+        tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
+        seen = tracks.keypoints[..., 2][tracks.person_found]
+        facts = {
+            "frame_range": used,
+            "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
+            "frames": len(tracks),
+            "fps": round(float(tracks.fps), 6),
+            "width": tracks.width,
+            "height": tracks.height,
+            "person_frames": int(np.count_nonzero(tracks.person_found)),
+        }
+        return tracks, field_name, facts
+
+    def style_segments(
+        self,
+        src: StyleSource,
+        timings: Timings,
+        progress: Progress = _no_progress,
+        checkpoint: Callable[[], None] = _no_checkpoint,
+    ) -> tuple[Style, list[tuple[float, float, Style]]]:
+        """The whole clip's style and its stable stretches (pipeline.style_segments_from_
+        tracks) as (start s, end s, Style), every code stored, of an uploaded video or
+        keypoints."""
+        progress = _checked(progress, checkpoint)
+        tracks, source, facts = self._upload_tracks(src, timings, progress, checkpoint)
+        with timings.stage("style"), about_field(source):
+            progress("style", 0.6)
+            whole = pipeline.style_from_tracks(self.stylizer, tracks)
+            stretches = pipeline.style_segments_from_tracks(self.stylizer, tracks)
+        stored = self._store_code(whole.code, whole.velocity, source, facts, src.owner)
+        out = []
+        for stretch in stretches:
+            part = self._store_code(
+                stretch.style.code,
+                stretch.style.velocity,
+                f"{source}-segment",
+                {"start": stretch.start, "end": stretch.end, "of": stored.code_id},
+                src.owner,
+            )
+            out.append((stretch.start, stretch.end, part))
+        return stored, out
 
     def resolve_style(
         self,
@@ -336,24 +378,65 @@ class Engine:
         owner: str,
         id_seed: str | None = None,
     ) -> Style:
-        parts: list[Style] = []
         with timings.stage("mix"):
-            for key in weights:
-                if key == "input":
-                    assert uploaded is not None  # the router pairs "input" with an upload
-                    parts.append(uploaded)
-                elif key in self.styles:
-                    parts.append(self.library_style(key))
-                else:
-                    parts.append(self.stored_code(key, "mix", owner))
-            mixed = pipeline.mix_styles(
-                self.stylizer,
-                [pipeline.Style(p.code, p.velocity) for p in parts],
-                list(weights.values()),
-            )
+            mixed = self._mixed(weights, uploaded, owner)
         return self._store_code(
             mixed.code, mixed.velocity, "mix", {"mix": dict(weights)}, owner, id_seed
         )
+
+    def _mixed(
+        self, weights: dict[str, float], uploaded: Style | None, owner: str, field_name="mix"
+    ) -> pipeline.Style:
+        parts: list[Style] = []
+        for key in weights:
+            if key == "input":
+                assert uploaded is not None  # the router pairs "input" with an upload
+                parts.append(uploaded)
+            elif key in self.styles:
+                parts.append(self.library_style(key))
+            else:
+                parts.append(self.stored_code(key, field_name, owner))
+        return pipeline.mix_styles(
+            self.stylizer,
+            [pipeline.Style(p.code, p.velocity) for p in parts],
+            list(weights.values()),
+        )
+
+    def require_timeline(self, timeline: list[dict], owner: str = "") -> None:
+        """404 (field `timeline`) for a segment naming an unknown style, code or mix key,
+        before any upload is read."""
+        for entry in timeline:
+            if entry.get("style") and entry["style"] not in self.styles:
+                raise UnknownStyle(
+                    f"timeline: no library style {entry['style']!r}; the styles are: "
+                    + ", ".join(self.styles),
+                    field="timeline",
+                )
+            if entry.get("style_code_id"):
+                self.require_code(entry["style_code_id"], "timeline", owner)
+            if entry.get("mix"):
+                self.require_mix_keys(entry["mix"], owner, field_name="timeline")
+
+    def resolve_timeline(self, src: StyleSource) -> list[pipeline.TimedStyle]:
+        """The segments of a request's style timeline (model/options.py TimelineEntry
+        dicts), each with its style resolved; unknown names and ids are 404s naming
+        `timeline`."""
+        assert src.timeline is not None
+        out = []
+        self.require_timeline(src.timeline, src.owner)
+        for entry in src.timeline:
+            if entry.get("style"):
+                library = self.library_style(entry["style"])
+                style = pipeline.Style(library.code, library.velocity)
+            elif entry.get("style_code_id"):
+                stored = self.stored_code(entry["style_code_id"], "timeline", src.owner)
+                style = pipeline.Style(stored.code, stored.velocity)
+            elif entry.get("mix"):
+                style = self._mixed(entry["mix"], None, src.owner, "timeline")
+            else:
+                style = pipeline.Style(np.asarray(entry["code"], dtype=np.float32), None)
+            out.append(pipeline.TimedStyle(float(entry["start"]), style, float(entry["blend"])))
+        return out
 
     def _store_code(
         self, code, velocity, source: str, facts: dict, owner: str, id_seed: str | None = None
@@ -393,18 +476,51 @@ class Engine:
         fmt: str = "bvh",
         progress: Progress = _no_progress,
         checkpoint: Callable[[], None] = _no_checkpoint,
+        variations: int | None = None,
+        seed: int = 0,
+        variation_spread: float = 1.0,
+        extend: float | None = None,
     ) -> TransferResult:
+        """The stylized content as `fmt` bytes: in one style, or a timeline of them
+        (src.timeline, src.auto_timeline); with `variations`, a zip of that many variations
+        (pipeline.variations); with `extend`, the content prolonged to that many seconds
+        (pipeline.extended). `seed` and `variation_spread` go with the last two."""
         progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
             motion = self.parse_bvh(content, "bvh")
             facts = self.motion_facts(motion, require_rig=True, name_map=options.name_map)
-        style = self.resolve_style(src, timings, progress, checkpoint)
+        target: pipeline.Style | list[pipeline.TimedStyle]
+        if src.auto_timeline:
+            target, style = self._auto_timeline(src, motion, options, timings, progress, checkpoint)
+        elif src.timeline is not None:
+            with timings.stage("style"):
+                target = self.resolve_timeline(src)
+            style = Style(target[0].style.code, None, None, "timeline", {})
+        else:
+            style = self.resolve_style(src, timings, progress, checkpoint)
+            target = pipeline.Style(style.code, style.velocity)
+        if variations is not None:
+            assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
+            how = (variations, seed, variation_spread)
+            return self._variations(
+                motion, style, target, options, fmt, how, facts, timings, progress
+            )
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            out, info = pipeline.transfer(
-                self.stylizer, motion, pipeline.Style(style.code, style.velocity), options
-            )
+            if extend is not None:
+                assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
+                out, info = pipeline.extended(
+                    self.stylizer,
+                    motion,
+                    target,
+                    options,
+                    seconds=extend,
+                    seed=seed,
+                    amount=variation_spread,
+                )
+            else:
+                out, info = pipeline.transfer(self.stylizer, motion, target, options)
         for stage, ms in info["timings_ms"].items():
             if stage != "total":
                 timings.detail[f"transfer_{stage}"] = ms / 1000.0
@@ -412,6 +528,48 @@ class Engine:
             progress("write", 0.95)
             data = pipeline.output_bytes(out, fmt, info["up_axis"])
         return TransferResult(data, style, _jsonable(info), facts, fmt)
+
+    def _auto_timeline(self, src, motion, options, timings, progress, checkpoint):
+        """(the timeline of the uploaded clip's stretches on the content, a Style for the
+        headers whose facts list the segments used): pipeline.timeline_from_stretches."""
+        whole, stretches = self.style_segments(src, timings, progress, checkpoint)
+        with about_field("bvh"):
+            first, stop = pipeline.frame_range(motion, options.start, options.end)
+        stored = [
+            (pipeline.StyleStretch(a, b, pipeline.Style(s.code, s.velocity)), s.code_id)
+            for a, b, s in stretches
+        ]
+        target = pipeline.timeline_from_stretches(
+            [stretch for stretch, _ in stored],
+            (stop - first) / motion.fps,
+            (self.stylizer.window + 1) / self.stylizer.fps,
+        )
+        ids = {id(stretch.style): code_id for stretch, code_id in stored}
+        used = [
+            {"start": t.start, "style_code_id": ids[id(t.style)], "blend": round(t.blend, 6)}
+            for t in target
+        ]
+        facts = {**whole.facts, "timeline": used}
+        return target, Style(whole.code, None, whole.code_id, "timeline", facts)
+
+    def _variations(
+        self, motion, style: Style, target, options, fmt, how, facts, timings, progress
+    ) -> TransferResult:
+        count, seed, spread = how
+        with timings.stage("transfer"), about_field("bvh"):
+            progress("transfer", 0.7)
+            outs = pipeline.variations(
+                self.stylizer, motion, target, options, count=count, seed=seed, amount=spread
+            )
+        with timings.stage("write"):
+            progress("write", 0.95)
+            files = [
+                (pipeline.variation_name(i, fmt), pipeline.output_bytes(m, fmt, info["up_axis"]))
+                for i, (m, info) in enumerate(outs)
+            ]
+            data = pipeline.zip_bytes(files)
+        info = {**outs[0][1], "variations": count, "seed": seed, "variation_spread": spread}
+        return TransferResult(data, style, _jsonable(info), facts, fmt, variations=count)
 
 
 def _clip_tracks(tracks, start: float | None, end: float | None, field_name: str):

@@ -14,12 +14,13 @@ for its networks and statistics.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from model.runtime import representation as rep
 from model.runtime.errors import ModelInputError
+from model.runtime.timeline import Timeline
 from model.runtime.timings import Timings
 from motion import rotations as R
 from motion.contacts import contacts_from_positions
@@ -68,8 +69,17 @@ def decode(
     style_code: np.ndarray,
     strength: float,
     residual: float = CONTENT_RESIDUAL,
+    weights: np.ndarray | None = None,
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
+
+    A style timeline: style_code holds its K segments' codes (K, 144) and `weights` (T, K)
+    each one's share at each frame (model/runtime/timeline.py); F runs once per code on the
+    whole content (one batch) and its outputs are mixed frame by frame with those weights.
+    Away from the blends each segment is then exactly the constant-style transfer of its
+    code; AdaIN parameters that change over time inside F leak from one segment into the
+    others through its instance normalisation over the whole clip (measured in
+    docs/timeline-variations.md).
 
     residual in [0, 1]: how much of the decoder's reconstruction error to take out at full
     strength. The decoder's rotations q_style are turned by (q_own^-1 q_content)^w, q_own
@@ -86,13 +96,18 @@ def decode(
     t = content.x.shape[1]
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
 
-    def rotations(z: np.ndarray) -> np.ndarray:  # (T, J, 4), root facing +Z
-        y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
+    def rotations(z: np.ndarray, weights=None) -> np.ndarray:  # (T, J, 4), root facing +Z
+        if weights is None:
+            y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
+        else:
+            batch = np.repeat(content_code, len(z), axis=0)
+            ys = stylizer.run("decoder", content_code=batch, style_code=z)[:, :, :t]
+            y = np.einsum("tk,kct->ct", weights, ys)
         return rep.rotations_from_features(
             rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
         )
 
-    q = rotations(code)
+    q = rotations(code, weights)
     if weight > 0:
         q = with_residual(q, rotations(content.own_code), content.rotations, weight)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
@@ -164,7 +179,7 @@ def to_content_rig(
 def transfer(
     stylizer,
     content: Motion,
-    style_code: np.ndarray,
+    style_code: np.ndarray | Timeline,
     *,
     strength: float = 1.0,
     foot_fix: bool = True,
@@ -174,22 +189,31 @@ def transfer(
     stages: dict[str, Motion] | None = None,
     name_map: dict[str, str] | None = None,
 ) -> tuple[Motion, dict]:
-    """The content performed in the style of `style_code`, and an info dict (ms per stage,
+    """The content performed in the style of `style_code` (or of a Timeline of codes,
+    model/runtime/timeline.py), and an info dict (ms per stage,
     velocity factors, ...). See Stylizer.transfer. `stages`, when given, receives the motion
     after each step (the per-stage quality table of model/README.md). name_map: the
     content rig's {canonical joint: joint}, used on the way in and out."""
     if not np.isfinite(strength):
         raise ModelInputError("strength must be a finite number")
-    style_code = stylizer.check_code(style_code)
+    timeline = style_code if isinstance(style_code, Timeline) else None
+    code = None if isinstance(style_code, Timeline) else stylizer.check_code(style_code)
     timings = Timings()
     info: dict = {"timings_ms": {}, "strength": float(strength)}
 
     with timings.stage("to_canonical"):
         canon = stylizer.canonical(content, name_map)
+    weights = None
+    if timeline is not None:
+        timeline = checked_timeline(stylizer, timeline, canon)
+        code = np.stack([s.code for s in timeline.segments])
+        weights = timeline.weights(canon.num_frames, stylizer.fps)
+        info["timeline"] = timeline_info(timeline, canon.num_frames, stylizer.fps)
+    assert code is not None
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
-        out = decode(stylizer, encoded, style_code, strength, residual)
+        out = decode(stylizer, encoded, code, strength, residual, weights)
     info["content_residual"] = residual_weight(strength, residual)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)
@@ -225,6 +249,24 @@ def transfer(
     if not (np.isfinite(out.rotations).all() and np.isfinite(out.root_translation).all()):
         raise RuntimeError("transfer produced non-finite values")  # a bug, not bad input
     return out, info
+
+
+def checked_timeline(stylizer, timeline: Timeline, canon: Motion) -> Timeline:
+    """The timeline with its codes checked, or ModelInputError (field `timeline`) for one
+    the canonical content cannot carry."""
+    checked = Timeline(
+        tuple(replace(s, code=stylizer.check_code(s.code)) for s in timeline.segments)
+    )
+    checked.check(canon.num_frames / stylizer.fps, stylizer.window / stylizer.fps)
+    return checked
+
+
+def timeline_info(timeline: Timeline, frames: int, fps: float) -> dict:
+    mask = timeline.blend_mask(frames, fps)
+    return {
+        "segments": [{"start": s.start, "blend": s.blend} for s in timeline.segments],
+        "blend_frames": int(mask.sum()),
+    }
 
 
 def even_frames(x: np.ndarray, multiple: int = 4) -> np.ndarray:

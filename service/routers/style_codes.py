@@ -105,9 +105,18 @@ async def create_style_code(
         Literal["auto", "y", "z", "x"],
         Form(description="The `style_bvh`'s up axis (auto: detected)."),
     ] = "auto",
+    segments: Annotated[
+        bool,
+        Form(
+            description="Also find where the style of a `video` (or `keypoints`) changes: "
+            "the answer's `segments` are its stable stretches, each with its own stored "
+            "code (per-window codes, change points between them)."
+        ),
+    ] = False,
 ) -> JSONResponse:
     await check_fields(
-        request, {"video", "style_bvh", "keypoints", "keypoints_fps", "name_map", "up"}
+        request,
+        {"video", "style_bvh", "keypoints", "keypoints_fps", "name_map", "up", "segments"},
     )
     options = build(name_map=name_map, up=up)
     given = [
@@ -122,6 +131,13 @@ async def create_style_code(
             kind="conflicting-fields" if given else "missing-field",
             field=given[1] if given else "video",
         )
+    if segments and style_bvh is not None:
+        raise Problem(
+            400,
+            "'segments' are found in a video or keypoints, not in a style_bvh",
+            kind="conflicting-fields",
+            field="segments",
+        )
     source = StyleSource(
         keypoints_fps=keypoints_fps, name_map=options.name_map, up=options.up_axis, owner=owner
     )
@@ -135,8 +151,16 @@ async def create_style_code(
         assert video is not None  # exactly one of the three was given
         source.video = await save_video(video, "video", state.settings.tmp_dir)
     timings = Timings()
+    stretches = None
     try:
-        if state.jobs.queue is not None:  # the workers compute it
+        if segments:  # here also with a broker: the stretches are stored by this process
+            style, stretches = await run_for_client(
+                state,
+                request,
+                lambda checkpoint: engine.style_segments(source, timings, checkpoint=checkpoint),
+            )
+            code_id, timing_header, code = style.code_id, timings.header(), style.code
+        elif state.jobs.queue is not None:  # the workers compute it
             spec, files = style_code_job(source)
             result = await run_in_worker(state, request, spec, files, owner)
             code_id = json.loads(await asyncio.to_thread(state.store.read, result))["code_id"]
@@ -156,8 +180,19 @@ async def create_style_code(
     assert record is not None  # resolve_style stored it
     if code is None:
         code = np.frombuffer(await asyncio.to_thread(state.store.read, record), dtype=CODE_DTYPE)
+    document = code_document(record, code)
+    if stretches is not None:
+        document["segments"] = [
+            {
+                "start": round(start, 3),
+                "end": round(end, 3),
+                "id": part.code_id,
+                "nearest_styles": engine.nearest(part.code),
+            }
+            for start, end, part in stretches
+        ]
     return JSONResponse(
-        code_document(record, code),
+        document,
         status_code=201,
         headers={"Location": f"/style-code?id={record.id}", "Server-Timing": timing_header},
     )

@@ -16,8 +16,9 @@ from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
 from model import pipeline
-from model.options import TransferOptions, build
+from model.options import TransferOptions, build, parse_timeline
 from model.pipeline import MEDIA_TYPES
+from model.runtime.variations import MAX_VARIATIONS
 from service.dependencies import AppState, EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import Engine, StyleSource, Timings, TransferResult
 from service.form import UploadRoute
@@ -33,6 +34,7 @@ log = logging.getLogger(__name__)
 
 BVH_MEDIA_TYPE = "text/plain; charset=utf-8"
 MAX_MIX = 8
+MAX_EXTEND_SECONDS = 300.0
 FIELDS = {
     "bvh",
     "motion_id",
@@ -54,6 +56,11 @@ FIELDS = {
     "format",
     "style_start",
     "style_end",
+    "timeline",
+    "variations",
+    "seed",
+    "variation_spread",
+    "extend",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -81,6 +88,11 @@ class TransferForm:
     format: str = "bvh"
     style_start: float | None = None
     style_end: float | None = None
+    timeline: str | None = None
+    variations: int | None = None
+    seed: int | None = None
+    variation_spread: float | None = None
+    extend: float | None = None
 
 
 def transfer_form(
@@ -193,6 +205,57 @@ def transfer_form(
         float | None,
         Form(gt=0, description="Use the style `video` / `keypoints` up to this second."),
     ] = None,
+    timeline: Annotated[
+        str | None,
+        Form(
+            max_length=20000,
+            description="Style: a JSON list of segments instead of one style, each "
+            '`{"start": seconds, "style": NAME}` (or `"style_code_id"`, or `"mix"`) holding '
+            'until the next, with `"blend"`: seconds of crossfade into it around its start '
+            "(default 0.5). The first starts at 0; times count from `start`; each segment "
+            "must last at least one network window (32 frames at 30 fps, 1.07 s), else 422. "
+            "`auto` with a `video` or `keypoints`: the clip's own stable stretches (as POST "
+            "/style-code with segments=true finds them), spread over the content in "
+            "proportion; the segments used are in `X-Timeline`.",
+            examples=['[{"start": 0, "style": "proud"}, {"start": 4, "style": "exhausted"}]'],
+        ),
+    ] = None,
+    variations: Annotated[
+        int | None,
+        Form(
+            ge=1,
+            le=MAX_VARIATIONS,
+            description="Answer a zip of this many different performances (1-32) of the "
+            "content in the style, with codes sampled within the spread of the style's "
+            "training windows (each file: variation_NN.bvh, or .glb/.gltf with `format`).",
+        ),
+    ] = None,
+    seed: Annotated[
+        int | None,
+        Form(ge=0, le=2**32 - 1, description="Seed of `variations`: same seed, same bytes."),
+    ] = None,
+    variation_spread: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=2,
+            description="How far `variations` stray, in standard deviations of the style's "
+            "training windows along each direction (default 1: as far as a typical window; "
+            "2 doubles the differences; docs/timeline-variations.md has what it costs).",
+        ),
+    ] = None,
+    extend: Annotated[
+        float | None,
+        Form(
+            gt=0,
+            le=MAX_EXTEND_SECONDS,
+            description="Prolong a cyclic content (a walk, a run) to this many seconds: its "
+            "best loop repeated, each repeat continuing from where the last ended, performed "
+            "with a chain of variations of the style (a new one every ~3 s, 1 s crossfades; "
+            "`seed`, `variation_spread` apply). One style only: not with `timeline` or "
+            "`variations`.",
+        ),
+    ] = None,
 ) -> TransferForm:
     return TransferForm(
         bvh,
@@ -215,6 +278,11 @@ def transfer_form(
         format,
         style_start,
         style_end,
+        timeline,
+        variations,
+        seed,
+        variation_spread,
+        extend,
     )
 
 
@@ -261,6 +329,10 @@ class Prepared:
     style: StyleSource
     options: TransferOptions
     format: str
+    variations: int | None = None
+    seed: int | None = None
+    variation_spread: float | None = None
+    extend: float | None = None
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -289,6 +361,12 @@ class Prepared:
             "mix": style.mix,
             "style_start": style.style_start,
             "style_end": style.style_end,
+            "timeline": style.timeline,
+            "auto_timeline": style.auto_timeline,
+            "variations": self.variations,
+            "seed": self.seed,
+            "variation_spread": self.variation_spread,
+            "extend": self.extend,
             "owner": style.owner,
             "files": sorted(files),
         }
@@ -308,6 +386,8 @@ class Prepared:
             mix=spec["mix"],
             style_start=spec.get("style_start"),
             style_end=spec.get("style_end"),
+            timeline=spec.get("timeline"),
+            auto_timeline=spec.get("auto_timeline", False),
             owner=spec["owner"],
             # The folder is named by the job's id: a job run again stores its codes again
             # under the same ids, not as new ones.
@@ -322,7 +402,17 @@ class Prepared:
                 foot_fix=spec.get("foot_fix"),
                 velocity_warp=spec.get("velocity_warp"),
             )
-        return cls(content, spec["motion_id"], style, options, spec.get("format", "bvh"))
+        return cls(
+            content,
+            spec["motion_id"],
+            style,
+            options,
+            spec.get("format", "bvh"),
+            spec.get("variations"),
+            spec.get("seed"),
+            spec.get("variation_spread"),
+            spec.get("extend"),
+        )
 
 
 def _present(form: TransferForm, name: str) -> bool:
@@ -363,7 +453,45 @@ async def prepare(
     given = [f for f in STYLE_FIELDS if _present(form, f)]
     mix = parse_mix(form.mix) if form.mix else None
     uploads = [f for f in given if f in UPLOAD_FIELDS]
-    if mix is not None:
+    timeline = None
+    auto_timeline = (form.timeline or "").strip() == "auto"
+    if auto_timeline:
+        if uploads not in (["video"], ["keypoints"]) or len(given) != 1 or mix is not None:
+            raise Problem(
+                400,
+                "timeline=auto follows the stretches of one uploaded 'video' or 'keypoints' "
+                "and nothing else as the style"
+                + (f" (got {', '.join(given + (['mix'] if mix else []))})" if given else ""),
+                kind="conflicting-fields" if given else "missing-field",
+                field="timeline",
+            )
+        if form.variations is not None:
+            raise Problem(
+                400,
+                "'variations' of a timeline are not supported; give one style",
+                kind="conflicting-fields",
+                field="variations",
+            )
+    elif _present(form, "timeline"):
+        timeline = [e.model_dump() for e in parse_timeline(form.timeline)]
+        others = given + (["mix"] if mix is not None else [])
+        if others:
+            raise Problem(
+                400,
+                f"'timeline' names its styles itself; drop {others[0]!r} (or put it into "
+                "a segment)",
+                kind="conflicting-fields",
+                field=others[0],
+            )
+        if form.variations is not None:
+            raise Problem(
+                400,
+                "'variations' of a timeline are not supported; give one style",
+                kind="conflicting-fields",
+                field="variations",
+            )
+        engine.require_timeline(timeline, owner)
+    elif mix is not None:
         others = [f for f in given if f not in UPLOAD_FIELDS] + uploads[1:]
         if others:
             raise Problem(
@@ -385,7 +513,7 @@ async def prepare(
         raise Problem(
             400,
             "give exactly one style: a 'video', 'keypoints', a 'style_bvh', a "
-            "'style_code_id', a library 'style' or a 'mix'"
+            "'style_code_id', a library 'style', a 'mix' or a 'timeline'"
             + (f" (got {', '.join(given)})" if given else ""),
             kind="conflicting-fields" if given else "missing-field",
             field=given[1] if given else "video",
@@ -420,9 +548,38 @@ async def prepare(
         mix=mix,
         style_start=form.style_start,
         style_end=form.style_end,
+        timeline=timeline,
+        auto_timeline=auto_timeline,
         owner=owner,
     )
-    return Prepared(content, form.motion_id or None, source, options, form.format)
+    for name in ("seed", "variation_spread"):
+        if getattr(form, name) is not None and form.variations is None and form.extend is None:
+            raise Problem(
+                400,
+                f"'{name}' goes with 'variations' or 'extend'",
+                kind="conflicting-fields",
+                field=name,
+            )
+    if form.extend is not None:
+        other = next((n for n in ("timeline", "variations") if _present(form, n)), None)
+        if other:
+            raise Problem(
+                400,
+                f"'extend' prolongs the content in one style; drop {other!r}",
+                kind="conflicting-fields",
+                field="extend",
+            )
+    return Prepared(
+        content,
+        form.motion_id or None,
+        source,
+        options,
+        form.format,
+        form.variations,
+        form.seed,
+        form.variation_spread,
+        form.extend,
+    )
 
 
 def run_transfer(
@@ -439,6 +596,12 @@ def run_transfer(
     kwargs: dict = {} if progress is None else {"progress": progress}
     if checkpoint is not None:
         kwargs["checkpoint"] = checkpoint
+    if job.variations is not None:
+        kwargs.update(variations=job.variations, seed=job.seed or 0)
+    if job.extend is not None:
+        kwargs.update(extend=job.extend, seed=job.seed or 0)
+    if job.variation_spread is not None:
+        kwargs["variation_spread"] = job.variation_spread
     return engine.transfer(
         content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )
@@ -529,8 +692,9 @@ async def run_in_worker(
 
 def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]:
     info = result.info
+    suffix = "zip" if result.variations else result.format
     headers = {
-        "Content-Disposition": f'attachment; filename="stylized.{result.format}"',
+        "Content-Disposition": f'attachment; filename="stylized.{suffix}"',
         "Server-Timing": timing_header,
         "X-Style-Source": result.style.source,
         "X-Up-Axis": str(info.get("up_axis", "Y")),
@@ -547,6 +711,11 @@ def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]
         headers["X-Style-Confidence"] = f"{facts['confidence']:.3f}"
     if result.content_facts.get("rig"):
         headers["X-Content-Rig"] = result.content_facts["rig"]
+    if "timeline" in facts:
+        headers["X-Timeline"] = json.dumps(facts["timeline"], separators=(",", ":"))
+    if result.variations:
+        headers["X-Variations"] = str(result.variations)
+        headers["X-Seed"] = str(info.get("seed", 0))
     return headers
 
 
@@ -605,6 +774,22 @@ TRANSFER_HEADERS = {
         "schema": {"type": "string"},
         "example": "0.871",
     },
+    "X-Timeline": {
+        "description": "With timeline=auto: the segments used, a JSON list of "
+        '{"start", "style_code_id", "blend"} (a `timeline` for another transfer).',
+        "schema": {"type": "string"},
+        "example": '[{"start":0.0,"style_code_id":"5be2f0c1d3a4b5c6d7e8f90112233445","blend":0.5}]',
+    },
+    "X-Variations": {
+        "description": "With `variations`: how many files the zip holds.",
+        "schema": {"type": "string"},
+        "example": "4",
+    },
+    "X-Seed": {
+        "description": "With `variations`: the seed used (0 unless `seed` was given).",
+        "schema": {"type": "string"},
+        "example": "0",
+    },
 }
 BVH_EXAMPLE = (
     "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n\tCHANNELS 6 Xposition Yposition "
@@ -614,6 +799,7 @@ BVH_EXAMPLE = (
 
 RESULT_CONTENT = {
     BVH_MEDIA_TYPE: {"schema": {"type": "string"}, "example": BVH_EXAMPLE},
+    "application/zip": {"schema": {"type": "string", "format": "binary"}},
     "model/gltf-binary": {"schema": {"type": "string", "format": "binary"}},
     "model/gltf+json": {"schema": {"$ref": "#/components/schemas/GltfDocument"}},
 }
@@ -634,6 +820,18 @@ TRANSFER_EXAMPLES = {
             "foot_fix": True,
             "velocity_warp": False,
         },
+    },
+    "timeline": {
+        "summary": "Proud for 4 s, then a half-second crossfade into exhausted",
+        "value": {
+            "bvh": "(walk.bvh)",
+            "timeline": '[{"start": 0, "style": "proud"}, '
+            '{"start": 4, "style": "exhausted", "blend": 0.5}]',
+        },
+    },
+    "variations": {
+        "summary": "Eight elderly walks that do not move in lockstep (a zip)",
+        "value": {"bvh": "(walk.bvh)", "style": "elderly", "variations": 8, "seed": 7},
     },
     "mix": {
         "summary": "Half a library style, half a stored style code",
