@@ -71,6 +71,8 @@ def export(revision: str, into: Path) -> Path:
         )
     with tarfile.open(archive) as tar:
         tar.extractall(into / "tree", filter="data")
+    # Compiled now, as this tree already is: start-up must not count compiling to bytecode.
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(into / "tree")], check=True)
     return into / "tree"
 
 

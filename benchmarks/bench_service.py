@@ -160,6 +160,8 @@ def export(revision: str, into: Path) -> Path:
         subprocess.run(["git", "archive", revision], cwd=REPO, stdout=f, check=True)
     with tarfile.open(archive) as tar:
         tar.extractall(into / "tree", filter="data")
+    # Compiled now, as this tree already is: start-up must not count compiling to bytecode.
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(into / "tree")], check=True)
     archive.unlink()
     return into / "tree"
 
