@@ -6,12 +6,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from service import transfer_job
 from service.engine import Engine
 from service.metrics import Metrics
-from service.routers import style_codes, transfer
+from service.routers import style_codes
 
 
 def run(engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint):
     if spec.get("kind") == "style_code":
         return style_codes.run_style_code_job(engine, metrics, spec, folder, progress, checkpoint)
-    return transfer.run_job(engine, metrics, spec, folder, progress, checkpoint)
+    return transfer_job.run_job(engine, metrics, spec, folder, progress, checkpoint)

@@ -9,12 +9,13 @@ from fastapi.responses import JSONResponse, Response
 
 from model.options import build
 from motion import up_axis
+from service.client_work import run_for_client
 from service.dependencies import AppState, OwnerDep, StateDep, require_multipart
 from service.engine import motion_facts, parse_bvh
 from service.errors import about_field
 from service.form import UploadRoute
 from service.problems import Problem, responses
-from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE, run_for_client
+from service.routers.transfer import BVH_EXAMPLE, BVH_MEDIA_TYPE
 from service.schemas import Motion, MotionList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, display_name, read_bvh

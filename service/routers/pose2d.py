@@ -8,11 +8,11 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, File, Request, UploadFile
 from fastapi.responses import JSONResponse
 
+from service.client_work import run_for_client
 from service.dependencies import EngineDep, StateDep, require_multipart
 from service.engine import Timings
 from service.form import UploadRoute
 from service.problems import Problem, responses
-from service.routers.transfer import run_for_client
 from service.schemas import Tracks, multipart_examples
 from service.uploads import check_fields, remove_upload, save_video
 

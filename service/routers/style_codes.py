@@ -12,12 +12,12 @@ from fastapi import APIRouter, Depends, File, Form, Query, Request, UploadFile
 from fastapi.responses import JSONResponse, Response
 
 from model.options import build
+from service.client_work import run_for_client, run_in_worker
 from service.dependencies import EngineDep, OwnerDep, StateDep, require_multipart
 from service.engine import CODE_DTYPE, Engine, StyleSource, Timings
 from service.form import UploadRoute
 from service.metrics import Metrics
 from service.problems import Problem, responses
-from service.routers.transfer import run_for_client, run_in_worker
 from service.schemas import StyleCode, StyleCodeList, multipart_examples
 from service.storage import Record
 from service.uploads import check_fields, read_bvh, remove_upload, save_keypoints, save_video

@@ -126,7 +126,7 @@ def test_a_stored_job_keeps_every_option(tmp_path):
 
     from model.options import build
     from service.engine import StyleSource
-    from service.routers.transfer import Prepared
+    from service.transfer_job import Prepared
 
     options = build(
         strength=0.5, in_place=True, start=0.5, end=2.0, up="z", name_map='{"Hips": "pelvis"}'
