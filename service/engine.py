@@ -56,6 +56,42 @@ class StyleSource:
     # that runs twice (redelivered after its worker died) keeps one code, not two.
     id_seed: str | None = None
 
+    # The fields a stored job keeps as JSON (its uploads are files in the job's folder).
+    JOB_FIELDS = (
+        "keypoints_fps", "code_id", "style", "mix", "name_map", "style_start", "style_end",
+        "up", "timeline", "auto_timeline", "owner",
+    )  # fmt: skip
+
+    def job_files(self) -> dict[str, bytes | Path]:
+        """The uploads by their names in a job's folder (bytes to write, paths to move)."""
+        files: dict[str, bytes | Path] = {}
+        if self.style_bvh is not None:
+            files["style.bvh"] = self.style_bvh
+        if self.video is not None:
+            files["video"] = self.video
+        if self.keypoints is not None:
+            files["keypoints" + self.keypoints.suffix] = self.keypoints
+        return files
+
+    def job_fields(self) -> dict:
+        return {name: getattr(self, name) for name in self.JOB_FIELDS}
+
+    @classmethod
+    def from_job(cls, spec: dict, folder: Path) -> StyleSource:
+        """The style of a stored job (its spec's fields, the uploads in its folder). The
+        folder is named by the job's id: a job run again stores its codes again under the
+        same ids, not as new ones."""
+        files = {name: folder / name for name in spec["files"]}
+        keypoints = next((p for n, p in files.items() if n.startswith("keypoints")), None)
+        fields = {name: spec[name] for name in cls.JOB_FIELDS if spec.get(name) is not None}
+        return cls(
+            video=files.get("video"),
+            keypoints=keypoints,
+            style_bvh=files["style.bvh"].read_bytes() if "style.bvh" in files else None,
+            id_seed=folder.name,
+            **fields,
+        )
+
 
 @dataclass
 class Style:

@@ -35,59 +35,26 @@ class Prepared:
     def job_spec(self) -> tuple[dict, dict[str, bytes | Path]]:
         """What a job stores to run again after a restart: the options, and the input files
         (bytes to write, upload paths to move) by their names in the job's folder."""
-        style = self.style
-        files: dict[str, bytes | Path] = {}
+        files = self.style.job_files()
         if self.content is not None:
             files["content.bvh"] = self.content
-        if style.style_bvh is not None:
-            files["style.bvh"] = style.style_bvh
-        if style.video is not None:
-            files["video"] = style.video
-        if style.keypoints is not None:
-            files["keypoints" + style.keypoints.suffix] = style.keypoints
         spec = {
             "motion_id": self.motion_id,
             "options": self.options.model_dump(mode="json"),
             "format": self.format,
-            "keypoints_fps": style.keypoints_fps,
-            "code_id": style.code_id,
-            "style": style.style,
-            "mix": style.mix,
-            "style_start": style.style_start,
-            "style_end": style.style_end,
-            "timeline": style.timeline,
-            "auto_timeline": style.auto_timeline,
+            **self.style.job_fields(),
             "variations": self.variations,
             "seed": self.seed,
             "variation_spread": self.variation_spread,
             "extend": self.extend,
-            "owner": style.owner,
             "files": sorted(files),
         }
         return spec, files
 
     @classmethod
     def from_job(cls, spec: dict, folder: Path) -> Prepared:
-        files = {name: folder / name for name in spec["files"]}
-        keypoints = next((p for n, p in files.items() if n.startswith("keypoints")), None)
-        style = StyleSource(
-            video=files.get("video"),
-            keypoints=keypoints,
-            keypoints_fps=spec["keypoints_fps"],
-            style_bvh=files["style.bvh"].read_bytes() if "style.bvh" in files else None,
-            code_id=spec["code_id"],
-            style=spec["style"],
-            mix=spec["mix"],
-            style_start=spec.get("style_start"),
-            style_end=spec.get("style_end"),
-            timeline=spec.get("timeline"),
-            auto_timeline=spec.get("auto_timeline", False),
-            owner=spec["owner"],
-            # The folder is named by the job's id: a job run again stores its codes again
-            # under the same ids, not as new ones.
-            id_seed=folder.name,
-        )
-        content = files["content.bvh"].read_bytes() if "content.bvh" in files else None
+        style = StyleSource.from_job(spec, folder)
+        content = (folder / "content.bvh").read_bytes() if "content.bvh" in spec["files"] else None
         if "options" in spec:
             options = TransferOptions.model_validate(spec["options"])
         else:  # a job stored before the options model: its three options

@@ -200,21 +200,8 @@ async def create_style_code(
 
 def style_code_job(source: StyleSource) -> tuple[dict, dict[str, bytes | Path]]:
     """POST /style-code as a job for the workers (with a broker): its spec and input files."""
-    files: dict[str, bytes | Path] = {}
-    if source.video is not None:
-        files["video"] = source.video
-    if source.keypoints is not None:
-        files["keypoints" + source.keypoints.suffix] = source.keypoints
-    if source.style_bvh is not None:
-        files["style.bvh"] = source.style_bvh
-    spec = {
-        "kind": "style_code",
-        "keypoints_fps": source.keypoints_fps,
-        "name_map": source.name_map,
-        "up": source.up,
-        "owner": source.owner,
-        "files": sorted(files),
-    }
+    files = source.job_files()
+    spec = {"kind": "style_code", **source.job_fields(), "files": sorted(files)}
     return spec, files
 
 
@@ -222,18 +209,7 @@ def run_style_code_job(
     engine: Engine, metrics: Metrics, spec: dict, folder: Path, progress, checkpoint
 ) -> tuple[bytes, dict]:
     """A style-code job (service/jobs.py's runner): the stored code's id, as JSON."""
-    files = {name: folder / name for name in spec["files"]}
-    keypoints = next((p for n, p in files.items() if n.startswith("keypoints")), None)
-    source = StyleSource(
-        video=files.get("video"),
-        keypoints=keypoints,
-        keypoints_fps=spec["keypoints_fps"],
-        style_bvh=files["style.bvh"].read_bytes() if "style.bvh" in files else None,
-        name_map=spec["name_map"],
-        up=spec["up"],
-        owner=spec["owner"],
-        id_seed=folder.name,  # a job run again stores no second code
-    )
+    source = StyleSource.from_job(spec, folder)
     timings = Timings()
     style = engine.resolve_style(source, timings, progress, checkpoint)
     metrics.observe_stages(timings.stages)
