@@ -41,11 +41,25 @@ def _style(stylizer, args) -> tuple:
             name_map, up = options.name_map, options.up_axis
         motion = pipeline.load_motion(path)
         return pipeline.style_from_motion(stylizer, motion, name_map, up), {"bvh": str(path)}
+    start, end = args.style_start, args.style_end
     if getattr(args, "video", None):
-        tracks = pipeline.track_video(args.video)
-        return pipeline.style_from_tracks(stylizer, tracks), {"video": str(args.video)}
-    tracks = pipeline.read_keypoints(args.tracks)
-    return pipeline.style_from_tracks(stylizer, tracks), {"tracks": str(args.tracks)}
+        tracks, used = pipeline.clip_tracks(pipeline.track_video(args.video), start, end, "video")
+        cuts = pipeline.video_cuts(Path(args.video), *used)
+        source = {"video": str(args.video)}
+    else:
+        tracks, used = pipeline.clip_tracks(
+            pipeline.read_keypoints(args.tracks, args.fps), start, end, "tracks"
+        )
+        cuts, source = None, {"tracks": str(args.tracks)}
+    style = pipeline.style_from_tracks(stylizer, tracks, cuts)
+    assert style.frame_range is not None  # style_from_tracks sets it
+    first, stop = (used[0] + f for f in style.frame_range)
+    print(
+        f"style frames {first}-{stop} of {used[0]}-{used[1]} at {tracks.fps:.5g} fps, "
+        f"confidence {style.confidence:.2f}",
+        file=sys.stderr,
+    )
+    return style, {**source, "frame_range": [first, stop], "confidence": style.confidence}
 
 
 EXIT_CODES = """exit codes:
@@ -207,6 +221,30 @@ def cmd_style_code(args) -> int:
     return 0
 
 
+def _video_flags(parser) -> None:
+    """--fps, --style-start, --style-end: for a --video or --tracks style input."""
+    parser.add_argument(
+        "--fps",
+        type=float,
+        help="frame rate of --tracks: required for OpenPose and COCO keypoints, which do "
+        "not carry one (a tracks JSON has its own)",
+    )
+    parser.add_argument(
+        "--style-start",
+        dest="style_start",
+        type=float,
+        metavar="SECONDS",
+        help="use the --video / --tracks from this time on",
+    )
+    parser.add_argument(
+        "--style-end",
+        dest="style_end",
+        type=float,
+        metavar="SECONDS",
+        help="use the --video / --tracks up to this time",
+    )
+
+
 def _rig_flags(parser, whose: str) -> None:
     parser.add_argument(
         "--name-map",
@@ -245,6 +283,7 @@ def register(subparsers) -> None:
     src.add_argument("--style", help="style example BVH")
     src.add_argument("--video", help="style example video (2D keypoints via pose2d)")
     src.add_argument("--tracks", help="style example 2D tracks JSON / OpenPose folder / COCO")
+    _video_flags(tr)
     src.add_argument(
         "--style-name",
         dest="style_name",
@@ -301,6 +340,7 @@ def register(subparsers) -> None:
     src.add_argument("--bvh", help="3D style example (E_S^3D)")
     src.add_argument("--video", help="video (pose2d, then E_S^2D)")
     src.add_argument("--tracks", help="2D tracks JSON / OpenPose folder / COCO (E_S^2D)")
+    _video_flags(sc)
     _rig_flags(sc, "--bvh's")
     sc.add_argument("-o", "--output", required=True, help="code JSON")
     sc.add_argument("--model", help="model folder (default: the bundled model)")

@@ -27,7 +27,7 @@ import numpy as np
 import pose2d
 from model.options import TransferOptions
 from model.runtime.errors import ModelInputError
-from model.runtime.inference import Stylizer
+from model.runtime.inference import MIN_FRAMES, Stylizer
 from motion import bvh, rigs, up_axis
 from motion import rotations as R
 from motion.contacts import foot_contacts
@@ -45,6 +45,10 @@ from pose2d.video import DEFAULT_MAX_SECONDS
 class Style:
     code: np.ndarray  # (144,) float32 style code z_s
     velocity: float | None  # its global velocity factor V (paper eq. 2), None when unknown
+    # From 2D tracks only: how sure the code is (0..1, model/runtime/aggregate.py) and the
+    # [first, stop) frames of the tracks it was read from (pose2d/selection.py).
+    confidence: float | None = None
+    frame_range: tuple[int, int] | None = None
 
 
 # --- inputs ---------------------------------------------------------------------------------
@@ -71,21 +75,71 @@ def track_video(
     return pose2d.track_video(video, model=detector, max_seconds=max_seconds, **options)
 
 
-def read_keypoints(path: Path, fps: float = 30.0) -> Tracks:
+def read_keypoints(path: Path, fps: float | None = 30.0) -> Tracks:
     return pose2d.read_keypoints(path, fps=fps)
+
+
+def clip_tracks(
+    tracks: Tracks, start: float | None, end: float | None, what: str = "keypoints"
+) -> tuple[Tracks, tuple[int, int]]:
+    """(the tracks between start and end seconds, their [first, stop) frames); an
+    InputError (field style_start) when no frame is left."""
+    times = np.asarray(tracks.times, dtype=np.float64)
+    keep = np.ones(len(times), dtype=bool)
+    if start is not None:
+        keep &= times >= start - 1e-6
+    if end is not None:
+        keep &= times <= end + 1e-6
+    index = np.flatnonzero(keep)
+    if len(index) == 0:
+        error = InputError(
+            f"style_start/style_end leave no frame of the {what} "
+            f"({times[-1] if len(times) else 0:.2f} s long)"
+        )
+        error.field = "style_start"
+        raise error
+    first, stop = int(index[0]), int(index[-1]) + 1
+    if (first, stop) == (0, len(times)):
+        return tracks, (0, len(times))
+    clipped = tracks.select(slice(first, stop))
+    return replace(clipped, times=clipped.times - clipped.times[0]), (first, stop)
+
+
+def video_cuts(video: Path, first: int = 0, stop: int | None = None) -> list[int]:
+    """Shot cuts of a video (pose2d.shot_cuts) as frames of its [first, stop) part."""
+    return [c - first for c in pose2d.shot_cuts(video) if first < c < (stop or 1 << 62)]
 
 
 # --- style --------------------------------------------------------------------------------
 
 
-def style_from_tracks(stylizer: Stylizer, tracks: Tracks) -> Style:
-    """E_S^2D code and velocity factor of 2D tracks from any source."""
+def style_from_tracks(stylizer: Stylizer, tracks: Tracks, cuts: list[int] | None = None) -> Style:
+    """E_S^2D code and velocity factor of 2D tracks from any source, read from the frames
+    that show the style (pose2d.select_frames: one shot, one person, confidently seen;
+    `cuts`: shot cuts of the video, pose2d.shot_cuts) as a robust mean of window codes."""
+    selection = pose2d.select_frames(tracks, cuts or ())
+    if selection.frames == 0:
+        raise ModelInputError("too little usable motion: no frame shows the person clearly")
+    used = tracks.select(slice(selection.first, selection.stop))
     try:
-        pixels, confidence = pose2d.style_input(_without_unseen_keypoints(tracks), fps=stylizer.fps)
+        pixels, confidence = pose2d.style_input(_without_unseen_keypoints(used), fps=stylizer.fps)
     except KeyError as exc:
         raise ModelInputError(f"the tracks lack a joint the style encoder needs: {exc}") from exc
+    if len(pixels) < MIN_FRAMES:
+        left = ", ".join(f"{k}: {v}" for k, v in selection.left_out.items())
+        raise ModelInputError(
+            f"too little usable motion: {selection.frames} frames "
+            f"({len(pixels) / stylizer.fps:.2f} s) show the person in one shot, the model "
+            f"needs {MIN_FRAMES / stylizer.fps:.2f} s" + (f" (left out: {left})" if left else "")
+        )
     positions = stylizer.positions_2d(pixels, confidence > 0, STYLE_JOINTS)
-    return Style(stylizer.code_2d(positions), stylizer.velocity_2d(positions))
+    code = stylizer.code_2d_windows(positions, confidence)
+    return Style(
+        code.code,
+        stylizer.velocity_2d(positions),
+        confidence=code.confidence,
+        frame_range=(selection.first, selection.stop),
+    )
 
 
 def style_from_motion(

@@ -158,15 +158,27 @@ def coco_to_tracks(
     return _tracks(rows, COCO_17, fps, "coco17", width, height)
 
 
-def read_keypoints(path: str | Path, fps: float = 30.0) -> Tracks:
-    """Any supported keypoint input: tracks JSON, OpenPose folder/zip, or COCO-17 JSON."""
+def read_keypoints(path: str | Path, fps: float | None = 30.0) -> Tracks:
+    """Any supported keypoint input: tracks JSON, OpenPose folder/zip, or COCO-17 JSON.
+
+    fps: the frame rate of OpenPose and COCO files, which do not carry one (None: raise
+    VideoError for them). A tracks JSON carries its own frame times; fps is ignored there."""
     path = Path(path)
     if path.is_dir() or path.suffix.lower() == ".zip":
-        return read_openpose(path, fps)
+        return read_openpose(path, _required_fps(fps, "OpenPose"))
     try:
         document = json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise VideoError(f"{path.name}: not a readable JSON file ({exc})") from exc
     if isinstance(document, dict) and "frames" in document and "joints" in document:
         return Tracks.from_dict(document)
-    return coco_to_tracks(document, fps, source=path.name)
+    return coco_to_tracks(document, _required_fps(fps, "COCO"), source=path.name)
+
+
+def _required_fps(fps: float | None, kind: str) -> float:
+    if fps is None:
+        raise VideoError(
+            f"{kind} keypoints do not say their frame rate: give the video's (--fps on the "
+            "command line, keypoints_fps in the API)"
+        )
+    return float(fps)

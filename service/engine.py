@@ -13,7 +13,7 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -277,11 +277,17 @@ class Engine:
             tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
             with timings.stage("style"), about_field(field_name):
                 progress("style", 0.6)
-                style = pipeline.style_from_tracks(self.stylizer, tracks)
-            seen = tracks.keypoints[..., 2][tracks.person_found]
+                cuts = (
+                    pipeline.video_cuts(src.video, used[0], used[1])
+                    if src.video is not None
+                    else None
+                )
+                style = pipeline.style_from_tracks(self.stylizer, tracks, cuts)
+            assert style.frame_range is not None  # style_from_tracks always sets it
             facts = {
-                "frame_range": used,
-                "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
+                # the frames the code was read from, of the whole upload
+                "frame_range": [used[0] + style.frame_range[0], used[0] + style.frame_range[1]],
+                "confidence": style.confidence,
                 "frames": len(tracks),
                 "fps": round(float(tracks.fps), 6),
                 "width": tracks.width,
@@ -396,30 +402,11 @@ class Engine:
 
 def _clip_tracks(tracks, start: float | None, end: float | None, field_name: str):
     """(tracks between start and end seconds, [first, stop) frames used)."""
-    times = np.asarray(tracks.times, dtype=np.float64)
-    keep = np.ones(len(times), dtype=bool)
-    if start is not None:
-        keep &= times >= start - 1e-6
-    if end is not None:
-        keep &= times <= end + 1e-6
-    index = np.flatnonzero(keep)
-    if len(index) == 0:
-        raise UnusableInput(
-            f"style_start/style_end leave no frame of the {field_name} "
-            f"({times[-1] if len(times) else 0:.2f} s long)",
-            field="style_start",
-        )
-    first, stop = int(index[0]), int(index[-1]) + 1
-    if (first, stop) == (0, len(times)):
-        return tracks, [0, len(times)]
-    clipped = replace(
-        tracks,
-        keypoints=tracks.keypoints[first:stop],
-        person_found=tracks.person_found[first:stop],
-        interpolated=tracks.interpolated[first:stop],
-        times=tracks.times[first:stop] - tracks.times[first],
-    )
-    return clipped, [first, stop]
+    try:
+        clipped, used = pipeline.clip_tracks(tracks, start, end, field_name)
+    except InputError as exc:
+        raise UnusableInput(str(exc), field="style_start") from exc
+    return clipped, list(used)
 
 
 def parse_bvh(data: bytes, field_name: str, settings: Settings):

@@ -146,8 +146,11 @@ class StyleCode(BaseModel):
         description="The closest library styles, closest first."
     )
     facts: dict[str, Any] = Field(
-        description="About the input: frames, fps, width, height "
-        "and person_frames for a video or keypoints; rig, joints, "
+        description="About the input: frames, fps, width, height, "
+        "person_frames, frame_range ([first, stop) frames the code was read from: one "
+        "shot, one person, confidently seen, within style_start/style_end) and confidence "
+        "(0-1: keypoint confidence times how well the clip's windows agree) for a video "
+        "or keypoints; rig, joints, "
         "frames, fps and duration for a BVH; the weights for a mix; "
         "empty for a library style."
     )

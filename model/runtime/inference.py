@@ -20,13 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
+from model.runtime import aggregate as agg
 from model.runtime import representation as rep
 from model.runtime import transfer as steps
+from model.runtime.aggregate import Aggregate
 from model.runtime.errors import ModelInputError, UnknownStyleError
 from model.runtime.library import LIBRARY_FILE, StyleLibrary
 from model.runtime.onnx import open_session
 from motion import rotations as R
-from motion.gaps import fill_gaps
 from motion.resample import resample
 from motion.rigs import CANONICAL, leg_length, to_canonical
 from motion.skeleton import Motion
@@ -48,7 +49,8 @@ NETWORKS = {
     "style_encoder_2d": "style_encoder_2d.onnx",
     "decoder": "decoder.onnx",
 }
-TRACKS_CLIP_STD = 3.0  # see code_2d
+TRACKS_CLIP_STD = 3.0  # see code_2d (models before the detector format only)
+DETECTOR_FORMAT = "detector-v1"  # model.json style2d_format of a detector-trained E_S^2D
 # Below half a second at 30 fps the strided encoders see too little to say anything.
 MIN_FRAMES = 16
 WARP_RANGE = steps.WARP_RANGE
@@ -197,23 +199,60 @@ class Stylizer:
                 f"the tracks have {len(pixels)} usable frames at {self.fps:g} fps; the model "
                 f"needs at least {MIN_FRAMES}"
             )
-        filled = pixels.astype(np.float64)
         for j, name in enumerate(self.style2d_joints):
             if not seen[:, j].any():
                 raise ModelInputError(f"the joint {name} is never visible in the tracks")
-            filled[:, j] = fill_gaps(filled[:, j], seen[:, j], hold_ends=True)[0]
-        xy = rep.style_2d_from_tracks(
-            filled, self.style2d_joints, float(self.stats["pos2d_scale_reference"])
+        xy = rep.style_positions_from_pixels(
+            pixels, seen, self.style2d_joints, float(self.stats["pos2d_scale_reference"])
         )
-        return self.match_rig_joints(xy)
+        return self.model_2d(xy)
+
+    def model_2d(self, xy: np.ndarray) -> np.ndarray:
+        """2D style positions of detected keypoints as this model's E_S^2D takes them: as
+        they are for a model trained on what a detector sees; with the hips and neck moved
+        to the rig's joints (match_rig_joints) for the first model, trained on those."""
+        return xy.astype(np.float32) if self.detector_format else self.match_rig_joints(xy)
+
+    @property
+    def detector_format(self) -> bool:
+        """E_S^2D was trained on detector-format views (model.json `style2d_format`,
+        model/training/detector_views.py): no re-rooting or clipping of tracks."""
+        return self.description.get("style2d_format") == DETECTOR_FORMAT
 
     def code_2d(self, positions2d: np.ndarray) -> np.ndarray:
         """E_S^2D of 2D style positions (T, J2, 2)."""
         # Detected keypoints can stray far outside anything the encoder saw in training (a
         # misplaced hip, a wrist swap); bounding each channel keeps one joint from
         # dominating the code.
-        x = steps.even_frames(self.style_input_2d(positions2d, clip=TRACKS_CLIP_STD))
+        clip = None if self.detector_format else TRACKS_CLIP_STD
+        x = steps.even_frames(self.style_input_2d(positions2d, clip=clip))
         return self.run("style_encoder_2d", positions2d=x[None])[0]
+
+    def code_2d_windows(self, positions2d: np.ndarray, confidence: np.ndarray) -> Aggregate:
+        """The robust code of a clip's 2D style positions (T, J2, 2) from its training-size
+        windows, weighted by the keypoint confidence (T, J2) of their frames
+        (model/runtime/aggregate.py). ModelInputError when no window is usable."""
+        window, step = int(self.description["window"]), int(self.description["step"])
+        if len(positions2d) < MIN_FRAMES:
+            raise ModelInputError(
+                f"too little usable motion: {len(positions2d)} frames at {self.fps:g} fps, "
+                f"the model needs at least {MIN_FRAMES} ({MIN_FRAMES / self.fps:.2f} s)"
+            )
+        clip = None if self.detector_format else TRACKS_CLIP_STD
+        x = self.style_input_2d(positions2d, clip=clip)  # (C, T)
+        starts = agg.window_starts(x.shape[1], window, step)
+        size = min(window, x.shape[1]) // 2 * 2
+        batch = np.stack([x[:, s : s + size] for s in starts])
+        codes = self.run("style_encoder_2d", positions2d=batch)
+        frame_conf = np.asarray(confidence, dtype=np.float64).mean(axis=1)
+        window_conf = np.array([frame_conf[s : s + size].mean() for s in starts])
+        result = agg.aggregate(codes, window_conf)
+        if result is None:
+            raise ModelInputError(
+                "too little usable motion: no half second of the clip has keypoints with a "
+                f"mean confidence of {agg.MIN_WINDOW_CONFIDENCE} or more"
+            )
+        return result
 
     def velocity_2d(self, positions2d: np.ndarray) -> float:
         """V of 2D style positions in the unit of V in 3D: divided by the library's 2D/3D

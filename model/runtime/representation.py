@@ -202,6 +202,23 @@ def style_2d_from_tracks(xy: np.ndarray, names, scale_reference: float, y_down: 
     return (xy * (scale_reference / max(measured, 1e-9))).astype(np.float32)
 
 
+def style_positions_from_pixels(
+    pixels: np.ndarray, seen: np.ndarray, names, scale_reference: float
+) -> np.ndarray:
+    """2D style positions (T, J2, 2) from detected style-joint pixels (T, J2, 2), y down,
+    `seen` (T, J2) marking the detected ones (every joint seen at least once): gaps filled
+    linearly (ends held), then style_2d_from_tracks. Inference prepares tracks with this
+    and detector-format training (model/training/detector_views.py) its rendered views."""
+    filled = np.asarray(pixels, dtype=np.float64).copy()
+    frames = np.arange(len(filled))
+    for j in range(filled.shape[1]):
+        valid = np.flatnonzero(seen[:, j])
+        if len(valid) < len(filled):  # np.interp holds the ends, as fill_gaps(hold_ends)
+            for c in range(filled.shape[2]):
+                filled[:, j, c] = np.interp(frames, valid, filled[valid, j, c])
+    return style_2d_from_tracks(filled, names, scale_reference)
+
+
 def normalise(x: np.ndarray, mean: np.ndarray, std: np.ndarray) -> np.ndarray:
     """(T, C) frame-major -> (C, T) channels-first, normalised: what the networks take."""
     x = np.asarray(x, dtype=np.float32).reshape(x.shape[0], -1)

@@ -62,6 +62,28 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_train_2d(args) -> int:
+    from model.runtime.inference import BUNDLED_DIR
+    from model.training.data import load
+    from model.training.train2d import Train2dConfig, export_2d, train_2d
+
+    _log_to_stderr()
+    cfg = Train2dConfig()
+    for name in ("iterations", "threads", "time_limit_minutes", "batch_size"):
+        if getattr(args, name) is not None:
+            setattr(cfg, name, getattr(args, name))
+    model_dir = Path(args.model) if args.model else BUNDLED_DIR
+    gen, stats2d, iteration = train_2d(
+        model_dir, load(Path(args.data)), Path(args.run_dir), cfg, resume=not args.restart
+    )
+    print(f"iteration {iteration}: checkpoint in {Path(args.run_dir) / 'checkpoint.pt'}")
+    if args.output:
+        record = {"fine_tuned": "stylize train-2d", "iterations": iteration, "run": args.run_dir}
+        export_2d(gen, stats2d, model_dir, Path(args.output), record)
+        print(f"wrote {args.output} (style_encoder_2d.onnx, stats.npz, model.json)")
+    return 0
+
+
 def cmd_export(args) -> int:
     from model.training.export import export_model
 
@@ -82,6 +104,8 @@ def cmd_evaluate(args) -> int:
     from model.training.evaluate import evaluate
 
     _log_to_stderr()
+    if args.videos or args.detector_format:
+        return _evaluate_2d(args)
     report = evaluate(
         Path(args.model) if args.model else None,
         Path(args.data),
@@ -102,6 +126,44 @@ def cmd_evaluate(args) -> int:
         run_log = Path(args.run_dir) / "log.csv" if args.run_dir else None
         card.write_text(model_card(model_dir, report, run_log=run_log, notes=notes))
         print(f"wrote {card}")
+    return 0
+
+
+def _evaluate_2d(args) -> int:
+    """--videos and --detector-format: the 2D style parts alone (model/training/video_eval.py)."""
+    from model.runtime.inference import Stylizer
+    from model.training.data import load
+    from model.training.video_eval import detector_format_report, video_report
+
+    stylizer = Stylizer.load(Path(args.model) if args.model else None, threads=2)
+    prepared = load(Path(args.data))
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict = {}
+    if args.detector_format:
+        report = detector_format_report(
+            stylizer,
+            prepared,
+            per_style=20 if args.quick else 200,
+            pairs=32 if args.quick else 1000,
+            classifier_iterations=40 if args.quick else 1000,
+            classifier_cache=Path(args.classifiers) if args.classifiers else None,
+        )
+        (out / "detector_format.json").write_text(json.dumps(report, indent=1) + "\n")
+        summary["retrieval_2d_detector"] = report["retrieval_2d_detector"]["accuracy"]
+        if "style_accuracy_2d_detector" in report:
+            summary["style_accuracy_2d_detector"] = report["style_accuracy_2d_detector"]["accuracy"]
+        summary["median_norm_2d_over_3d"] = report["median_norm_2d"] / report["median_norm_3d"]
+    if args.videos:
+        report = video_report(stylizer, prepared, Path(args.videos), out)
+        summary["videos"] = {
+            name: {k: clip.get(k) for k in ("frames_used", "confidence", "nearest_styles")}
+            for name, clip in report["clips"].items()
+        }
+        summary["median_norm_video_over_3d_whole_clip"] = report.get(
+            "median_norm_video_over_3d_whole_clip"
+        )
+    print(json.dumps(summary, indent=1))
     return 0
 
 
@@ -130,6 +192,28 @@ def register_data_and_train(subparsers) -> None:
     )
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
+
+    t2 = subparsers.add_parser(
+        "train-2d",
+        help="fine-tune the 2D style encoder alone on detector-format views (PyTorch)",
+        description="Fine-tune E_S^2D of an exported model on what a keypoint detector sees "
+        "(model/training/train2d.py); resumes from RUN_DIR/checkpoint.pt unless --restart.",
+    )
+    t2.add_argument("--model", help="model folder to start from (default: the bundled model)")
+    t2.add_argument("--data", default="cache/bandai.npz", help="prepared data cache")
+    t2.add_argument("--run-dir", dest="run_dir", default="runs/style2d", help="run folder")
+    t2.add_argument("-o", "--output", help="write the fine-tuned model folder here")
+    t2.add_argument("--iterations", type=int, help="total iterations (default 6000)")
+    t2.add_argument("--batch-size", dest="batch_size", type=int, help="windows per iteration")
+    t2.add_argument("--threads", type=int, help="torch threads (default 2)")
+    t2.add_argument(
+        "--time-limit-minutes",
+        dest="time_limit_minutes",
+        type=float,
+        help="stop with a checkpoint after this much wall time (default 60)",
+    )
+    t2.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
+    t2.set_defaults(func=cmd_train_2d)
 
 
 def register_export_and_evaluate(subparsers) -> None:
@@ -172,4 +256,18 @@ def register_export_and_evaluate(subparsers) -> None:
         help="also write MODEL_CARD.md into the model folder from the report",
     )
     ev.add_argument("--notes", help="text file appended to the model card (limits, caveats)")
+    ev.add_argument(
+        "--videos",
+        metavar="DIR",
+        help="only read the videos / tracks JSON in DIR as the service does and write "
+        "videos.json (frames used, confidence, nearest styles, code norms, halves) and "
+        "video_codes_pca.png",
+    )
+    ev.add_argument(
+        "--detector-format",
+        dest="detector_format",
+        action="store_true",
+        help="only the 2D figures in a detector's format (held-out windows, random cameras, "
+        "keypoint noise): retrieval, style accuracy, norms -> detector_format.json",
+    )
     ev.set_defaults(func=cmd_evaluate)

@@ -30,7 +30,15 @@ CODE_EXAMPLE = {
         {"style": "masculinity", "distance": 3.87},
         {"style": "active", "distance": 4.02},
     ],
-    "facts": {"frames": 90, "fps": 23.976, "width": 720, "height": 720, "person_frames": 90},
+    "facts": {
+        "frames": 90,
+        "fps": 23.976,
+        "width": 720,
+        "height": 720,
+        "person_frames": 90,
+        "frame_range": [3, 90],
+        "confidence": 0.82,
+    },
 }
 
 

@@ -548,13 +548,15 @@ TRANSFER_HEADERS = {
         "schema": {"type": "string"},
     },
     "X-Style-Frame-Range": {
-        "description": "The style video's (or keypoints') frames used, first-stop "
-        "(style_start/style_end); absent for other styles.",
+        "description": "The style video's (or keypoints') frames the code was read from, "
+        "first-stop: within style_start/style_end, one shot, one person, confidently seen; "
+        "absent for other styles.",
         "schema": {"type": "string"},
         "example": "12-160",
     },
     "X-Style-Confidence": {
-        "description": "Mean keypoint confidence (0-1) over the style frames used.",
+        "description": "How sure the style code is (0-1): the keypoint confidence of the "
+        "frames used times how well the clip's half-second windows agree.",
         "schema": {"type": "string"},
         "example": "0.871",
     },

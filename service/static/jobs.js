@@ -77,7 +77,7 @@ function describeResult(headers) {
   const styleFrames = headers.get("X-Style-Frame-Range");
   if (styleFrames) {
     parts.push(`style video frames ${styleFrames}`);
-    parts.push(`keypoint confidence ${Number(headers.get("X-Style-Confidence")).toFixed(2)}`);
+    parts.push(`style confidence ${Number(headers.get("X-Style-Confidence")).toFixed(2)}`);
   }
   $("result-facts").textContent = `Used: ${parts.join(" · ")}.`;
 }

@@ -43,7 +43,7 @@ def test_transfer_with_a_library_style_writes_a_bvh_in_the_contents_rig(tmp_path
     "source",
     [
         ["--style", str(BVH / "xia_old_13_000.bvh")],
-        ["--tracks", str(samples_dir() / "openpose" / "27")],
+        ["--tracks", str(samples_dir() / "openpose" / "27"), "--fps", "23.976"],
         ["--style-name", "sad+elderly"],
     ],
 )
@@ -68,6 +68,20 @@ def test_transfer_from_each_kind_of_style_input(tmp_path, source):
     )
     result = bvh.load(out)
     assert result.num_frames == bvh.load(CONTENT).num_frames  # no warp: same length
+
+
+def test_openpose_tracks_need_their_frame_rate(tmp_path, capsys):
+    out = tmp_path / "code.json"
+    folder = str(samples_dir() / "openpose" / "27")
+    assert main(["style-code", "--tracks", folder, "-o", str(out)]) == 2
+    assert "frame rate" in capsys.readouterr().err
+    assert not out.exists()
+    args = ["style-code", "--tracks", folder, "--fps", "23.976", "-o", str(out)]
+    assert main([*args, "--style-start", "0.5"]) == 0
+    doc = json.loads(out.read_text())
+    first, stop = doc["source"]["frame_range"]
+    assert first >= 12 and stop <= 90  # 0.5 s at 23.976 fps: frame 12 on
+    assert 0 < doc["source"]["confidence"] <= 1
 
 
 def test_style_code_json(tmp_path):

@@ -188,13 +188,13 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     expect(page.locator("#result-info")).to_contain_text("frames")
     assert not page.locator(".error:not(:empty)").count(), page.locator(".error").all_inner_texts()
     # What was used: the content's frames (all: durations are kept), the style clip's
-    # frames (0 to 3 s of the video) and the keypoint confidence.
+    # frames (within 0 to 3 s of the video) and how sure the style code is.
     facts = page.locator("#result-facts").inner_text()
     frames = bvh_frames(CONTENT_BVH.read_text())
     assert f"content frames 0-{frames}" in facts and f"{frames} frames out" in facts, facts
     style_frames = re.search(r"style video frames (\d+)-(\d+)", facts)
     assert style_frames and 60 <= int(style_frames[2]) - int(style_frames[1]) <= 100, facts
-    assert 0.3 < float(re.search(r"keypoint confidence (\d\.\d+)", facts)[1]) <= 1.0
+    assert 0.3 < float(re.search(r"style confidence (\d\.\d+)", facts)[1]) <= 1.0
 
     # Both previews animate while playing...
     wait_for_ink(page, "#content-canvas", 300)
