@@ -51,10 +51,10 @@ def sample_tracks():
 
 @pytest.fixture(scope="session")
 def openpose_tracks():
-    """The sample clip's OpenPose BODY_25 keypoints."""
+    """The sample clip's OpenPose BODY_25 keypoints, at the video's 23.976 fps."""
     from pose2d import read_openpose
 
-    return read_openpose(shared(SAMPLE_OPENPOSE))
+    return read_openpose(shared(SAMPLE_OPENPOSE), fps=24000 / 1001)
 
 
 TRAINING_TESTS = Path(__file__).resolve().parent / "model" / "training"

@@ -154,6 +154,13 @@ def _evaluate_2d(args) -> int:
         if "style_accuracy_2d_detector" in report:
             summary["style_accuracy_2d_detector"] = report["style_accuracy_2d_detector"]["accuracy"]
         summary["median_norm_2d_over_3d"] = report["median_norm_2d"] / report["median_norm_3d"]
+        from model.training.evaluate import held_out_clips
+        from model.training.video_eval import rendered_leaning_walks
+
+        upright = held_out_clips(prepared, 2, upright_walks=True)
+        walks = rendered_leaning_walks(stylizer, prepared, upright)
+        (out / "leaning_walks.json").write_text(json.dumps(walks, indent=1) + "\n")
+        summary["hunched_walk_on_video_added_lean_deg"] = walks["mean"]
     if args.videos:
         report = video_report(stylizer, prepared, Path(args.videos), out)
         summary["videos"] = {

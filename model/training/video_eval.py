@@ -254,3 +254,78 @@ def _plot(ref: dict, codes: np.ndarray, names: list[str], styles: list[str], pat
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def rendered_leaning_walks(
+    stylizer: Stylizer, prepared, contents: list, per_style: int = 3, seed: int = 0
+) -> dict:
+    """The lean a hunched walk seen on "video" adds to an upright walk.
+
+    Held-out walks of the leaning styles (elderly, exhausted, sad) are rendered as a
+    detector sees them (detector_views' keypoints, a random camera, the measured noise),
+    read as tracks by the service's path (pipeline.style_from_tracks) and transferred onto
+    each of `contents` ((name, Motion): upright walks, evaluate.held_out_clips); reported
+    next to the E_S^3D code of the same take and the library style. Lean: motion.metrics
+    (as ../shared/tools/motion_metrics.py).
+    """
+    from model import pipeline
+    from model.training.detector_views import KEYPOINTS, Cameras, Noise, detector_pixels, head_up
+    from model.training.user_view import LEANING_STYLES
+    from motion import metrics as M
+    from pose2d.tracks import Tracks
+
+    rng = np.random.default_rng(seed)
+    joints = tuple(prepared.meta["joints"])
+    starts = np.cumsum([0] + [c["frames"] for c in prepared.meta["clips"]])
+    test = set(np.unique(prepared.windows[prepared.window_is_test, 0]).tolist())
+    styles = list(prepared.styles)
+
+    before = [M.figures(m).lean_deg for _, m in contents]
+
+    def lean(code) -> float:
+        added = [
+            M.figures(stylizer.transfer(m, code, velocity_warp=False)[0]).lean_deg - b
+            for (_, m), b in zip(contents, before, strict=True)
+        ]
+        return float(np.mean(added))
+
+    rows = []
+    for style in LEANING_STYLES:
+        clips = [
+            i
+            for i, c in enumerate(prepared.meta["clips"])
+            if i in test and c["style"] == style and c["content"] == "walk"
+        ][:per_style]
+        for i in clips:
+            f = np.arange(starts[i], starts[i + 1])
+            pos = prepared.positions[f][None]
+            up = head_up(prepared.features[f], prepared.parents, joints)[None]
+            pixels, seen = detector_pixels(pos, up, joints, rng, Noise.load(), Cameras())
+            kp = np.concatenate([pixels[0], np.where(seen[0], 0.9, 0.0)[..., None]], -1)
+            kp[~seen[0], :2] = np.nan
+            tracks = Tracks(
+                30.0, 1280, 720, "rendered", KEYPOINTS, kp.astype(np.float32),
+                np.ones(len(f), bool), np.zeros(len(f), bool), np.arange(len(f)) / 30.0,
+            )  # fmt: skip
+            style2d = pipeline.style_from_tracks(stylizer, tracks)
+            rows.append(
+                {
+                    "clip": prepared.meta["clips"][i]["name"],
+                    "style": style,
+                    "added_lean_deg_video": lean(style2d.code),
+                    "added_lean_deg_3d": lean(stylizer.code_3d(prepared.positions[f])),
+                    "added_lean_deg_library": lean(stylizer.library_code(style)),
+                    "nearest_video": stylizer.nearest_styles(style2d.code, 1)[0][0],
+                }
+            )
+    keys = ("added_lean_deg_video", "added_lean_deg_3d", "added_lean_deg_library")
+    return {
+        "contents": [n for n, _ in contents],
+        "content_lean_deg": [float(b) for b in before],
+        "rows": rows,
+        "mean": {k: float(np.mean([r[k] for r in rows])) for k in keys} if rows else {},
+        "nearest_is_own_style": float(np.mean([r["nearest_video"] == r["style"] for r in rows]))
+        if rows
+        else None,
+        "styles": [s for s in LEANING_STYLES if s in styles],
+    }

@@ -135,3 +135,37 @@ def test_the_sample_video_and_its_openpose_keypoints_give_near_codes(
     )
     # Two detectors on one clip agree better than two different training styles' means do.
     assert np.linalg.norm(a - b) < spread, (np.linalg.norm(a - b), spread)
+
+
+def test_the_code_is_read_after_the_opening_shot(stylizer, sample_tracks):
+    from tests.conftest import SAMPLE_VIDEO
+
+    cuts = pipeline.video_cuts(SAMPLE_VIDEO)
+    style = pipeline.style_from_tracks(stylizer, sample_tracks, cuts)
+    assert style.frame_range == (3, 90)  # frames 0-2 are the previous clip of the source
+    assert 0.3 < style.confidence <= 1.0
+    whole = pipeline.style_from_tracks(stylizer, sample_tracks)
+    assert whole.frame_range == (0, 90)
+    assert not np.allclose(whole.code, style.code)
+
+
+def test_too_little_usable_motion_is_refused(stylizer, sample_tracks):
+    from model.runtime.errors import ModelInputError
+
+    with pytest.raises(ModelInputError, match="too little usable motion"):
+        pipeline.style_from_tracks(stylizer, sample_tracks.select(slice(0, 10)))
+    from dataclasses import replace
+
+    unsure = sample_tracks.keypoints.copy()
+    unsure[:, :, 2] = 0.1  # nobody confidently seen
+    hidden = replace(sample_tracks, keypoints=unsure)
+    with pytest.raises(ModelInputError, match="too little usable motion"):
+        pipeline.style_from_tracks(stylizer, hidden)
+
+
+def test_the_bundled_encoder_reads_tracks_as_a_detector_gives_them(stylizer, sample_tracks):
+    # Trained on detector-format views (stylize train-2d): no re-rooting, no clipping.
+    assert stylizer.description["style2d_format"] == "detector-v1"
+    assert stylizer.detector_format
+    xy = np.random.default_rng(0).normal(size=(40, 17, 2)).astype(np.float32)
+    assert np.array_equal(stylizer.model_2d(xy), xy)

@@ -520,7 +520,12 @@ def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
     assert_bvh_like(r.text, xia_bytes)
     code = client.post("/style-code", files={"keypoints": ("27.zip", openpose_zip)})
     assert code.status_code == 201 and code.json()["source"] == "keypoints"
-    assert code.json()["facts"]["frames"] == 90
+    facts = code.json()["facts"]
+    assert facts["frames"] == 90
+    first, stop = facts["frame_range"]  # the frames the code was read from
+    assert 0 <= first < stop <= 90 and stop - first >= 60
+    assert 0.3 < facts["confidence"] <= 1.0
+    assert r.headers["x-style-frame-range"] == f"{first}-{stop}"
 
 
 def test_keypoints_errors(client, xia_bytes, openpose_zip, monkeypatch):
