@@ -249,13 +249,15 @@ paths:
               schema:
                 type: string
             X-Style-Frame-Range:
-              description: The style video's (or keypoints') frames used, first-stop (style_start/style_end);
-                absent for other styles.
+              description: 'The style video''s (or keypoints'') frames the code was read from, first-stop:
+                within style_start/style_end, one shot, one person, confidently seen; absent for other
+                styles.'
               schema:
                 type: string
               example: 12-160
             X-Style-Confidence:
-              description: Mean keypoint confidence (0-1) over the style frames used.
+              description: 'How sure the style code is (0-1): the keypoint confidence of the frames used
+                times how well the clip''s half-second windows agree.'
               schema:
                 type: string
               example: '0.871'
@@ -562,13 +564,15 @@ paths:
               schema:
                 type: string
             X-Style-Frame-Range:
-              description: The style video's (or keypoints') frames used, first-stop (style_start/style_end);
-                absent for other styles.
+              description: 'The style video''s (or keypoints'') frames the code was read from, first-stop:
+                within style_start/style_end, one shot, one person, confidently seen; absent for other
+                styles.'
               schema:
                 type: string
               example: 12-160
             X-Style-Confidence:
-              description: Mean keypoint confidence (0-1) over the style frames used.
+              description: 'How sure the style code is (0-1): the keypoint confidence of the frames used
+                times how well the clip''s half-second windows agree.'
               schema:
                 type: string
               example: '0.871'
@@ -664,6 +668,10 @@ paths:
                   width: 720
                   height: 720
                   person_frames: 90
+                  frame_range:
+                  - 3
+                  - 90
+                  confidence: 0.82
         '400':
           description: Bad Request
           content:
@@ -765,6 +773,10 @@ paths:
                   width: 720
                   height: 720
                   person_frames: 90
+                  frame_range:
+                  - 3
+                  - 90
+                  confidence: 0.82
         '400':
           description: Bad Request
           content:
@@ -2010,9 +2022,11 @@ components:
           additionalProperties: true
           type: object
           title: Facts
-          description: 'About the input: frames, fps, width, height and person_frames for a video or keypoints;
-            rig, joints, frames, fps and duration for a BVH; the weights for a mix; empty for a library
-            style.'
+          description: 'About the input: frames, fps, width, height, person_frames, frame_range ([first,
+            stop) frames the code was read from: one shot, one person, confidently seen, within style_start/style_end)
+            and confidence (0-1: keypoint confidence times how well the clip''s windows agree) for a video
+            or keypoints; rig, joints, frames, fps and duration for a BVH; the weights for a mix; empty
+            for a library style.'
       type: object
       required:
       - id

@@ -25,7 +25,7 @@ import numpy as np
 
 from pose2d.tracks import Tracks
 
-CUT_RATIO = 4.0  # a frame difference this many times the clip's median is a cut
+CUT_RATIO = 3.0  # a frame difference this many times the clip's median is a cut
 CUT_MIN = 8.0  # and at least this (mean absolute difference of 0-255 values)
 BODY = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "left_knee",
         "right_knee", "left_ankle", "right_ankle", "left_elbow", "right_elbow")  # fmt: skip

@@ -230,12 +230,12 @@ def detector_pixels(
         names = list(KEYPOINTS)
         shoulders = pixels[:, :, [names.index("left_shoulder"), names.index("right_shoulder")]]
         hips = pixels[:, :, [names.index("left_hip"), names.index("right_hip")]]
-        torso = np.median(
-            np.linalg.norm(shoulders.mean(2) - hips.mean(2), axis=-1), axis=1
+        torso = np.asarray(
+            np.median(np.linalg.norm(shoulders.mean(2) - hips.mean(2), axis=-1), axis=1)
         )  # (B,) pixels
         sigma = np.array([noise.std(k) for k in KEYPOINTS]) * noise.scale
         level = rng.uniform(0.5, 1.5, b)[:, None, None] * torso[:, None, None]
-        rho = rng.uniform(0.0, 0.9, b)
+        rho = np.asarray(rng.uniform(0.0, 0.9, b))
         err = _ar1(rng, pixels.shape, rho) * (sigma[None, None, :] * level)[..., None]
         gross = rng.random(pixels.shape[:3]) < noise.outliers
         err += gross[..., None] * rng.normal(0, 0.25, pixels.shape) * torso[:, None, None, None]
