@@ -69,7 +69,7 @@ def cmd_train_2d(args) -> int:
 
     _log_to_stderr()
     cfg = Train2dConfig()
-    for name in ("iterations", "threads", "time_limit_minutes", "batch_size"):
+    for name in ("iterations", "threads", "time_limit_minutes", "batch_size", "lr"):
         if getattr(args, name) is not None:
             setattr(cfg, name, getattr(args, name))
     model_dir = Path(args.model) if args.model else BUNDLED_DIR
@@ -158,13 +158,22 @@ def _evaluate_2d(args) -> int:
         from model.training.video_eval import rendered_leaning_walks
 
         upright = held_out_clips(prepared, 2, upright_walks=True)
-        walks = rendered_leaning_walks(stylizer, prepared, upright)
+        walks = rendered_leaning_walks(stylizer, prepared, upright, out_dir=out)
         (out / "leaning_walks.json").write_text(json.dumps(walks, indent=1) + "\n")
         summary["hunched_walk_on_video_added_lean_deg"] = walks["mean"]
     if args.videos:
-        report = video_report(stylizer, prepared, Path(args.videos), out)
+        from model.training.evaluate import held_out_clips
+
+        upright = held_out_clips(prepared, 1, upright_walks=True)
+        report = video_report(
+            stylizer, prepared, Path(args.videos), out, upright[0] if upright else None
+        )
         summary["videos"] = {
-            name: {k: clip.get(k) for k in ("frames_used", "confidence", "nearest_styles")}
+            name: {
+                k: clip.get(k)
+                for k in ("frames_used", "confidence", "nearest_styles", "error")
+                if k in clip
+            }
             for name, clip in report["clips"].items()
         }
         summary["median_norm_video_over_3d_whole_clip"] = report.get(
@@ -213,6 +222,7 @@ def register_data_and_train(subparsers) -> None:
     t2.add_argument("--iterations", type=int, help="total iterations (default 6000)")
     t2.add_argument("--batch-size", dest="batch_size", type=int, help="windows per iteration")
     t2.add_argument("--threads", type=int, help="torch threads (default 2)")
+    t2.add_argument("--lr", type=float, help="peak learning rate (default 3e-4, cosine decay)")
     t2.add_argument(
         "--time-limit-minutes",
         dest="time_limit_minutes",

@@ -147,8 +147,11 @@ def _read_style(stylizer: Stylizer, path: Path):
     return tracks, pipeline.style_from_tracks(stylizer, tracks, cuts), cuts
 
 
-def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path) -> dict:
+def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, content=None) -> dict:
+    """content: (name, Motion) an upright walk each clip's code is applied to (added lean,
+    a filmstrip per clip), or None."""
     from model import pipeline
+    from motion import metrics as M
     from motion.errors import InputError
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -200,6 +203,17 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path) -> d
             }
         except InputError as exc:
             entry["halves"] = {"error": str(exc)}
+        if content is not None:
+            from model.training.user_view import filmstrip
+
+            name, motion = content
+            out, _ = stylizer.transfer(motion, style.code, velocity_warp=False)
+            entry["added_lean_deg_on_upright_walk"] = round(
+                float(M.figures(out).lean_deg - M.figures(motion).lean_deg), 2
+            )
+            filmstrip(
+                motion, out, out_dir / f"filmstrip_{path.stem}.png", f"{name}, style of {path.name}"
+            )
         clips[path.name] = entry
         codes.append(style.code)
         names.append(path.name)
@@ -210,6 +224,7 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path) -> d
         "median_norm_3d_whole_clip": float(np.median(norms_whole)),
         "median_norm_3d_windows": float(np.median(norms_windows)),
         "library_median_nearest_distance": lib_dist,
+        "upright_walk": content[0] if content is not None else None,
         "clips": clips,
     }
     if codes:
@@ -257,7 +272,12 @@ def _plot(ref: dict, codes: np.ndarray, names: list[str], styles: list[str], pat
 
 
 def rendered_leaning_walks(
-    stylizer: Stylizer, prepared, contents: list, per_style: int = 3, seed: int = 0
+    stylizer: Stylizer,
+    prepared,
+    contents: list,
+    per_style: int = 3,
+    seed: int = 0,
+    out_dir: Path | None = None,
 ) -> dict:
     """The lean a hunched walk seen on "video" adds to an upright walk.
 
@@ -266,7 +286,8 @@ def rendered_leaning_walks(
     read as tracks by the service's path (pipeline.style_from_tracks) and transferred onto
     each of `contents` ((name, Motion): upright walks, evaluate.held_out_clips); reported
     next to the E_S^3D code of the same take and the library style. Lean: motion.metrics
-    (as ../shared/tools/motion_metrics.py).
+    (as ../shared/tools/motion_metrics.py). out_dir: a filmstrip per leaning style (the first
+    content, its output with the first take's video code).
     """
     from model import pipeline
     from model.training.detector_views import KEYPOINTS, Cameras, Noise, detector_pixels, head_up
@@ -308,6 +329,17 @@ def rendered_leaning_walks(
                 np.ones(len(f), bool), np.zeros(len(f), bool), np.arange(len(f)) / 30.0,
             )  # fmt: skip
             style2d = pipeline.style_from_tracks(stylizer, tracks)
+            if out_dir is not None and not any(r["style"] == style for r in rows):
+                from model.training.user_view import filmstrip
+
+                name, first = contents[0]
+                out, _ = stylizer.transfer(first, style2d.code, velocity_warp=False)
+                filmstrip(
+                    first,
+                    out,
+                    Path(out_dir) / f"filmstrip_video_{style}_on_{name}.png",
+                    f"{name} in the style of a rendered {style} walk seen as video",
+                )
             rows.append(
                 {
                     "clip": prepared.meta["clips"][i]["name"],

@@ -1,0 +1,45 @@
+"""`stylize evaluate --videos` and the detector-format figures, on real inputs."""
+
+import numpy as np
+import pytest
+
+from model.training.data import load
+from model.training.video_eval import detector_format_report, video_report
+from motion.paths import REPO_ROOT
+
+pytestmark = [pytest.mark.torch, pytest.mark.video]
+
+
+@pytest.fixture(scope="module")
+def prepared():
+    return load(REPO_ROOT / "cache" / "bandai.npz")
+
+
+def test_video_report_per_clip(tmp_path, stylizer, prepared, sample_tracks):
+    videos = tmp_path / "videos"
+    videos.mkdir()
+    sample_tracks.save(videos / "sample.json")
+    (videos / "broken.json").write_text('{"not": "keypoints"}')
+    report = video_report(stylizer, prepared, videos, tmp_path / "out")
+    clip = report["clips"]["sample.json"]
+    first, stop = clip["frames_used"]
+    assert 0 <= first < stop <= 90 and 0 < clip["confidence"] <= 1
+    assert len(clip["nearest_styles"]) == 3
+    assert clip["code_norm"] == pytest.approx(
+        clip["norm_over_median_3d_whole_clip"] * report["median_norm_3d_whole_clip"], rel=1e-2
+    )
+    assert "distance_between" in clip["halves"]
+    assert "error" in report["clips"]["broken.json"]
+    assert (tmp_path / "out" / "video_codes_pca.png").stat().st_size > 10_000
+
+
+def test_detector_format_figures(stylizer, prepared):
+    report = detector_format_report(stylizer, prepared, per_style=8, pairs=0)
+    assert 0.0 <= report["retrieval_2d_detector"]["accuracy"] <= 1.0
+    # The 2D codes of detector views land near their windows' own 3D codes, nearer than
+    # 3D codes of random other windows are to each other (chance would be the other way).
+    assert (
+        report["mean_distance_2d_to_3d_same_window"] < report["mean_distance_3d_to_other_window"]
+    )
+    assert 0.5 < report["median_norm_2d"] / report["median_norm_3d"] < 2.0
+    assert np.isfinite(report["median_norm_2d"])
