@@ -123,7 +123,6 @@ def train_2d(
     torch.set_num_threads(cfg.threads)
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
     stylizer = Stylizer.load(model_dir, threads=1)
     gen, _ = load_generator_from_onnx(model_dir)
     enc2d, enc3d = gen.style_encoder_2d, gen.style_encoder_3d
@@ -160,6 +159,8 @@ def train_2d(
         rng.bit_generator.state = st["rng"]
         iteration = st["iteration"]
         log.info("resumed at iteration %d", iteration)
+    if iteration < cfg.iterations:  # an export-only call (--iterations 0) keeps the record
+        (run_dir / "config.json").write_text(json.dumps(asdict(cfg), indent=1))
 
     def save():
         tmp = ckpt.with_suffix(".tmp")
