@@ -508,6 +508,20 @@ def openpose_zip():
     return buffer.getvalue()
 
 
+def test_too_little_usable_motion_is_a_422(client):
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        for path in sorted((SAMPLES / "openpose" / "27").glob("*.json"))[:10]:
+            archive.writestr(f"27/{path.name}", path.read_bytes())
+    r = client.post(
+        "/style-code",
+        files={"keypoints": ("short.zip", buffer.getvalue())},
+        data={"keypoints_fps": "23.976"},
+    )
+    body = assert_problem(r, 422, "keypoints")
+    assert "too little usable motion" in body["detail"]
+
+
 def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
     r = client.post(
         "/transfer",
