@@ -234,7 +234,7 @@ def detector_pixels(
             np.median(np.linalg.norm(shoulders.mean(2) - hips.mean(2), axis=-1), axis=1)
         )  # (B,) pixels
         sigma = np.array([noise.std(k) for k in KEYPOINTS]) * noise.scale
-        level = rng.uniform(0.5, 1.5, b)[:, None, None] * torso[:, None, None]
+        level = np.asarray(rng.uniform(0.5, 1.5, b))[:, None, None] * torso[:, None, None]
         rho = np.asarray(rng.uniform(0.0, 0.9, b))
         err = _ar1(rng, pixels.shape, rho) * (sigma[None, None, :] * level)[..., None]
         gross = rng.random(pixels.shape[:3]) < noise.outliers

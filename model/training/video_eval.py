@@ -310,7 +310,7 @@ def rendered_leaning_walks(
         ]
         return float(np.mean(added))
 
-    rows = []
+    rows: list[dict] = []
     for style in LEANING_STYLES:
         clips = [
             i
