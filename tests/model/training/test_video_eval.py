@@ -38,8 +38,6 @@ def test_detector_format_figures(stylizer, prepared):
     assert 0.0 <= report["retrieval_2d_detector"]["accuracy"] <= 1.0
     # The 2D codes of detector views land near their windows' own 3D codes, nearer than
     # 3D codes of random other windows are to each other (chance would be the other way).
-    assert (
-        report["mean_distance_2d_to_3d_same_window"] < report["mean_distance_3d_to_other_window"]
-    )
+    assert report["mean_distance_2d_to_3d_same_window"] < report["mean_distance_3d_to_other_window"]
     assert 0.5 < report["median_norm_2d"] / report["median_norm_3d"] < 2.0
     assert np.isfinite(report["median_norm_2d"])
