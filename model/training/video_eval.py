@@ -83,6 +83,7 @@ def detector_format_report(
         "median_norm_2d": float(np.median(np.linalg.norm(z2, axis=1))),
         "median_norm_3d": float(np.median(np.linalg.norm(z3, axis=1))),
     }
+    report["retrieval_2d_detector_whole_takes"] = take_retrieval(stylizer, prepared)
     if pairs:
         train_rows = np.flatnonzero(~w.test)
         cap = np.random.default_rng(seed).permutation(train_rows)[:60000]
@@ -109,6 +110,35 @@ def detector_format_report(
         )
         report["pairs"] = int(pairs)
     return report
+
+
+def take_retrieval(stylizer: Stylizer, prepared, per_style: int = 20, seed: int = 0) -> dict:
+    """Nearest library style of whole held-out takes seen as video: each take rendered by
+    one random camera with the measured noise (detector_views), its code read as a clip's
+    code is read (Stylizer.code_2d_windows: window codes, robust confidence-weighted mean)."""
+    from model.training import evaluate as ev
+    from model.training.detector_views import Noise, detector_views, head_up
+
+    rng = np.random.default_rng(seed)
+    joints = tuple(prepared.meta["joints"])
+    starts = np.cumsum([0] + [c["frames"] for c in prepared.meta["clips"]])
+    test = np.unique(prepared.windows[prepared.window_is_test, 0])
+    styles = list(prepared.styles)
+    lib = np.stack([stylizer.library_code(s) for s in styles])
+    noise, scale = Noise.load(), float(stylizer.stats["pos2d_scale_reference"])
+    pred, truth = [], []
+    for s in range(len(styles)):
+        takes = test[prepared.style_index[test] == s]
+        for c in rng.permutation(takes)[:per_style]:
+            f = np.arange(starts[c], starts[c + 1])
+            up = head_up(prepared.features[f], prepared.parents, joints)
+            view = detector_views(prepared.positions[f][None], up[None], joints, rng, noise, scale)
+            code = stylizer.code_2d_windows(
+                stylizer.model_2d(view[0]), np.ones(view.shape[1:3], np.float32)
+            ).code
+            pred.append(int(np.argmin(((lib - code) ** 2).sum(-1))))
+            truth.append(s)
+    return ev._named(ev._accuracy(np.array(pred), np.array(truth)), styles)
 
 
 def held_out_clip_codes(stylizer: Stylizer, prepared, limit: int = 200) -> dict:
