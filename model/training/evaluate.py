@@ -95,7 +95,8 @@ class Windows:
 
         tracks_format: make the hips and neck the midpoints of the thighs and shoulders, as a
         detector gives them, and prepare them as inference prepares tracks
-        (Stylizer.match_rig_joints, +-3 std clipping)."""
+        (Stylizer.model_2d; +-3 std clipping for a model before the detector format). The
+        detector format's own figures, with cameras and noise: video_eval.py."""
         from model.runtime.inference import TRACKS_CLIP_STD
 
         st = self.s.stats
@@ -110,10 +111,11 @@ class Windows:
             proj = proj.copy()
             proj[:, :, names.index("Neck")] = shoulders.mean(axis=2)
             proj = proj - thighs.mean(axis=2, keepdims=True)
-            proj = np.stack([self.s.match_rig_joints(q) for q in proj])
+            proj = np.stack([self.s.model_2d(q) for q in proj])
         n, t = proj.shape[:2]
         x = ((proj.reshape(n, t, -1) - st["pos2d_mean"]) / st["pos2d_std"]).transpose(0, 2, 1)
-        return np.clip(x, -TRACKS_CLIP_STD, TRACKS_CLIP_STD) if tracks_format else x
+        clip = tracks_format and not self.s.detector_format  # as inference prepares tracks
+        return np.clip(x, -TRACKS_CLIP_STD, TRACKS_CLIP_STD) if clip else x
 
 
 def _say(started: float, what: str) -> None:
