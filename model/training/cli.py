@@ -69,7 +69,14 @@ def cmd_train_2d(args) -> int:
 
     _log_to_stderr()
     cfg = Train2dConfig()
-    for name in ("iterations", "threads", "time_limit_minutes", "batch_size", "lr"):
+    for name in (
+        "iterations",
+        "threads",
+        "time_limit_minutes",
+        "batch_size",
+        "lr",
+        "alpha_retrieval",
+    ):
         if getattr(args, name) is not None:
             setattr(cfg, name, getattr(args, name))
     model_dir = Path(args.model) if args.model else BUNDLED_DIR
@@ -223,6 +230,12 @@ def register_data_and_train(subparsers) -> None:
     t2.add_argument("--batch-size", dest="batch_size", type=int, help="windows per iteration")
     t2.add_argument("--threads", type=int, help="torch threads (default 2)")
     t2.add_argument("--lr", type=float, help="peak learning rate (default 3e-4, cosine decay)")
+    t2.add_argument(
+        "--alpha-retrieval",
+        dest="alpha_retrieval",
+        type=float,
+        help="weight of the style retrieval loss against the joint embedding (default 1)",
+    )
     t2.add_argument(
         "--time-limit-minutes",
         dest="time_limit_minutes",
