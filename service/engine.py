@@ -14,7 +14,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -310,10 +310,7 @@ class Engine:
         """The style of an uploaded video, keypoints or style BVH, stored so it can be
         reused by id."""
         if src.video is not None or src.keypoints is not None:
-            tracks, source, facts = self._upload_tracks(src, timings, progress, checkpoint)
-            with timings.stage("style"), about_field(source):
-                progress("style", 0.6)
-                style = pipeline.style_from_tracks(self.stylizer, tracks)
+            style, source, facts, _ = self._style_of_upload(src, timings, progress, checkpoint)
             return self._store_code(
                 style.code, style.velocity, source, facts, src.owner, src.id_seed
             )
@@ -330,7 +327,8 @@ class Engine:
     def _upload_tracks(
         self, src: StyleSource, timings: Timings, progress: Progress, checkpoint
     ) -> tuple:
-        """(tracks between style_start and style_end, "video" or "keypoints", facts)."""
+        """(tracks between style_start and style_end, "video" or "keypoints", [first, stop)
+        frames of the upload they are)."""
         if src.video is not None:
             field_name = "video"
             with timings.stage("pose2d"):
@@ -342,17 +340,31 @@ class Engine:
             with timings.stage("keypoints"):
                 tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
         tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
-        seen = tracks.keypoints[..., 2][tracks.person_found]
+        return tracks, field_name, used
+
+    def _style_of_upload(
+        self, src: StyleSource, timings: Timings, progress: Progress, checkpoint, stretches=False
+    ) -> tuple:
+        """(Style of an uploaded video or keypoints, "video" or "keypoints", its facts, its
+        stable stretches: pipeline.style_segments_from_tracks with stretches=True, else [])."""
+        tracks, source, used = self._upload_tracks(src, timings, progress, checkpoint)
+        with timings.stage("style"), about_field(source):
+            progress("style", 0.6)
+            cuts = pipeline.video_cuts(src.video, *used) if src.video is not None else None
+            style = pipeline.style_from_tracks(self.stylizer, tracks, cuts)
+            parts = pipeline.style_segments_from_tracks(self.stylizer, tracks) if stretches else []
+        assert style.frame_range is not None  # style_from_tracks always sets it
         facts = {
-            "frame_range": used,
-            "confidence": round(float(np.nanmean(seen)), 4) if seen.size else 0.0,
+            # the frames the code was read from, of the whole upload
+            "frame_range": [used[0] + style.frame_range[0], used[0] + style.frame_range[1]],
+            "confidence": style.confidence,
             "frames": len(tracks),
             "fps": round(float(tracks.fps), 6),
             "width": tracks.width,
             "height": tracks.height,
             "person_frames": int(np.count_nonzero(tracks.person_found)),
         }
-        return tracks, field_name, facts
+        return style, source, facts, parts
 
     def style_segments(
         self,
@@ -365,11 +377,9 @@ class Engine:
         tracks) as (start s, end s, Style), every code stored, of an uploaded video or
         keypoints."""
         progress = _checked(progress, checkpoint)
-        tracks, source, facts = self._upload_tracks(src, timings, progress, checkpoint)
-        with timings.stage("style"), about_field(source):
-            progress("style", 0.6)
-            whole = pipeline.style_from_tracks(self.stylizer, tracks)
-            stretches = pipeline.style_segments_from_tracks(self.stylizer, tracks)
+        whole, source, facts, stretches = self._style_of_upload(
+            src, timings, progress, checkpoint, stretches=True
+        )
         stored = self._store_code(whole.code, whole.velocity, source, facts, src.owner)
         out = []
         for stretch in stretches:
@@ -610,30 +620,11 @@ class Engine:
 
 def _clip_tracks(tracks, start: float | None, end: float | None, field_name: str):
     """(tracks between start and end seconds, [first, stop) frames used)."""
-    times = np.asarray(tracks.times, dtype=np.float64)
-    keep = np.ones(len(times), dtype=bool)
-    if start is not None:
-        keep &= times >= start - 1e-6
-    if end is not None:
-        keep &= times <= end + 1e-6
-    index = np.flatnonzero(keep)
-    if len(index) == 0:
-        raise UnusableInput(
-            f"style_start/style_end leave no frame of the {field_name} "
-            f"({times[-1] if len(times) else 0:.2f} s long)",
-            field="style_start",
-        )
-    first, stop = int(index[0]), int(index[-1]) + 1
-    if (first, stop) == (0, len(times)):
-        return tracks, [0, len(times)]
-    clipped = replace(
-        tracks,
-        keypoints=tracks.keypoints[first:stop],
-        person_found=tracks.person_found[first:stop],
-        interpolated=tracks.interpolated[first:stop],
-        times=tracks.times[first:stop] - tracks.times[first],
-    )
-    return clipped, [first, stop]
+    try:
+        clipped, used = pipeline.clip_tracks(tracks, start, end, field_name)
+    except InputError as exc:
+        raise UnusableInput(str(exc), field="style_start") from exc
+    return clipped, list(used)
 
 
 def parse_bvh(data: bytes, field_name: str, settings: Settings):

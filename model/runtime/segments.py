@@ -60,9 +60,38 @@ def change_points(codes: np.ndarray, min_windows: int, threshold: float = THRESH
     return sorted(out)
 
 
-def stretches(frames: int, centres: np.ndarray, points: list[int]) -> list[tuple[int, int]]:
+def stretches(
+    frames: int, centres: np.ndarray, points: list[int], cuts: list[int] | None = None
+) -> list[tuple[int, int]]:
     """[first, stop) frames of each stretch: a change point falls midway between the centres
-    of the last window before it and the first after it."""
-    cuts = [int(round((centres[k - 1] + centres[k]) / 2)) for k in points]
+    of the last window before it and the first after it, unless `cuts` (refine) gives its
+    frame."""
+    if cuts is None:
+        cuts = [midway(centres, k) for k in points]
     edges = [0, *cuts, frames]
     return [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+
+
+def midway(centres: np.ndarray, k: int) -> int:
+    """The frame midway between window k - 1's centre and window k's."""
+    return int(round((centres[k - 1] + centres[k]) / 2))
+
+
+def refine(stylizer, positions2d: np.ndarray, frame: int, window: int = WINDOW) -> int:
+    """The frame near `frame` (within one window) where the window just before and the
+    window just after differ most. The windows' codes follow a change late (a window that
+    straddles it reads mostly as the old style: measured 0.8 s late on a spliced clip with
+    the detector-format encoder), so the mean-code split only says roughly where it is."""
+    t = len(positions2d)
+    lo, hi = max(window, frame - window), min(t - window, frame + window)
+    if lo > hi:
+        return frame
+    candidates = range(lo, hi + 1, 2)
+    gaps = [
+        np.linalg.norm(
+            stylizer.code_2d(positions2d[c - window : c])
+            - stylizer.code_2d(positions2d[c : c + window])
+        )
+        for c in candidates
+    ]
+    return int(candidates[int(np.argmax(gaps))])

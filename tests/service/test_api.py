@@ -508,6 +508,20 @@ def openpose_zip():
     return buffer.getvalue()
 
 
+def test_too_little_usable_motion_is_a_422(client):
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w") as archive:
+        for path in sorted((SAMPLES / "openpose" / "27").glob("*.json"))[:10]:
+            archive.writestr(f"27/{path.name}", path.read_bytes())
+    r = client.post(
+        "/style-code",
+        files={"keypoints": ("short.zip", buffer.getvalue())},
+        data={"keypoints_fps": "23.976"},
+    )
+    body = assert_problem(r, 422, "keypoints")
+    assert "too little usable motion" in body["detail"]
+
+
 def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
     r = client.post(
         "/transfer",
@@ -520,7 +534,12 @@ def test_keypoints_instead_of_a_video(client, xia_bytes, openpose_zip):
     assert_bvh_like(r.text, xia_bytes)
     code = client.post("/style-code", files={"keypoints": ("27.zip", openpose_zip)})
     assert code.status_code == 201 and code.json()["source"] == "keypoints"
-    assert code.json()["facts"]["frames"] == 90
+    facts = code.json()["facts"]
+    assert facts["frames"] == 90
+    first, stop = facts["frame_range"]  # the frames the code was read from
+    assert 0 <= first < stop <= 90 and stop - first >= 60
+    assert 0.3 < facts["confidence"] <= 1.0
+    assert r.headers["x-style-frame-range"] == f"{first}-{stop}"
 
 
 def test_keypoints_errors(client, xia_bytes, openpose_zip, monkeypatch):
