@@ -10,13 +10,15 @@ import pytest
 import schemathesis
 import yaml
 from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, given, settings
 from schemathesis.checks import not_a_server_error
 
 from service.app import create_app
 from service.settings import Settings
 
-pytestmark = pytest.mark.slow
+# xdist_group: one test process for the module, as the last test counts the requests the
+# generated ones made.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("schema")]
 
 OPENAPI = Path(__file__).resolve().parents[2] / "openapi.yaml"
 
@@ -126,10 +128,21 @@ def running_app():
     shutil.rmtree(DATA_DIR, ignore_errors=True)
 
 
-@schema.parametrize()
-@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
-def test_no_request_gets_a_server_error(case, running_app):
-    case.call_and_validate(checks=[not_a_server_error])
+OPERATIONS = {result.ok().label: result.ok() for result in schema.get_all_operations()}
+
+
+# One test per operation, named by it (schemathesis' own parametrize gives every operation
+# the same test id, and pytest-xdist then runs only one of them).
+@pytest.mark.parametrize("label", sorted(OPERATIONS))
+def test_no_request_gets_a_server_error(label, running_app):
+    @given(case=OPERATIONS[label].as_strategy())
+    @settings(
+        max_examples=25, deadline=None, derandomize=True, suppress_health_check=list(HealthCheck)
+    )
+    def check(case):
+        case.call_and_validate(checks=[not_a_server_error])
+
+    check()
 
 
 def test_the_generated_requests_reached_the_app(running_app):
