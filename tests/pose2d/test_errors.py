@@ -63,12 +63,19 @@ def test_over_the_resolution_limit():
         track_video(SAMPLE, max_side=640)
 
 
-def test_no_person_in_any_frame(tmp_path):
+@pytest.mark.parametrize("room", ["noisy", "brightening"])
+def test_no_person_in_any_frame(tmp_path, room):
+    # The default model sees nobody in an empty room: a noisy grey one, and a plain grey one
+    # that brightens slowly (where the 8-bit model saw a person in 2 of 24 frames).
     rng = np.random.default_rng(0)
-    frames = [
-        np.full((240, 320, 3), 128, np.uint8) + rng.integers(0, 20, (240, 320, 3), dtype=np.uint8)
-        for _ in range(12)
-    ]
+    if room == "noisy":
+        frames = [
+            np.full((240, 320, 3), 128, np.uint8)
+            + rng.integers(0, 20, (240, 320, 3), dtype=np.uint8)
+            for _ in range(12)
+        ]
+    else:
+        frames = [np.full((120, 160, 3), 90 + i, np.uint8) for i in range(24)]
     with pytest.raises(VideoError, match="no person"):
         track_video(write_video(tmp_path / "empty_room.mp4", frames))
 
