@@ -93,28 +93,35 @@ def _graphs(gen, dims: dict):
 
 def export_generator(gen, dims: dict, out_dir: Path) -> None:
     """Write the four ONNX files of a Generator (eval mode) into out_dir."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    gen.eval()
+    for graph in _graphs(gen, dims):
+        export_graph(graph, out_dir)
+
+
+def export_graph(graph: tuple, out_dir: Path) -> None:
+    """One of `_graphs`' (name, module, args, inputs, outputs, axes) as its ONNX file."""
     import warnings
 
     import torch
 
-    out_dir.mkdir(parents=True, exist_ok=True)
-    gen.eval()
+    name, module, args, inputs, outputs, axes = graph
+    module.eval()
     with torch.no_grad(), warnings.catch_warnings():
         # The TorchScript exporter warns about its own deprecation and about IN in "train"
         # mode (our IN is plain ops, it has no running stats): nothing to act on.
         warnings.simplefilter("ignore")
-        for name, module, args, inputs, outputs, axes in _graphs(gen, dims):
-            torch.onnx.export(
-                module,
-                args,
-                str(out_dir / FILES[name]),
-                input_names=inputs,
-                output_names=outputs,
-                dynamic_axes=axes,
-                opset_version=OPSET,
-                dynamo=False,
-                do_constant_folding=True,
-            )
+        torch.onnx.export(
+            module,
+            args,
+            str(out_dir / FILES[name]),
+            input_names=inputs,
+            output_names=outputs,
+            dynamic_axes=axes,
+            opset_version=OPSET,
+            dynamo=False,
+            do_constant_folding=True,
+        )
 
 
 def compare_with_torch(

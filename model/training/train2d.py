@@ -243,11 +243,8 @@ def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) 
     """A copy of model_dir with the fine-tuned style_encoder_2d.onnx, the detector-format
     2D statistics in stats.npz and model.json's `style2d_format`; the other networks are
     copied byte for byte. Checks the ONNX file against torch first; returns model.json."""
-    import warnings
 
-    import torch
-
-    from model.training.export import FILES, OPSET, _graphs
+    from model.training.export import _graphs, export_graph
     from model.training.onnx_import import max_difference
 
     model_dir, out_dir = Path(model_dir), Path(out_dir)
@@ -255,21 +252,8 @@ def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) 
         shutil.copytree(model_dir, out_dir, dirs_exist_ok=True)
     description = json.loads((model_dir / "model.json").read_text())
     graph = next(g for g in _graphs(gen, description["dims"]) if g[0] == "style_encoder_2d")
-    name, module, args, inputs, outputs, axes = graph
-    module.eval()
-    with torch.no_grad(), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        torch.onnx.export(
-            module,
-            args,
-            str(out_dir / FILES[name]),
-            input_names=inputs,
-            output_names=outputs,
-            dynamic_axes=axes,
-            opset_version=OPSET,
-            dynamo=False,
-            do_constant_folding=True,
-        )
+    name = graph[0]
+    export_graph(graph, out_dir)
     rng = np.random.default_rng(0)
     worst = max(
         max_difference(
