@@ -86,3 +86,16 @@ def held_out_walk():
     archive = shared(bandai_dir() / "dataset-1.tar.xz")
     data = next(d for s, d, _ in iter_archive(archive) if s == stem and d is not None)
     return bvh.loads(data)
+
+
+@pytest.fixture(scope="session")
+def prepared_data(tmp_path_factory):
+    """A small training-data cache (`stylize data prepare` of the first 30 clips of each
+    Bandai archive), built once: what the training-side tests read (a fresh clone has no
+    cache/bandai.npz)."""
+    from model.training.config import Config
+    from model.training.data import load, prepare
+
+    out = tmp_path_factory.mktemp("cache") / "small.npz"
+    prepare(Config(), out=out, limit=30, progress=False)
+    return load(out)

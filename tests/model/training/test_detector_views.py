@@ -6,17 +6,14 @@ import pytest
 
 from model.runtime import representation as rep
 from model.training import detector_views as dv
-from model.training.data import load
 from pose2d import STYLE_JOINTS, Tracks, style_input
 
 pytestmark = pytest.mark.torch  # the training package (and its data cache)
 
 
 @pytest.fixture(scope="module")
-def windows():
-    from motion.paths import REPO_ROOT
-
-    prepared = load(REPO_ROOT / "cache" / "bandai.npz")
+def windows(prepared_data):
+    prepared = prepared_data
     rows = np.random.default_rng(0).choice(np.flatnonzero(~prepared.window_is_test), 6)
     frames = prepared.windows[rows, 1][:, None] + np.arange(32)
     joints = tuple(prepared.meta["joints"])

@@ -6,17 +6,15 @@ import numpy as np
 import pytest
 
 from model.runtime.inference import BUNDLED_DIR, Stylizer
-from model.training.data import load
 from model.training.train2d import Train2dConfig, export_2d, train_2d
-from motion.paths import REPO_ROOT
 
 pytestmark = [pytest.mark.torch, pytest.mark.slow]
 
 
-def test_fine_tune_resume_and_export(tmp_path):
+def test_fine_tune_resume_and_export(tmp_path, prepared_data):
     import torch
 
-    prepared = load(REPO_ROOT / "cache" / "bandai.npz")
+    prepared = prepared_data
     cfg = Train2dConfig(
         iterations=3, batch_size=4, threads=1, stats_windows=64, checkpoint_every=2, log_every=1
     )

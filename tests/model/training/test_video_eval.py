@@ -3,16 +3,14 @@
 import numpy as np
 import pytest
 
-from model.training.data import load
 from model.training.video_eval import detector_format_report, video_report
-from motion.paths import REPO_ROOT
 
 pytestmark = [pytest.mark.torch, pytest.mark.video]
 
 
 @pytest.fixture(scope="module")
-def prepared():
-    return load(REPO_ROOT / "cache" / "bandai.npz")
+def prepared(prepared_data):
+    return prepared_data
 
 
 def test_video_report_per_clip(tmp_path, stylizer, prepared, sample_tracks):
