@@ -6,6 +6,7 @@ import argparse
 import logging
 import os
 import signal
+import sys
 import threading
 
 
@@ -40,7 +41,10 @@ def work(args: argparse.Namespace) -> int:
     os.umask(0o077)
     settings = Settings(**({"data_dir": args.data_dir} if args.data_dir else {}))
     if settings.queue_url is None:
-        print("stylize: error: `stylize worker` needs STYLIZE_QUEUE_URL (a broker URL)")
+        print(
+            "stylize: error: `stylize worker` needs STYLIZE_QUEUE_URL (a broker URL)",
+            file=sys.stderr,
+        )
         return 2
     return run_worker(settings)
 

@@ -163,3 +163,12 @@ def test_a_job_the_broker_does_not_take_is_not_kept(
         assert list(store.blobs.names("jobs/")) == []
     finally:
         store.close()
+
+
+def test_worker_without_a_broker_exits_2_with_the_error_on_stderr(tmp_path, capsys, monkeypatch):
+    from service.cli import main
+
+    monkeypatch.delenv("STYLIZE_QUEUE_URL", raising=False)
+    assert main(["worker", "--data-dir", str(tmp_path)]) == 2
+    printed = capsys.readouterr()
+    assert "needs STYLIZE_QUEUE_URL" in printed.err and printed.out == ""
