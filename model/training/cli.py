@@ -24,7 +24,8 @@ def _config(args):
     from model.training.config import Config
 
     cfg = Config.load(args.config) if getattr(args, "config", None) else Config()
-    for name in ("iterations", "batch_size", "run_dir", "device", "time_limit_minutes"):
+    names = ("iterations", "batch_size", "run_dir", "device", "time_limit_minutes", "init_from")
+    for name in names:
         value = getattr(args, name, None)
         if value is not None:
             setattr(cfg, name, value)
@@ -235,6 +236,11 @@ def register_data_and_train(subparsers) -> None:
         dest="time_limit_minutes",
         type=float,
         help="stop with a checkpoint after this much wall time",
+    )
+    tr.add_argument(
+        "--init-from",
+        dest="init_from",
+        help="exported model folder (e.g. model/bundled) whose weights start the generator",
     )
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)

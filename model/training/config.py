@@ -77,6 +77,10 @@ class Config:
     # losses stay float32), "fp32" everything in float32. "auto": bf16 where supported.
     precision: str = "auto"
     time_limit_minutes: float = 0.0  # > 0: stop (with a checkpoint) after this much wall time
+    # An exported model folder whose ONNX weights start E_C, E_S^3D, E_S^2D and F (the
+    # discriminator and the optimisers start afresh): continues a model when its training
+    # checkpoint is gone. Empty: random initialisation. A resumed checkpoint overrides it.
+    init_from: str = ""
 
     # Bookkeeping.
     checkpoint_every: int = 250

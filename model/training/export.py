@@ -23,14 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from model.runtime.inference import NETWORKS
+
 OPSET = 17
 CHECK_LENGTHS = (32, 64, 150, 600)
-FILES = {
-    "content_encoder": "content_encoder.onnx",
-    "style_encoder_3d": "style_encoder_3d.onnx",
-    "style_encoder_2d": "style_encoder_2d.onnx",
-    "decoder": "decoder.onnx",
-}
+# The network files of a model folder: the names the runtime loads.
+FILES = NETWORKS
 
 
 def _graphs(gen, dims: dict):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.training.export import FILES
+from model.runtime.inference import NETWORKS as FILES
 
 # The export wrapper's prefix per network (see export._graphs).
 PREFIXES = {"decoder": "decoder."}

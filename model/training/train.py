@@ -99,6 +99,18 @@ def model_description(cfg: Config, prepared: Prepared) -> dict:
     }
 
 
+def generator_weights_from(model_dir: Path, dims: dict) -> dict:
+    """The generator state_dict of an exported model folder, checked against `dims`."""
+    from model.training.onnx_import import load_generator_from_onnx
+
+    gen, description = load_generator_from_onnx(model_dir)
+    keys = ("content_channels", "pos3d_channels", "pos2d_channels")
+    theirs, ours = ({k: d[k] for k in keys} for d in (description["dims"], dims))
+    if theirs != ours:
+        raise ValueError(f"{model_dir}: its networks read {theirs}, this data {ours}")
+    return gen.state_dict()
+
+
 class Trainer:
     def __init__(self, cfg: Config, prepared: Prepared, device: torch.device | None = None):
         self.cfg = cfg
@@ -131,6 +143,8 @@ class Trainer:
         self.styles_present = np.array([s for s, w in enumerate(self.by_style) if len(w)])
 
         self.gen, self.dis = build_networks(cfg, self.dims)
+        if cfg.init_from:
+            self.gen.load_state_dict(generator_weights_from(Path(cfg.init_from), self.dims))
         self.gen.to(dev)
         self.dis.to(dev)
         adam = _adam_options(self.device)

@@ -178,3 +178,23 @@ def test_gpu_session_resumes_a_run_into_its_output_folder(prepared, tmp_path):
     assert (source / "checkpoint.pt").read_bytes() == before  # the source run is untouched
     with pytest.raises(ValueError, match="minutes"):
         run_session(source, out, minutes=MAX_MINUTES + 1, cache=cache, device="cpu")
+
+
+def test_a_run_can_start_from_an_exported_models_weights(prepared, tmp_path):
+    from model.runtime.inference import BUNDLED_DIR
+    from model.training.onnx_import import load_generator_from_onnx
+    from model.training.train import Trainer, train
+
+    bundled = json.loads((BUNDLED_DIR / "model.json").read_text())["config"]
+    cfg = Config.from_dict(
+        {**bundled, "init_from": str(BUNDLED_DIR), "run_dir": str(tmp_path), "iterations": 2}
+    )
+    cfg.batch_size, cfg.checkpoint_every = 4, 1
+    fresh = Trainer(cfg, prepared)
+    expected, _ = load_generator_from_onnx(BUNDLED_DIR)
+    for key, value in expected.state_dict().items():
+        assert torch.equal(fresh.gen.state_dict()[key], value), key
+    assert train(cfg, prepared, progress=False).iteration == 2
+    # A model of other sizes cannot start this run: a clear error, before any training.
+    with pytest.raises(RuntimeError, match="size mismatch"):
+        Trainer(Config.from_dict({**cfg.to_dict(), "content_channels": 96}), prepared)
