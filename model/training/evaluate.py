@@ -481,7 +481,7 @@ def evaluate(
 
     # 6. What a user sees: whole clips through the whole transfer (model/training/user_view.py).
     _say(started, "whole clips (what a user sees)")
-    from model.training.user_view import evaluate_user_view
+    from model.training.user_view import evaluate_user_view, training_walk_leans
     from motion.bvh import load as load_bvh
     from motion.paths import samples_dir
 
@@ -506,6 +506,8 @@ def evaluate(
         styles_per_clip=1 if quick else 3,
         seed=seed,
     )
+
+    report["training_walk_added_lean_deg"] = training_walk_leans(prepared)
 
     report["summary"] = _summary(report)
     report["seconds"] = round(time.time() - started, 1)

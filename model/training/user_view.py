@@ -116,6 +116,36 @@ def summarise(rows: list[dict]) -> dict:
     }
 
 
+def training_walk_leans(prepared) -> dict:
+    """What the data can give: per style, the mean lean of its training walks (all clips
+    whose content starts with "walk", both datasets pooled by frames, as the library code
+    pools windows) minus that of the normal walks; and the same per dataset. A faithful
+    model adds about this much to an upright walk, so it bounds the "added lean" figure."""
+    names = prepared.meta["joints"]
+    sums: dict[tuple[str, str], list[float]] = {}
+    start = 0
+    for clip in prepared.meta["clips"]:
+        n = clip["frames"]
+        frames = slice(start, start + n)
+        start += n
+        if not clip["content"].startswith("walk"):
+            continue
+        lean = M.figures_of_local(
+            M.local_positions(prepared.positions[frames], names, prepared.meta["fps"]), names
+        ).lean_deg
+        for key in ((clip["style"], "all"), (clip["style"], clip["dataset"])):
+            total = sums.setdefault(key, [0.0, 0.0])
+            total[0] += lean * n
+            total[1] += n
+    mean = {k: v[0] / v[1] for k, v in sums.items()}
+    out: dict = {}
+    for (style, dataset), lean in sorted(mean.items()):
+        normal = mean.get(("normal", dataset))
+        if normal is not None and style != "normal":
+            out.setdefault(style, {})[dataset] = lean - normal
+    return out
+
+
 def evaluate_user_view(
     stylizer,
     held_out: list[tuple[str, Motion]],
@@ -173,6 +203,28 @@ def evaluate_user_view(
     return report
 
 
+# Points of the spine, by canonical role, whose lean over the hips the stage table reports on
+# every rig alike. The metric's "neck" is not one anatomical point: the CMU rig's `Neck` sits
+# at the base of its chest (at Spine1, zero offset), the Bandai rig's at the top of it, so
+# a stage that changes rigs changes what the metric measures (model/README.md).
+SPINE_ROLES = ("Chest", "Neck", "Head")
+
+
+def role_leans(motion: Motion) -> dict[str, float]:
+    """Mean forward lean (degrees) of each SPINE_ROLES joint over the hips, joints found by
+    the rig registry, positions as motion.metrics analyses them (30 fps, facing +Z)."""
+    from motion.rigs.registry import joint_map
+
+    roles = joint_map(motion.skeleton)
+    loc = M.motion_local(motion)
+    hips = loc[:, roles["Hips"]]
+    out = {}
+    for role in SPINE_ROLES:
+        d = loc[:, roles[role]] - hips
+        out[role] = float(np.degrees(np.arctan2(d[:, 2], d[:, 1])).mean())
+    return out
+
+
 def stage_rows(
     stylizer, name: str, content: Motion, style: str, strength: float, residual: float
 ) -> list[dict]:
@@ -206,6 +258,7 @@ def stage_rows(
                 "hf_native": native.hf,
                 "accel": at_30.accel,
                 "lean_deg": at_30.lean_deg,
+                "lean_by_role_deg": role_leans(motion),
                 "mpjpe_h": M.mpjpe(content if same_rig else canon, motion),
             }
         )
