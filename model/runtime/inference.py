@@ -388,6 +388,7 @@ class Stylizer:
         residual: float = steps.CONTENT_RESIDUAL,
         stages: dict[str, Motion] | None = None,
         name_map: dict[str, str] | None = None,
+        smoothing: float = steps.OUTPUT_SMOOTHING,
     ) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
@@ -397,7 +398,8 @@ class Stylizer:
         input: style_from_motion, velocity_2d or library_velocity); without it the warp is
         skipped and info says so. residual: the weight of the content residual (0: the
         decoder's output alone, as in the paper; 1: only what the decoder changes, applied to
-        the content). stages: filled with the motion after each step. name_map: the content
+        the content). smoothing: sigma in frames of the low-pass on the decoder's output (0:
+        none). stages: filled with the motion after each step. name_map: the content
         rig's {canonical joint: joint}, for names no registry entry knows. The steps:
         model/runtime/transfer.py.
         """
@@ -412,6 +414,7 @@ class Stylizer:
             residual=residual,
             stages=stages,
             name_map=name_map,
+            smoothing=smoothing,
         )
 
     def canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:

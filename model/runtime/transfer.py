@@ -39,6 +39,13 @@ from motion.velocity import time_warp
 # out more of the error, so that strength 0 gives the content back exactly.
 CONTENT_RESIDUAL = 0.5
 
+# Gaussian low-pass of the decoder's output along time, sigma in frames at the model's 30 fps
+# (see decode and model/README.md, "Motion quality"): real mocap has 1-2 % of its velocity
+# energy above 5 Hz, this model's raw output several times that. The filter's gain is 0.82 at
+# 3 Hz, 0.58 at 5 Hz, 0.11 at 10 Hz; on real clips it moves joints by 0.003 body heights.
+OUTPUT_SMOOTHING = 1.0
+MAX_SMOOTHING = 4.0
+
 # The warp factor is clamped: a near-static style clip (V_sty ~ 0) would otherwise freeze the
 # output, and the paper's heuristic is only meant for moderate tempo changes.
 WARP_RANGE = (0.5, 2.0)
@@ -70,6 +77,7 @@ def decode(
     strength: float,
     residual: float = CONTENT_RESIDUAL,
     weights: np.ndarray | None = None,
+    smoothing: float = OUTPUT_SMOOTHING,
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
@@ -88,9 +96,15 @@ def decode(
     translation, so what F loses (a lean it cannot reproduce, the jitter of a short training)
     cancels, and strength 0 gives the content back. residual 0 turns it off: F's output
     alone, as in the paper.
+
+    smoothing: the sigma (frames) of a Gaussian low-pass over time of F's output (both of its
+    decodings), which takes out the jitter a short training leaves (OUTPUT_SMOOTHING); 0 is
+    F's output as it is.
     """
     if not (np.isfinite(residual) and 0.0 <= residual <= 1.0):
         raise ModelInputError("the content residual must be between 0 and 1")
+    if not (np.isfinite(smoothing) and 0.0 <= smoothing <= MAX_SMOOTHING):
+        raise ModelInputError(f"smoothing must be between 0 and {MAX_SMOOTHING:g} frames")
     weight = residual_weight(strength, residual)
     code = content.own_code + np.float32(strength) * (style_code - content.own_code)
     t = content.x.shape[1]
@@ -103,6 +117,7 @@ def decode(
             batch = np.repeat(content_code, len(z), axis=0)
             ys = stylizer.run("decoder", content_code=batch, style_code=z)[:, :, :t]
             y = np.einsum("tk,kct->ct", weights, ys)
+        y = low_pass(y, smoothing)
         return rep.rotations_from_features(
             rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
         )
@@ -112,6 +127,15 @@ def decode(
         q = with_residual(q, rotations(content.own_code), content.rotations, weight)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
     return stylizer.canonical_motion(content.canon, q)
+
+
+def low_pass(y: np.ndarray, sigma: float) -> np.ndarray:
+    """y (..., T) smoothed along its last axis by a Gaussian of `sigma` frames (edges held)."""
+    if sigma <= 0:
+        return y
+    from scipy.ndimage import gaussian_filter1d  # deferred: scipy costs start-up time
+
+    return gaussian_filter1d(y, sigma, axis=-1, mode="nearest")
 
 
 def with_residual(
@@ -188,6 +212,7 @@ def transfer(
     residual: float = CONTENT_RESIDUAL,
     stages: dict[str, Motion] | None = None,
     name_map: dict[str, str] | None = None,
+    smoothing: float = OUTPUT_SMOOTHING,
 ) -> tuple[Motion, dict]:
     """The content performed in the style of `style_code` (or of a Timeline of codes,
     model/runtime/timeline.py), and an info dict (ms per stage,
@@ -213,8 +238,9 @@ def transfer(
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
-        out = decode(stylizer, encoded, code, strength, residual, weights)
+        out = decode(stylizer, encoded, code, strength, residual, weights, smoothing)
     info["content_residual"] = residual_weight(strength, residual)
+    info["smoothing"] = float(smoothing)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)
 

@@ -10,7 +10,7 @@ import json
 import logging
 from pathlib import Path
 
-from model.runtime.transfer import CONTENT_RESIDUAL
+from model.runtime.transfer import CONTENT_RESIDUAL, OUTPUT_SMOOTHING
 
 log = logging.getLogger(__name__)
 
@@ -137,6 +137,7 @@ def cmd_evaluate(args) -> int:
         quick=args.quick,
         classifier_cache=Path(args.classifiers) if args.classifiers else None,
         residual=args.residual,
+        smoothing=args.smoothing,
     )
     print(json.dumps(report["summary"], indent=1))
     if args.model_card:
@@ -302,6 +303,13 @@ def register_export_and_evaluate(subparsers) -> None:
         default=CONTENT_RESIDUAL,
         help=f"content-residual weight to measure, 0-1 (default {CONTENT_RESIDUAL}, the "
         "service's); the network alone is always measured too",
+    )
+    ev.add_argument(
+        "--smoothing",
+        type=float,
+        default=OUTPUT_SMOOTHING,
+        help=f"low-pass of the decoder's output to measure, sigma in frames (default "
+        f"{OUTPUT_SMOOTHING:g}, the service's); the network alone is always measured too",
     )
     ev.add_argument(
         "--classifiers",

@@ -37,7 +37,7 @@ import numpy as np
 
 from model.runtime import representation as rep
 from model.runtime.inference import Stylizer
-from model.runtime.transfer import CONTENT_RESIDUAL, with_residual
+from model.runtime.transfer import CONTENT_RESIDUAL, OUTPUT_SMOOTHING, low_pass, with_residual
 
 log = logging.getLogger(__name__)
 
@@ -140,11 +140,14 @@ def codes_2d(w: Windows, rows, rng, tracks_format: bool = False) -> np.ndarray:
     )
 
 
-def transfer_positions(w: Windows, content_rows, codes, residual: float = 0.0) -> np.ndarray:
+def transfer_positions(
+    w: Windows, content_rows, codes, residual: float = 0.0, smoothing: float = 0.0
+) -> np.ndarray:
     """(N, T, J, 3) root-relative positions of F(E_C(content) | code), no warp, no cleanup.
 
     residual: the weight of the content residual, as in Stylizer.transfer: the decoder's
-    rotations turned by (F's reconstruction^-1 content)^residual; 0 is F alone.
+    rotations turned by (F's reconstruction^-1 content)^residual; 0 is F alone. smoothing:
+    the low-pass of F's output (frames), as in Stylizer.transfer; 0 is none.
     """
     from motion import rotations as R
 
@@ -152,6 +155,7 @@ def transfer_positions(w: Windows, content_rows, codes, residual: float = 0.0) -
 
     def rotations(x, c):  # (N, T, J, 4)
         y = w.s.run("decoder", content_code=w.s.run("content_encoder", content=x), style_code=c)
+        y = low_pass(y, smoothing)
         f = y.transpose(0, 2, 1) * st["content_std"] + st["content_mean"]
         return R.normalize(f.reshape(*f.shape[:2], -1, 4).astype(np.float64))
 
@@ -324,11 +328,13 @@ def evaluate(
     threads: int = 2,
     classifier_cache: Path | None = None,
     residual: float = CONTENT_RESIDUAL,
+    smoothing: float = OUTPUT_SMOOTHING,
 ) -> dict:
     """Run items 1-6 and write out_dir/report.json and the figures; returns the report.
 
-    residual: the content-residual weight of the "residual" measures and of part 6 (the
-    service's default unless given); part 6 is also run with the network alone."""
+    residual, smoothing: the content-residual weight and the output low-pass of the
+    "residual" measures and of part 6 (the service's defaults unless given); part 6 is also
+    run with the network alone (neither)."""
     import torch
 
     from model.training.data import load
@@ -427,10 +433,12 @@ def evaluate(
     # The same two measures with the content residual at the service's default weight: the
     # network's change from its reconstruction, applied to the content.
     _say(started, "content residual")
-    out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), residual=residual)
-    same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), residual=residual)
+    service = {"residual": residual, "smoothing": smoothing}
+    out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), **service)
+    same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), **service)
     report["residual"] = {
         "weight": residual,
+        "smoothing": smoothing,
         "style_accuracy_transfer_3d": _named(_accuracy(style_clf(out3d_r), target), styles),
         "mpjpe_cm_same_style_input": mpjpe(same_r, truth),
         "mpjpe_cm_cross_style_3d": mpjpe(out3d_r, w.positions(c_rows)),
@@ -494,6 +502,7 @@ def evaluate(
         xia,
         out_dir,
         residual=residual,
+        smoothing=smoothing,
         styles_per_clip=1 if quick else 3,
         seed=seed,
     )
@@ -503,6 +512,7 @@ def evaluate(
         xia,
         out_dir / "network_alone",
         residual=0.0,
+        smoothing=0.0,
         styles_per_clip=1 if quick else 3,
         seed=seed,
     )

@@ -29,7 +29,12 @@ FILMSTRIP_FRAMES = 8
 
 
 def transfer(
-    stylizer, content: Motion, style: str, strength: float = 1.0, residual: float = 1.0
+    stylizer,
+    content: Motion,
+    style: str,
+    strength: float = 1.0,
+    residual: float = 1.0,
+    smoothing: float = 0.0,
 ) -> Motion:
     out, _ = stylizer.transfer(
         content,
@@ -37,11 +42,14 @@ def transfer(
         strength=strength,
         velocity_warp=False,
         residual=residual,
+        smoothing=smoothing,
     )
     return out
 
 
-def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, residual: float) -> list[dict]:
+def clip_rows(
+    stylizer, clips: list[tuple[str, Motion]], styles, residual: float, smoothing: float = 0.0
+) -> list[dict]:
     """One row per (clip, target style) and one at strength 0 per clip."""
     rows = []
     for name, content in clips:
@@ -53,6 +61,7 @@ def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, residual: float
                 style or styles[0],
                 strength=0.0 if style is None else 1.0,
                 residual=residual,
+                smoothing=smoothing,
             )
             after = M.figures(out)
             rows.append(
@@ -152,6 +161,7 @@ def evaluate_user_view(
     xia: list[tuple[str, Motion]],
     out_dir: Path,
     residual: float = 1.0,
+    smoothing: float = 0.0,
     styles_per_clip: int = 3,
     seed: int = 0,
 ) -> dict:
@@ -166,12 +176,13 @@ def evaluate_user_view(
 
     rows = []
     for name, m in others:
-        rows += clip_rows(stylizer, [(name, m)], some_styles(), residual)
+        rows += clip_rows(stylizer, [(name, m)], some_styles(), residual, smoothing)
     leaning = [s for s in LEANING_STYLES if s in library]
-    upright_rows = clip_rows(stylizer, upright, leaning, residual) if leaning else []
-    xia_rows = clip_rows(stylizer, xia, leaning or library[:3], residual)
+    upright_rows = clip_rows(stylizer, upright, leaning, residual, smoothing) if leaning else []
+    xia_rows = clip_rows(stylizer, xia, leaning or library[:3], residual, smoothing)
     report = {
         "residual": residual,
+        "smoothing": smoothing,
         "held_out": summarise(rows + upright_rows),
         "upright_walks": summarise(upright_rows) if upright_rows else None,
         "upright_walk_clips": [n for n, _ in upright],
@@ -182,7 +193,7 @@ def evaluate_user_view(
             for name, m in xia
             for strength, style in ((0.0, "sad"), (1.0, "sad"))
             if style in library
-            for row in stage_rows(stylizer, name, m, style, strength, residual)
+            for row in stage_rows(stylizer, name, m, style, strength, residual, smoothing)
         ],
     }
     strips = []
@@ -194,7 +205,7 @@ def evaluate_user_view(
         path = out_dir / f"filmstrip_{name}_{style}.png"
         filmstrip(
             content,
-            transfer(stylizer, content, style, residual=residual),
+            transfer(stylizer, content, style, residual=residual, smoothing=smoothing),
             path,
             f"{name} -> {style}",
         )
@@ -226,7 +237,13 @@ def role_leans(motion: Motion) -> dict[str, float]:
 
 
 def stage_rows(
-    stylizer, name: str, content: Motion, style: str, strength: float, residual: float
+    stylizer,
+    name: str,
+    content: Motion,
+    style: str,
+    strength: float,
+    residual: float,
+    smoothing: float = 0.0,
 ) -> list[dict]:
     """Smoothness and posture after each step of one transfer (model/README.md's table):
     the content, on the canonical rig at 30 fps, the network's output, the foot cleanup,
@@ -239,6 +256,7 @@ def stage_rows(
         strength=strength,
         velocity_warp=False,
         residual=residual,
+        smoothing=smoothing,
         stages=stages,
     )
     canon = stylizer.canonical(content)

@@ -88,6 +88,27 @@ def test_strength_zero_gives_the_content_back_through_the_residual(stylizer, neu
     assert metrics.mpjpe(neutral, alone) > 3 * metrics.mpjpe(neutral, kept)
 
 
+def test_the_output_low_pass_takes_out_jitter_and_nothing_at_strength_zero(stylizer, neutral):
+    """The decoder's output is low-passed (OUTPUT_SMOOTHING frames): its share of velocity
+    energy above 5 Hz drops, the posture stays, and strength 0 still gives the content back
+    (both of the decoder's outputs are smoothed alike, so the residual cancels them)."""
+    from model.runtime.transfer import OUTPUT_SMOOTHING
+    from motion import metrics
+
+    code = stylizer.library_code("sad")
+    kw = dict(foot_fix=False, velocity_warp=False)
+    smooth, info = stylizer.transfer(neutral, code, **kw)
+    raw, _ = stylizer.transfer(neutral, code, smoothing=0.0, **kw)
+    assert info["smoothing"] == OUTPUT_SMOOTHING > 0
+    assert metrics.figures(smooth).hf < 0.7 * metrics.figures(raw).hf
+    assert metrics.mpjpe(raw, smooth) < 0.02
+    kept, _ = stylizer.transfer(neutral, code, strength=0.0, **kw)
+    assert metrics.mpjpe(neutral, kept) < 0.01
+    for bad in (-1.0, float("nan"), 100.0):
+        with pytest.raises(InputError, match="smoothing"):
+            stylizer.transfer(neutral, code, smoothing=bad)
+
+
 def test_residual_weight_follows_strength():
     from model.runtime.transfer import residual_weight
 
