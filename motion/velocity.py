@@ -58,8 +58,16 @@ def time_warp(motion: Motion, factor: float) -> Motion:
         raise ValueError(f"time warp factor must be positive, got {factor}")
     n = motion.num_frames
     times = np.arange(0.0, n - 1 + 1e-9, factor) if n > 1 else np.zeros(1)
-    rotations = _spline(R.make_continuous(motion.rotations), times)
-    rotations = R.normalize(rotations)
+    return retime(motion, times)
+
+
+def retime(motion: Motion, source_frames: np.ndarray) -> Motion:
+    """The motion sampled at fractional source frames (one per output frame, within
+    [0, num_frames - 1]), same frame time. Every channel, the root path included, follows
+    the same quintic spline: the root moves at the pace the limbs do, so a planted foot
+    stays planted (a warp changes when it is planted, not whether it slides)."""
+    times = np.asarray(source_frames, dtype=np.float64)
+    rotations = R.normalize(_spline(R.make_continuous(motion.rotations), times))
     root = _spline(motion.root_translation, times)
     translations = None if motion.translations is None else _spline(motion.translations, times)
     if translations is not None:

@@ -44,3 +44,43 @@ def test_extend_refuses_what_it_cannot_do(held_out_walk):
     )
     with pytest.raises(InputError, match="needs a cyclic clip"):
         cycles.extend(short, 10.0)
+
+
+def test_the_loop_matches_the_body_not_where_it_stands(held_out_walk):
+    """The rig's static joint_Root is not part of the pose the loop matches: with it, the
+    hips' distance from the room's origin counted as pose, and the best loop of this walk
+    was 1.1 s with an 8.6 cm mismatch; on the body alone it is several strides."""
+    i, j, mismatch = cycles.find_loop(held_out_walk)
+    assert (j - i) / held_out_walk.fps > 2.0
+    assert mismatch < 3.0  # cm, pose plus velocity per joint
+    poses, _ = cycles.body_poses(held_out_walk)
+    assert poses.shape[1] == held_out_walk.skeleton.num_joints - 1  # all but joint_Root
+
+
+def test_a_walk_strides_and_a_still_pose_does_not(held_out_walk):
+    left, right = cycles.landings(held_out_walk)
+    assert len(left) >= 5 and len(right) >= 5
+    assert 25 <= cycles.stride_frames(held_out_walk) <= 40  # ~1 s at 30 fps
+    still = held_out_walk.copy(
+        rotations=np.repeat(held_out_walk.rotations[:1], 90, axis=0),
+        root_translation=np.repeat(held_out_walk.root_translation[:1], 90, axis=0),
+        translations=None,
+    )
+    assert cycles.stride_frames(still) is None
+
+
+def test_prolong_plays_the_clip_to_its_end_and_walks_on(held_out_walk):
+    n = held_out_walk.num_frames
+    long = cycles.prolong(held_out_walk, n + 40)
+    assert long.num_frames == n + 40
+    i, j, _ = cycles.loop_to_end(held_out_walk)
+    assert j == n - 1 and i <= n - 1 - cycles.MIN_CYCLE_SECONDS * held_out_walk.fps
+    np.testing.assert_array_equal(long.rotations[: n - 1], held_out_walk.rotations[: n - 1])
+    hips = joint_map(long.skeleton)["Hips"]
+    path = forward_kinematics(long)[0][:, hips]
+    step = np.linalg.norm(np.diff(path[:, [0, 2]], axis=0), axis=1)
+    own = np.linalg.norm(
+        np.diff(forward_kinematics(held_out_walk)[0][:, hips][:, [0, 2]], axis=0), axis=1
+    )
+    assert step[n - 2 :].max() < 2 * own.max()  # no jump where the repeat starts
+    assert cycles.prolong(held_out_walk, n) is held_out_walk

@@ -76,3 +76,28 @@ def test_velocity_factor_of_2d_tracks():
     assert velocity.velocity_factor_positions(side * 3, motion.frame_time, 1, scale=3.0) == (
         pytest.approx(v2)
     )
+
+
+def test_retime_keeps_a_planted_foot_planted(held_out_walk):
+    """Retimed at a pace that drifts by 5 % (whole frames at both ends), the walk's feet
+    slide about as much as the clip's own do over their contact frames (7 % more measured:
+    between frames each joint's rotation is interpolated on its own, so a planted foot
+    moves a little)."""
+    from motion import rigs
+    from motion.contacts import foot_contacts, skating
+
+    def skate(m):
+        found = rigs.joint_map(m.skeleton)
+        feet = forward_kinematics(m)[0][:, [found["Foot_L"], found["Foot_R"]]]
+        return skating(feet, foot_contacts(m)[:, [0, 2]], m.frame_time)
+
+    n = held_out_walk.num_frames
+    t = np.arange(n, dtype=np.float64)
+    drift = 0.05 * (n - 1) / np.pi * np.sin(np.pi * t / (n - 1))  # pace 1 +- 0.05
+    retimed = velocity.retime(held_out_walk, t + drift)
+    assert retimed.num_frames == n
+    own = forward_kinematics(held_out_walk)[0]
+    np.testing.assert_allclose(forward_kinematics(retimed)[0][[0, -1]], own[[0, -1]], atol=1e-3)
+    assert skate(retimed) < 1.1 * skate(held_out_walk)
+    same = forward_kinematics(velocity.retime(held_out_walk, t))[0]
+    np.testing.assert_allclose(same, own, atol=1e-3)
