@@ -170,7 +170,155 @@ def filmstrip(path: Path, motions: list, titles: list[str], frames: list[int], t
     plt.close(fig)
 
 
+# The variations compared: "constant" one code per variation and the content's own timing
+# (what variations were before the knots and the timing), "knots" the code path alone
+# (timing 0), "default" the code path and the timing (the service's defaults).
+VARIATION_KINDS = ("constant", "knots", "default")
+VARIATIONS = 4
+
+
+def make_variations(stylizer: Stylizer, content, style, kind: str, count: int, amount: float):
+    if kind == "constant":
+        from model.runtime.variations import variation_codes
+
+        name = stylizer.nearest_styles(style.code, k=1)[0][0]
+        directions, scales = stylizer.library.spread(name)
+        codes = variation_codes(style.code, directions, scales, count, 0, amount)
+        return [
+            pipeline.transfer(stylizer, content, pipeline.Style(c, style.velocity))[0]
+            for c in codes
+        ]
+    timing = 0.0 if kind == "knots" else 1.0
+    outs = pipeline.variations(
+        stylizer, content, style, count=count, seed=0, amount=amount, timing=timing
+    )
+    return [m for m, _ in outs]
+
+
+def landing_lag(motions) -> tuple[float, float]:
+    """(mean frames from a landing of one motion to the nearest landing of the same foot
+    in another, share of landings within 1 frame of it) over all ordered pairs."""
+    from motion.cycles import landings
+
+    feet = [landings(m) for m in motions]
+    lags = []
+    for a in range(len(motions)):
+        for b in range(len(motions)):
+            if a == b:
+                continue
+            for mine, theirs in zip(feet[a], feet[b], strict=True):
+                if len(mine) and len(theirs):
+                    lags += list(np.abs(mine[:, None] - theirs[None, :]).min(axis=1))
+    if not lags:
+        return float("nan"), float("nan")
+    lags_array = np.asarray(lags, dtype=np.float64)
+    return float(lags_array.mean()), float(np.mean(lags_array <= 1))
+
+
+def foot_skating(motion) -> float:
+    """Mean horizontal ankle speed over the motion's own contact frames, body heights/s."""
+    from motion import rigs
+    from motion.contacts import foot_contacts, skating
+
+    p = forward_kinematics(motion)[0]
+    found = rigs.joint_map(motion.skeleton)
+    feet = p[:, [found["Foot_L"], found["Foot_R"]]]
+    return skating(feet, foot_contacts(motion)[:, [0, 2]], motion.frame_time) / body_height(p)
+
+
+def mean_pairwise(positions: list, height: float) -> float:
+    """Mean over pairs of the mean joint distance between two motions, in body heights."""
+    n = len(positions)
+    return float(
+        np.mean(
+            [
+                np.linalg.norm(positions[i] - positions[j], axis=-1).mean() / height
+                for i in range(n)
+                for j in range(i + 1, n)
+            ]
+        )
+    )
+
+
+def variation_figures(stylizer, content, style, plains, predict, label: int, amount: float):
+    """One clip's variation figures, for each of VARIATION_KINDS (see the module)."""
+    plain_a, plain_b = plains
+    pa, pb = forward_kinematics(plain_a)[0], forward_kinematics(plain_b)[0]
+    height = body_height(pa)
+    frames = stylizer.canonical(content).num_frames
+    every = windows_inside(0, frames)
+    row = {
+        "between_styles_h": float(np.linalg.norm(pa - pb, axis=-1).mean() / height),
+        "plain_accuracy": float(
+            np.mean(predict(window_positions(stylizer, plain_a, every)) == label)
+        ),
+        "plain_skating": foot_skating(plain_a),
+    }
+    for kind in VARIATION_KINDS:
+        motions = make_variations(stylizer, content, style, kind, VARIATIONS, amount)
+        assert all(m.num_frames == plain_a.num_frames for m in motions)
+        world = [forward_kinematics(m)[0] for m in motions]
+        hips = plain_a.skeleton.index("Hips")
+        pose = [p - p[:, hips : hips + 1] for p in world]  # the pose without the travel
+        row[f"{kind}_pairwise_h"] = mean_pairwise(world, height)
+        row[f"{kind}_pose_pairwise_h"] = mean_pairwise(pose, height)
+        row[f"{kind}_accuracy"] = float(
+            np.mean(
+                [np.mean(predict(window_positions(stylizer, m, every)) == label) for m in motions]
+            )
+        )
+        row[f"{kind}_landing_lag"], row[f"{kind}_lockstep_share"] = landing_lag(motions)
+        row[f"{kind}_skating"] = float(np.mean([foot_skating(m) for m in motions]))
+    return row
+
+
+def variation_summary(rows: list[dict], kind: str) -> dict:
+    def mean(key):
+        return float(np.nanmean([r[key] for r in rows]))
+
+    walks = [r for r in rows if np.isfinite(r[f"{kind}_landing_lag"])]
+    return {
+        "pairwise_h": mean(f"{kind}_pairwise_h"),
+        "pose_pairwise_h": mean(f"{kind}_pose_pairwise_h"),
+        "vs_between_styles": mean(f"{kind}_pairwise_h") / mean("between_styles_h"),
+        "pose_vs_between_styles": mean(f"{kind}_pose_pairwise_h") / mean("between_styles_h"),
+        "accuracy": mean(f"{kind}_accuracy"),
+        "vs_plain_accuracy": mean(f"{kind}_accuracy") / max(mean("plain_accuracy"), 1e-9),
+        "landing_lag_frames": mean(f"{kind}_landing_lag"),
+        "lockstep_share": mean(f"{kind}_lockstep_share"),
+        "clips_with_landings": len(walks),
+        "skating_vs_plain": mean(f"{kind}_skating") / max(mean("plain_skating"), 1e-12),
+    }
+
+
 FIGURE_CLIP = "dataset-1_walk_happy_001"  # held out
+
+
+def landings_figure(stylizer: Stylizer, content, style, path: Path, count: int = 20) -> None:
+    """Where the feet come down in `count` variations: one row per variation, a tick per
+    landing (left foot dark, right light), constant codes against the defaults."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from motion.cycles import landings
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, kind, title in (
+        (axes[0], "constant", "one code each, the content's timing (before)"),
+        (axes[1], "default", "a path of codes and its own timing (now)"),
+    ):
+        for r, motion in enumerate(make_variations(stylizer, content, style, kind, count, 1.0)):
+            for foot, colour in zip(landings(motion), ("C0", "C1"), strict=True):
+                ax.vlines(foot / motion.fps, r + 0.6, r + 1.4, color=colour, lw=2)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("s (blue: left foot lands, orange: right)")
+    axes[0].set_ylabel("variation")
+    fig.suptitle(f"{FIGURE_CLIP} (held out): {count} variations of elderly, seed 0", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 def figures(stylizer: Stylizer, folder: Path) -> None:
@@ -212,8 +360,9 @@ def figures(stylizer: Stylizer, folder: Path) -> None:
         [plain] + [m for m, _ in variations],
         ["elderly"] + [f"variation {i + 1}" for i in range(4)],
         ticks,
-        f"{FIGURE_CLIP} (held out): 4 variations of elderly (seed 0)",
+        f"{FIGURE_CLIP} (held out): 4 variations of elderly (seed 0, the defaults)",
     )
+    landings_figure(stylizer, content, elderly, folder / "variations-landings.png")
     # The acceleration through the blend: the largest over joints of acceleration / the
     # joint's own 99th percentile, for the timeline and for the two transfers cut together.
     from model.runtime.timeline import acceleration
@@ -320,37 +469,21 @@ def main() -> None:
                 p, tl.blend_mask(net.num_frames, fps), fps
             )
 
-        # Variations of style A.
-        variations = pipeline.variations(stylizer, content, sa, count=4, seed=0, amount=args.amount)
-        vp = [forward_kinematics(m)[0] for m, _ in variations]
-        height = body_height(forward_kinematics(plain_a)[0])
-        pair = [
-            np.linalg.norm(vp[i] - vp[j], axis=-1).mean() / height
-            for i in range(4)
-            for j in range(i + 1, 4)
-        ]
-        pa, pb = forward_kinematics(plain_a)[0], forward_kinematics(plain_b)[0]
-        row["variation_pairwise_h"] = float(np.mean(pair))
-        row["between_styles_h"] = float(np.linalg.norm(pa - pb, axis=-1).mean() / height)
-        every = windows_inside(0, frames)
-        row["variation_accuracy"] = float(
-            np.mean(
-                [
-                    np.mean(predict(window_positions(stylizer, m, every)) == label[a])
-                    for m, _ in variations
-                ]
+        # Variations of style A: the three ways side by side (VARIATION_KINDS).
+        row.update(
+            variation_figures(
+                stylizer, content, sa, (plain_a, plain_b), predict, label[a], args.amount
             )
-        )
-        row["plain_accuracy"] = float(
-            np.mean(predict(window_positions(stylizer, plain_a, every)) == label[a])
         )
         rows.append(row)
         print(
             f"{stem:38s} {a:>13s} -> {b:13s} segment acc {row['timeline_A']:.2f}/"
             f"{row['constant_A']:.2f} {row['timeline_B']:.2f}/{row['constant_B']:.2f}  blend "
-            f"acc ratio {row['blend_acceleration_ratio']:.2f}  variations "
-            f"{row['variation_pairwise_h']:.4f} h vs styles {row['between_styles_h']:.4f} h, "
-            f"acc {row['variation_accuracy']:.2f}/{row['plain_accuracy']:.2f}"
+            f"acc ratio {row['blend_acceleration_ratio']:.2f}  variations (default) "
+            f"{row['default_pairwise_h']:.4f} h (pose {row['default_pose_pairwise_h']:.4f}) vs "
+            f"styles {row['between_styles_h']:.4f} h, acc {row['default_accuracy']:.2f}/"
+            f"{row['plain_accuracy']:.2f}, landing lag {row['default_landing_lag']:.1f} f "
+            f"(constant {row['constant_landing_lag']:.1f} f)"
         )
 
     def mean(key):
@@ -375,13 +508,10 @@ def main() -> None:
         "network_per_frame_adain_blend_ratio_max": max(
             r["network_per_frame_adain_blend_ratio"] for r in rows
         ),
-        "variation_pairwise_h": mean("variation_pairwise_h"),
         "between_styles_h": mean("between_styles_h"),
-        "variation_vs_between_styles": mean("variation_pairwise_h") / mean("between_styles_h"),
-        "variation_accuracy": mean("variation_accuracy"),
         "plain_accuracy": mean("plain_accuracy"),
-        "variation_vs_plain_accuracy": mean("variation_accuracy")
-        / max(mean("plain_accuracy"), 1e-9),
+        "plain_skating": mean("plain_skating"),
+        "variations": {kind: variation_summary(rows, kind) for kind in VARIATION_KINDS},
         "classifier_real_test_accuracy": real,
         "seconds": round(time.time() - started, 1),
     }

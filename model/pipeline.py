@@ -15,8 +15,9 @@
                                  in the content's rig, up axis and frame time (the network
                                  steps: model/runtime/transfer.py; around them: trimming, the
                                  up axis, the content's own joints, contact heights, in_place)
-    variations                   content + Style -> N transfers with codes sampled within
-                                 the style's training spread (model/runtime/variations.py)
+    variations                   content + Style -> N transfers, each with its own path
+                                 of codes sampled within the style's training spread and
+                                 its own timing (model/runtime/variations.py)
     bvh_bytes / save_bvh         Motion -> BVH
     output_bytes                 Motion -> BVH, or glTF (.glb / .gltf: motion/gltf.py)
     extended                     a cyclic content prolonged (motion/cycles.py) and
@@ -40,7 +41,16 @@ from model.runtime import segments
 from model.runtime.errors import ModelInputError
 from model.runtime.inference import MIN_FRAMES, Stylizer
 from model.runtime.timeline import DEFAULT_BLEND, Segment, Timeline
-from model.runtime.variations import MAX_VARIATIONS, variation_codes
+from model.runtime.variations import (
+    MAX_VARIATIONS,
+    check_amount,
+    check_count,
+    check_timing,
+    knot_count,
+    source_frames,
+    variation_codes,
+    variation_knots,
+)
 from motion import bvh, cycles, rigs, up_axis
 from motion import rotations as R
 from motion.contacts import foot_contacts
@@ -48,6 +58,7 @@ from motion.errors import InputError, RigError
 from motion.foot_cleanup import fix_foot_contacts
 from motion.kinematics import forward_kinematics
 from motion.skeleton import Motion
+from motion.velocity import retime
 from pose2d.detector import KeypointModel
 from pose2d.joints import STYLE_JOINTS
 from pose2d.tracks import Tracks
@@ -269,11 +280,6 @@ def transfer(
     removed (in_place), and the result its own up axis.
     """
     options = options or TransferOptions()
-    name_map = options.name_map
-    rigs.joint_map(content.skeleton, name_map)  # an unmappable rig is the first error
-    axis = up_axis.detect(content, name_map, options.up_axis)
-    first, stop = frame_range(content, options.start, options.end)
-    work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
     code: np.ndarray | Timeline
     if isinstance(style, Style):
         code, velocity = style.code, style.velocity
@@ -284,6 +290,22 @@ def transfer(
             raise error
         code = Timeline(tuple(Segment(s.start, s.style.code, s.blend) for s in style))
         velocity = None
+    return _transfer(stylizer, content, code, velocity, options)
+
+
+def _transfer(
+    stylizer: Stylizer,
+    content: Motion,
+    code: np.ndarray | Timeline,
+    velocity: float | None,
+    options: TransferOptions,
+) -> tuple[Motion, dict]:
+    """transfer, for a code or a Timeline of codes, with the style's velocity factor V."""
+    name_map = options.name_map
+    rigs.joint_map(content.skeleton, name_map)  # an unmappable rig is the first error
+    axis = up_axis.detect(content, name_map, options.up_axis)
+    first, stop = frame_range(content, options.start, options.end)
+    work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
     out, info = stylizer.transfer(
         work,
         code,
@@ -408,21 +430,74 @@ def variations(
     count: int,
     seed: int = 0,
     amount: float = 1.0,
+    timing: float = 1.0,
 ) -> list[tuple[Motion, dict]]:
-    """`count` different performances of the content in the style: transfers with codes
-    sampled around the style's within the spread of its nearest library style's training
-    windows (model/runtime/variations.py). Same seed, same motions."""
+    """`count` different performances of the content in the style (model/runtime/
+    variations.py). Each one's code moves through codes sampled around the style's within
+    the spread of its nearest library style's training windows (`amount` scales it), one
+    every ~2 s, crossfaded over the whole time between them (a style timeline of knots);
+    and each one keeps its own time (`timing`, 0 turns it off): a walk starts at another
+    point of its stride, continuing its cycle past the content's end by as much, and every
+    content's pace drifts by up to 5 %. A variation has the content's (trimmed) number of
+    frames. Same seed, same motions."""
+    options = options or TransferOptions()
+    check_count(count)
+    check_amount(amount)
+    check_timing(timing)
     nearest = stylizer.nearest_styles(style.code, k=1)
     if not nearest:
         raise ModelInputError("the model has no style library to take a spread from")
     directions, scales = stylizer.library.spread(nearest[0][0])
-    codes = variation_codes(style.code, directions, scales, count, seed, amount)
+    name_map = options.name_map
+    rigs.joint_map(content.skeleton, name_map)
+    axis = up_axis.detect(content, name_map, options.up_axis)
+    first, stop = frame_range(content, options.start, options.end)
+    work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
+    stride = cycles.stride_frames(work, name_map) if timing > 0 else None
+    knots = knot_count(work.duration)
+    plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
     out = []
-    for i, code in enumerate(codes):
-        motion, info = transfer(stylizer, content, Style(code, style.velocity), options)
-        info.update(variation=i, seed=int(seed), spread_of=nearest[0][0])
+    for i in range(count):
+        codes = variation_knots(style.code, directions, scales, seed, i, knots, amount)
+        source = source_frames(work.num_frames, seed, i, timing, stride)
+        performed = work
+        if timing > 0:
+            # (the drift ends at 0 to within rounding: no frame past the end for it)
+            longer = cycles.prolong(work, int(np.ceil(source[-1] - 1e-6)) + 1, name_map)
+            performed = retime(longer, source)
+        performed = up_axis.from_y_up(performed, axis.axis, content.skeleton)
+        motion, info = _transfer(
+            stylizer, performed, knot_timeline(codes, work.duration), style.velocity, plain
+        )
+        info.update(
+            variation=i,
+            seed=int(seed),
+            spread_of=nearest[0][0],
+            knots=knots,
+            timing={
+                "phase_frames": round(float(source[0]), 3),
+                "stride_frames": stride,
+                "pace_range": [round(float(v), 4) for v in _pace_range(source)],
+            },
+            frame_range=[first, stop],
+        )
         out.append((motion, info))
     return out
+
+
+def knot_timeline(codes: np.ndarray, seconds: float) -> np.ndarray | Timeline:
+    """A variation's knots (K, 144) over a clip of `seconds`: K equal segments, each change
+    crossfaded over a whole segment, so the code is always on its way from one knot to the
+    next (one knot: that code)."""
+    if len(codes) == 1:
+        return codes[0]
+    step = seconds / len(codes)
+    return Timeline(tuple(Segment(k * step, c, step if k else 0.0) for k, c in enumerate(codes)))
+
+
+def _pace_range(source: np.ndarray) -> tuple[float, float]:
+    pace = np.diff(source)
+    return (float(pace.min()), float(pace.max())) if len(pace) else (1.0, 1.0)
 
 
 EXTEND_SEGMENT_SECONDS = 3.0  # one variation per this many seconds of an extended clip

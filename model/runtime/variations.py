@@ -9,8 +9,17 @@ a code as far from the mean as a typical training window of the style, so a perf
 the same style that no other variation repeats. A code that is not a library style (a video's,
 a mix) takes the spread of its nearest library style.
 
-Same seed, same codes: variation i draws from numpy's generator seeded with (seed, i), so the
-first N variations of a seed are the same whatever N is.
+A variation changes over the clip as a person does: its code is not one draw but a smooth path
+through several (variation_knots: one every ~2 s of the clip), which the decoder follows
+through a style timeline with crossfades as long as the knots are apart (model/pipeline.py
+`variations`; the timeline's output mix keeps every knot's motion its own, see
+docs/timeline-variations.md). And it keeps its own time (source_frames): a walk starts at
+another point of its stride, and its pace drifts by a few percent over the clip, so
+variations do not put their feet down on the same frames.
+
+Same seed, same variations: variation i draws its codes from numpy's generator seeded with
+(seed, i) and its timing from (seed, i, 1), so the first N variations of a seed are the same
+whatever N is, and its first knot is the one code variation_codes gives it.
 """
 
 from __future__ import annotations
@@ -21,6 +30,23 @@ from model.runtime.errors import ModelInputError
 
 MAX_VARIATIONS = 32
 CUT = 2.0  # standard deviations
+KNOT_SECONDS = 2.0  # a variation's code moves to a new draw about this often
+TEMPO = 0.05  # at timing 1, a variation's pace strays up to this share from the content's
+
+
+def check_count(count: int) -> None:
+    if not 1 <= count <= MAX_VARIATIONS:
+        raise ModelInputError(f"variations must be 1-{MAX_VARIATIONS}, got {count}")
+
+
+def check_amount(amount: float) -> None:
+    if not (np.isfinite(amount) and 0.0 <= amount <= 2.0):
+        raise ModelInputError(f"the variation amount must be 0-2, got {amount}")
+
+
+def check_timing(timing: float) -> None:
+    if not (np.isfinite(timing) and 0.0 <= timing <= 1.0):
+        raise ModelInputError(f"the variation timing must be 0-1, got {timing}")
 
 
 def variation_codes(
@@ -32,15 +58,65 @@ def variation_codes(
     amount: float = 1.0,
 ) -> np.ndarray:
     """(count, 144) float32 codes around `code`: directions (K, 144), scales (K,) as
-    StyleLibrary.spread gives them."""
-    if not 1 <= count <= MAX_VARIATIONS:
-        raise ModelInputError(f"variations must be 1-{MAX_VARIATIONS}, got {count}")
-    if not (np.isfinite(amount) and 0.0 <= amount <= 2.0):
-        raise ModelInputError(f"the variation amount must be 0-2, got {amount}")
+    StyleLibrary.spread gives them (each variation's first knot)."""
+    check_count(count)
+    return np.stack(
+        [variation_knots(code, directions, scales, seed, i, 1, amount)[0] for i in range(count)]
+    )
+
+
+def variation_knots(
+    code: np.ndarray,
+    directions: np.ndarray,
+    scales: np.ndarray,
+    seed: int,
+    index: int,
+    knots: int,
+    amount: float = 1.0,
+) -> np.ndarray:
+    """(knots, 144) float32: the codes variation `index` passes through, each one drawn as
+    the module says (the first is variation_codes' code of that variation)."""
+    check_amount(amount)
     code = np.asarray(code, dtype=np.float64)
-    out = np.empty((count, code.size), dtype=np.float32)
-    for i in range(count):
-        rng = np.random.default_rng([int(seed), i])
+    rng = np.random.default_rng([int(seed), int(index)])
+    out = np.empty((knots, code.size), dtype=np.float32)
+    for k in range(knots):
         a = np.clip(rng.standard_normal(len(scales)), -CUT, CUT)
-        out[i] = code + amount * (a * scales) @ directions
+        out[k] = code + amount * (a * scales) @ directions
     return out
+
+
+def knot_count(seconds: float) -> int:
+    """How many codes a variation of a clip of `seconds` passes through (one per ~2 s)."""
+    return max(1, int(round(seconds / KNOT_SECONDS)))
+
+
+def source_frames(
+    frames: int, seed: int, index: int, timing: float = 1.0, stride: float | None = None
+) -> np.ndarray:
+    """(frames,) the content frame (fractional) that each frame of variation `index` shows.
+
+    Frame t shows content frame phase + t + w(t). The phase: with a stride (a walk's, in
+    frames, motion/cycles.py stride_frames) a uniform draw over `timing` strides (in whole
+    frames), so the
+    variation steps at another point of its gait from its first frame; without one (a bow,
+    a punch: nothing to shift along) 0. The drift w: two slow sines that vanish at both
+    ends, scaled so that the pace (1 + w') strays up to TEMPO * timing from the content's.
+    A phase reaches past the content's end by as many frames (the pipeline continues the
+    walk's cycle there, motion/cycles.py prolong); with w alone every frame stays within
+    the content. timing 0: the content's own frames."""
+    check_timing(timing)
+    t = np.arange(frames, dtype=np.float64)
+    if timing == 0 or frames < 3:
+        return t
+    rng = np.random.default_rng([int(seed), int(index), 1])
+    # Whole frames: the content's own poses; between frames, each joint's rotation
+    # interpolated on its own lets a planted foot slide (+11 % skating measured at half frames).
+    phase = float(np.round(rng.uniform(0.0, 1.0) * timing * stride)) if stride else 0.0
+    weights = rng.uniform(-1.0, 1.0, size=2)
+    x = t / (frames - 1)
+    drift = sum(w * np.sin((k + 1) * np.pi * x) for k, w in enumerate(weights))
+    slope = np.abs(np.gradient(drift)).max()
+    if slope > 0:
+        drift *= TEMPO * timing / slope
+    return phase + t + drift

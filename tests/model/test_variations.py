@@ -1,12 +1,20 @@
-"""Variations (model/runtime/variations.py): codes sampled within a style's training spread,
-on the bundled model and a real held-out walk."""
+"""Variations (model/runtime/variations.py): paths of codes sampled within a style's training
+spread and each variation's own timing, on the bundled model and a real held-out walk."""
 
 import numpy as np
 import pytest
 
 from model import pipeline
 from model.runtime.errors import ModelInputError
-from model.runtime.variations import CUT, variation_codes
+from model.runtime.variations import (
+    CUT,
+    TEMPO,
+    knot_count,
+    source_frames,
+    variation_codes,
+    variation_knots,
+)
+from motion import cycles
 from motion.kinematics import forward_kinematics
 
 
@@ -33,23 +41,110 @@ def test_codes_stay_within_the_spread_and_repeat_with_the_seed(stylizer):
             variation_codes(code, directions, scales, bad, seed=0)
 
 
+def test_a_variation_passes_through_knots_that_start_at_its_code(stylizer):
+    code = stylizer.library_code("elderly")
+    directions, scales = stylizer.library.spread("elderly")
+    firsts = variation_codes(code, directions, scales, 4, seed=3)
+    for i in range(4):
+        knots = variation_knots(code, directions, scales, 3, i, 4)
+        np.testing.assert_array_equal(knots[0], firsts[i])
+        assert np.linalg.matrix_rank(knots - code) == 4  # four different codes
+        steps = (knots - code) @ directions.T / scales
+        assert np.all(np.abs(steps) <= CUT + 1e-3)
+    assert knot_count(7.1) == 4 and knot_count(1.0) == 1
+
+
+def test_source_frames_shift_a_walk_and_drift_its_pace():
+    frames, stride = 213, 31.0
+    for i in range(16):
+        t = source_frames(frames, 5, i, 1.0, stride)
+        np.testing.assert_array_equal(t, source_frames(frames, 5, i, 1.0, stride))
+        assert 0 <= t[0] <= stride and t[0] == round(t[0])  # a whole-frame phase
+        pace = np.diff(t)
+        assert np.all(np.abs(pace - 1) <= TEMPO + 1e-9) and np.abs(pace - 1).max() > TEMPO / 2
+        assert t[-1] - t[0] == pytest.approx(frames - 1, abs=1e-9)  # the drift ends at 0
+        still = source_frames(frames, 5, i, 1.0, None)  # no stride: no phase
+        assert still[0] == 0 and still[-1] == pytest.approx(frames - 1, abs=1e-9)
+    phases = {source_frames(frames, 5, i, 1.0, stride)[0] for i in range(16)}
+    assert len(phases) >= 8  # spread over the stride
+    np.testing.assert_array_equal(source_frames(frames, 5, 0, 0.0, stride), np.arange(frames))
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(ModelInputError, match="variation timing must be 0-1"):
+            source_frames(frames, 5, 0, bad, stride)
+
+
+def landing_lag(motions) -> float:
+    """Mean frames from a landing of one motion to the nearest landing of the same foot in
+    another (0: in lockstep)."""
+    feet = [cycles.landings(m) for m in motions]
+    lags = [
+        np.abs(mine[:, None] - theirs[None, :]).min(axis=1)
+        for a, fa in enumerate(feet)
+        for b, fb in enumerate(feet)
+        if a != b
+        for mine, theirs in zip(fa, fb, strict=True)
+    ]
+    return float(np.concatenate(lags).mean())
+
+
+def posture(motion) -> np.ndarray:
+    """The body's mean pose over the clip (hips-relative, facing-aligned): the lean, the arms'
+    carriage, the stance, whatever the phase of the walk."""
+    return cycles.body_poses(motion)[0].mean(axis=0)
+
+
 def test_variations_are_different_performances_of_the_same_style(stylizer, held_out_walk):
     elderly = pipeline.library_style(stylizer, "elderly")
     outs = pipeline.variations(stylizer, held_out_walk, elderly, count=4, seed=11)
     again = pipeline.variations(stylizer, held_out_walk, elderly, count=4, seed=11)
     assert [pipeline.bvh_bytes(m) for m, _ in outs] == [pipeline.bvh_bytes(m) for m, _ in again]
-    positions = [forward_kinematics(m)[0] for m, _ in outs]
+    assert all(m.num_frames == held_out_walk.num_frames for m, _ in outs)
+    fewer = pipeline.variations(stylizer, held_out_walk, elderly, count=2, seed=11)
+    assert [pipeline.bvh_bytes(m) for m, _ in fewer] == [pipeline.bvh_bytes(m) for m, _ in outs[:2]]
+    assert all(info["spread_of"] == "elderly" and info["knots"] == 4 for _, info in outs)
+    # Not in lockstep: the feet come down on other frames (a stride is ~31 frames)...
+    in_step = pipeline.variations(stylizer, held_out_walk, elderly, count=4, seed=11, timing=0)
+    assert landing_lag([m for m, _ in in_step]) <= 1.0
+    assert landing_lag([m for m, _ in outs]) >= 4.0
+    # ...and the code path alone changes the motion too.
+    positions = [forward_kinematics(m)[0] for m, _ in in_step]
     pairwise = [
         np.linalg.norm(positions[i] - positions[j], axis=-1).mean()
         for i in range(4)
         for j in range(i + 1, 4)
     ]
-    plain = forward_kinematics(pipeline.transfer(stylizer, held_out_walk, elderly)[0])[0]
-    proud = pipeline.transfer(stylizer, held_out_walk, pipeline.library_style(stylizer, "proud"))
-    other = np.linalg.norm(plain - forward_kinematics(proud[0])[0], axis=-1).mean()
-    assert min(pairwise) > 0.1  # cm: they differ...
-    assert max(pairwise) < 0.5 * other  # ...by less than another style does
-    assert all(info["spread_of"] == "elderly" for _, info in outs)
+    assert min(pairwise) > 0.1  # cm
+    # The same style: each variation's posture is far nearer the plain transfer's than any
+    # other library style's transfer is (2.8 cm and more; the variations: 0.4 cm at most).
+    plain = posture(pipeline.transfer(stylizer, held_out_walk, elderly)[0])
+    others = [
+        np.linalg.norm(
+            posture(
+                pipeline.transfer(stylizer, held_out_walk, pipeline.library_style(stylizer, n))[0]
+            )
+            - plain,
+            axis=-1,
+        ).mean()
+        for n in stylizer.styles
+        if n != "elderly"
+    ]
+    mine = [np.linalg.norm(posture(m) - plain, axis=-1).mean() for m, _ in outs]
+    assert max(mine) < 0.25 * min(others)
+
+
+def test_variations_keep_the_trimmed_length_and_refuse_bad_timing(stylizer, held_out_walk):
+    from model.options import TransferOptions
+
+    elderly = pipeline.library_style(stylizer, "elderly")
+    options = TransferOptions(start=1.0, end=4.0)
+    outs = pipeline.variations(stylizer, held_out_walk, elderly, options, count=2, seed=1)
+    first, stop = pipeline.frame_range(held_out_walk, 1.0, 4.0)
+    assert [m.num_frames for m, _ in outs] == [stop - first] * 2
+    assert outs[0][1]["frame_range"] == [first, stop]
+    with pytest.raises(ModelInputError, match="variation timing must be 0-1"):
+        pipeline.variations(stylizer, held_out_walk, elderly, count=2, timing=2.0)
+    with pytest.raises(ModelInputError, match="variations must be 1-32"):
+        pipeline.variations(stylizer, held_out_walk, elderly, count=0)
 
 
 def test_the_zip_is_the_same_bytes_for_the_same_files():
