@@ -177,6 +177,8 @@ def cmd_transfer(args) -> int:
         return _variations(args, options)
     if (args.seed is not None or args.variation_spread is not None) and args.extend is None:
         raise InputError("--seed and --variation-spread go with --variations or --extend")
+    if args.variation_timing is not None:
+        raise InputError("--variation-timing goes with --variations")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
@@ -239,6 +241,7 @@ def _variations(args, options) -> int:
         count=args.variations,
         seed=args.seed or 0,
         amount=1.0 if args.variation_spread is None else args.variation_spread,
+        timing=1.0 if args.variation_timing is None else args.variation_timing,
     )
     outdir.mkdir(parents=True, exist_ok=True)
     for i, (motion, info) in enumerate(outs):
@@ -386,7 +389,8 @@ def register(subparsers) -> None:
         type=int,
         metavar="N",
         help="write N (1-32) different performances in the style into the folder -o "
-        "(variation_01.bvh, ...), with codes sampled within the style's training spread",
+        "(variation_01.bvh, ...): each one's code moves through codes sampled within the "
+        "style's training spread, and each keeps its own time (--variation-timing)",
     )
     tr.add_argument(
         "--seed",
@@ -407,6 +411,14 @@ def register(subparsers) -> None:
         metavar="X",
         help="how far --variations stray, in standard deviations of the style's training "
         "windows (0-2, default 1)",
+    )
+    tr.add_argument(
+        "--variation-timing",
+        type=float,
+        metavar="X",
+        help="how much each of --variations keeps its own time (0-1, default 1; 0: the "
+        "content's timing): a walk starts up to X strides later and continues its cycle "
+        "past the end by as much; the pace drifts by up to 5%% x X; same number of frames",
     )
     tr.add_argument(
         "--strength",

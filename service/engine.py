@@ -526,11 +526,13 @@ class Engine:
         seed: int = 0,
         variation_spread: float = 1.0,
         extend: float | None = None,
+        variation_timing: float = 1.0,
     ) -> TransferResult:
         """The stylized content as `fmt` bytes: in one style, or a timeline of them
         (src.timeline, src.auto_timeline); with `variations`, a zip of that many variations
         (pipeline.variations); with `extend`, the content prolonged to that many seconds
-        (pipeline.extended). `seed` and `variation_spread` go with the last two."""
+        (pipeline.extended). `seed` and `variation_spread` go with the last two,
+        `variation_timing` with `variations`."""
         progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
@@ -548,7 +550,7 @@ class Engine:
             target = pipeline.Style(style.code, style.velocity)
         if variations is not None:
             assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
-            how = (variations, seed, variation_spread)
+            how = (variations, seed, variation_spread, variation_timing)
             return self._variations(
                 motion, style, target, options, fmt, how, facts, timings, progress
             )
@@ -601,11 +603,18 @@ class Engine:
     def _variations(
         self, motion, style: Style, target, options, fmt, how, facts, timings, progress
     ) -> TransferResult:
-        count, seed, spread = how
+        count, seed, spread, timing = how
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
             outs = pipeline.variations(
-                self.stylizer, motion, target, options, count=count, seed=seed, amount=spread
+                self.stylizer,
+                motion,
+                target,
+                options,
+                count=count,
+                seed=seed,
+                amount=spread,
+                timing=timing,
             )
         with timings.stage("write"):
             progress("write", 0.95)
@@ -614,7 +623,13 @@ class Engine:
                 for i, (m, info) in enumerate(outs)
             ]
             data = pipeline.zip_bytes(files)
-        info = {**outs[0][1], "variations": count, "seed": seed, "variation_spread": spread}
+        info = {
+            **outs[0][1],
+            "variations": count,
+            "seed": seed,
+            "variation_spread": spread,
+            "variation_timing": timing,
+        }
         return TransferResult(data, style, _jsonable(info), facts, fmt, variations=count)
 
 

@@ -46,6 +46,7 @@ FIELDS = {
     "seed",
     "variation_spread",
     "extend",
+    "variation_timing",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -78,6 +79,7 @@ class TransferForm:
     seed: int | None = None
     variation_spread: float | None = None
     extend: float | None = None
+    variation_timing: float | None = None
 
 
 def transfer_form(
@@ -211,8 +213,10 @@ def transfer_form(
             ge=1,
             le=MAX_VARIATIONS,
             description="Answer a zip of this many different performances (1-32) of the "
-            "content in the style, with codes sampled within the spread of the style's "
-            "training windows (each file: variation_NN.bvh, or .glb/.gltf with `format`).",
+            "content in the style (each file: variation_NN.bvh, or .glb/.gltf with "
+            "`format`): each one's code moves through codes sampled within the spread of "
+            "the style's training windows (a new one every ~2 s, crossfaded), and each keeps "
+            "its own time (`variation_timing`).",
         ),
     ] = None,
     seed: Annotated[
@@ -239,6 +243,18 @@ def transfer_form(
             "with a chain of variations of the style (a new one every ~3 s, 1 s crossfades; "
             "`seed`, `variation_spread` apply). One style only: not with `timeline` or "
             "`variations`.",
+        ),
+    ] = None,
+    variation_timing: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=1,
+            description="How much each of `variations` keeps its own time (default 1; 0: "
+            "the content's timing for all). A walk or a run (each foot lands 3 times or more) "
+            "starts up to `variation_timing` strides later into the content and continues "
+            "its cycle past the end by as much; every content's pace drifts slowly by up to "
+            "5 % x `variation_timing`. Each file keeps the content's number of frames.",
         ),
     ] = None,
 ) -> TransferForm:
@@ -268,6 +284,7 @@ def transfer_form(
         seed,
         variation_spread,
         extend,
+        variation_timing,
     )
 
 
@@ -450,6 +467,13 @@ async def prepare(
                 kind="conflicting-fields",
                 field=name,
             )
+    if form.variation_timing is not None and form.variations is None:
+        raise Problem(
+            400,
+            "'variation_timing' goes with 'variations'",
+            kind="conflicting-fields",
+            field="variation_timing",
+        )
     if form.extend is not None:
         other = next((n for n in ("timeline", "variations") if _present(form, n)), None)
         if other:
@@ -469,4 +493,5 @@ async def prepare(
         form.seed,
         form.variation_spread,
         form.extend,
+        form.variation_timing,
     )

@@ -27,6 +27,7 @@ class Prepared:
     seed: int | None = None
     variation_spread: float | None = None
     extend: float | None = None
+    variation_timing: float | None = None
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -47,6 +48,7 @@ class Prepared:
             "seed": self.seed,
             "variation_spread": self.variation_spread,
             "extend": self.extend,
+            "variation_timing": self.variation_timing,
             "files": sorted(files),
         }
         return spec, files
@@ -73,6 +75,7 @@ class Prepared:
             spec.get("seed"),
             spec.get("variation_spread"),
             spec.get("extend"),
+            spec.get("variation_timing"),
         )
 
 
@@ -96,6 +99,8 @@ def run_transfer(
         kwargs.update(extend=job.extend, seed=job.seed or 0)
     if job.variation_spread is not None:
         kwargs["variation_spread"] = job.variation_spread
+    if job.variation_timing is not None:
+        kwargs["variation_timing"] = job.variation_timing
     return engine.transfer(
         content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )
