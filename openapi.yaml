@@ -1571,8 +1571,9 @@ components:
           - type: 'null'
           title: Variations
           description: 'Answer a zip of this many different performances (1-32) of the content in the
-            style, with codes sampled within the spread of the style''s training windows (each file: variation_NN.bvh,
-            or .glb/.gltf with `format`).'
+            style (each file: variation_NN.bvh, or .glb/.gltf with `format`): each one''s code moves through
+            codes sampled within the spread of the style''s training windows (a new one every ~2 s, crossfaded),
+            and each keeps its own time (`variation_timing`).'
         seed:
           anyOf:
           - type: integer
@@ -1602,6 +1603,18 @@ components:
             each repeat continuing from where the last ended, performed with a chain of variations of
             the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
             only: not with `timeline` or `variations`.'
+        variation_timing:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Timing
+          description: 'How much each of `variations` keeps its own time (default 1; 0: the content''s
+            timing for all). A walk or a run (each foot lands 3 times or more) starts up to `variation_timing`
+            strides later into the content and continues its cycle past the end by as much; every content''s
+            pace drifts slowly by up to 5 % x `variation_timing`. Each file keeps the content''s number
+            of frames.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1798,8 +1811,9 @@ components:
           - type: 'null'
           title: Variations
           description: 'Answer a zip of this many different performances (1-32) of the content in the
-            style, with codes sampled within the spread of the style''s training windows (each file: variation_NN.bvh,
-            or .glb/.gltf with `format`).'
+            style (each file: variation_NN.bvh, or .glb/.gltf with `format`): each one''s code moves through
+            codes sampled within the spread of the style''s training windows (a new one every ~2 s, crossfaded),
+            and each keeps its own time (`variation_timing`).'
         seed:
           anyOf:
           - type: integer
@@ -1829,6 +1843,18 @@ components:
             each repeat continuing from where the last ended, performed with a chain of variations of
             the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
             only: not with `timeline` or `variations`.'
+        variation_timing:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Timing
+          description: 'How much each of `variations` keeps its own time (default 1; 0: the content''s
+            timing for all). A walk or a run (each foot lands 3 times or more) starts up to `variation_timing`
+            strides later into the content and continues its cycle past the end by as much; every content''s
+            pace drifts slowly by up to 5 % x `variation_timing`. Each file keeps the content''s number
+            of frames.'
       type: object
       title: Body_transfer
     Body_uploadMotion:

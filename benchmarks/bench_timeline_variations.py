@@ -21,10 +21,18 @@ cleanup), the two ways of following a timeline side by side: F's outputs mixed p
 how far each strays from the constant transfers inside the segments ("leak", in units of
 the distance between the two constant transfers) and its blend ratio.
 
-Variations: 4 variations (seed 0) of each clip in one style. Reported: the mean pairwise
-distance between variations (mean joint distance, in body heights) against the distance
-between the outputs of two different styles of the same clip, and the classifier's accuracy
-on the variations' windows against the plain transfer's (target >= 0.95 of it).
+Variations: 4 variations (seed 0) of each clip in one style, made three ways
+(VARIATION_KINDS): one constant code each (as variations were first made), the path of codes
+alone (variation timing 0), and the path with each variation's own timing (the defaults).
+Reported for each: the mean pairwise distance between variations (mean joint distance, in
+body heights; also with the hips' travel taken out, "pose") against the distance between
+the outputs of two different styles of the same clip; the classifier's accuracy on the
+variations' windows against the plain transfer's (target >= 0.95 of it); the landing lag,
+the mean number of frames from a landing of one variation's foot to the nearest landing of
+the same foot in another (0 in lockstep), and the share of landings within 1 frame of it;
+and the foot skating (ankles' horizontal speed over their contact frames) against the
+plain transfer's. With --figures, also the landing lag of 20 variations of the figure clip
+(docs/variations-landings.png).
 """
 
 from __future__ import annotations
@@ -294,9 +302,10 @@ def variation_summary(rows: list[dict], kind: str) -> dict:
 FIGURE_CLIP = "dataset-1_walk_happy_001"  # held out
 
 
-def landings_figure(stylizer: Stylizer, content, style, path: Path, count: int = 20) -> None:
+def landings_figure(stylizer: Stylizer, content, style, path: Path, count: int = 20) -> dict:
     """Where the feet come down in `count` variations: one row per variation, a tick per
-    landing (left foot dark, right light), constant codes against the defaults."""
+    landing (left foot dark, right light), constant codes against the defaults; returns
+    each one's landing lag and lockstep share (landing_lag)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -305,11 +314,15 @@ def landings_figure(stylizer: Stylizer, content, style, path: Path, count: int =
     from motion.cycles import landings
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    crowd: dict = {}
     for ax, kind, title in (
         (axes[0], "constant", "one code each, the content's timing (before)"),
         (axes[1], "default", "a path of codes and its own timing (now)"),
     ):
-        for r, motion in enumerate(make_variations(stylizer, content, style, kind, count, 1.0)):
+        motions = make_variations(stylizer, content, style, kind, count, 1.0)
+        lag, share = landing_lag(motions)
+        crowd[kind] = {"landing_lag_frames": lag, "lockstep_share": share}
+        for r, motion in enumerate(motions):
             for foot, colour in zip(landings(motion), ("C0", "C1"), strict=True):
                 ax.vlines(foot / motion.fps, r + 0.6, r + 1.4, color=colour, lw=2)
         ax.set_title(title, fontsize=9)
@@ -319,11 +332,13 @@ def landings_figure(stylizer: Stylizer, content, style, path: Path, count: int =
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+    return crowd
 
 
-def figures(stylizer: Stylizer, folder: Path) -> None:
+def figures(stylizer: Stylizer, folder: Path) -> dict:
     """Filmstrips of a timeline (proud, then exhausted from 3.5 s) and of 4 variations of
-    elderly on a held-out walk, and the acceleration curve through the blend."""
+    elderly on a held-out walk, the landings of 20 variations (their figures returned),
+    and the acceleration curve through the blend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -362,7 +377,7 @@ def figures(stylizer: Stylizer, folder: Path) -> None:
         ticks,
         f"{FIGURE_CLIP} (held out): 4 variations of elderly (seed 0, the defaults)",
     )
-    landings_figure(stylizer, content, elderly, folder / "variations-landings.png")
+    crowd = landings_figure(stylizer, content, elderly, folder / "variations-landings.png")
     # The acceleration through the blend: the largest over joints of acceleration / the
     # joint's own 99th percentile, for the timeline and for the two transfers cut together.
     from model.runtime.timeline import acceleration
@@ -391,6 +406,7 @@ def figures(stylizer: Stylizer, folder: Path) -> None:
     fig.tight_layout()
     fig.savefig(folder / "timeline-acceleration.png", dpi=90)
     plt.close(fig)
+    return {"crowd_of_20": crowd}
 
 
 def main() -> None:
@@ -515,9 +531,9 @@ def main() -> None:
         "classifier_real_test_accuracy": real,
         "seconds": round(time.time() - started, 1),
     }
-    print(json.dumps(summary, indent=1))
     if args.figures:
-        figures(stylizer, Path(args.figures))
+        summary.update(figures(stylizer, Path(args.figures)))
+    print(json.dumps(summary, indent=1))
     if args.json:
         Path(args.json).write_text(json.dumps({"summary": summary, "clips": rows}, indent=1) + "\n")
 

@@ -111,7 +111,7 @@ def source_frames(
         return t
     rng = np.random.default_rng([int(seed), int(index), 1])
     # Whole frames: the content's own poses; between frames, each joint's rotation
-    # interpolated on its own lets a planted foot slide (+11 % skating measured at half frames).
+    # interpolated on its own lets a planted foot slide (+15 % skating measured at half frames).
     phase = float(np.round(rng.uniform(0.0, 1.0) * timing * stride)) if stride else 0.0
     weights = rng.uniform(-1.0, 1.0, size=2)
     x = t / (frames - 1)

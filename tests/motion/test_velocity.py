@@ -80,7 +80,7 @@ def test_velocity_factor_of_2d_tracks():
 
 def test_retime_keeps_a_planted_foot_planted(held_out_walk):
     """Retimed at a pace that drifts by 5 % (whole frames at both ends), the walk's feet
-    slide about as much as the clip's own do over their contact frames (7 % more measured:
+    slide about as much as the clip's own do over their contact frames (9 % more measured:
     between frames each joint's rotation is interpolated on its own, so a planted foot
     moves a little)."""
     from motion import rigs

@@ -114,14 +114,22 @@ def test_variations_answer_a_zip_and_repeat_with_the_seed(client, walk):
     assert not np.allclose(motions[0].rotations, motions[1].rotations, atol=1e-3)
     assert post(client, walk, style="elderly", variations="3", seed="5").content == r.content
     assert post(client, walk, style="elderly", variations="3", seed="6").content != r.content
-    wider = post(client, walk, style="elderly", variations="3", seed="5", variation_spread="2")
-    with zipfile.ZipFile(io.BytesIO(wider.content)) as z:
-        far = [bvh.loads(z.read(n).decode()) for n in names]
+    # The spread alone (the content's timing for all): twice the spread, about twice as
+    # different.
+    same_time = {"style": "elderly", "variations": "3", "seed": "5", "variation_timing": "0"}
+    near, far = (
+        [bvh.loads(z.read(n).decode()) for n in names]
+        for z in (
+            zipfile.ZipFile(io.BytesIO(post(client, walk, **same_time, variation_spread=x).content))
+            for x in ("1", "2")
+        )
+    )
 
     def spread(ms):
         return np.mean([np.abs(a.rotations - b.rotations).mean() for a in ms for b in ms])
 
-    assert spread(far) > 1.5 * spread(motions)  # twice the spread: about twice as different
+    assert spread(far) > 1.5 * spread(near)
+    assert spread(motions) > spread(near)  # their own timing: more different still
     glb = post(client, walk, style="elderly", variations="2", format="glb")
     with zipfile.ZipFile(io.BytesIO(glb.content)) as z:
         assert z.namelist() == ["variation_01.glb", "variation_02.glb"]
@@ -135,6 +143,12 @@ def test_variation_jobs_keep_the_zip(client, walk):
     result = client.get(done["result"])
     assert result.headers["content-type"] == "application/zip"
     assert result.content == post(client, walk, style="sad", variations="2", seed="1").content
+    # the job keeps variation_timing too
+    timing = {"style": "sad", "variations": "2", "seed": "1", "variation_timing": "0"}
+    r = post(client, walk, "/jobs/transfer", **timing)
+    done = wait_for_job(client, r.json()["id"])
+    kept = client.get(done["result"]).content
+    assert kept == post(client, walk, **timing).content and kept != result.content
 
 
 @pytest.mark.parametrize(
@@ -146,6 +160,10 @@ def test_variation_jobs_keep_the_zip(client, walk):
         ({"style": "sad", "seed": "3"}, 400, "seed"),
         ({"style": "sad", "variations": "2", "variation_spread": "2.5"}, 422, "variation_spread"),
         ({"style": "sad", "variation_spread": "1"}, 400, "variation_spread"),
+        ({"style": "sad", "variations": "2", "variation_timing": "1.5"}, 422, "variation_timing"),
+        ({"style": "sad", "variations": "2", "variation_timing": "-1"}, 422, "variation_timing"),
+        ({"style": "sad", "variation_timing": "1"}, 400, "variation_timing"),
+        ({"style": "sad", "extend": "20", "variation_timing": "1"}, 400, "variation_timing"),
         ({"timeline": json.dumps(TIMELINE), "variations": "2"}, 400, "variations"),
     ],
 )
@@ -175,6 +193,10 @@ def test_the_cli_takes_a_timeline_and_writes_variations(tmp_path, walk):
     assert main([*many, "--variations", "2", "--seed", "9"]) == 0
     assert (folder / "variation_01.bvh").read_bytes() == first
     assert main([*many, "--variations", "40"]) == 2
+    assert main([*many, "--variations", "2", "--seed", "9", "--variation-timing", "0"]) == 0
+    assert (folder / "variation_01.bvh").read_bytes() != first
+    assert main([*many, "--variations", "2", "--variation-timing", "3"]) == 2
+    assert main([*args, "--style-name", "sad", "--variation-timing", "0"]) == 2
 
 
 @pytest.fixture(scope="module")
