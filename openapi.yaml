@@ -1613,8 +1613,8 @@ components:
           description: 'How much each of `variations` keeps its own time (default 1; 0: the content''s
             timing for all). A walk or a run (each foot lands 3 times or more) starts up to `variation_timing`
             strides later into the content and continues its cycle past the end by as much; every content''s
-            pace drifts slowly by up to 5 % x `variation_timing`. Each file keeps the content''s number
-            of frames.'
+            pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
+            plain transfer.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1853,8 +1853,8 @@ components:
           description: 'How much each of `variations` keeps its own time (default 1; 0: the content''s
             timing for all). A walk or a run (each foot lands 3 times or more) starts up to `variation_timing`
             strides later into the content and continues its cycle past the end by as much; every content''s
-            pace drifts slowly by up to 5 % x `variation_timing`. Each file keeps the content''s number
-            of frames.'
+            pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
+            plain transfer.'
       type: object
       title: Body_transfer
     Body_uploadMotion:

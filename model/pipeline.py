@@ -438,8 +438,8 @@ def variations(
     every ~2 s, crossfaded over the whole time between them (a style timeline of knots);
     and each one keeps its own time (`timing`, 0 turns it off): a walk starts at another
     point of its stride, continuing its cycle past the content's end by as much, and every
-    content's pace drifts by up to 5 %. A variation has the content's (trimmed) number of
-    frames. Same seed, same motions."""
+    content's pace drifts by up to 5 %. A variation has as many frames as the plain
+    transfer. Same seed, same motions."""
     options = options or TransferOptions()
     check_count(count)
     check_amount(amount)

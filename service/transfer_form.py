@@ -254,7 +254,7 @@ def transfer_form(
             "the content's timing for all). A walk or a run (each foot lands 3 times or more) "
             "starts up to `variation_timing` strides later into the content and continues "
             "its cycle past the end by as much; every content's pace drifts slowly by up to "
-            "5 % x `variation_timing`. Each file keeps the content's number of frames.",
+            "5 % x `variation_timing`. Each file has as many frames as the plain transfer.",
         ),
     ] = None,
 ) -> TransferForm:
