@@ -3,10 +3,10 @@
 A library style's training windows do not share one code: each window's E_S^3D code lies
 somewhere around the style's mean, mostly along a few directions (model/training/library.py
 build_spread records the first eight principal directions and the standard deviation along
-each, model/bundled/style_spread.npz). A variation is the style's code moved along those
+each, model/bundled/style_spread.npz). A draw is the style's code moved along those
 directions by a random number of standard deviations (normal, cut at +-2, times `amount`):
 a code as far from the mean as a typical training window of the style, so a performance of
-the same style that no other variation repeats. A code that is not a library style (a video's,
+the same style that no other draw repeats. A code that is not a library style (a video's,
 a mix) takes the spread of its nearest library style.
 
 A variation changes over the clip as a person does: its code is not one draw but a smooth path
@@ -97,10 +97,9 @@ def source_frames(
     """(frames,) the content frame (fractional) that each frame of variation `index` shows.
 
     Frame t shows content frame phase + t + w(t). The phase: with a stride (a walk's, in
-    frames, motion/cycles.py stride_frames) a uniform draw over `timing` strides (in whole
-    frames), so the
-    variation steps at another point of its gait from its first frame; without one (a bow,
-    a punch: nothing to shift along) 0. The drift w: two slow sines that vanish at both
+    frames, motion/cycles.py stride_frames) a uniform draw over `timing` strides, in whole
+    frames, so the variation steps at another point of its gait from its first frame;
+    without one (a bow, a punch: nothing to shift along) 0. The drift w: two slow sines that vanish at both
     ends, scaled so that the pace (1 + w') strays up to TEMPO * timing from the content's.
     A phase reaches past the content's end by as many frames (the pipeline continues the
     walk's cycle there, motion/cycles.py prolong); with w alone every frame stays within
