@@ -454,7 +454,10 @@ def variations(
     first, stop = frame_range(content, options.start, options.end)
     work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
     stride = cycles.stride_frames(work, name_map) if timing > 0 else None
-    knots = knot_count(work.duration)
+    # The knots' timeline over the clip's span (first to last frame): at the model's 30 fps
+    # the clip lasts at least that long, so its last segment is never shorter than a blend.
+    span = (work.num_frames - 1) * work.frame_time
+    knots = knot_count(span)
     plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
     out = []
     for i in range(count):
@@ -467,7 +470,7 @@ def variations(
             performed = retime(longer, source)
         performed = up_axis.from_y_up(performed, axis.axis, content.skeleton)
         motion, info = _transfer(
-            stylizer, performed, knot_timeline(codes, work.duration), style.velocity, plain
+            stylizer, performed, knot_timeline(codes, span), style.velocity, plain
         )
         info.update(
             variation=i,

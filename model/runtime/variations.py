@@ -99,8 +99,9 @@ def source_frames(
     Frame t shows content frame phase + t + w(t). The phase: with a stride (a walk's, in
     frames, motion/cycles.py stride_frames) a uniform draw over `timing` strides, in whole
     frames, so the variation steps at another point of its gait from its first frame;
-    without one (a bow, a punch: nothing to shift along) 0. The drift w: two slow sines that vanish at both
-    ends, scaled so that the pace (1 + w') strays up to TEMPO * timing from the content's.
+    without one (a bow, a punch: nothing to shift along) 0. The drift w: two slow sines
+    that vanish at both ends, scaled so that the pace (1 + w') strays up to TEMPO * timing
+    from the content's.
     A phase reaches past the content's end by as many frames (the pipeline continues the
     walk's cycle there, motion/cycles.py prolong); with w alone every frame stays within
     the content. timing 0: the content's own frames."""

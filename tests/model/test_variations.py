@@ -16,6 +16,7 @@ from model.runtime.variations import (
 )
 from motion import cycles
 from motion.kinematics import forward_kinematics
+from motion.resample import resample
 
 
 def test_the_bundled_library_has_a_spread_for_every_style(stylizer):
@@ -141,6 +142,11 @@ def test_variations_keep_the_trimmed_length_and_refuse_bad_timing(stylizer, held
     first, stop = pipeline.frame_range(held_out_walk, 1.0, 4.0)
     assert [m.num_frames for m, _ in outs] == [stop - first] * 2
     assert outs[0][1]["frame_range"] == [first, stop]
+    # at another frame rate too (the knots' timeline must fit the clip at the model's 30 fps)
+    for fps in (24, 60):
+        content = resample(held_out_walk, fps)
+        out = pipeline.variations(stylizer, content, elderly, count=1, seed=1)[0][0]
+        assert out.num_frames == content.num_frames and out.fps == pytest.approx(fps)
     with pytest.raises(ModelInputError, match="variation timing must be 0-1"):
         pipeline.variations(stylizer, held_out_walk, elderly, count=2, timing=2.0)
     with pytest.raises(ModelInputError, match="variations must be 1-32"):
