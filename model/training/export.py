@@ -381,6 +381,12 @@ def model_card(
             if k in cfg
         ),
     ]
+    if cfg.get("init_from"):
+        lines.append(
+            f"- the generator started from the weights of the model in `{cfg['init_from']}` "
+            "(its ONNX files; the discriminator and the optimisers started afresh), so the "
+            "iterations below come on top of that model's"
+        )
     if run_log and Path(run_log).exists():
         lines += training_extent(
             Path(run_log), int(export.get("iteration") or 0), int(cfg.get("batch_size", 0))

@@ -259,6 +259,7 @@ def test_timeline_auto_and_segments_need_a_video_or_keypoints(client, walk):
     assert_problem(r, 400, "segments")
 
 
+@pytest.mark.slow
 @pytest.mark.video
 def test_segments_of_the_sample_video_and_its_slowed_copy(client, tmp_path):
     """The test clip from the samples: the sample video, then a copy of it at half speed

@@ -78,6 +78,7 @@ def attempts(jobs: JobManager, job_id: str) -> int:
         return conn.execute(sa.select(JOBS.c.attempts).where(JOBS.c.id == job_id)).scalar_one()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("broker", ["redis", "amqp"])
 def test_a_killed_workers_job_is_redelivered_and_runs_once(
     broker, request, tmp_path, postgres_url, s3_blob_url, s3_endpoint, queue_name

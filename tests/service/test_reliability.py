@@ -161,6 +161,7 @@ def short_video(tmp_path_factory) -> bytes:
     return path.read_bytes()
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
 @given(edits=st.lists(st.tuples(st.integers(0, 2047), st.integers(0, 255)), min_size=1, max_size=8))
 def test_mutated_video_headers_never_reach_a_5xx(client, style, short_video, edits):
@@ -293,6 +294,7 @@ def test_pose2d_checks_between_frame_batches(sample_tracks):
     assert len(calls) == 3 and len(sample_tracks) > 3 * CHECKPOINT_FRAMES
 
 
+@pytest.mark.slow
 def test_retry_after_follows_the_measured_drain_rate():
     pool = WorkerPool(1, 1)
     release = threading.Event()
@@ -333,6 +335,7 @@ def long_video(tmp_path_factory) -> bytes:
     return path.read_bytes()
 
 
+@pytest.mark.slow
 def test_a_full_queue_answers_503_with_retry_after_from_the_drain_rate(tmp_path, long_video):
     """One worker, a queue of one. Two transfers finish GAP seconds apart, so the pool has
     measured one completion per ~GAP s; two long jobs then fill the worker and the queue.

@@ -119,6 +119,7 @@ WRITER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_kill_minus_9_during_writes_loses_nothing_acknowledged(tmp_path, backend):
     data_dir = tmp_path / "d"
     acknowledged = []
