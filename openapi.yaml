@@ -90,7 +90,7 @@ paths:
                 onnxruntime: 1.20.0
                 model:
                   styles: 16
-                  keypoints: blazepose_full
+                  keypoints: blazepose_full_int8
                   format: stylize-model/1
                   fps: 30
                   iteration: 18000
@@ -1253,7 +1253,7 @@ paths:
                 fps: 23.976
                 width: 720
                 height: 720
-                model: blazepose_full
+                model: blazepose_full_int8
                 joints:
                 - nose
                 - left_eye_inner

@@ -1,9 +1,9 @@
 """The bundled keypoint model: MediaPipe BlazePose landmarks (lite / full / heavy) in ONNX.
 
-Variants: "full" (full precision, the default), "full_int8" (the full model statically
-quantized to 8 bits by pose2d/quantize_blazepose.py: 1.5x less model CPU, PCK@0.2 0.982
-against 0.981 on the sample, but it sees a person in some frames of an empty grey room, so it
-is not the default), "lite"; "heavy" when built (not bundled).
+Variants: "full_int8" (the default: the full model statically quantized to 8 bits by
+pose2d/quantize_blazepose.py, less model CPU, PCK@0.2 0.982 against 0.981 on the sample, and
+no person in the empty rooms full precision rejects), "full" (full precision), "lite";
+"heavy" when built (not bundled).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pose2d.errors import VideoError
 from pose2d.joints import BLAZEPOSE_33
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
-DEFAULT_VARIANT = "full"
+DEFAULT_VARIANT = "full_int8"
 VARIANTS = ("full_int8", "full", "lite")  # the bundled files
 
 

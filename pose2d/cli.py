@@ -25,8 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--variant",
         choices=VARIANTS,
         default=DEFAULT_VARIANT,
-        help="BlazePose model: full (full precision; default), full_int8 (8-bit, 1.3x faster, "
-        "but it can see a person in an empty room) or lite",
+        help="BlazePose model: full_int8 (8-bit, the fastest at full's accuracy; default), "
+        "full (full precision) or lite",
     )
     parser.add_argument("--smoothing", choices=["gaussian", "one_euro", "none"], default="gaussian")
     parser.add_argument("--max-seconds", type=float, default=DEFAULT_MAX_SECONDS)

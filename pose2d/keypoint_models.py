@@ -11,7 +11,7 @@ from collections.abc import Callable
 from pose2d.blazepose import BlazePose
 from pose2d.detector import KeypointModel
 
-DEFAULT = "blazepose_full"
+DEFAULT = "blazepose_full_int8"
 
 KEYPOINT_MODELS: dict[str, Callable[[int | None], KeypointModel]] = {
     "blazepose_full_int8": lambda threads: BlazePose("full_int8", threads=threads),

@@ -9,11 +9,15 @@ calibration). Needs the `onnx` package (the `train` extra)::
 Calibration inputs: the crops the FP32 model's own tracker cuts from the sample clip
 (`../shared/data/samples/video/27_Tennage_Hooligan.mp4`), every second one, mirrored left
 to right, so the frames the accuracy check scores are not themselves the calibration
-images. Kept in FP32: the first EXCLUDE_FIRST convolutions (the full-resolution stem,
-6 % of the multiply-adds) and everything from the last EXCLUDE_LAST convolutions on (all
-at 4x4 and 2x2, the two output heads and the score's Sigmoid, 3 %): quantizing those cost
-0.017 PCK@0.2 against OpenPose, keeping them nothing (0.982 against FP32 0.981; see the
-measurements in docs/pose2d.md), and a quantized score Sigmoid saw a person in empty frames.
+images. Kept in FP32 (KEEP_FP32): the full-resolution stem (the first 3 convolutions, 6 %
+of the multiply-adds), the 32x32 stage (convolutions 10-15, 10 %) and everything from the
+4x4 stage on (the last 24 convolutions, both output heads and the score's Sigmoid, 3 %).
+Why each: quantizing the tail cost 0.017 PCK@0.2 against OpenPose, and a quantized score
+Sigmoid saw a person in empty frames; with only the stem and tail in FP32 the pose score
+of empty scenes still drifted (0.87 in a plain grey room where FP32 gives 0.00, a
+"person" in 17 of 245 empty scenes FP32 rejects); keeping the 32x32 stage too brought that
+to 0.015 and 1 of 245 (layer groups measured one by one; calibrating with empty scenes as
+well made it worse). Measurements: docs/pose2d.md, `benchmarks/bench_int8_agreement.py`.
 `pose2d/models/PROVENANCE.json` records the hashes.
 """
 
@@ -32,8 +36,10 @@ import numpy as np
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 SOURCE = "blazepose_full.onnx"
 TARGET = "blazepose_full_int8.onnx"
-EXCLUDE_FIRST = 3
-EXCLUDE_LAST = 24
+# Convolutions kept in FP32, by position among the graph's 73 Conv nodes (see the docstring).
+STEM = range(0, 3)  # 128x128
+STAGE_32 = range(10, 16)  # 32x32: its quantization moved empty scenes' pose score most
+TAIL_CONVS = 24  # from the 4x4 stage on, with every node after the first of them
 CALIBRATION_STEP = 2
 
 
@@ -81,8 +87,8 @@ def quantize(source: Path, target: Path, crops: np.ndarray) -> None:
         convs = [n.name for n in nodes if n.op_type == "Conv"]
         # The tail's other nodes too: a quantized score Sigmoid, calibrated on crops with a
         # person (scores ~1), answered 0.502 for any input, so empty frames had a "person".
-        tail = [n.name for n in nodes[_index(nodes, convs[-EXCLUDE_LAST]) :]]
-        keep_fp32 = convs[:EXCLUDE_FIRST] + tail
+        tail = [n.name for n in nodes[_index(nodes, convs[-TAIL_CONVS]) :]]
+        keep_fp32 = [convs[i] for i in (*STEM, *STAGE_32)] + tail
         quantize_static(
             str(prepared),
             str(target),
@@ -123,8 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         "source": f"{SOURCE} (sha256 {sha256(source)})",
         "converter": "pose2d/quantize_blazepose.py: onnxruntime.quantization.quantize_static, "
         f"QDQ, per-channel S8 weights, U8 activations, MinMax on {len(crops)} mirrored crops "
-        f"of {args.video.name}; first {EXCLUDE_FIRST} Conv and all from the last "
-        f"{EXCLUDE_LAST} Conv on kept FP32",
+        f"of {args.video.name}; Conv {STEM.start}-{STEM.stop - 1}, {STAGE_32.start}-"
+        f"{STAGE_32.stop - 1} and all from the last {TAIL_CONVS} Conv on kept FP32",
         "license": "Apache-2.0",
         "onnx_sha256": sha256(target),
     }

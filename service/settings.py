@@ -65,7 +65,7 @@ class Settings(BaseSettings):
     # Load the models in the background at start (False: load before serving, as tests may want).
     load_in_background: bool = True
     # The 2D keypoint model for videos: a name in pose2d/keypoint_models.py.
-    keypoint_model: str = "blazepose_full"
+    keypoint_model: str = "blazepose_full_int8"
     # onnxruntime threads per network (None: the CPU count, at most 4).
     onnx_threads: int | None = Field(None, ge=1, le=64)
     # Where records and blobs live: a name in service/storage/__init__.py's STORES.

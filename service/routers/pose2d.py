@@ -22,7 +22,7 @@ TRACKS_EXAMPLE = {
     "fps": 23.976,
     "width": 720,
     "height": 720,
-    "model": "blazepose_full",
+    "model": "blazepose_full_int8",
     "joints": ["nose", "left_eye_inner", "...", "left_shoulder", "right_shoulder", "..."],
     "frames": [[[361.2, 102.5, 0.99], [365.0, 95.1, 0.98], "..."], None, "..."],
     "person_found": [True, False, "..."],

@@ -72,7 +72,7 @@ def readyz(state: StateDep) -> JSONResponse:
                         "onnxruntime": "1.20.0",
                         "model": {
                             "styles": 16,
-                            "keypoints": "blazepose_full",
+                            "keypoints": "blazepose_full_int8",
                             "format": "stylize-model/1",
                             "fps": 30,
                             "iteration": 18000,

@@ -63,10 +63,11 @@ def test_over_the_resolution_limit():
         track_video(SAMPLE, max_side=640)
 
 
+@pytest.mark.parametrize("variant", [None, "full"])  # None: the default, full_int8
 @pytest.mark.parametrize("room", ["noisy", "brightening"])
-def test_no_person_in_any_frame(tmp_path, room):
-    # The default model sees nobody in an empty room: a noisy grey one, and a plain grey one
-    # that brightens slowly (where the 8-bit model saw a person in 2 of 24 frames).
+def test_no_person_in_any_frame(tmp_path, room, variant):
+    # Nobody in an empty room: a noisy grey one, and a plain grey one that brightens slowly
+    # (where an earlier 8-bit build saw a person in 2 of 24 frames; pose2d/quantize_blazepose.py).
     rng = np.random.default_rng(0)
     if room == "noisy":
         frames = [
@@ -76,8 +77,9 @@ def test_no_person_in_any_frame(tmp_path, room):
         ]
     else:
         frames = [np.full((120, 160, 3), 90 + i, np.uint8) for i in range(24)]
+    options = {"variant": variant} if variant else {}
     with pytest.raises(VideoError, match="no person"):
-        track_video(write_video(tmp_path / "empty_room.mp4", frames))
+        track_video(write_video(tmp_path / "empty_room.mp4", frames), **options)
 
 
 def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):

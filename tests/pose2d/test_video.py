@@ -63,25 +63,25 @@ def test_track_is_temporally_smooth(tracks):
 
 
 @pytest.fixture(scope="module")
-def int8() -> Tracks:
-    return track_video(SAMPLE, variant="full_int8")
+def full_precision() -> Tracks:
+    return track_video(SAMPLE, variant="full")
 
 
 @pytest.mark.parametrize("variant, min_pck", [("full_int8", 0.95), ("full", 0.95), ("lite", 0.90)])
-def test_agrees_with_openpose(variant, min_pck, openpose, tracks, int8):
-    assert tracks.model == "blazepose_full"  # the default
-    ours = {"full": tracks, "full_int8": int8}.get(variant)
+def test_agrees_with_openpose(variant, min_pck, openpose, tracks, full_precision):
+    assert tracks.model == "blazepose_full_int8"  # the default
+    ours = {"full_int8": tracks, "full": full_precision}.get(variant)
     result = agreement(ours or track_video(SAMPLE, variant=variant), openpose)
     assert result.pck >= min_pck
     assert abs(result.offset) <= 6  # the reference is "offset by a few frames"
     assert result.mean_error < 0.15 * result.median_torso
 
 
-def test_int8_keeps_full_precision_accuracy(openpose, tracks, int8):
-    # On a clip with a person the 8-bit model stays within 0.01 PCK@0.2 of FP32 (it is not
-    # the default because it can see a person in an empty room: tests/pose2d/test_errors.py).
-    assert int8.model == "blazepose_full_int8"
-    quantized, full = agreement(int8, openpose), agreement(tracks, openpose)
+def test_int8_default_keeps_full_precision_accuracy(openpose, tracks, full_precision):
+    # The 8-bit model is the default only as long as it stays within 0.01 PCK@0.2 of FP32
+    # (and sees nobody in the empty rooms of tests/pose2d/test_errors.py).
+    assert full_precision.model == "blazepose_full"
+    quantized, full = agreement(tracks, openpose), agreement(full_precision, openpose)
     assert quantized.pck >= full.pck - 0.01
     assert quantized.mean_error < 1.5 * full.mean_error
 
