@@ -75,9 +75,9 @@ def peak_rss_mib(pid: int | str = "self") -> float:
 def video_worker(path: str) -> dict:
     from pose2d import keypoint_models, track_video
     from pose2d.video import frames, probe
-    from service.app import warm_up
+    from service.app import import_deferred
 
-    warm_up()  # as the service does once ready: the imports of the first request
+    import_deferred()  # as the service does once ready: the imports of the first request
     model = keypoint_models.create()  # loaded once, as in the service
     info = probe(path, max_seconds=3600)
     start = time.perf_counter()

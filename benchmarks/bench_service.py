@@ -1,7 +1,7 @@
 """Benchmark of the service as users run it: `stylize serve` as a process, over HTTP.
 
     python benchmarks/bench_service.py [--requests 20] [--clients 4] [--json out.json]
-        [--baseline main]
+        [--baseline main] [--startups 5]
 
 Measures, on the sample video (90 frames, 720x720) and a 4-second BVH (a Bandai Namco clip
 cut to 120 frames at 30 fps):
@@ -16,6 +16,10 @@ cut to 120 frames at 30 fps):
   share of it.
 With --baseline REV the same is measured for a `git archive` of that revision (its server
 run from a temporary folder), before this tree, and ratios are printed.
+With --startups N each tree's server is also started N more times, the trees taking turns
+(so load changes hit both alike): the first on a new data dir (the database created and
+migrated), the others restarts on that same data dir; start -> ready is reported for the
+new data dir and as the median of the restarts.
 Targets (issue 12): p50 <= 0.6 s, ready <= 1.0 s, peak RSS <= 400 MiB, 4-client throughput
 >= 80 % of cores / CPU seconds per request.
 """
@@ -160,10 +164,39 @@ def export(revision: str, into: Path) -> Path:
         subprocess.run(["git", "archive", revision], cwd=REPO, stdout=f, check=True)
     with tarfile.open(archive) as tar:
         tar.extractall(into / "tree", filter="data")
-    # Compiled now, as this tree already is: start-up must not count compiling to bytecode.
-    subprocess.run([sys.executable, "-m", "compileall", "-q", str(into / "tree")], check=True)
+    compiled(into / "tree")
     archive.unlink()
     return into / "tree"
+
+
+def compiled(tree: Path) -> Path:
+    """The tree's modules compiled to bytecode now (also where PYTHONDONTWRITEBYTECODE is
+    set, as it is on some machines): start-up must not count compiling them."""
+    packages = [str(tree / name) for name in ("model", "motion", "pose2d", "service")]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", *packages], check=True)
+    return tree
+
+
+def startup_times(trees: dict[str, Path], count: int) -> dict[str, dict]:
+    """start -> ready of `count` starts per tree, taking turns: a new data dir, then restarts."""
+    times: dict[str, list[float]] = {name: [] for name in trees}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(count):
+            for name, tree in trees.items():
+                data_dir = Path(tmp) / name.replace(" ", "_")
+                with open(Path(tmp) / "serve.log", "ab") as log:
+                    proc, _, startup = start_server(data_dir, log, tree)
+                    proc.terminate()
+                    proc.wait(timeout=30)
+                times[name].append(startup["ready_s"])
+    return {
+        name: {
+            "new_data_dir_ready_s": values[0],
+            "restart_ready_s": sorted(values[1:]),
+            "restart_ready_median_s": float(np.median(values[1:])) if count > 1 else None,
+        }
+        for name, values in times.items()
+    }
 
 
 def measure(tree: Path, args, content: bytes, video: bytes) -> dict:
@@ -235,6 +268,13 @@ def report(name: str, results: dict, args) -> None:
     startup, seq = results["startup"], results["sequential"]
     print(f"== {name}: {results['machine']}, load average {os.getloadavg()[0]:.2f}")
     print(f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s")
+    if "startups" in results:
+        starts = results["startups"]
+        print(
+            f"start -> ready over {1 + len(starts['restart_ready_s'])} more starts: new data dir "
+            f"{starts['new_data_dir_ready_s']} s, restarts median "
+            f"{starts['restart_ready_median_s']} s (all: {starts['restart_ready_s']})"
+        )
     print(f"first request after ready: {results['first_request_s']} s")
     print(
         f"POST /transfer x{args.requests}: p50 {seq['latency_s']['p50']} s, "
@@ -258,16 +298,20 @@ def main() -> int:
     parser.add_argument("--clients", type=int, default=4)
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--baseline", help="git revision measured first, for ratios")
+    parser.add_argument("--startups", type=int, default=0, help="extra starts per tree, timed")
     args = parser.parse_args()
 
     content, video = four_second_bvh(), VIDEO.read_bytes()
     runs = {}
     with tempfile.TemporaryDirectory() as tmp:
+        trees = {"this tree": compiled(REPO)}
         if args.baseline:
-            runs[f"baseline {args.baseline}"] = measure(
-                export(args.baseline, Path(tmp)), args, content, video
-            )
-        runs["this tree"] = measure(REPO, args, content, video)
+            trees = {f"baseline {args.baseline}": export(args.baseline, Path(tmp)), **trees}
+        starts = startup_times(trees, args.startups) if args.startups else {}
+        for name, tree in trees.items():
+            runs[name] = measure(tree, args, content, video)
+            if name in starts:
+                runs[name]["startups"] = starts[name]
     for name, results in runs.items():
         report(name, results, args)
     if args.baseline:
@@ -284,6 +328,13 @@ def main() -> int:
             ),
             "peak_rss_mib": (base["peak_rss_mib"], ours["peak_rss_mib"]),
         }
+        if args.startups > 1:
+            pairs["restart_ready_s"] = tuple(
+                run["startups"]["restart_ready_median_s"] for run in (base, ours)
+            )
+            pairs["new_dir_ready_s"] = tuple(
+                run["startups"]["new_data_dir_ready_s"] for run in (base, ours)
+            )
         for key, (b, o) in pairs.items():
             print(f"{key:18s} baseline {b:8.3f}  this tree {o:8.3f}  ratio {b / o:5.2f}")
         rps = base["concurrent"]["throughput_rps"], ours["concurrent"]["throughput_rps"]

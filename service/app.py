@@ -68,7 +68,19 @@ def load_engine(settings: Settings, store: Store) -> Engine:
 DEFERRED_IMPORTS = ("scipy.interpolate", "scipy.ndimage")
 
 
-def warm_up() -> None:
+def warm_up(app: FastAPI) -> None:
+    """What the first requests would otherwise do on the event loop, done once ready.
+
+    The OpenAPI schema: FastAPI builds it, and each router's routing state (0.1-0.3 s of CPU
+    for all of them), on first use, which is on the event loop (the first /openapi.json, the
+    first request to each router); built here, under FastAPI's own lock, it is not in the
+    time to ready. Then the deferred imports.
+    """
+    app.openapi()
+    import_deferred()
+
+
+def import_deferred() -> None:
     for name in DEFERRED_IMPORTS:
         importlib.import_module(name)
 
@@ -107,10 +119,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 state.engine = load_engine(settings, store)
                 jobs.runner = functools.partial(job_kinds.run, state.engine, metrics)
                 jobs.resume()
-                # The schema now, on this thread: FastAPI builds it (and each router's
-                # routing state) on first use, and that use is on the event loop: the
-                # first /openapi.json (0.7 s) and the first request to each router.
-                app.openapi()
                 state.ready_seconds = round(time.perf_counter() - started, 3)
                 log.info("models loaded in %.2f s", state.ready_seconds)
             except Exception as exc:  # readyz reports it; the process stays up for /healthz
@@ -118,7 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 state.load_error = f"{type(exc).__name__}: {exc}"
             finally:
                 state.loaded.set()
-            warm_up()
+            warm_up(app)
 
         if settings.load_in_background:
             threading.Thread(target=load, name="stylize-load", daemon=True).start()

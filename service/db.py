@@ -64,6 +64,9 @@ KEYS = sa.Table(
 )
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
+# The newest revision in service/migrations/versions (tests/service/test_db.py checks it):
+# a database already there is not handed to Alembic, which takes 0.15-0.2 s of CPU to import.
+HEAD_REVISION = "0001"
 MIGRATE_LOCK = 0x5A17_0013  # the PostgreSQL advisory lock held while migrating
 
 
@@ -132,6 +135,9 @@ def _private_file(path: Path) -> None:
 
 def migrate(engine: Engine) -> None:
     """Bring the database to the newest revision (service/migrations/versions)."""
+    if _revisions(engine) == [HEAD_REVISION]:
+        return  # the usual restart: nothing to do (if another process migrates meanwhile,
+        # it migrates to this same head)
     from alembic import command
     from alembic.config import Config
 
@@ -142,3 +148,11 @@ def migrate(engine: Engine) -> None:
             conn.execute(sa.text("SELECT pg_advisory_xact_lock(:k)"), {"k": MIGRATE_LOCK})
         config.attributes["connection"] = conn
         command.upgrade(config, "head")
+
+
+def _revisions(engine: Engine) -> list[str]:
+    """The revisions Alembic has recorded in the database; none in a new one."""
+    with engine.connect() as conn:
+        if not sa.inspect(conn).has_table("alembic_version"):
+            return []
+        return list(conn.execute(sa.text("SELECT version_num FROM alembic_version")).scalars())

@@ -11,7 +11,7 @@ import threading
 import pytest
 import sqlalchemy as sa
 
-from service.db import METADATA, connect
+from service.db import HEAD_REVISION, METADATA, MIGRATIONS, connect
 from service.jobs import JobManager
 from service.keys import KeyRing
 from service.settings import sqlite_url
@@ -39,6 +39,25 @@ def test_the_migrated_schema_is_the_declared_one(database_url):
         connect(database_url).dispose()  # migrating again changes nothing
     finally:
         engine.dispose()
+
+
+def test_a_database_at_the_newest_revision_is_not_handed_to_alembic(tmp_path, monkeypatch):
+    from alembic import command
+    from alembic.config import Config
+    from alembic.script import ScriptDirectory
+
+    config = Config()
+    config.set_main_option("script_location", str(MIGRATIONS))
+    assert ScriptDirectory.from_config(config).get_heads() == [HEAD_REVISION]
+    url = sqlite_url(tmp_path)
+    upgrades: list[str] = []
+    real_upgrade = command.upgrade
+    monkeypatch.setattr(
+        command, "upgrade", lambda config, to: upgrades.append(to) or real_upgrade(config, to)
+    )
+    connect(url).dispose()  # a new database: Alembic creates the schema
+    connect(url).dispose()  # a restart: already at the head
+    assert upgrades == ["head"]
 
 
 def test_processes_starting_together_migrate_in_turn(postgres_url):

@@ -3,7 +3,8 @@
 import subprocess
 import sys
 
-from service.app import DEFERRED_IMPORTS, warm_up
+from service.app import DEFERRED_IMPORTS, create_app, warm_up
+from service.settings import Settings
 
 
 def test_the_app_module_does_not_import_the_deferred_modules():
@@ -16,6 +17,9 @@ def test_the_app_module_does_not_import_the_deferred_modules():
     assert out.stdout.strip() == "[]"
 
 
-def test_warm_up_imports_them():
-    warm_up()
+def test_warm_up_builds_the_schema_and_imports_them(tmp_path):
+    app = create_app(Settings(data_dir=tmp_path))
+    assert app.openapi_schema is None  # not built by create_app: it is not in the time to ready
+    warm_up(app)
+    assert app.openapi_schema is not None and "/transfer" in app.openapi_schema["paths"]
     assert all(name in sys.modules for name in DEFERRED_IMPORTS)
