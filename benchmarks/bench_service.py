@@ -109,6 +109,9 @@ def start_server(data_dir: Path, log, tree: Path = REPO) -> tuple[subprocess.Pop
                     {
                         "listening_s": round(listening, 3),
                         "ready_s": round(ready, 3),
+                        # the server's own CPU until then: less noisy than wall time on a
+                        # shared machine
+                        "ready_cpu_s": round(cpu_seconds(proc.pid), 3),
                         "models_loaded_s": r.json().get("ready_seconds"),
                     },
                 )
@@ -179,7 +182,7 @@ def compiled(tree: Path) -> Path:
 
 def startup_times(trees: dict[str, Path], count: int) -> dict[str, dict]:
     """start -> ready of `count` starts per tree, taking turns: a new data dir, then restarts."""
-    times: dict[str, list[float]] = {name: [] for name in trees}
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in trees}
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(count):
             for name, tree in trees.items():
@@ -188,12 +191,14 @@ def startup_times(trees: dict[str, Path], count: int) -> dict[str, dict]:
                     proc, _, startup = start_server(data_dir, log, tree)
                     proc.terminate()
                     proc.wait(timeout=30)
-                times[name].append(startup["ready_s"])
+                times[name].append((startup["ready_s"], startup["ready_cpu_s"]))
     return {
         name: {
-            "new_data_dir_ready_s": values[0],
-            "restart_ready_s": sorted(values[1:]),
-            "restart_ready_median_s": float(np.median(values[1:])) if count > 1 else None,
+            "new_data_dir_ready_s": values[0][0],
+            "new_data_dir_ready_cpu_s": values[0][1],
+            "restart_ready_s": sorted(wall for wall, _ in values[1:]),
+            "restart_ready_median_s": float(np.median([wall for wall, _ in values[1:]])),
+            "restart_ready_cpu_median_s": float(np.median([cpu for _, cpu in values[1:]])),
         }
         for name, values in times.items()
     }
@@ -267,13 +272,17 @@ def measure(tree: Path, args, content: bytes, video: bytes) -> dict:
 def report(name: str, results: dict, args) -> None:
     startup, seq = results["startup"], results["sequential"]
     print(f"== {name}: {results['machine']}, load average {os.getloadavg()[0]:.2f}")
-    print(f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s")
+    print(
+        f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s "
+        f"({startup['ready_cpu_s']} s of server CPU)"
+    )
     if "startups" in results:
         starts = results["startups"]
         print(
             f"start -> ready over {1 + len(starts['restart_ready_s'])} more starts: new data dir "
-            f"{starts['new_data_dir_ready_s']} s, restarts median "
-            f"{starts['restart_ready_median_s']} s (all: {starts['restart_ready_s']})"
+            f"{starts['new_data_dir_ready_s']} s ({starts['new_data_dir_ready_cpu_s']} s CPU), "
+            f"restarts median {starts['restart_ready_median_s']} s "
+            f"({starts['restart_ready_cpu_median_s']} s CPU; all: {starts['restart_ready_s']})"
         )
     print(f"first request after ready: {results['first_request_s']} s")
     print(
@@ -298,7 +307,9 @@ def main() -> int:
     parser.add_argument("--clients", type=int, default=4)
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--baseline", help="git revision measured first, for ratios")
-    parser.add_argument("--startups", type=int, default=0, help="extra starts per tree, timed")
+    parser.add_argument(
+        "--startups", type=int, default=0, help="extra starts per tree, timed (at least 2)"
+    )
     args = parser.parse_args()
 
     content, video = four_second_bvh(), VIDEO.read_bytes()
@@ -307,6 +318,8 @@ def main() -> int:
         trees = {"this tree": compiled(REPO)}
         if args.baseline:
             trees = {f"baseline {args.baseline}": export(args.baseline, Path(tmp)), **trees}
+        if args.startups == 1:
+            parser.error("--startups: at least 2 (a new data dir, then restarts)")
         starts = startup_times(trees, args.startups) if args.startups else {}
         for name, tree in trees.items():
             runs[name] = measure(tree, args, content, video)
@@ -329,12 +342,12 @@ def main() -> int:
             "peak_rss_mib": (base["peak_rss_mib"], ours["peak_rss_mib"]),
         }
         if args.startups > 1:
-            pairs["restart_ready_s"] = tuple(
-                run["startups"]["restart_ready_median_s"] for run in (base, ours)
-            )
-            pairs["new_dir_ready_s"] = tuple(
-                run["startups"]["new_data_dir_ready_s"] for run in (base, ours)
-            )
+            for key in ("restart_ready", "restart_ready_cpu"):
+                field = f"{key}_median_s"
+                pairs[f"{key}_s"] = (base["startups"][field], ours["startups"][field])
+            for key in ("new_data_dir_ready", "new_data_dir_ready_cpu"):
+                field = f"{key}_s"
+                pairs[field] = (base["startups"][field], ours["startups"][field])
         for key, (b, o) in pairs.items():
             print(f"{key:18s} baseline {b:8.3f}  this tree {o:8.3f}  ratio {b / o:5.2f}")
         rps = base["concurrent"]["throughput_rps"], ours["concurrent"]["throughput_rps"]

@@ -40,8 +40,8 @@ def style_of(stylizer: Stylizer, style: str | Path | pipeline.Style) -> pipeline
     if path.suffix.lower() == ".bvh":
         return pipeline.style_from_motion(stylizer, pipeline.load_motion(path))
     if path.suffix.lower() in VIDEO_SUFFIXES:
-        tracks = pipeline.track_video(path)
-        return pipeline.style_from_tracks(stylizer, tracks, pipeline.video_cuts(path))
+        tracks, cuts = pipeline.track_video_and_cuts(path)
+        return pipeline.style_from_tracks(stylizer, tracks, cuts)
     names = [n.strip() for n in str(style).split("+")]
     parts = [pipeline.library_style(stylizer, n) for n in names]
     return pipeline.mix_styles(stylizer, parts, [1.0] * len(parts))

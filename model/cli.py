@@ -45,8 +45,9 @@ def _style(stylizer, args) -> tuple:
         return _timeline(stylizer, args.timeline), {"timeline": str(args.timeline)}
     start, end = args.style_start, args.style_end
     if getattr(args, "video", None):
-        tracks, used = pipeline.clip_tracks(pipeline.track_video(args.video), start, end, "video")
-        cuts = pipeline.video_cuts(Path(args.video), *used)
+        whole, all_cuts = pipeline.track_video_and_cuts(args.video)
+        tracks, used = pipeline.clip_tracks(whole, start, end, "video")
+        cuts = pipeline.cuts_within(all_cuts, *used)
         source = {"video": str(args.video)}
     else:
         tracks, used = pipeline.clip_tracks(

@@ -98,6 +98,14 @@ def track_video(
     return pose2d.track_video(video, model=detector, max_seconds=max_seconds, **options)
 
 
+def track_video_and_cuts(
+    video: Path, detector: KeypointModel | None = None, **options
+) -> tuple[Tracks, list[int]]:
+    """track_video, and the video's shot cuts (pose2d.shot_cuts) from the same decode."""
+    differences = pose2d.FrameDifferences()
+    return track_video(video, detector, each_frame=differences.add, **options), differences.cuts()
+
+
 def read_keypoints(path: Path, fps: float | None = 30.0) -> Tracks:
     return pose2d.read_keypoints(path, fps=fps)
 
@@ -130,7 +138,12 @@ def clip_tracks(
 
 def video_cuts(video: Path, first: int = 0, stop: int | None = None) -> list[int]:
     """Shot cuts of a video (pose2d.shot_cuts) as frames of its [first, stop) part."""
-    return [c - first for c in pose2d.shot_cuts(video) if first < c < (stop or 1 << 62)]
+    return cuts_within(pose2d.shot_cuts(video), first, stop)
+
+
+def cuts_within(cuts: list[int], first: int = 0, stop: int | None = None) -> list[int]:
+    """A video's shot cuts as frames of its [first, stop) part."""
+    return [c - first for c in cuts if first < c < (stop or 1 << 62)]
 
 
 # --- style --------------------------------------------------------------------------------

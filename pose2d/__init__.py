@@ -12,12 +12,13 @@ Public API:
 from pose2d.errors import VideoError
 from pose2d.importers import read_coco, read_keypoints, read_openpose
 from pose2d.joints import STYLE_JOINTS, style_input
-from pose2d.selection import Selection, select_frames, shot_cuts
+from pose2d.selection import FrameDifferences, Selection, select_frames, shot_cuts
 from pose2d.tracking import track_video
 from pose2d.tracks import Tracks
 
 __all__ = [
     "STYLE_JOINTS",
+    "FrameDifferences",
     "Selection",
     "Tracks",
     "VideoError",

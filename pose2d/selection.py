@@ -42,21 +42,36 @@ class Selection:
         return self.stop - self.first
 
 
-def shot_cuts(video: Path, max_seconds: float | None = None) -> list[int]:
-    """Frames that start a new shot, from the mean absolute difference of 64x64 grey
-    frames (one more decode of the video; about a millisecond a frame)."""
-    import cv2
+class FrameDifferences:
+    """Fed the frames of a video one by one (`add`), its shot cuts (`cuts`): the mean
+    absolute difference of each 64x64 grey frame from the previous one."""
 
-    from pose2d.video import DEFAULT_MAX_SECONDS, frames, probe
+    def __init__(self) -> None:
+        self.diffs: list[float] = []
+        self._previous: np.ndarray | None = None
 
-    diffs, prev = [], None
-    limit = DEFAULT_MAX_SECONDS if max_seconds is None else max_seconds
-    for _, bgr in frames(probe(Path(video), max_seconds=limit), max_seconds=limit):
+    def add(self, bgr: np.ndarray) -> None:
+        import cv2
+
         grey = cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY), (64, 64),
                           interpolation=cv2.INTER_AREA).astype(np.float32)  # fmt: skip
-        diffs.append(0.0 if prev is None else float(np.abs(grey - prev).mean()))
-        prev = grey
-    return cuts_from_differences(np.asarray(diffs))
+        previous, self._previous = self._previous, grey
+        self.diffs.append(0.0 if previous is None else float(np.abs(grey - previous).mean()))
+
+    def cuts(self) -> list[int]:
+        return cuts_from_differences(np.asarray(self.diffs))
+
+
+def shot_cuts(video: Path, max_seconds: float | None = None) -> list[int]:
+    """Frames that start a new shot (FrameDifferences), from one more decode of the video;
+    `track_video(each_frame=FrameDifferences().add)` gets them from its own decode."""
+    from pose2d.video import DEFAULT_MAX_SECONDS, frames, probe
+
+    differences = FrameDifferences()
+    limit = DEFAULT_MAX_SECONDS if max_seconds is None else max_seconds
+    for _, bgr in frames(probe(Path(video), max_seconds=limit), max_seconds=limit):
+        differences.add(bgr)
+    return differences.cuts()
 
 
 def cuts_from_differences(diffs: np.ndarray) -> list[int]:

@@ -148,6 +148,7 @@ def track_video(
     min_score: float = MIN_SCORE,
     threads: int | None = None,
     people: PersonDetector | None = None,
+    each_frame: Callable[[np.ndarray], None] | None = None,
 ) -> Tracks:
     """2D keypoints of the main person in a video, one row per decoded frame.
 
@@ -167,6 +168,8 @@ def track_video(
         threads: onnxruntime threads (default: the CPU count, at most 4).
         people: the person detector used at the start and on re-location (default: OpenCV's
             HOG people detector; `NoPeopleDetector()` leaves it to the landmark model).
+        each_frame: called with every decoded BGR frame, in order (e.g.
+            `pose2d.selection.FrameDifferences().add`: shot cuts without a second decode).
 
     Returns:
         Tracks in source pixels at the source frame rate.
@@ -190,6 +193,8 @@ def track_video(
             tracker = RoiTracker(model, width, height, min_score, people, patience=max_gap)
         if checkpoint is not None and len(rows) % CHECKPOINT_FRAMES == 0:
             checkpoint()
+        if each_frame is not None:
+            each_frame(frame)
         stamps.append(timestamp)
         rows.append(tracker.step(frame))
     found = np.array([row is not None for row in rows])

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+import pose2d
 from model import pipeline
 from model.options import TransferOptions
 from model.runtime.timings import Timings
@@ -225,6 +226,7 @@ class Engine:
         video: Path,
         progress: Progress = _no_progress,
         checkpoint: Callable[[], None] | None = None,
+        each_frame: Callable[[np.ndarray], None] | None = None,
     ):
         ticker = self._pose2d_ticker(video, progress) if progress is not _no_progress else None
         start = time.perf_counter()
@@ -236,6 +238,7 @@ class Engine:
                     max_seconds=self.settings.max_video_seconds,
                     max_pixels=self.settings.max_video_pixels,
                     checkpoint=checkpoint,
+                    each_frame=each_frame,
                 )
         finally:
             if ticker:
@@ -328,29 +331,31 @@ class Engine:
         self, src: StyleSource, timings: Timings, progress: Progress, checkpoint
     ) -> tuple:
         """(tracks between style_start and style_end, "video" or "keypoints", [first, stop)
-        frames of the upload they are)."""
+        frames of the upload they are, the video's shot cuts in them or None for keypoints)."""
+        differences = None
         if src.video is not None:
             field_name = "video"
             with timings.stage("pose2d"):
                 progress("pose2d", 0.05)
-                tracks = self.track(src.video, progress, checkpoint)
+                differences = pose2d.FrameDifferences()  # cuts from this decode, not a second
+                tracks = self.track(src.video, progress, checkpoint, differences.add)
         else:
             assert src.keypoints is not None  # the callers pass a video or keypoints
             field_name = "keypoints"
             with timings.stage("keypoints"):
                 tracks = self.read_keypoints(src.keypoints, src.keypoints_fps)
         tracks, used = _clip_tracks(tracks, src.style_start, src.style_end, field_name)
-        return tracks, field_name, used
+        cuts = None if differences is None else pipeline.cuts_within(differences.cuts(), *used)
+        return tracks, field_name, used, cuts
 
     def _style_of_upload(
         self, src: StyleSource, timings: Timings, progress: Progress, checkpoint, stretches=False
     ) -> tuple:
         """(Style of an uploaded video or keypoints, "video" or "keypoints", its facts, its
         stable stretches: pipeline.style_segments_from_tracks with stretches=True, else [])."""
-        tracks, source, used = self._upload_tracks(src, timings, progress, checkpoint)
+        tracks, source, used, cuts = self._upload_tracks(src, timings, progress, checkpoint)
         with timings.stage("style"), about_field(source):
             progress("style", 0.6)
-            cuts = pipeline.video_cuts(src.video, *used) if src.video is not None else None
             style = pipeline.style_from_tracks(self.stylizer, tracks, cuts)
             parts = pipeline.style_segments_from_tracks(self.stylizer, tracks) if stretches else []
         assert style.frame_range is not None  # style_from_tracks always sets it

@@ -143,6 +143,8 @@ def test_transfer_with_video_then_reuse_its_code_and_a_stored_motion(
     code = client.get("/style-code", params={"id": code_id}).json()
     assert code["source"] == "video" and len(code["code"]) == 144
     assert code["facts"]["frames"] == 90
+    # The opening shot (frames 0-2, cut from the tracker's own decode) is left out.
+    assert code["facts"]["frame_range"] == [3, 90] and r.headers["x-style-frame-range"] == "3-90"
 
     motion_id = client.post("/motions", files={"bvh": ("walk.bvh", xia_bytes)}).json()["id"]
     again = client.post(
