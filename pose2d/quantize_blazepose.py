@@ -9,9 +9,10 @@ calibration). Needs the `onnx` package (the `train` extra)::
 Calibration inputs: the crops the FP32 model's own tracker cuts from the sample clip
 (`../shared/data/samples/video/27_Tennage_Hooligan.mp4`), every second one, mirrored left
 to right, so the frames the accuracy check scores are not themselves the calibration
-images. Kept in FP32 (KEEP_FP32): the full-resolution stem (the first 3 convolutions, 6 %
-of the multiply-adds), the 32x32 stage (convolutions 10-15, 10 %) and everything from the
-4x4 stage on (the last 24 convolutions, both output heads and the score's Sigmoid, 3 %).
+images. Kept in FP32 (STEM, STAGE_32, TAIL_CONVS): the full-resolution stem (the first 3
+convolutions, 6 % of the multiply-adds), the 32x32 stage (convolutions 10-15, 10 %) and
+everything from the 4x4 stage on (the last 24 convolutions, both output heads and the
+score's Sigmoid, 3 %).
 Why each: quantizing the tail cost 0.017 PCK@0.2 against OpenPose, and a quantized score
 Sigmoid saw a person in empty frames; with only the stem and tail in FP32 the pose score
 of empty scenes still drifted (0.87 in a plain grey room where FP32 gives 0.00, a
