@@ -1,6 +1,6 @@
 """Is the 8-bit keypoint model as good as full precision beyond the clip it was calibrated on?
 
-    .venv/bin/python benchmarks/bench_int8_agreement.py
+    .venv/bin/python benchmarks/bench_int8_agreement.py [--scenes 200] [--seed 12345]
 
 The shared samples hold one video (the sample clip, also the source of the INT8 model's
 calibration crops), so the other clips are generated from it: smaller in a wide frame,
@@ -14,13 +14,15 @@ the frames each found a person in.
 Empty scenes, where a pose score of 0.5 or more is a false "person": the two empty rooms of
 `tests/pose2d/test_errors.py` through the whole tracker (frames with a person), and 245
 whole-frame inputs with nobody in them (200 generated: flat colours, gradients, noise,
-smooth blobs, in five frame shapes; 45 strips of the sample's wall beside the person): how
-many `full_int8` scores 0.5 or more where `full` scores under 0.5, and its highest score
-where `full` gives under 0.1. None of these inputs is a calibration image.
+smooth blobs, in five frame shapes (--scenes, --seed); 45 strips of the sample's wall
+beside the person): how many `full_int8` scores 0.5 or more where `full` scores under 0.5,
+and its highest score where `full` gives under 0.1. None of these inputs is a calibration
+image.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import tempfile
 from collections.abc import Callable
@@ -149,6 +151,10 @@ def frames_with_a_person(path: Path, model: BlazePose) -> int:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenes", type=int, default=200, help="generated empty scenes")
+    parser.add_argument("--seed", type=int, default=12345, help="of the generated scenes")
+    args = parser.parse_args()
     models = {name: BlazePose(name, threads=1) for name in ("full", "full_int8")}
     reference = read_openpose(samples_dir() / "openpose" / "27")
     print(f"load average before: {os.getloadavg()[0]:.2f}")
@@ -174,7 +180,7 @@ def main() -> None:
             counts = {key: frames_with_a_person(path, model) for key, model in models.items()}
             found = f"full {counts['full']}, int8 {counts['full_int8']}"
             print(f"{name}: frames with a person, {found}")
-    scenes = empty_scenes()
+    scenes = empty_scenes(args.scenes, args.seed)
     full_scores, int8_scores = (
         np.array([model.predict(scene).score for scene in scenes]) for model in models.values()
     )
