@@ -1,7 +1,7 @@
 """Benchmark of the service as users run it: `stylize serve` as a process, over HTTP.
 
     python benchmarks/bench_service.py [--requests 20] [--clients 4] [--json out.json]
-        [--baseline main]
+        [--baseline main] [--startups 5]
 
 Measures, on the sample video (90 frames, 720x720) and a 4-second BVH (a Bandai Namco clip
 cut to 120 frames at 30 fps):
@@ -16,6 +16,10 @@ cut to 120 frames at 30 fps):
   share of it.
 With --baseline REV the same is measured for a `git archive` of that revision (its server
 run from a temporary folder), before this tree, and ratios are printed.
+With --startups N each tree's server is also started N more times, the trees taking turns
+(so load changes hit both alike): the first on a new data dir (the database created and
+migrated), the others restarts on that same data dir; start -> ready is reported for the
+new data dir and as the median of the restarts.
 Targets (issue 12): p50 <= 0.6 s, ready <= 1.0 s, peak RSS <= 400 MiB, 4-client throughput
 >= 80 % of cores / CPU seconds per request.
 """
@@ -105,6 +109,9 @@ def start_server(data_dir: Path, log, tree: Path = REPO) -> tuple[subprocess.Pop
                     {
                         "listening_s": round(listening, 3),
                         "ready_s": round(ready, 3),
+                        # the server's own CPU until then: less noisy than wall time on a
+                        # shared machine
+                        "ready_cpu_s": round(cpu_seconds(proc.pid), 3),
                         "models_loaded_s": r.json().get("ready_seconds"),
                     },
                 )
@@ -160,10 +167,41 @@ def export(revision: str, into: Path) -> Path:
         subprocess.run(["git", "archive", revision], cwd=REPO, stdout=f, check=True)
     with tarfile.open(archive) as tar:
         tar.extractall(into / "tree", filter="data")
-    # Compiled now, as this tree already is: start-up must not count compiling to bytecode.
-    subprocess.run([sys.executable, "-m", "compileall", "-q", str(into / "tree")], check=True)
+    compiled(into / "tree")
     archive.unlink()
     return into / "tree"
+
+
+def compiled(tree: Path) -> Path:
+    """The tree's modules compiled to bytecode now (also where PYTHONDONTWRITEBYTECODE is
+    set, as it is on some machines): start-up must not count compiling them."""
+    packages = [str(tree / name) for name in ("model", "motion", "pose2d", "service")]
+    subprocess.run([sys.executable, "-m", "compileall", "-q", *packages], check=True)
+    return tree
+
+
+def startup_times(trees: dict[str, Path], count: int) -> dict[str, dict]:
+    """start -> ready of `count` starts per tree, taking turns: a new data dir, then restarts."""
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in trees}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(count):
+            for name, tree in trees.items():
+                data_dir = Path(tmp) / name.replace(" ", "_")
+                with open(Path(tmp) / "serve.log", "ab") as log:
+                    proc, _, startup = start_server(data_dir, log, tree)
+                    proc.terminate()
+                    proc.wait(timeout=30)
+                times[name].append((startup["ready_s"], startup["ready_cpu_s"]))
+    return {
+        name: {
+            "new_data_dir_ready_s": values[0][0],
+            "new_data_dir_ready_cpu_s": values[0][1],
+            "restart_ready_s": sorted(wall for wall, _ in values[1:]),
+            "restart_ready_median_s": float(np.median([wall for wall, _ in values[1:]])),
+            "restart_ready_cpu_median_s": float(np.median([cpu for _, cpu in values[1:]])),
+        }
+        for name, values in times.items()
+    }
 
 
 def measure(tree: Path, args, content: bytes, video: bytes) -> dict:
@@ -234,7 +272,18 @@ def measure(tree: Path, args, content: bytes, video: bytes) -> dict:
 def report(name: str, results: dict, args) -> None:
     startup, seq = results["startup"], results["sequential"]
     print(f"== {name}: {results['machine']}, load average {os.getloadavg()[0]:.2f}")
-    print(f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s")
+    print(
+        f"start -> listening {startup['listening_s']} s, -> ready {startup['ready_s']} s "
+        f"({startup['ready_cpu_s']} s of server CPU)"
+    )
+    if "startups" in results:
+        starts = results["startups"]
+        print(
+            f"start -> ready over {1 + len(starts['restart_ready_s'])} more starts: new data dir "
+            f"{starts['new_data_dir_ready_s']} s ({starts['new_data_dir_ready_cpu_s']} s CPU), "
+            f"restarts median {starts['restart_ready_median_s']} s "
+            f"({starts['restart_ready_cpu_median_s']} s CPU; all: {starts['restart_ready_s']})"
+        )
     print(f"first request after ready: {results['first_request_s']} s")
     print(
         f"POST /transfer x{args.requests}: p50 {seq['latency_s']['p50']} s, "
@@ -258,16 +307,24 @@ def main() -> int:
     parser.add_argument("--clients", type=int, default=4)
     parser.add_argument("--json", type=Path, help="also write the figures here")
     parser.add_argument("--baseline", help="git revision measured first, for ratios")
+    parser.add_argument(
+        "--startups", type=int, default=0, help="extra starts per tree, timed (at least 2)"
+    )
     args = parser.parse_args()
 
     content, video = four_second_bvh(), VIDEO.read_bytes()
     runs = {}
     with tempfile.TemporaryDirectory() as tmp:
+        trees = {"this tree": compiled(REPO)}
         if args.baseline:
-            runs[f"baseline {args.baseline}"] = measure(
-                export(args.baseline, Path(tmp)), args, content, video
-            )
-        runs["this tree"] = measure(REPO, args, content, video)
+            trees = {f"baseline {args.baseline}": export(args.baseline, Path(tmp)), **trees}
+        if args.startups == 1:
+            parser.error("--startups: at least 2 (a new data dir, then restarts)")
+        starts = startup_times(trees, args.startups) if args.startups else {}
+        for name, tree in trees.items():
+            runs[name] = measure(tree, args, content, video)
+            if name in starts:
+                runs[name]["startups"] = starts[name]
     for name, results in runs.items():
         report(name, results, args)
     if args.baseline:
@@ -284,6 +341,13 @@ def main() -> int:
             ),
             "peak_rss_mib": (base["peak_rss_mib"], ours["peak_rss_mib"]),
         }
+        if args.startups > 1:
+            for key in ("restart_ready", "restart_ready_cpu"):
+                field = f"{key}_median_s"
+                pairs[f"{key}_s"] = (base["startups"][field], ours["startups"][field])
+            for key in ("new_data_dir_ready", "new_data_dir_ready_cpu"):
+                field = f"{key}_s"
+                pairs[field] = (base["startups"][field], ours["startups"][field])
         for key, (b, o) in pairs.items():
             print(f"{key:18s} baseline {b:8.3f}  this tree {o:8.3f}  ratio {b / o:5.2f}")
         rps = base["concurrent"]["throughput_rps"], ours["concurrent"]["throughput_rps"]

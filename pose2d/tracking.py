@@ -148,14 +148,14 @@ def track_video(
     min_score: float = MIN_SCORE,
     threads: int | None = None,
     people: PersonDetector | None = None,
+    each_frame: Callable[[np.ndarray], None] | None = None,
 ) -> Tracks:
     """2D keypoints of the main person in a video, one row per decoded frame.
 
     Args:
         path: an mp4, mov, avi, webm or mkv file (rotation metadata is applied).
-        variant: bundled BlazePose variant, "full" (full precision, default), "full_int8"
-            (8-bit: faster, but it can see a person in an empty room) or "lite"; ignored
-            with `model`.
+        variant: bundled BlazePose variant, "full_int8" (8-bit, default), "full" (full
+            precision) or "lite"; ignored with `model`.
         model: any KeypointModel adapter, instead of the bundled BlazePose.
         max_seconds, max_side, max_pixels: limits on duration, on the longer frame side and
             on the pixels of a frame.
@@ -168,6 +168,8 @@ def track_video(
         threads: onnxruntime threads (default: the CPU count, at most 4).
         people: the person detector used at the start and on re-location (default: OpenCV's
             HOG people detector; `NoPeopleDetector()` leaves it to the landmark model).
+        each_frame: called with every decoded BGR frame, in order (e.g.
+            `pose2d.selection.FrameDifferences().add`: shot cuts without a second decode).
 
     Returns:
         Tracks in source pixels at the source frame rate.
@@ -191,6 +193,8 @@ def track_video(
             tracker = RoiTracker(model, width, height, min_score, people, patience=max_gap)
         if checkpoint is not None and len(rows) % CHECKPOINT_FRAMES == 0:
             checkpoint()
+        if each_frame is not None:
+            each_frame(frame)
         stamps.append(timestamp)
         rows.append(tracker.step(frame))
     found = np.array([row is not None for row in rows])
