@@ -203,12 +203,9 @@ def evaluate_user_view(
     pairs += [(clip, "sad" if "sad" in library else library[0]) for clip in xia[:3]]
     for (name, content), style in pairs:
         path = out_dir / f"filmstrip_{name}_{style}.png"
-        filmstrip(
-            content,
-            transfer(stylizer, content, style, residual=residual, smoothing=smoothing),
-            path,
-            f"{name} -> {style}",
-        )
+        output = transfer(stylizer, content, style, residual=residual, smoothing=smoothing)
+        filmstrip(content, output, path, f"{name} -> {style}")
+        curves(content, output, out_dir / f"curves_{name}_{style}.png", f"{name} -> {style}")
         strips.append(path.name)
     report["filmstrips"] = strips
     return report
@@ -291,6 +288,46 @@ def _side_view(motion: Motion) -> np.ndarray:
     positions, _ = forward_kinematics(motion)
     loc = M.local_positions(positions, motion.skeleton.names, motion.fps, rate=motion.fps)
     return loc[..., [2, 1]]
+
+
+# Joints whose curves show jitter best (hands and feet move most; the head carries the lean).
+CURVE_ROLES = ("Hand_R", "Foot_L", "Head")
+
+
+def curves(content: Motion, output: Motion, path: Path, title: str) -> None:
+    """PNG: for CURVE_ROLES, forward and up position (root-relative, body heights, 30 fps)
+    and the speed of the content and the output over time: where a filmstrip hides jitter,
+    a kinked or stepwise curve shows it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from motion.rigs.registry import joint_map
+
+    fig, axes = plt.subplots(3, len(CURVE_ROLES), figsize=(4.2 * len(CURVE_ROLES), 7.5))
+    for motion, label, color in ((content, "content", "tab:blue"), (output, "output", "tab:red")):
+        loc = M.motion_local(motion)
+        t = np.arange(len(loc)) / M.FPS
+        roles = joint_map(motion.skeleton)
+        for col, role in enumerate(CURVE_ROLES):
+            p = loc[:, roles[role]]
+            speed = np.linalg.norm(np.gradient(p, axis=0), axis=-1) * M.FPS
+            for row, (y, what) in enumerate(
+                ((p[:, 2], "forward (H)"), (p[:, 1], "up (H)"), (speed, "speed (H/s)"))
+            ):
+                ax = axes[row, col]
+                ax.plot(t, y, color=color, lw=1.2, label=label)
+                ax.set_ylabel(what)
+                if row == 0:
+                    ax.set_title(role)
+                if row == 2:
+                    ax.set_xlabel("s")
+    axes[0, 0].legend()
+    fig.suptitle(f"{title}: curves at 30 fps (kinks and steps are jitter)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=70)
+    plt.close(fig)
 
 
 def filmstrip(content: Motion, output: Motion, path: Path, title: str) -> None:
