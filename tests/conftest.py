@@ -5,7 +5,8 @@ Markers (registered in pyproject.toml):
     video    runs the keypoint model on a video
     browser  drives headless Chromium
     slow     takes more than a few seconds on its own (servers, training, fuzzing)
-`pytest -m "not torch and not browser"` is the quick run; ./scripts/test.sh runs everything.
+`pytest -m "not torch and not browser and not slow"` is the quick run; ./scripts/test.sh runs
+everything.
 Both run one test process per core (`-n auto`): session fixtures are built once per process.
 
 A test whose shared input (STYLIZE_SHARED_DIR) or dependency is missing fails; nothing here
