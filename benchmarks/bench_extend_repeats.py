@@ -1,0 +1,81 @@
+"""How alike the repeats of an extended walk are (issue 16, `extend`): the mean distance of
+each frame's body pose from the same frame one loop later, in body heights.
+
+    .venv/bin/python benchmarks/bench_extend_repeats.py [--seconds 20] [--styles elderly sad]
+
+The held-out walk dataset-1_walk_happy_001 (7.1 s) prolonged with `pipeline.extended`, with
+its chain of variations (variation_spread 1, the default) and with none (spread 0: every
+repeat the same code, so the repeats differ only where the crossfades and the foot cleanup
+make them), against the distance between two styles' transfers of the same frames. A
+repeat a viewer can spot is one whose poses come back alike: a ratio of 0 is an exact
+repeat; 1 is as different as another style.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+
+def held_out_walk():
+    from model.training.data import iter_archive
+    from motion import bvh
+    from motion.paths import bandai_dir
+
+    stem = "dataset-1_walk_happy_001"
+    for name, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz"):
+        if name == stem and data is not None:
+            return bvh.loads(data)
+    raise SystemExit(f"{stem} not in the Bandai archive")
+
+
+def repeat_distance(motion, first: int, period: int) -> float:
+    """Mean body-pose distance (body heights) of frames t >= first from frames t + period."""
+    from motion import metrics as M
+
+    local = M.motion_local(motion, rate=motion.fps)
+    t = np.arange(first, len(local) - period)
+    return float(np.linalg.norm(local[t] - local[t + period], axis=-1).mean())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--styles", nargs="+", default=["elderly", "sad"])
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+
+    from model import pipeline
+    from model.runtime.inference import Stylizer
+    from motion import metrics as M
+
+    stylizer = Stylizer.load()
+    walk = held_out_walk()
+    rows = {}
+    outs = {}
+    for style in args.styles:
+        chosen = pipeline.library_style(stylizer, style)
+        for spread in (1.0, 0.0):
+            out, info = pipeline.extended(
+                stylizer, walk, chosen, seconds=args.seconds, seed=args.seed, amount=spread
+            )
+            i, j = info["extend"]["loop_frames"]
+            rows[f"{style}, spread {spread:g}"] = repeat_distance(out, j, j - i)
+            outs[(style, spread)] = out
+    a, b = (outs[(s, 1.0)] for s in args.styles[:2])
+    la, lb = (M.motion_local(m, rate=m.fps) for m in (a, b))
+    between = float(np.linalg.norm(la - lb, axis=-1).mean())
+    report = {
+        "loop_frames": [i, j],
+        "loop_seconds": (j - i) / walk.fps,
+        "repeat_distance_h": rows,
+        "between_styles_h": between,
+        "ratio_to_between_styles": {k: v / between for k, v in rows.items()},
+    }
+    print(json.dumps(report, indent=1))
+
+
+if __name__ == "__main__":
+    main()
