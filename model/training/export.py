@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.runtime.inference import NETWORKS
+from model.runtime.inference import DETECTOR_FORMAT, NETWORKS
 
 OPSET = 17
 CHECK_LENGTHS = (32, 64, 150, 600)
@@ -413,6 +413,15 @@ def model_card(
             *evaluation_table(report["summary"]),
             "",
             "Full report: `eval/report.json`; figures and filmstrips in `eval/`.",
+        ]
+    if report and desc.get("style2d_format") == DETECTOR_FORMAT:
+        lines += [
+            "",
+            "The rows on a 2D projection and on 2D-to-3D retrieval feed E_S^2D the rig's own "
+            "joints under a weak-perspective camera, the format of the joint training. This "
+            "model's E_S^2D is fine-tuned on a detector's keypoints (`style2d_format: "
+            f"{DETECTOR_FORMAT}`), so those rows no longer measure it; its 2D figures are "
+            'under "Video input" below (`stylize evaluate --detector-format`).',
         ]
     if notes:
         lines += ["", notes.strip()]
