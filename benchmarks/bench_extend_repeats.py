@@ -20,15 +20,10 @@ import numpy as np
 
 
 def held_out_walk():
-    from model.training.data import iter_archive
+    from model.training.data import clip_bytes
     from motion import bvh
-    from motion.paths import bandai_dir
 
-    stem = "dataset-1_walk_happy_001"
-    for name, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz"):
-        if name == stem and data is not None:
-            return bvh.loads(data)
-    raise SystemExit(f"{stem} not in the Bandai archive")
+    return bvh.loads(clip_bytes("dataset-1_walk_happy_001"))
 
 
 def repeat_distance(motion, first: int, period: int) -> float:

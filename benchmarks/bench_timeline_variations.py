@@ -344,13 +344,9 @@ def figures(stylizer: Stylizer, folder: Path) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from model.training.data import iter_archive
+    from model.training.data import clip_bytes
 
-    content = next(
-        pipeline.read_motion(d)
-        for s, d, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz")
-        if s == FIGURE_CLIP and d is not None
-    )
+    content = pipeline.read_motion(clip_bytes(FIGURE_CLIP))
     folder.mkdir(parents=True, exist_ok=True)
     proud, tired = (pipeline.library_style(stylizer, n) for n in ("proud", "exhausted"))
     change = 3.5

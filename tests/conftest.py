@@ -77,16 +77,14 @@ def held_out_walk():
     a content long enough for a style timeline."""
     import json
 
-    from model.training.data import iter_archive
+    from model.training.data import clip_bytes
     from motion import bvh
     from motion.paths import REPO_ROOT, bandai_dir
 
     stem = "dataset-1_walk_happy_001"
     test = json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"]
     assert stem in test, "the clip must be held out from training"
-    archive = shared(bandai_dir() / "dataset-1.tar.xz")
-    data = next(d for s, d, _ in iter_archive(archive) if s == stem and d is not None)
-    return bvh.loads(data)
+    return bvh.loads(clip_bytes(stem, shared(bandai_dir() / "dataset-1.tar.xz")))
 
 
 @pytest.fixture(scope="session")

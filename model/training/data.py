@@ -86,6 +86,15 @@ def iter_archive(path: Path):
                 yield stem, None, json.loads(_member_bytes(tar, member))
 
 
+def clip_bytes(stem: str, archive: Path | None = None) -> bytes:
+    """The BVH bytes of one clip of a Bandai tarball (default dataset-1), by its stem."""
+    path = archive or bandai_dir() / "dataset-1.tar.xz"
+    for name, data, _ in iter_archive(path):
+        if name == stem and data is not None:
+            return data
+    raise KeyError(f"{stem} is not in {path}")
+
+
 def _member_bytes(tar: tarfile.TarFile, member: tarfile.TarInfo) -> bytes:
     file = tar.extractfile(member)
     assert file is not None  # iter_archive passes regular files only
