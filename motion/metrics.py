@@ -94,14 +94,20 @@ def local_positions(positions: np.ndarray, names, fps: float, rate: float = FPS)
     return out / height
 
 
+def lean_deg(loc: np.ndarray, top: int, base: int) -> float:
+    """Mean forward lean (degrees, positive = forward) of joint `top` over joint `base` in
+    local positions (T, J, 3) facing +Z."""
+    d = loc[:, top] - loc[:, base]
+    return float(np.degrees(np.arctan2(d[:, 2], d[:, 1])).mean())
+
+
 def figures_of_local(loc: np.ndarray, names, rate: float = FPS) -> Figures:
     """HF share, mean acceleration and lean of local positions (T, J, 3) at `rate` fps."""
     v = np.diff(loc, axis=0) * rate
     f = np.fft.rfftfreq(len(v), 1 / rate)
     e = np.abs(np.fft.rfft(v - v.mean(0), axis=0)) ** 2
     acc = np.linalg.norm(np.diff(loc, 2, axis=0), axis=-1) * rate**2
-    spine = loc[:, find_joint(names, "neck")] - loc[:, find_joint(names, "hips")]
-    lean = np.degrees(np.arctan2(spine[:, 2], spine[:, 1])).mean()
+    lean = lean_deg(loc, find_joint(names, "neck"), find_joint(names, "hips"))
     return Figures(
         len(loc), float(e[f > HF_CUTOFF_HZ].sum() / e.sum()), float(acc.mean()), float(lean)
     )

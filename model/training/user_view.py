@@ -225,12 +225,7 @@ def role_leans(motion: Motion) -> dict[str, float]:
 
     roles = joint_map(motion.skeleton)
     loc = M.motion_local(motion)
-    hips = loc[:, roles["Hips"]]
-    out = {}
-    for role in SPINE_ROLES:
-        d = loc[:, roles[role]] - hips
-        out[role] = float(np.degrees(np.arctan2(d[:, 2], d[:, 1])).mean())
-    return out
+    return {role: M.lean_deg(loc, roles[role], roles["Hips"]) for role in SPINE_ROLES}
 
 
 def stage_rows(
