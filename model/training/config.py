@@ -53,6 +53,12 @@ class Config:
     triplet_margin: float = 5.0
     position_weight: float = 1.0  # content loss on FK positions next to rotations (section 3.2)
     num_projections: int = 5
+    # Not in the paper (issue 10), 0 = off: the output's energy above the walk's frequencies
+    # (losses.temporal_smoothness of output minus content, FK positions of both decodes),
+    # and the output's planted feet at the content's height (losses.planted_foot_height, cm).
+    alpha_smooth: float = 0.0
+    smooth_sigma: float = 1.0  # frames at `fps`
+    alpha_foot: float = 0.0
     yaw_range_deg: float = 90.0
     scale_range: tuple[float, float] = (0.8, 1.2)
 
@@ -81,6 +87,9 @@ class Config:
     # discriminator and the optimisers start afresh): continues a model when its training
     # checkpoint is gone. Empty: random initialisation. A resumed checkpoint overrides it.
     init_from: str = ""
+    # Iterations at the start that update D alone (G frozen): a discriminator started afresh
+    # on a trained generator catches up before G is pushed by it (model/README.md).
+    dis_warmup_iterations: int = 0
 
     # Bookkeeping.
     checkpoint_every: int = 250

@@ -7,6 +7,8 @@ squared L2 for eqs. 4 and 6, plain L2 distances inside the triplet hinge (eq. 7)
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 
@@ -74,3 +76,38 @@ def weak_perspective(positions: torch.Tensor, yaw: torch.Tensor, scale: torch.Te
     s = torch.sin(yaw)[:, None, None]
     x = c * positions[..., 0] + s * positions[..., 2]
     return torch.stack([x, positions[..., 1]], dim=-1) * scale[:, None, None, None]
+
+
+def _gaussian_lowpass(x: torch.Tensor, sigma: float) -> torch.Tensor:
+    """x (N, C, T) low-passed along T by a Gaussian of `sigma` frames (edges reflected)."""
+    radius = max(1, math.ceil(3 * sigma))
+    t = torch.arange(-radius, radius + 1, dtype=x.dtype, device=x.device)
+    kernel = torch.exp(-0.5 * (t / sigma) ** 2)
+    kernel = (kernel / kernel.sum()).expand(x.shape[1], 1, -1)
+    padded = torch.nn.functional.pad(x, (radius, radius), mode="reflect")
+    return torch.nn.functional.conv1d(padded, kernel, groups=x.shape[1])
+
+
+def temporal_smoothness(difference: torch.Tensor, sigma: float = 1.0) -> torch.Tensor:
+    """Not in the paper: || d - G_sigma * d ||_1 over time, the part of trajectories (N, C, T)
+    above a walk's own frequencies (sigma 1 frame at 30 fps passes 8% at 2 Hz, 42% at 5 Hz,
+    89% at 10 Hz). Given output minus content, it is the shake the output adds: a style
+    changes posture and stride (low frequencies), the generator's jitter is all high ones
+    (model/README.md, "Motion quality")."""
+    return (difference - _gaussian_lowpass(difference, sigma)).abs().mean()
+
+
+def contact_weights(foot_heights: torch.Tensor, band: float = 5.0) -> torch.Tensor:
+    """Where a foot joint of the content is planted: 1 at the window's lowest foot height,
+    falling to 0 `band` above it (the data's units: cm). foot_heights (N, T, F), root-relative."""
+    lowest = foot_heights.amin(dim=(1, 2), keepdim=True)
+    return (1 - (foot_heights - lowest) / band).clamp(0, 1)
+
+
+def planted_foot_height(out_heights, content_heights, band: float = 5.0) -> torch.Tensor:
+    """Not in the paper: the output's foot joints at the content's height (root-relative,
+    L1 in the data's units, cm) wherever the content's feet are planted. Inference keeps the
+    content's root height, so a planted foot that sits lower than the content's goes below
+    the floor and the foot cleanup must lift it (the knees then take up the difference)."""
+    w = contact_weights(content_heights.detach(), band)
+    return (w * (out_heights - content_heights).abs()).sum() / w.sum().clamp_min(1.0)

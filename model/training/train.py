@@ -30,7 +30,8 @@ from model.training.networks import Discriminator, Generator
 
 log = logging.getLogger(__name__)
 
-LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "dis")
+LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "smooth", "foot", "dis")
+FOOT_JOINTS = ("Foot_L", "Toes_L", "Foot_R", "Toes_R")
 
 
 def pick_device(name: str) -> torch.device:
@@ -131,6 +132,8 @@ class Trainer:
         self.q_std = torch.as_tensor(st["pos2d_std"], device=dev)
         self.joints2d = torch.as_tensor(st["joints2d"], device=dev)
         self.fk = ForwardKinematics(prepared.parents, prepared.offsets).to(dev)
+        names = list(prepared.meta["joints"])
+        self.feet = [names.index(n) for n in FOOT_JOINTS if n in names]
 
         # Training windows grouped by style: every style is sampled equally often, however
         # few clips it has (dataset-1 styles have ~100 windows, dataset-2 styles ~5000).
@@ -234,7 +237,8 @@ class Trainer:
             out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z[b : 2 * b], z[2 * b :]]))
         z, z3, z2, out = z.float(), z3.float(), z2.float(), out.float()
         z_m, z_n, z_x = z.split(b)
-        out_pos = self.norm_pos3d(self.fk(self.rotations(out)))
+        out_fk = self.fk(self.rotations(out))  # (2B, T, J, 3), root at the origin
+        out_pos = self.norm_pos3d(out_fk)
         target_pos = self.norm_pos3d(p_m)
         fake = out_pos[b:]
 
@@ -261,18 +265,27 @@ class Trainer:
         loss_reg = L.feature_matching(fake_feat, t, real_feat, t, self.dims["num_styles"])
         loss_joint = L.joint_embedding(z3, z2)
         loss_trip = L.triplet(z_m, z_n, z_x, cfg.triplet_margin)
+        loss_smooth = L.temporal_smoothness(out_pos - target_pos.repeat(2, 1, 1), cfg.smooth_sigma)
+        feet_up = (slice(None), slice(None), self.feet, 1)  # root-relative heights
+        loss_foot = L.planted_foot_height(out_fk[feet_up], p_m[feet_up].repeat(2, 1, 1))
         total = (
             loss_con
             + cfg.alpha_adv * loss_adv
             + cfg.alpha_reg * loss_reg
             + cfg.alpha_joint * loss_joint
             + cfg.alpha_trip * loss_trip
+            + cfg.alpha_smooth * loss_smooth
+            + cfg.alpha_foot * loss_foot
         )
-        self.opt_gen.zero_grad(set_to_none=True)
-        total.backward()
-        self.opt_gen.step()
+        if self.iteration >= cfg.dis_warmup_iterations:
+            self.opt_gen.zero_grad(set_to_none=True)
+            total.backward()
+            self.opt_gen.step()
         self.iteration += 1
-        values = (total, loss_con, loss_adv, loss_reg, loss_joint, loss_trip, loss_dis)
+        values = (
+            *(total, loss_con, loss_adv, loss_reg, loss_joint, loss_trip),
+            *(loss_smooth, loss_foot, loss_dis),
+        )
         return {k: float(v.detach()) for k, v in zip(LOSS_NAMES, values, strict=True)}
 
     # --- checkpoints --------------------------------------------------------------------
@@ -338,16 +351,16 @@ def plot_losses(log_path: Path, out_path: Path) -> None:
     if not rows:
         return
     it = np.array([int(r["iteration"]) for r in rows])
-    fig, axes = plt.subplots(2, 4, figsize=(16, 7))
-    for ax, name in zip(axes.flat[: len(LOSS_NAMES)], LOSS_NAMES, strict=True):
-        y = np.array([float(r[name]) for r in rows])
+    fig, axes = plt.subplots(3, 3, figsize=(14, 10))
+    for ax, name in zip(axes.flat, LOSS_NAMES, strict=True):
+        # logs of runs older than a loss have no value for it
+        y = np.array([float(r.get(name) or "nan") for r in rows])
         ax.plot(it, y, lw=0.6, alpha=0.4)
         if len(y) >= 20:  # a running mean to read the trend
             k = max(5, len(y) // 50)
             ax.plot(it[k - 1 :], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.5)
         ax.set_title(name)
         ax.set_xlabel("iteration")
-    axes.flat[-1].axis("off")
     fig.tight_layout()
     fig.savefig(out_path, dpi=90)
     plt.close(fig)

@@ -1,0 +1,62 @@
+"""The losses added for issue 10 (not in the paper) and the discriminator warm-up."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from model.training import losses as L
+
+pytestmark = pytest.mark.torch
+
+
+def _trajectory(freq_hz: float, fps: int = 30, frames: int = 64) -> torch.Tensor:
+    t = torch.arange(frames, dtype=torch.float32) / fps
+    return torch.sin(2 * math.pi * freq_hz * t).view(1, 1, -1)
+
+
+def test_smoothness_penalises_jitter_not_the_walk():
+    walk = _trajectory(1.0)  # a stride
+    jitter = 0.05 * _trajectory(10.0)
+    # a stride of amplitude 1 costs less than 3% of its size, a 10 Hz shake most of its own
+    assert L.temporal_smoothness(walk) < 0.03 * walk.abs().mean()
+    assert L.temporal_smoothness(jitter) > 0.8 * jitter.abs().mean()
+    # a constant trajectory, edges included, costs nothing
+    assert float(L.temporal_smoothness(torch.ones(2, 3, 32))) < 1e-6
+
+
+def test_planted_foot_height_only_counts_planted_frames():
+    # one foot: planted at 0 cm for the first half, swinging 20 cm up in the second
+    content = torch.cat([torch.zeros(8), torch.full((8,), 20.0)]).view(1, 16, 1)
+    weights = L.contact_weights(content)
+    assert torch.equal(weights[0, :8, 0], torch.ones(8)) and weights[0, 8:].sum() == 0
+    # an output that lifts the swing higher is not penalised; one planted lower is
+    higher_swing = content + torch.cat([torch.zeros(8), torch.full((8,), 10.0)]).view(1, 16, 1)
+    assert float(L.planted_foot_height(higher_swing, content)) == 0.0
+    sunk = content - 10.0
+    assert abs(float(L.planted_foot_height(sunk, content)) - 10.0) < 1e-5
+
+
+@pytest.mark.slow
+def test_dis_warmup_leaves_the_generator_untouched(tmp_path):
+    from model.training.config import Config
+    from model.training.data import load, prepare
+    from model.training.train import Trainer
+
+    out = tmp_path / "tiny.npz"
+    prepare(Config(), out=out, limit=12, progress=False)
+    cfg = Config(
+        batch_size=4, iterations=4, dis_warmup_iterations=2, alpha_smooth=1.0, alpha_foot=1.0
+    )
+    cfg.run_dir = str(tmp_path / "run")
+    torch.set_num_threads(1)
+    tr = Trainer(cfg, load(out))
+    before = [p.detach().clone() for p in tr.gen.parameters()]
+    dis_before = [p.detach().clone() for p in tr.dis.parameters()]
+    values = [tr.step() for _ in range(2)]
+    assert all(torch.equal(a, b) for a, b in zip(before, tr.gen.parameters(), strict=True))
+    assert not all(torch.equal(a, b) for a, b in zip(dis_before, tr.dis.parameters(), strict=True))
+    tr.step()
+    assert not all(torch.equal(a, b) for a, b in zip(before, tr.gen.parameters(), strict=True))
+    assert all(np.isfinite(v["smooth"]) and np.isfinite(v["foot"]) for v in values)
