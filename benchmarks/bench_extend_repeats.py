@@ -1,12 +1,15 @@
 """How alike the repeats of an extended walk are (issue 16, `extend`): the mean distance of
-each frame's body pose from the same frame one loop later, in body heights.
+each frame's body pose from the same frame one loop later, in body heights; and, so that a
+drifting pace alone cannot make repeats look different, from the nearest pose of the next
+repeat within +-8 frames of it ("aligned").
 
     .venv/bin/python benchmarks/bench_extend_repeats.py [--seconds 20] [--styles elderly sad]
 
 The held-out walk dataset-1_walk_happy_001 (7.1 s) prolonged with `pipeline.extended`, with
 its chain of variations (variation_spread 1, the default) and with none (spread 0: every
 repeat the same code, so the repeats differ only where the crossfades and the foot cleanup
-make them), against the distance between two styles' transfers of the same frames. A
+make them), each with its drifting pace (variation_timing 1, the default) and without (0),
+against the distance between two styles' transfers of the same frames (content's timing). A
 repeat a viewer can spot is one whose poses come back alike: a ratio of 0 is an exact
 repeat; 1 is as different as another style.
 """
@@ -26,13 +29,18 @@ def held_out_walk():
     return bvh.loads(clip_bytes("dataset-1_walk_happy_001"))
 
 
-def repeat_distance(motion, first: int, period: int) -> float:
-    """Mean body-pose distance (body heights) of frames t >= first from frames t + period."""
+def repeat_distance(motion, first: int, period: int, slack: int = 0) -> float:
+    """Mean body-pose distance (body heights) of frames t >= first from frame t + period,
+    or from the nearest pose of frames t + period +- slack."""
     from motion import metrics as M
 
     local = M.motion_local(motion, rate=motion.fps)
-    t = np.arange(first, len(local) - period)
-    return float(np.linalg.norm(local[t] - local[t + period], axis=-1).mean())
+    t = np.arange(first, len(local) - period - slack)
+    shifts = [
+        np.linalg.norm(local[t] - local[t + period + k], axis=-1).mean(axis=-1)
+        for k in range(-slack, slack + 1)
+    ]
+    return float(np.min(shifts, axis=0).mean())
 
 
 def main() -> None:
@@ -48,18 +56,27 @@ def main() -> None:
 
     stylizer = Stylizer.load()
     walk = held_out_walk()
-    rows = {}
-    outs = {}
+    rows, aligned, outs = {}, {}, {}
     for style in args.styles:
         chosen = pipeline.library_style(stylizer, style)
         for spread in (1.0, 0.0):
-            out, info = pipeline.extended(
-                stylizer, walk, chosen, seconds=args.seconds, seed=args.seed, amount=spread
-            )
-            i, j = info["extend"]["loop_frames"]
-            rows[f"{style}, spread {spread:g}"] = repeat_distance(out, j, j - i)
-            outs[(style, spread)] = out
-    a, b = (outs[(s, 1.0)] for s in args.styles[:2])
+            for timing in (1.0, 0.0):
+                out, info = pipeline.extended(
+                    stylizer,
+                    walk,
+                    chosen,
+                    None,
+                    seconds=args.seconds,
+                    seed=args.seed,
+                    amount=spread,
+                    timing=timing,
+                )
+                i, j = info["extend"]["loop_frames"]
+                name = f"{style}, spread {spread:g}, timing {timing:g}"
+                rows[name] = repeat_distance(out, j, j - i)
+                aligned[name] = repeat_distance(out, j, j - i, slack=8)
+                outs[(style, spread, timing)] = out
+    a, b = (outs[(s, 1.0, 0.0)] for s in args.styles[:2])
     la, lb = (M.motion_local(m, rate=m.fps) for m in (a, b))
     between = float(np.linalg.norm(la - lb, axis=-1).mean())
     report = {
@@ -68,6 +85,8 @@ def main() -> None:
         "repeat_distance_h": rows,
         "between_styles_h": between,
         "ratio_to_between_styles": {k: v / between for k, v in rows.items()},
+        "aligned_repeat_distance_h": aligned,
+        "aligned_ratio_to_between_styles": {k: v / between for k, v in aligned.items()},
     }
     print(json.dumps(report, indent=1))
 

@@ -178,8 +178,8 @@ def cmd_transfer(args) -> int:
         return _variations(args, options)
     if (args.seed is not None or args.variation_spread is not None) and args.extend is None:
         raise InputError("--seed and --variation-spread go with --variations or --extend")
-    if args.variation_timing is not None:
-        raise InputError("--variation-timing goes with --variations")
+    if args.variation_timing is not None and args.extend is None:
+        raise InputError("--variation-timing goes with --variations or --extend")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
@@ -196,6 +196,7 @@ def cmd_transfer(args) -> int:
             seconds=args.extend,
             seed=args.seed or 0,
             amount=spread,
+            timing=1.0 if args.variation_timing is None else args.variation_timing,
         )
     else:
         out, info = pipeline.transfer(stylizer, content, style, options)
@@ -419,7 +420,8 @@ def register(subparsers) -> None:
         metavar="X",
         help="how much each of --variations keeps its own time (0-1, default 1; 0: the "
         "content's timing): a walk starts up to X strides later and continues its cycle "
-        "past the end by as much; the pace drifts by up to 5%% x X; same number of frames",
+        "past the end by as much; the pace drifts by up to 5%% x X; same number of frames. "
+        "With --extend: the pace of the prolonged clip drifts by up to 5%% x X",
     )
     tr.add_argument(
         "--strength",

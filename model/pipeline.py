@@ -528,18 +528,26 @@ def extended(
     seconds: float,
     seed: int = 0,
     amount: float = 1.0,
+    timing: float = 1.0,
 ) -> tuple[Motion, dict]:
     """A cyclic content (a walk, a run) prolonged to `seconds` (motion/cycles.py: its cycle
     repeated, each repeat continuing from where the last one ended) and performed in the
     style with a chain of variations over it: a new variation every ~3 s, crossfaded over
-    1 s (a style timeline), so the repeats are not performed alike. Same seed, same motion."""
+    1 s (a style timeline), so the repeats are not performed alike; and at a pace that
+    drifts slowly by up to 5 % x `timing` over the whole clip (variations.source_frames,
+    without a phase), so no two repeats last alike. Same seed, same motion."""
     options = options or TransferOptions()
+    check_timing(timing)
     name_map = options.name_map
     rigs.joint_map(content.skeleton, name_map)
     axis = up_axis.detect(content, name_map, options.up_axis)
     first, stop = frame_range(content, options.start, options.end)
     work = up_axis.to_y_up(trim(content, first, stop), axis.axis)
     long, loop = cycles.extend(work, seconds, name_map)
+    if timing > 0:
+        # (the timing draw of a variation no request can have: index MAX_VARIATIONS)
+        source = source_frames(long.num_frames, seed, MAX_VARIATIONS, timing)
+        long = retime(long, source)
     long = up_axis.from_y_up(long, axis.axis, content.skeleton)
     count = int(min(MAX_VARIATIONS, max(1, np.ceil(seconds / EXTEND_SEGMENT_SECONDS))))
     nearest = stylizer.nearest_styles(style.code, k=1)
@@ -554,7 +562,12 @@ def extended(
     ]
     plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
     out, info = transfer(stylizer, long, timeline, plain)
-    info.update(extend={**loop, "seconds": float(seconds), "variations": count, "seed": seed})
+    info.update(
+        extend={**loop, "seconds": float(seconds), "variations": count, "seed": seed},
+        timing={"pace_range": [round(float(v), 4) for v in _pace_range(source)]}
+        if timing > 0
+        else None,
+    )
     info["frame_range"] = [first, stop]
     return out, info
 

@@ -536,8 +536,8 @@ class Engine:
         """The stylized content as `fmt` bytes: in one style, or a timeline of them
         (src.timeline, src.auto_timeline); with `variations`, a zip of that many variations
         (pipeline.variations); with `extend`, the content prolonged to that many seconds
-        (pipeline.extended). `seed` and `variation_spread` go with the last two,
-        `variation_timing` with `variations`."""
+        (pipeline.extended). `seed`, `variation_spread` and `variation_timing` go with the
+        last two."""
         progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
@@ -571,6 +571,7 @@ class Engine:
                     seconds=extend,
                     seed=seed,
                     amount=variation_spread,
+                    timing=variation_timing,
                 )
             else:
                 out, info = pipeline.transfer(self.stylizer, motion, target, options)

@@ -241,7 +241,8 @@ def transfer_form(
             description="Prolong a cyclic content (a walk, a run) to this many seconds: its "
             "best loop repeated, each repeat continuing from where the last ended, performed "
             "with a chain of variations of the style (a new one every ~3 s, 1 s crossfades; "
-            "`seed`, `variation_spread` apply). One style only: not with `timeline` or "
+            "`seed`, `variation_spread`, `variation_timing` apply). One style only: not with "
+            "`timeline` or "
             "`variations`.",
         ),
     ] = None,
@@ -254,7 +255,9 @@ def transfer_form(
             "the content's timing for all). A walk or a run (each foot lands 3 times or more) "
             "starts up to `variation_timing` strides later into the content and continues "
             "its cycle past the end by as much; every content's pace drifts slowly by up to "
-            "5 % x `variation_timing`. Each file has as many frames as the plain transfer.",
+            "5 % x `variation_timing`. Each file has as many frames as the plain transfer. "
+            "With `extend`: the pace of the prolonged clip drifts by up to 5 % x "
+            "`variation_timing`, so no two repeats of its loop last alike.",
         ),
     ] = None,
 ) -> TransferForm:
@@ -459,7 +462,7 @@ async def prepare(
         auto_timeline=auto_timeline,
         owner=owner,
     )
-    for name in ("seed", "variation_spread"):
+    for name in ("seed", "variation_spread", "variation_timing"):
         if getattr(form, name) is not None and form.variations is None and form.extend is None:
             raise Problem(
                 400,
@@ -467,13 +470,6 @@ async def prepare(
                 kind="conflicting-fields",
                 field=name,
             )
-    if form.variation_timing is not None and form.variations is None:
-        raise Problem(
-            400,
-            "'variation_timing' goes with 'variations'",
-            kind="conflicting-fields",
-            field="variation_timing",
-        )
     if form.extend is not None:
         other = next((n for n in ("timeline", "variations") if _present(form, n)), None)
         if other:

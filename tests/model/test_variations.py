@@ -162,11 +162,20 @@ def test_an_extended_walk_chains_variations_without_a_jump(stylizer, held_out_wa
     from model.runtime.timeline import acceleration
 
     elderly = pipeline.library_style(stylizer, "elderly")
-    out, info = pipeline.extended(stylizer, held_out_walk, elderly, seconds=20.0, seed=2)
+    drifting, info = pipeline.extended(stylizer, held_out_walk, elderly, seconds=20.0, seed=2)
     again, _ = pipeline.extended(stylizer, held_out_walk, elderly, seconds=20.0, seed=2)
-    assert pipeline.bvh_bytes(out) == pipeline.bvh_bytes(again)
-    assert out.num_frames == round(20.0 * held_out_walk.fps)
+    assert pipeline.bvh_bytes(drifting) == pipeline.bvh_bytes(again)
+    assert drifting.num_frames == round(20.0 * held_out_walk.fps)
     assert info["extend"]["variations"] == 7 and len(info["timeline"]["segments"]) == 7
+    # its pace drifts by up to 5 %: no two repeats last alike
+    slowest, fastest = info["timing"]["pace_range"]
+    assert 0.95 - 1e-6 <= slowest < 0.99 and 1.01 < fastest <= 1.05 + 1e-6
+    # at the content's own timing the seams are where the loop repeats: no jump there
+    out, info = pipeline.extended(
+        stylizer, held_out_walk, elderly, seconds=20.0, seed=2, timing=0.0
+    )
+    assert info["timing"] is None and out.num_frames == drifting.num_frames
+    assert not np.allclose(out.rotations, drifting.rotations, atol=1e-3)
     i, j = info["extend"]["loop_frames"]
     acc = acceleration(forward_kinematics(out)[0], out.fps)
     moving = np.percentile(acc, 99, axis=0) > 1e-6

@@ -163,7 +163,7 @@ def test_variation_jobs_keep_the_zip(client, walk):
         ({"style": "sad", "variations": "2", "variation_timing": "1.5"}, 422, "variation_timing"),
         ({"style": "sad", "variations": "2", "variation_timing": "-1"}, 422, "variation_timing"),
         ({"style": "sad", "variation_timing": "1"}, 400, "variation_timing"),
-        ({"style": "sad", "extend": "20", "variation_timing": "1"}, 400, "variation_timing"),
+        ({"style": "sad", "extend": "20", "variation_timing": "2"}, 422, "variation_timing"),
         ({"timeline": json.dumps(TIMELINE), "variations": "2"}, 400, "variations"),
     ],
 )
@@ -299,6 +299,10 @@ def test_extend_prolongs_a_walk(client, walk):
     out = bvh.loads(r.text)
     assert out.num_frames == round(15 * out.fps) == int(r.headers["x-frames"])
     assert post(client, walk, style="elderly", extend="15", seed="3").text == r.text
+    # at the content's own pace: the same length, another performance
+    steady = post(client, walk, style="elderly", extend="15", seed="3", variation_timing="0")
+    assert steady.status_code == 200, steady.text
+    assert bvh.loads(steady.text).num_frames == out.num_frames and steady.text != r.text
     job = post(client, walk, "/jobs/transfer", style="elderly", extend="15", seed="3")
     done = wait_for_job(client, job.json()["id"])
     assert client.get(done["result"]).text == r.text
