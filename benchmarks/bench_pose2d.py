@@ -2,7 +2,8 @@
 
 Prints, per BlazePose variant and onnxruntime thread count: decode-only frames/s (the
 baseline: the same threaded OpenCV decoder the pipeline uses), whole-pipeline frames/s
-(decode, ROI tracking, ONNX inference, gap filling, smoothing; no frame skipped), their
+(decode, ROI tracking, ONNX inference, gap filling, smoothing; the model on every frame, or
+on every k-th tracked frame with --keyframe-every), their
 ratio, the CPU time per frame of both (process CPU time, all threads) and its ratio
 (less sensitive to other processes on the machine than wall time), and agreement
 with the authors' OpenPose keypoints (PCK@0.2 of the median torso, mean pixel error
@@ -11,7 +12,7 @@ re-location only): time per call and calls per clip. Model loading is outside th
 region.
 
     .venv/bin/python benchmarks/bench_pose2d.py [--repeats 5] [--threads 1 2] [--heavy PATH.onnx]
-        [--candidates]
+        [--candidates] [--keyframe-every 1 2 3]
 
 --candidates also measures the speed-ups that were tried and not kept: several crops per
 onnxruntime call (a batch-dimension copy of each model, made in a temporary folder; needs
@@ -53,10 +54,10 @@ class CountingHog(HogPeopleDetector):
         return super().detect(bgr)
 
 
-def pipeline_fps(model) -> tuple[float, float, object]:
+def pipeline_fps(model, keyframe_every: int = 1) -> tuple[float, float, object]:
     """Frames/s, CPU ms a frame, and the tracks of the whole pipeline."""
     start, cpu = time.perf_counter(), time.process_time()
-    tracks = track_video(SAMPLE, model=model, people=CountingHog())
+    tracks = track_video(SAMPLE, model=model, people=CountingHog(), keyframe_every=keyframe_every)
     wall, used = time.perf_counter() - start, time.process_time() - cpu
     return len(tracks) / wall, 1000 * used / len(tracks), tracks
 
@@ -131,6 +132,13 @@ def main() -> None:
     parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--heavy", help="path of a converted blazepose_heavy.onnx, if built")
     parser.add_argument("--candidates", action="store_true", help="also the rejected ones")
+    parser.add_argument(
+        "--keyframe-every",
+        type=int,
+        nargs="+",
+        default=[1, 2],
+        help="run the keypoint model on every k-th tracked frame (track_video keyframe_every)",
+    )
     args = parser.parse_args()
 
     paths = {name: MODELS_DIR / f"blazepose_{name}.onnx" for name in ("full_int8", "full", "lite")}
@@ -151,29 +159,29 @@ def main() -> None:
         pipeline_fps(model)  # warm-up: first-run allocations
     # Interleaved rounds, each with its own decode-only baseline, so load changes hit all alike.
     decode: list[tuple[float, float]] = []
-    runs: dict = {key: [] for key in variants}
+    runs: dict = {(*key, k): [] for key in variants for k in args.keyframe_every}
     CountingHog.calls = 0
     for _ in range(args.repeats):
         decode.append(decode_fps())
-        for key, model in variants.items():
-            runs[key].append(pipeline_fps(model))
+        for name, threads, k in runs:
+            runs[(name, threads, k)].append(pipeline_fps(variants[(name, threads)], k))
     d_fps = statistics.median(fps for fps, _ in decode)
     d_cpu = statistics.median(cpu for _, cpu in decode)
     print(f"decode only: {d_fps:.1f} fps, {d_cpu:.2f} ms CPU a frame")
     print(
-        f"{'variant':10} {'threads':>7} {'fps':>7} {'ratio':>6} {'CPU ms':>7} "
+        f"{'variant':10} {'threads':>7} {'every':>5} {'fps':>7} {'ratio':>6} {'CPU ms':>7} "
         f"{'CPU ratio':>9} {'PCK@0.2':>8} {'mean px':>8}"
     )
-    for (name, threads), results in runs.items():
+    for (name, threads, k), results in runs.items():
         fps = statistics.median(r[0] for r in results)
         cpu = statistics.median(r[1] for r in results)
         result = agreement(results[-1][2], reference)
         print(
-            f"{name:10} {threads:7d} {fps:7.1f} {fps / d_fps:6.3f} {cpu:7.2f} "
+            f"{name:10} {threads:7d} {k:5d} {fps:7.1f} {fps / d_fps:6.3f} {cpu:7.2f} "
             f"{d_cpu / cpu:9.3f} {result.pck:8.3f} {result.mean_error:8.2f}"
         )
     print(
-        f"person detector calls per clip: {CountingHog.calls / (args.repeats * len(variants)):g}; "
+        f"person detector calls per clip: {CountingHog.calls / (args.repeats * len(runs)):g}; "
         f"HOG (frame shrunk to {HogPeopleDetector().height} px high): "
         f"{detector_ms(args.repeats):.1f} ms a call, median of {args.repeats}"
     )

@@ -37,6 +37,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="largest accepted frame side in pixels",
     )
     parser.add_argument(
+        "--keyframe-every",
+        type=int,
+        metavar="N",
+        help="run the keypoint model on every N-th frame while the person is tracked and "
+        "interpolate the frames between (1: every frame; default: about 12 a second, "
+        "2 at 24-30 fps)",
+    )
+    parser.add_argument(
         "--keypoints", action="store_true", help="VIDEO is OpenPose / COCO keypoints, not a video"
     )
     parser.add_argument(
@@ -50,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
     from pose2d.preview import write_preview
     from pose2d.tracking import track_video
 
+    if args.keyframe_every is not None and args.keyframe_every < 1:
+        print(f"--keyframe-every must be 1 or more, got {args.keyframe_every}", file=sys.stderr)
+        return 2
     if args.keypoints:
         tracks = read_keypoints(args.video, fps=args.fps)
     else:
@@ -59,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
             smoothing=args.smoothing,
             max_seconds=args.max_seconds,
             max_side=args.max_side,
+            keyframe_every=args.keyframe_every,
         )
     tracks.save(args.output)
     found = int(tracks.person_found.sum())

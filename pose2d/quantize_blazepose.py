@@ -56,7 +56,10 @@ def calibration_crops(video: Path, model_path: Path) -> np.ndarray:
             crops.append(crop_rgb.copy())
             return super().predict(crop_rgb)
 
-    tracking.track_video(video, model=Recording("full", threads=1, model_path=model_path))
+    # every frame, as when the bundled build was made (keyframes would calibrate on fewer)
+    tracking.track_video(
+        video, model=Recording("full", threads=1, model_path=model_path), keyframe_every=1
+    )
     return np.stack(crops[::CALIBRATION_STEP])[:, :, ::-1]
 
 

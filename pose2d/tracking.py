@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from motion.gaps import fill_gaps as fill_gaps_linear
 from pose2d.blazepose import DEFAULT_VARIANT, BlazePose
 from pose2d.detector import KeypointModel, Prediction
 from pose2d.errors import VideoError
@@ -36,6 +37,9 @@ SEARCH_GROWTH = 1.6  # how much the last region grows when searching near it
 MAX_JUMP = 0.4  # a re-located person must be within this many last-region sides of it
 REDETECT_EVERY = 8  # while the person is lost, the person detector runs every this many frames
 SMOOTHING = ("gaussian", "one_euro", "none")
+# Keypoint-model runs a second by default while the person is tracked (track_video
+# keyframe_every): a walk's limbs move smoothly at this rate, the frames between interpolate.
+KEYFRAME_RATE = 12.0
 
 
 class RoiTracker:
@@ -108,21 +112,29 @@ class RoiTracker:
                 return result
         return None
 
+    def follow(self, bgr: np.ndarray) -> np.ndarray | None:
+        """The keypoints in the tracked region if the person is still there; else None, and
+        the tracker is as it was (step then searches)."""
+        if self.roi is None:
+            return None
+        result = self._run(bgr, self.roi)
+        return self._accept(result) if result[0].score >= self.min_score else None
+
     def step(self, bgr: np.ndarray) -> np.ndarray | None:
         """Track one BGR frame; only the small crop is converted to RGB for the model."""
-        result = None
-        if self.roi is not None:
-            result = self._run(bgr, self.roi)
-            if result[0].score < self.min_score:
-                result = None
-        if result is None:
-            if self.missing > self.patience:
-                self.last_seen = None  # gone too long: choose the main person afresh
-            result = self._locate(bgr)
+        points = self.follow(bgr)
+        if points is not None:
+            return points
+        if self.missing > self.patience:
+            self.last_seen = None  # gone too long: choose the main person afresh
+        result = self._locate(bgr)
         if result is None:
             self.roi = None
             self.missing += 1
             return None
+        return self._accept(result)
+
+    def _accept(self, result: tuple[Prediction, np.ndarray]) -> np.ndarray:
         prediction, to_source = result
         self.roi = self.last_seen = self._next_roi(prediction, to_source)
         self.missing = 0
@@ -149,6 +161,7 @@ def track_video(
     threads: int | None = None,
     people: PersonDetector | None = None,
     each_frame: Callable[[np.ndarray], None] | None = None,
+    keyframe_every: int | None = None,
 ) -> Tracks:
     """2D keypoints of the main person in a video, one row per decoded frame.
 
@@ -170,6 +183,11 @@ def track_video(
             HOG people detector; `NoPeopleDetector()` leaves it to the landmark model).
         each_frame: called with every decoded BGR frame, in order (e.g.
             `pose2d.selection.FrameDifferences().add`: shot cuts without a second decode).
+        keyframe_every: while the person is tracked, the keypoint model runs on every this
+            many frames and the frames between take keypoints interpolated linearly from
+            the frames on either side (1: every frame). Lost, it runs on every frame.
+            Default: the model about KEYFRAME_RATE times a second (2 at 24-30 fps), which
+            halves the CPU a frame at PCK@0.2 within 0.01 of every frame (docs/pose2d.md).
 
     Returns:
         Tracks in source pixels at the source frame rate.
@@ -181,12 +199,18 @@ def track_video(
     if smoothing not in SMOOTHING:
         raise ValueError(f"smoothing must be one of {SMOOTHING}")
     info = probe(path, max_seconds=max_seconds, max_side=max_side, max_pixels=max_pixels)
+    if keyframe_every is not None and keyframe_every < 1:
+        raise ValueError(f"keyframe_every must be >= 1, got {keyframe_every}")
     model = model or BlazePose(variant, threads=threads)
     people = people if people is not None else HogPeopleDetector()
     max_gap = int(round(max_gap_seconds * info.fps))
+    if keyframe_every is None:
+        keyframe_every = max(1, int(round(info.fps / KEYFRAME_RATE)))
     tracker = None
     stamps: list[float] = []
     rows: list[np.ndarray | None] = []
+    held: list[tuple[int, np.ndarray]] = []  # (row, frame) skipped since the last keyframe
+    skipped: list[int] = []  # rows that take keypoints interpolated between keyframes
     for timestamp, frame in frames(info, max_seconds=max_seconds):
         if tracker is None:  # the decoded (rotated) size, not the header's
             height, width = frame.shape[:2]
@@ -196,12 +220,33 @@ def track_video(
         if each_frame is not None:
             each_frame(frame)
         stamps.append(timestamp)
-        rows.append(tracker.step(frame))
-    found = np.array([row is not None for row in rows])
-    if not found.any():
-        raise VideoError(f"no person found in any frame of {Path(path).name}")
+        if len(rows) % keyframe_every != 0 and tracker.roi is not None:
+            held.append((len(rows), frame))  # a frame between keyframes: skipped for now
+            rows.append(None)
+            continue
+        points = None
+        if held:
+            points = tracker.follow(frame)
+            if points is None:
+                # Lost by this keyframe: the frames skipped since the last one get the model
+                # after all (the person may have gone at any of them), then this one is
+                # searched as any frame is.
+                for row, skipped_frame in held:
+                    rows[row] = tracker.step(skipped_frame)
+            else:
+                skipped.extend(row for row, _ in held)
+            held.clear()
+        rows.append(points if points is not None else tracker.step(frame))
+    skipped.extend(row for row, _ in held)  # after the last keyframe
     missing = np.full((len(model.joints), 3), np.nan, np.float32)
     keypoints = np.stack([missing if row is None else row for row in rows])
+    if skipped:  # between two tracked keyframes; after the last one, held
+        between = np.zeros(len(rows), bool)
+        between[skipped] = True
+        keypoints, _ = fill_gaps_linear(keypoints, ~between, hold_ends=True)
+    found = np.isfinite(keypoints[:, :, 0]).all(axis=1)
+    if not found.any():
+        raise VideoError(f"no person found in any frame of {Path(path).name}")
     times = np.asarray(stamps)
     keypoints, interpolated = fill_gaps(keypoints, max_gap)
     if smoothing == "gaussian":

@@ -86,6 +86,23 @@ def test_int8_default_keeps_full_precision_accuracy(openpose, tracks, full_preci
     assert quantized.mean_error < 1.5 * full.mean_error
 
 
+def test_keyframes_keep_the_accuracy_of_every_frame(openpose, tracks):
+    # By default the model runs on every 2nd frame of this 23.976 fps clip while tracking
+    # holds; the frames between are interpolated, and agree with OpenPose about as well.
+    every = track_video(SAMPLE, keyframe_every=1)
+    keyframes, all_frames = agreement(tracks, openpose), agreement(every, openpose)
+    assert keyframes.pck >= all_frames.pck - 0.01
+    assert keyframes.mean_error < 1.1 * all_frames.mean_error
+    assert every.person_found.all() and not np.array_equal(every.keypoints, tracks.keypoints)
+    # before smoothing: each frame between two keyframes is their mean, the last one held
+    raw = track_video(SAMPLE, smoothing="none").keypoints
+    middle = (raw[:-2:2] + raw[2::2]) / 2
+    np.testing.assert_allclose(raw[1:-1:2], middle, atol=1e-3)
+    assert len(raw) == 90 and np.array_equal(raw[89], raw[88])
+    with pytest.raises(ValueError, match="keyframe_every"):
+        track_video(SAMPLE, keyframe_every=0)
+
+
 def test_json_round_trip_has_coco_names(tracks):
     data = tracks.to_dict()
     assert set(COCO_17) <= set(data["joints"])
