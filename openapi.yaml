@@ -1601,8 +1601,8 @@ components:
           title: Extend
           description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
             each repeat continuing from where the last ended, performed with a chain of variations of
-            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
-            only: not with `timeline` or `variations`.'
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread`, `variation_timing`
+            apply). One style only: not with `timeline` or `variations`.'
         variation_timing:
           anyOf:
           - type: number
@@ -1614,7 +1614,8 @@ components:
             timing for all). A walk or a run (each foot lands 3 times or more) starts up to `variation_timing`
             strides later into the content and continues its cycle past the end by as much; every content''s
             pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
-            plain transfer.'
+            plain transfer. With `extend`: the pace of the prolonged clip drifts by up to 5 % x `variation_timing`,
+            so no two repeats of its loop last alike.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1841,8 +1842,8 @@ components:
           title: Extend
           description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
             each repeat continuing from where the last ended, performed with a chain of variations of
-            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread` apply). One style
-            only: not with `timeline` or `variations`.'
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread`, `variation_timing`
+            apply). One style only: not with `timeline` or `variations`.'
         variation_timing:
           anyOf:
           - type: number
@@ -1854,7 +1855,8 @@ components:
             timing for all). A walk or a run (each foot lands 3 times or more) starts up to `variation_timing`
             strides later into the content and continues its cycle past the end by as much; every content''s
             pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
-            plain transfer.'
+            plain transfer. With `extend`: the pace of the prolonged clip drifts by up to 5 % x `variation_timing`,
+            so no two repeats of its loop last alike.'
       type: object
       title: Body_transfer
     Body_uploadMotion:
