@@ -1615,7 +1615,7 @@ components:
             strides later into the content and continues its cycle past the end by as much; every content''s
             pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
             plain transfer. With `extend`: the pace of the prolonged clip drifts by up to 5 % x `variation_timing`,
-            so no two repeats of its loop last alike.'
+            so the repeats of its loop last up to that much longer or shorter.'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1856,7 +1856,7 @@ components:
             strides later into the content and continues its cycle past the end by as much; every content''s
             pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
             plain transfer. With `extend`: the pace of the prolonged clip drifts by up to 5 % x `variation_timing`,
-            so no two repeats of its loop last alike.'
+            so the repeats of its loop last up to that much longer or shorter.'
       type: object
       title: Body_transfer
     Body_uploadMotion:

@@ -458,6 +458,12 @@ def main() -> None:
         )
         positions = forward_kinematics(out)[0]
         row["blend_acceleration_ratio"] = blend_acceleration_ratio(positions, mask, out.fps)
+        # What the motion does in those frames without a blend: each constant transfer's
+        # peak there against its own 99th percentile (the larger of the two).
+        row["constant_blend_ratio"] = max(
+            blend_acceleration_ratio(forward_kinematics(plain)[0], mask, out.fps)
+            for plain in (plain_a, plain_b)
+        )
         # The network alone: the per-frame mix of F's outputs against per-frame AdaIN codes.
         tl = Timeline((Segment(0.0, sa.code), Segment(middle, sb.code, BLEND)))
         for per_frame in (False, True):
@@ -512,6 +518,16 @@ def main() -> None:
         "blend_acceleration_ratio_median": float(
             np.median([r["blend_acceleration_ratio"] for r in rows])
         ),
+        "constant_blend_ratio_max": max(r["constant_blend_ratio"] for r in rows),
+        "constant_blend_ratio_median": float(np.median([r["constant_blend_ratio"] for r in rows])),
+        "clips_over_1_5": [
+            {
+                k: r[k]
+                for k in ("clip", "A", "B", "blend_acceleration_ratio", "constant_blend_ratio")
+            }
+            for r in rows
+            if r["blend_acceleration_ratio"] > 1.5
+        ],
         "network_output_mix_leak": mean("network_output_mix_leak"),
         "network_output_mix_blend_ratio_max": max(
             r["network_output_mix_blend_ratio"] for r in rows

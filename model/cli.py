@@ -405,7 +405,8 @@ def register(subparsers) -> None:
         type=float,
         metavar="S",
         help="prolong a cyclic content (a walk, a run) to S seconds: its best loop repeated, "
-        "performed with a chain of variations of the style (--seed, --variation-spread)",
+        "performed with a chain of variations of the style (--seed, --variation-spread, "
+        "--variation-timing)",
     )
     tr.add_argument(
         "--variation-spread",

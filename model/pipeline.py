@@ -535,7 +535,8 @@ def extended(
     style with a chain of variations over it: a new variation every ~3 s, crossfaded over
     1 s (a style timeline), so the repeats are not performed alike; and at a pace that
     drifts slowly by up to 5 % x `timing` over the whole clip (variations.source_frames,
-    without a phase), so no two repeats last alike. Same seed, same motion."""
+    without a phase), so the repeats of its loop last up to 5 % longer or shorter than the
+    content's. Same seed, same motion."""
     options = options or TransferOptions()
     check_timing(timing)
     name_map = options.name_map

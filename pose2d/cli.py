@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         metavar="N",
         help="run the keypoint model on every N-th frame while the person is tracked and "
-        "interpolate the frames between (1: every frame; default: about 12 a second, "
+        "interpolate the frames between (1-5; 1: every frame; default: about 12 a second, "
         "2 at 24-30 fps)",
     )
     parser.add_argument(
@@ -56,11 +56,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from pose2d.importers import read_keypoints
     from pose2d.preview import write_preview
-    from pose2d.tracking import track_video
+    from pose2d.tracking import MAX_KEYFRAME_EVERY, track_video
 
-    if args.keyframe_every is not None and args.keyframe_every < 1:
-        print(f"--keyframe-every must be 1 or more, got {args.keyframe_every}", file=sys.stderr)
-        return 2
+    if args.keyframe_every is not None:
+        if args.keypoints:
+            print("--keyframe-every goes with a video, not --keypoints", file=sys.stderr)
+            return 2
+        if not 1 <= args.keyframe_every <= MAX_KEYFRAME_EVERY:
+            print(
+                f"--keyframe-every must be 1-{MAX_KEYFRAME_EVERY}, got {args.keyframe_every}",
+                file=sys.stderr,
+            )
+            return 2
     if args.keypoints:
         tracks = read_keypoints(args.video, fps=args.fps)
     else:

@@ -40,6 +40,7 @@ SMOOTHING = ("gaussian", "one_euro", "none")
 # Keypoint-model runs a second by default while the person is tracked (track_video
 # keyframe_every): a walk's limbs move smoothly at this rate, the frames between interpolate.
 KEYFRAME_RATE = 12.0
+MAX_KEYFRAME_EVERY = 5  # the frames held between two keyframes, and interpolated, at most
 
 
 class RoiTracker:
@@ -186,8 +187,9 @@ def track_video(
         keyframe_every: while the person is tracked, the keypoint model runs on every this
             many frames and the frames between take keypoints interpolated linearly from
             the frames on either side (1: every frame). Lost, it runs on every frame.
-            Default: the model about KEYFRAME_RATE times a second (2 at 24-30 fps), which
-            halves the CPU a frame at PCK@0.2 within 0.01 of every frame (docs/pose2d.md).
+            Default: the model about KEYFRAME_RATE times a second (2 at 24-30 fps, at most
+            MAX_KEYFRAME_EVERY): 0.64x the CPU a frame on the sample clip at PCK@0.2 within
+            0.01 of every frame (docs/pose2d.md). At most MAX_KEYFRAME_EVERY.
 
     Returns:
         Tracks in source pixels at the source frame rate.
@@ -199,13 +201,14 @@ def track_video(
     if smoothing not in SMOOTHING:
         raise ValueError(f"smoothing must be one of {SMOOTHING}")
     info = probe(path, max_seconds=max_seconds, max_side=max_side, max_pixels=max_pixels)
-    if keyframe_every is not None and keyframe_every < 1:
-        raise ValueError(f"keyframe_every must be >= 1, got {keyframe_every}")
+    if keyframe_every is not None and not 1 <= keyframe_every <= MAX_KEYFRAME_EVERY:
+        raise ValueError(f"keyframe_every must be 1-{MAX_KEYFRAME_EVERY}, got {keyframe_every}")
     model = model or BlazePose(variant, threads=threads)
     people = people if people is not None else HogPeopleDetector()
     max_gap = int(round(max_gap_seconds * info.fps))
     if keyframe_every is None:
-        keyframe_every = max(1, int(round(info.fps / KEYFRAME_RATE)))
+        # (a header's frame rate can be wrong: never more than MAX_KEYFRAME_EVERY)
+        keyframe_every = min(MAX_KEYFRAME_EVERY, max(1, int(round(info.fps / KEYFRAME_RATE))))
     tracker = None
     stamps: list[float] = []
     rows: list[np.ndarray | None] = []

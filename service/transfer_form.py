@@ -257,7 +257,8 @@ def transfer_form(
             "its cycle past the end by as much; every content's pace drifts slowly by up to "
             "5 % x `variation_timing`. Each file has as many frames as the plain transfer. "
             "With `extend`: the pace of the prolonged clip drifts by up to 5 % x "
-            "`variation_timing`, so no two repeats of its loop last alike.",
+            "`variation_timing`, so the repeats of its loop last up to that much longer or "
+            "shorter.",
         ),
     ] = None,
 ) -> TransferForm:

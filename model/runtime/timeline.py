@@ -5,11 +5,10 @@ a style code and a blend time: the segment holds from its start until the next o
 and the change into it is a crossfade of `blend` seconds centred on its start. The decoder
 then follows the timeline frame by frame: transfer.decode runs F with each segment's code
 and mixes its outputs with the per-frame weights (Timeline.weights), so the motion changes
-style without a cut. The crossfade's weight has zero slope and curvature at both ends
-(_ramp), so the motion's velocity and acceleration have no jump where a blend starts or
-ends, and a low peak acceleration for such a curve. (Stylizer.decode_frames, the other way,
-gives F's AdaIN layers a code per frame, Timeline.codes; benchmarks/bench_timeline_variations.py
-compares the two.)
+style without a cut. The crossfade's weight is a quintic smoothstep (zero slope and
+curvature at both ends), so the motion's velocity and acceleration have no jump where a
+blend starts or ends. (Stylizer.decode_frames, the other way, gives F's AdaIN layers a code per
+frame, Timeline.codes; benchmarks/bench_timeline_variations.py compares the two.)
 
 Rules, checked against the clip (ModelInputError naming the field `timeline`): the first
 segment starts at 0, starts increase, every segment lasts at least one network window
@@ -98,33 +97,14 @@ class Timeline:
         return mask
 
 
-RAMP_EDGE = 0.1  # share of the blend over which the crossfade's acceleration builds up
-
-
 def _ramp(t: np.ndarray, centre: float, width: float) -> np.ndarray:
-    """0 before centre - width/2, 1 after centre + width/2, between them a crossfade whose
-    acceleration is a trapezoid: it rises linearly over the first RAMP_EDGE of the blend,
-    holds, and turns over to the same braking in the second half. Slope and acceleration
-    are 0 at both ends (no jump in the motion's velocity or acceleration where a blend starts
-    or ends), as with the quintic smoothstep 6x^5 - 15x^4 + 10x^3 that it replaces, but its
-    peak acceleration is 4 / (1 - 2 RAMP_EDGE) = 5.0 / width^2 against 5.77 and its peak jerk
-    50 against 60 (RAMP_EDGE 0.1): the crossfade adds less to the motion's own acceleration."""
+    """0 before centre - width/2, 1 after centre + width/2, between them the quintic
+    smoothstep 6x^5 - 15x^4 + 10x^3: its first and second derivatives are 0 at both ends,
+    so the mix adds no jump in velocity or acceleration where a blend starts or ends."""
     if width <= 0:
         return (t >= centre).astype(np.float64)
     x = np.clip((t - (centre - width / 2)) / width, 0.0, 1.0)
-    return np.where(x <= 0.5, _half_ramp(x), 1.0 - _half_ramp(1.0 - x))
-
-
-def _half_ramp(x: np.ndarray) -> np.ndarray:
-    """The accelerating half of _ramp, x in [0, 0.5] (0 -> 0.5): twice the integral of the
-    trapezoid lobe of acceleration, scaled so that it reaches 0.5 at x = 0.5."""
-    r = RAMP_EDGE
-    peak = 4.0 / (1.0 - 2.0 * r)
-    x = np.minimum(x, 0.5)
-    rising = x**3 / (6 * r)
-    held = x * r / 2 - r * r / 3 + (x - r) ** 2 / 2
-    falling = held - np.maximum(x - (0.5 - r), 0.0) ** 3 / (6 * r)
-    return peak * np.where(x <= r, rising, np.where(x <= 0.5 - r, held, falling))
+    return x * x * x * (x * (6.0 * x - 15.0) + 10.0)
 
 
 def _error(message: str) -> ModelInputError:

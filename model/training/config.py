@@ -98,6 +98,14 @@ class Config:
     cache_dir: str = "cache"
     run_dir: str = "runs/default"
 
+    def __post_init__(self) -> None:
+        # the smoothness loss pads each window by 3 sigma on both sides (reflected)
+        if self.alpha_smooth > 0 and not 0 < 3 * self.smooth_sigma < self.window - 1:
+            raise ValueError(
+                f"smooth_sigma must be above 0 and below {(self.window - 1) / 3:.1f} frames "
+                f"(3 sigma within a {self.window}-frame window), got {self.smooth_sigma}"
+            )
+
     def lr_scale(self, iteration: int) -> float:
         """Multiplier of lr / lr_dis at an iteration (1, then linear decay)."""
         start = self.lr_decay_start * self.iterations

@@ -98,9 +98,10 @@ def temporal_smoothness(difference: torch.Tensor, sigma: float = 1.0) -> torch.T
 
 
 def contact_weights(foot_heights: torch.Tensor, band: float = 5.0) -> torch.Tensor:
-    """Where a foot joint of the content is planted: 1 at the window's lowest foot height,
-    falling to 0 `band` above it (the data's units: cm). foot_heights (N, T, F), root-relative."""
-    lowest = foot_heights.amin(dim=(1, 2), keepdim=True)
+    """Where a foot joint of the content is planted: 1 at that joint's lowest height in the
+    window, falling to 0 `band` above it (the data's units: cm). foot_heights (N, T, F),
+    root-relative: the root's own bob (a few cm in a walk) blurs the band's edge."""
+    lowest = foot_heights.amin(dim=1, keepdim=True)
     return (1 - (foot_heights - lowest) / band).clamp(0, 1)
 
 

@@ -133,6 +133,8 @@ class Trainer:
         self.joints2d = torch.as_tensor(st["joints2d"], device=dev)
         self.fk = ForwardKinematics(prepared.parents, prepared.offsets).to(dev)
         names = list(prepared.meta["joints"])
+        if cfg.alpha_foot > 0 and not set(FOOT_JOINTS) <= set(names):
+            raise ValueError(f"alpha_foot needs the joints {FOOT_JOINTS} in the data's rig")
         self.feet = [names.index(n) for n in FOOT_JOINTS if n in names]
 
         # Training windows grouped by style: every style is sampled equally often, however
@@ -265,9 +267,14 @@ class Trainer:
         loss_reg = L.feature_matching(fake_feat, t, real_feat, t, self.dims["num_styles"])
         loss_joint = L.joint_embedding(z3, z2)
         loss_trip = L.triplet(z_m, z_n, z_x, cfg.triplet_margin)
-        loss_smooth = L.temporal_smoothness(out_pos - target_pos.repeat(2, 1, 1), cfg.smooth_sigma)
-        feet_up = (slice(None), slice(None), self.feet, 1)  # root-relative heights
-        loss_foot = L.planted_foot_height(out_fk[feet_up], p_m[feet_up].repeat(2, 1, 1))
+        zero = torch.zeros((), device=dev)
+        loss_smooth = loss_foot = zero  # (each computed only when it is weighted)
+        if cfg.alpha_smooth > 0:
+            diff = out_pos - target_pos.repeat(2, 1, 1)
+            loss_smooth = L.temporal_smoothness(diff, cfg.smooth_sigma)
+        if cfg.alpha_foot > 0:
+            feet_up = (slice(None), slice(None), self.feet, 1)  # root-relative heights
+            loss_foot = L.planted_foot_height(out_fk[feet_up], p_m[feet_up].repeat(2, 1, 1))
         total = (
             loss_con
             + cfg.alpha_adv * loss_adv

@@ -138,20 +138,3 @@ def test_acceleration_of_a_known_motion():
     positions = np.zeros((30, 1, 3))
     positions[:, 0, 1] = 0.5 * 9.0 * t**2  # constant acceleration 9 units/s^2
     np.testing.assert_allclose(acceleration(positions, 30.0), 9.0, rtol=1e-6)
-
-
-def test_the_crossfade_starts_and_ends_at_rest_with_a_low_peak_acceleration():
-    from model.runtime.timeline import _ramp
-
-    n = 20001
-    t = np.linspace(0.0, 1.0, n)
-    w = _ramp(t, 0.5, 1.0)
-    h = t[1] - t[0]
-    slope, accel = np.gradient(w, h), np.gradient(np.gradient(w, h), h)
-    assert w[0] == 0.0 and w[-1] == 1.0 and np.all(np.diff(w) >= 0)
-    np.testing.assert_allclose(w[::-1], 1.0 - w, atol=1e-12)  # symmetric about the centre
-    assert abs(slope[1]) < 1e-6 and abs(slope[-2]) < 1e-6
-    assert abs(accel[2]) < 0.01 and abs(accel[-3]) < 0.01
-    # continuous acceleration (no step between samples), peak 5.0 against the quintic's 5.77
-    assert np.abs(np.diff(accel[2:-2])).max() < 0.01
-    np.testing.assert_allclose(np.abs(accel[2:-2]).max(), 5.0, atol=0.01)

@@ -167,7 +167,7 @@ def test_an_extended_walk_chains_variations_without_a_jump(stylizer, held_out_wa
     assert pipeline.bvh_bytes(drifting) == pipeline.bvh_bytes(again)
     assert drifting.num_frames == round(20.0 * held_out_walk.fps)
     assert info["extend"]["variations"] == 7 and len(info["timeline"]["segments"]) == 7
-    # its pace drifts by up to 5 %: no two repeats last alike
+    # its pace drifts by up to 5 %: the repeats of its loop last longer or shorter
     slowest, fastest = info["timing"]["pace_range"]
     assert 0.95 - 1e-6 <= slowest < 0.99 and 1.01 < fastest <= 1.05 + 1e-6
     # at the content's own timing the seams are where the loop repeats: no jump there

@@ -96,7 +96,19 @@ def test_follows_the_central_person_through_an_occlusion(tmp_path):
     assert inside(tracks, 440, 440 + SIDE)
     # While he is hidden nobody is taken instead (the gap is then interpolated).
     assert not tracks.person_found[list(blank)].any()
+    # Frame 39 lies between keyframes 38 and 40 (the model on every 2nd frame of this 24
+    # fps clip): keyframe 40 loses him, so frame 39 gets the model after all and is found.
     assert tracks.person_found.sum() == 90 - len(blank)
+    # ... by the model itself (not frame 38's points held), within a few pixels of where
+    # the model on every frame puts him (its regions come from other frames' points)
+    raw, raw_every = (
+        track_video(path, people=CountingHog(), smoothing="none", keyframe_every=k).keypoints
+        for k in (None, 1)
+    )
+    assert not np.allclose(raw[39, :, :2], raw[38, :, :2], atol=0.5)
+    np.testing.assert_allclose(raw[39, :, :2], raw_every[39, :, :2], atol=10.0)
+    # while frame 37, between two keyframes that found him, is their mean
+    np.testing.assert_allclose(raw[37], (raw[36] + raw[38]) / 2, atol=1e-3)
     assert tracks.interpolated[list(blank)].all()
     # The detector ran at the start and on re-location only, not per frame.
     assert 2 <= detector.calls <= 3

@@ -99,8 +99,9 @@ def test_keyframes_keep_the_accuracy_of_every_frame(openpose, tracks):
     middle = (raw[:-2:2] + raw[2::2]) / 2
     np.testing.assert_allclose(raw[1:-1:2], middle, atol=1e-3)
     assert len(raw) == 90 and np.array_equal(raw[89], raw[88])
-    with pytest.raises(ValueError, match="keyframe_every"):
-        track_video(SAMPLE, keyframe_every=0)
+    for bad in (0, 6):
+        with pytest.raises(ValueError, match="keyframe_every"):
+            track_video(SAMPLE, keyframe_every=bad)
 
 
 def test_json_round_trip_has_coco_names(tracks):

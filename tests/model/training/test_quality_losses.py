@@ -36,6 +36,19 @@ def test_planted_foot_height_only_counts_planted_frames():
     assert float(L.planted_foot_height(higher_swing, content)) == 0.0
     sunk = content - 10.0
     assert abs(float(L.planted_foot_height(sunk, content)) - 10.0) < 1e-5
+    # each joint against its own lowest height: an ankle planted 7.5 cm above its toes counts
+    ankle_and_toes = torch.cat([content + 7.5, content], dim=2)
+    weights = L.contact_weights(ankle_and_toes)
+    assert torch.equal(weights[0, :8], torch.ones(8, 2))
+
+
+def test_bad_smoothing_widths_are_refused():
+    from model.training.config import Config
+
+    for sigma in (0.0, -1.0, 11.0):
+        with pytest.raises(ValueError, match="smooth_sigma"):
+            Config(alpha_smooth=1.0, smooth_sigma=sigma)
+    Config(alpha_smooth=0.0, smooth_sigma=0.0)  # unused: not checked
 
 
 @pytest.mark.slow
