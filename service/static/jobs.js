@@ -44,6 +44,7 @@ function buildForm() {
   if (variations) {
     fd.append("variations", variations);
     fd.append("seed", $("seed").value.trim() || "0");
+    if (!$("variation_timing").checked) fd.append("variation_timing", "0");
   }
   fd.append("strength", $("strength").value);
   fd.append("foot_fix", String($("foot_fix").checked));

@@ -76,5 +76,17 @@ def test_timeline_editor_and_variations(service_url, browser, held_out_walk, tmp
     with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
         assert z.namelist() == [f"variation_0{k}.bvh" for k in (1, 2, 3)]
         assert len({z.read(name) for name in z.namelist()}) == 3  # three performances
+        timed = z.read("variation_01.bvh")
+    # The same three at the content's own timing: other performances of the same seed.
+    page.uncheck("#variation_timing")
+    page.click("#start")
+    expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
+    with page.expect_download() as download_info:
+        page.click("#download")
+    saved = tmp_path / ("untimed_" + download_info.value.suggested_filename)
+    download_info.value.save_as(saved)
+    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
+        assert z.namelist() == [f"variation_0{k}.bvh" for k in (1, 2, 3)]
+        assert z.read("variation_01.bvh") != timed
     assert not console_errors, console_errors
     context.close()
