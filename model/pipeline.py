@@ -493,7 +493,7 @@ def variations(
             timing={
                 "phase_frames": round(float(source[0]), 3),
                 "stride_frames": stride,
-                "pace_range": [round(float(v), 4) for v in _pace_range(source)],
+                "pace_range": _pace_range(source),
             },
             frame_range=[first, stop],
         )
@@ -511,9 +511,10 @@ def knot_timeline(codes: np.ndarray, seconds: float) -> np.ndarray | Timeline:
     return Timeline(tuple(Segment(k * step, c, step if k else 0.0) for k, c in enumerate(codes)))
 
 
-def _pace_range(source: np.ndarray) -> tuple[float, float]:
+def _pace_range(source: np.ndarray) -> list[float]:
+    """[slowest, fastest] frames of content a frame of `source` advances (rounded, for info)."""
     pace = np.diff(source)
-    return (float(pace.min()), float(pace.max())) if len(pace) else (1.0, 1.0)
+    return [round(float(pace.min()), 4), round(float(pace.max()), 4)] if len(pace) else [1.0, 1.0]
 
 
 EXTEND_SEGMENT_SECONDS = 3.0  # one variation per this many seconds of an extended clip
@@ -565,9 +566,7 @@ def extended(
     out, info = transfer(stylizer, long, timeline, plain)
     info.update(
         extend={**loop, "seconds": float(seconds), "variations": count, "seed": seed},
-        timing={"pace_range": [round(float(v), 4) for v in _pace_range(source)]}
-        if timing > 0
-        else None,
+        timing={"pace_range": _pace_range(source)} if timing > 0 else None,
     )
     info["frame_range"] = [first, stop]
     return out, info

@@ -189,7 +189,7 @@ def track_video(
             the frames on either side (1: every frame). Lost, it runs on every frame.
             Default: the model about KEYFRAME_RATE times a second (2 at 24-30 fps, at most
             MAX_KEYFRAME_EVERY): 0.64x the CPU a frame on the sample clip at PCK@0.2 within
-            0.01 of every frame (docs/pose2d.md). At most MAX_KEYFRAME_EVERY.
+            0.01 of every frame (docs/pose2d.md).
 
     Returns:
         Tracks in source pixels at the source frame rate.

@@ -135,7 +135,7 @@ class Trainer:
         names = list(prepared.meta["joints"])
         if cfg.alpha_foot > 0 and not set(FOOT_JOINTS) <= set(names):
             raise ValueError(f"alpha_foot needs the joints {FOOT_JOINTS} in the data's rig")
-        self.feet = [names.index(n) for n in FOOT_JOINTS if n in names]
+        self.feet = [names.index(n) for n in FOOT_JOINTS] if cfg.alpha_foot > 0 else []
 
         # Training windows grouped by style: every style is sampled equally often, however
         # few clips it has (dataset-1 styles have ~100 windows, dataset-2 styles ~5000).
