@@ -68,6 +68,10 @@ def fix_foot_contacts(
             )
             use = toe_weight > weight
             offset[use], weight[use] = toe_offset[use], toe_weight[use]
+            # Where the ankle's pin hands over to the toes' (heel off) or back, the two
+            # offsets differ: taken as they are, the leg jumps in one frame, which was most
+            # of the cleanup's jitter (model/README.md, "Foot cleanup").
+            offset = _ease_jumps_into_toes(offset, weight, use, blend)
         goal = path + offset
         touched = weight > 0
         bend = R.rotate(glob[:, hip], np.broadcast_to(_hinge(skeleton, hip, knee, ankle), (n, 3)))
@@ -124,6 +128,32 @@ def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int, height=None)
                 if 0 <= t < n and w > weight[t]:
                     offset[t], weight[t] = w * (pin - path[edge]), w
     return offset, weight
+
+
+def _ease_jumps_into_toes(
+    offset: np.ndarray, weight: np.ndarray, toes_pinned: np.ndarray, frames: int
+) -> np.ndarray:
+    """offset (T, 3) without jumps where toes_pinned (T,) bool switches between two pinned
+    frames (weight > 0 on both sides): each jump is eased out over `frames` frames on the
+    toes' side (smoothstep), where the toe step turns the foot onto its pin, so the ankle's
+    own pin is not moved."""
+    offset = offset.copy()
+    n = len(offset)
+    u = np.arange(frames) / frames
+    share = 1.0 - u * u * (3 - 2 * u)  # all of the jump next to it, none `frames` away
+    for t in np.flatnonzero(toes_pinned[1:] != toes_pinned[:-1]) + 1:
+        if weight[t - 1] == 0 or weight[t] == 0:
+            continue  # a blend that ended: nothing jumps
+        jump = offset[t] - offset[t - 1]
+        if toes_pinned[t]:  # heel off: the toes' frames follow
+            for k, g in enumerate(share):
+                if t + k < n:
+                    offset[t + k] -= g * jump
+        else:  # toes first, then the heel comes down
+            for k, g in enumerate(share):
+                if t - 1 - k >= 0:
+                    offset[t - 1 - k] += g * jump
+    return offset
 
 
 def _hinge(skeleton, hip, knee, ankle) -> np.ndarray:

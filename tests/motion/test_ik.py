@@ -111,3 +111,20 @@ def test_cleanup_of_planted_feet_adds_no_jitter(source):
     fixed = foot_cleanup.fix_foot_contacts(content, contacts.foot_contacts(content))
     assert metrics.figures(fixed).hf <= metrics.figures(content).hf + 0.01
     assert metrics.mpjpe(content, fixed) < 0.005
+
+
+@pytest.mark.parametrize("source", ["walk_normal_001", "walk_old_001"])
+def test_cleanup_of_sliding_feet_adds_little_jitter(source):
+    """Where a heel lifts and the toes' pin takes over from the ankle's, the two pins ask
+    for different ankle positions; the cleanup eases the difference in over a few frames
+    instead of jumping the leg in one frame (which took the HF share of these clips from
+    0.009-0.011 to 0.026-0.032, and of the model's outputs 3x)."""
+    from motion import metrics
+    from motion.resample import resample
+
+    content = rigs.to_canonical(resample(bandai(source), 30))
+    labels = contacts.foot_contacts(content)
+    assert (labels[:, 1] & ~labels[:, 0]).any()  # the walk has heel-off frames
+    output = slide(content)
+    fixed = foot_cleanup.fix_foot_contacts(output, labels)
+    assert metrics.figures(fixed).hf <= metrics.figures(output).hf + 0.012
