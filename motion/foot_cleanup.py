@@ -33,7 +33,8 @@ def fix_foot_contacts(
     point (its mean position over the contact, as the output has it): the ankle while the
     ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
     IK to put the ankle there, and over `blend` frames either side the pin's offset eases in
-    and out (see _pin_offsets). The foot keeps the output's orientation, so
+    and out (see _pin_offsets); where the toes' pin takes over from the ankle's, the
+    difference between the two eases in over `blend` frames too. The foot keeps the output's orientation, so
     pinned toes follow from the ankle; the root is not moved. heights: (T, 4) the content's
     heights of the same joints; given, each pin stands at the content's median height over
     the contact instead of the output's (a stylized foot hovering above the floor would
