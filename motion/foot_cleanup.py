@@ -34,7 +34,9 @@ def fix_foot_contacts(
     ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
     IK to put the ankle there, and over `blend` frames either side the pin's offset eases in
     and out (see _pin_offsets); where the toes' pin takes over from the ankle's, the
-    difference between the two eases in over `blend` frames too. The foot keeps the output's orientation, so
+    difference between the two eases in over `blend` frames too. The knee bends about the
+    axis it bends about elsewhere in the clip (_own_hinge), not about whatever plane a
+    nearly straight leg happens to have. The foot keeps the output's orientation, so
     pinned toes follow from the ankle; the root is not moved. heights: (T, 4) the content's
     heights of the same joints; given, each pin stands at the content's median height over
     the contact instead of the output's (a stylized foot hovering above the floor would
@@ -75,10 +77,19 @@ def fix_foot_contacts(
             offset = _ease_jumps_into_toes(offset, weight, use, blend)
         goal = path + offset
         touched = weight > 0
-        bend = R.rotate(glob[:, hip], np.broadcast_to(_hinge(skeleton, hip, knee, ankle), (n, 3)))
+        hinge = _own_hinge(positions, glob, hip, knee, ankle)
+        if hinge is None:
+            hinge = _hinge(skeleton, hip, knee, ankle)
+        bend = R.rotate(glob[:, hip], np.broadcast_to(hinge, (n, 3)))
+        # The hinge steers the bend wherever a pin acts, and eases in and out over `blend`
+        # more frames on either side, so the leg turns from its own plane into the hinge's
+        # while nothing else changes (a zero hinge gives the leg's own pose back).
+        steer = _widen(touched, blend)
+        touched = steer > 0
         thigh, shin = two_bone_ik(
-            positions[:, hip], positions[:, knee], path, goal, glob[:, hip], glob[:, knee], bend
-        )
+            positions[:, hip], positions[:, knee], path, goal, glob[:, hip], glob[:, knee],
+            bend, hinge=bend * steer[:, None],
+        )  # fmt: skip
         rot = out.rotations
         new_hip = R.multiply(R.inverse(glob[:, parents[hip]]), thigh)
         new_knee = R.multiply(R.inverse(thigh), shin)
@@ -155,6 +166,33 @@ def _ease_jumps_into_toes(
                 if t - 1 - k >= 0:
                     offset[t - 1 - k] += g * jump
     return offset
+
+
+def _widen(frames: np.ndarray, blend: int) -> np.ndarray:
+    """(T,) weights: 1 on the frames (T,) bool, easing (smoothstep) to 0 over `blend`
+    frames either side."""
+    out = frames.astype(float)
+    for k in range(1, blend + 1):
+        w = 1.0 - k / (blend + 1)
+        w = w * w * (3 - 2 * w)
+        out[k:] = np.maximum(out[k:], w * frames[:-k])
+        out[:-k] = np.maximum(out[:-k], w * frames[k:])
+    return out
+
+
+def _own_hinge(positions, glob, hip, knee, ankle) -> np.ndarray | None:
+    """The knee's bending axis in the thigh's frame as the motion itself bends it: the
+    leg-plane normals of all frames, in the thigh's frame, weighted by how bent the knee is
+    (so the frames where it bends most decide); None for a leg that never bends."""
+    upper = positions[:, knee] - positions[:, hip]
+    lower = positions[:, ankle] - positions[:, knee]
+    normals = R.rotate(R.inverse(glob[:, hip]), np.cross(upper, lower))
+    total = normals.sum(axis=0)
+    size = np.linalg.norm(total)
+    scale = np.linalg.norm(upper, axis=-1).mean() * np.linalg.norm(lower, axis=-1).mean()
+    if size < 1e-3 * len(normals) * scale:
+        return None
+    return total / size
 
 
 def _hinge(skeleton, hip, knee, ankle) -> np.ndarray:

@@ -7,6 +7,7 @@ import numpy as np
 from motion import rotations as R
 
 _EPS = 1e-9
+HINGE_WEIGHT = 0.17  # sin(10 deg): a knee bent more than about this keeps its own plane
 
 
 def two_bone_ik(
@@ -17,6 +18,7 @@ def two_bone_ik(
     thigh: np.ndarray,
     shin: np.ndarray,
     bend_normal: np.ndarray | None = None,
+    hinge: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """New global rotations (thigh, shin) that put the ankle at `target` (or as near as the
     bones reach), keeping the leg in its current bending plane.
@@ -24,6 +26,11 @@ def two_bone_ik(
     hip, knee, ankle, target: (..., 3) world positions; thigh, shin: (..., 4) the global
     rotations of the hip and knee joints. bend_normal (..., 3): the knee's hinge axis to use
     where the leg is too straight to tell (for a forward-bending knee, the body's left).
+    hinge (..., 3), given: the knee's own axis (world, any length up to 1), added to the
+    leg's plane normal (whose length is the sine of the knee's bend) with weight
+    HINGE_WEIGHT: a nearly straight leg has a plane only noise defines, and asked to bend it
+    would bend about that noise (sideways, backwards); the hinge makes it bend the way the
+    knee bends. A zero hinge keeps the leg's own plane (and its pose, at its own ankle).
     The caller keeps the ankle's own global rotation, so the foot keeps its orientation.
     """
     upper = knee - hip
@@ -42,6 +49,9 @@ def two_bone_ik(
     if bend_normal is None:
         bend_normal = np.broadcast_to(np.array([1.0, 0.0, 0.0]), normal.shape)
     normal = np.where(straight, bend_normal, normal / np.maximum(size, _EPS))
+    if hinge is not None:
+        normal = normal * np.minimum(size / (a * b), 1.0) + HINGE_WEIGHT * hinge
+        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), _EPS)
     # The bending plane must contain the new hip-to-ankle direction.
     normal = normal - np.sum(normal * direction, axis=-1, keepdims=True) * direction
     normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), _EPS)

@@ -128,3 +128,27 @@ def test_cleanup_of_sliding_feet_adds_little_jitter(source):
     output = slide(content)
     fixed = foot_cleanup.fix_foot_contacts(output, labels)
     assert metrics.figures(fixed).hf <= metrics.figures(output).hf + 0.012
+
+
+def test_a_nearly_straight_leg_bends_about_its_hinge():
+    """A straight leg's bending plane is noise: told to shorten, the leg bent about it
+    (here: sideways); given the knee's hinge (the body's left, for a knee that bends
+    forward), the knee goes forward."""
+    n = 4
+    hip = np.zeros((n, 3))
+    knee = np.tile([0.3, -40.0, -0.2], (n, 1))  # a hair to the left and back: noise
+    ankle = np.tile([0.0, -80.0, 0.0], (n, 1))
+    target = np.tile([0.0, -72.0, 0.0], (n, 1))  # 90% of the leg's reach
+    ident = R.identity((n,))
+    hinge = np.tile([1.0, 0.0, 0.0], (n, 1))
+    offsets = (knee - hip, ankle - knee)
+
+    def new_knee(**kw):
+        thigh, _ = ik.two_bone_ik(hip, knee, ankle, target, ident, ident, **kw)
+        return R.rotate(thigh, offsets[0])
+
+    plain, steered = new_knee(), new_knee(hinge=hinge)
+    assert abs(plain[0, 2]) < abs(plain[0, 0])  # the noise's plane: mostly sideways
+    assert steered[0, 2] > 15.0 and abs(steered[0, 0]) < 5.0  # forward, as knees bend
+    # A zero hinge keeps the leg's own plane.
+    np.testing.assert_allclose(new_knee(hinge=0 * hinge), plain, atol=1e-9)

@@ -29,8 +29,11 @@ def test_every_network_matches_onnxruntime(generator, t):
         "style_encoder_2d": {"positions2d": x(2, dims["pos2d_channels"], t)},
         "decoder": {"content_code": x(2, 144, t // 2), "style_code": x(2, 144)},
     }
+    # float32 rounding: the two runtimes sum in different orders, and differently on
+    # different CPUs (1.4e-5 for the decoder at T=150 on an AMD EPYC, < 1e-5 on Intel); a
+    # wrong or misplaced weight moves outputs by 1e-2 and more.
     for name, feed in inputs.items():
-        assert max_difference(gen, BUNDLED_DIR, name, feed) < 1e-5, name
+        assert max_difference(gen, BUNDLED_DIR, name, feed) < 5e-5, name
 
 
 def test_every_parameter_comes_from_an_initializer(generator):
