@@ -25,8 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--variant",
         choices=VARIANTS,
         default=DEFAULT_VARIANT,
-        help="BlazePose model: full_int8 (8-bit, the fastest at full's accuracy; default), "
-        "full (full precision) or lite",
+        help="BlazePose model: full_int8 (8-bit, the fastest at full's accuracy), full (full "
+        f"precision) or lite; default {DEFAULT_VARIANT} (full_int8 where this CPU computes "
+        "8-bit products exactly, i.e. has VNNI, else full)",
     )
     parser.add_argument("--smoothing", choices=["gaussian", "one_euro", "none"], default="gaussian")
     parser.add_argument("--max-seconds", type=float, default=DEFAULT_MAX_SECONDS)

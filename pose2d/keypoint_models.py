@@ -8,10 +8,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from pose2d.blazepose import BlazePose
+from pose2d.blazepose import DEFAULT_VARIANT, BlazePose
 from pose2d.detector import KeypointModel
 
-DEFAULT = "blazepose_full_int8"
+DEFAULT = f"blazepose_{DEFAULT_VARIANT}"  # the 8-bit model where this CPU computes it exactly
 
 KEYPOINT_MODELS: dict[str, Callable[[int | None], KeypointModel]] = {
     "blazepose_full_int8": lambda threads: BlazePose("full_int8", threads=threads),

@@ -168,8 +168,9 @@ def track_video(
 
     Args:
         path: an mp4, mov, avi, webm or mkv file (rotation metadata is applied).
-        variant: bundled BlazePose variant, "full_int8" (8-bit, default), "full" (full
-            precision) or "lite"; ignored with `model`.
+        variant: bundled BlazePose variant, "full_int8" (8-bit), "full" (full precision) or
+            "lite"; default blazepose.DEFAULT_VARIANT (full_int8 on CPUs with VNNI, else
+            full); ignored with `model`.
         model: any KeypointModel adapter, instead of the bundled BlazePose.
         max_seconds, max_side, max_pixels: limits on duration, on the longer frame side and
             on the pixels of a frame.

@@ -16,6 +16,12 @@ def default_data_dir() -> Path:
     return Path(base) / "stylize"
 
 
+def _default_keypoint_model() -> str:
+    from pose2d.keypoint_models import DEFAULT  # reads the CPU's flags: only when needed
+
+    return DEFAULT
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="STYLIZE_", extra="ignore")
 
@@ -64,8 +70,9 @@ class Settings(BaseSettings):
     listen_backlog: int = Field(128, ge=1)
     # Load the models in the background at start (False: load before serving, as tests may want).
     load_in_background: bool = True
-    # The 2D keypoint model for videos: a name in pose2d/keypoint_models.py.
-    keypoint_model: str = "blazepose_full_int8"
+    # The 2D keypoint model for videos: a name in pose2d/keypoint_models.py (default: the
+    # 8-bit BlazePose where this CPU computes 8-bit products exactly, else full precision).
+    keypoint_model: str = Field(default_factory=lambda: _default_keypoint_model())
     # onnxruntime threads per network (None: the CPU count, at most 4).
     onnx_threads: int | None = Field(None, ge=1, le=64)
     # Where records and blobs live: a name in service/storage/__init__.py's STORES.

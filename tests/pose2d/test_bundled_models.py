@@ -30,14 +30,34 @@ def test_the_int8_model_is_what_the_committed_script_builds(tmp_path):
     assert quantize_blazepose.main(["--out", str(tmp_path)]) == 0
     built = onnx.load(str(tmp_path / "blazepose_full_int8.onnx")).graph
     bundled = onnx.load(str(MODELS_DIR / "blazepose_full_int8.onnx")).graph
-    # Byte-identical here; on another CPU the FP32 calibration pass may round differently,
-    # so: the same graph, scales within 0.1 %, 8-bit weights within one step.
+    # Byte-identical on the CPU that built it. On another the FP32 calibration pass rounds
+    # differently, and its crops follow the FP32 model's own tracking, so they move a
+    # little too: activation scales came out up to 1.8 % apart on an AVX2-only AMD EPYC,
+    # and the 32-bit biases (quantized with those scales) as much. So: the same graph, the
+    # same 8-bit weights within one step, scales and 32-bit biases within 2.5 %.
     assert [n.op_type for n in built.node] == [n.op_type for n in bundled.node]
     ours = {i.name: numpy_helper.to_array(i) for i in built.initializer}
     for init in bundled.initializer:
         theirs, mine = numpy_helper.to_array(init), ours[init.name]
         assert mine.shape == theirs.shape and mine.dtype == theirs.dtype, init.name
-        if np.issubdtype(theirs.dtype, np.integer):
+        if theirs.dtype in (np.int8, np.uint8):
             assert np.abs(mine.astype(np.int32) - theirs.astype(np.int32)).max(initial=0) <= 1
         else:
-            np.testing.assert_allclose(mine, theirs, rtol=1e-3, atol=1e-7, err_msg=init.name)
+            slack = 2.0 if np.issubdtype(theirs.dtype, np.integer) else 1e-7
+            np.testing.assert_allclose(
+                mine.astype(np.float64), theirs, rtol=0.025, atol=slack, err_msg=init.name
+            )
+
+
+def test_the_8_bit_model_is_the_default_only_where_the_cpu_computes_it_exactly():
+    from pose2d import blazepose
+
+    vnni = "processor\t: 0\nflags\t\t: fpu sse2 avx2 avx512f avx512_vnni\n"
+    avx2 = "processor\t: 0\nflags\t\t: fpu sse2 avx2 fma\n"
+    assert blazepose.int8_is_exact(vnni, "x86_64")
+    assert blazepose.int8_is_exact("flags : avx2 avx_vnni\n", "x86_64")
+    assert not blazepose.int8_is_exact(avx2, "x86_64")
+    assert not blazepose.int8_is_exact("", "AMD64")  # flags unknown: full precision
+    assert blazepose.int8_is_exact("", "aarch64")
+    expected = "full_int8" if blazepose.int8_is_exact() else "full"
+    assert blazepose.DEFAULT_VARIANT == expected
