@@ -146,25 +146,28 @@ def _ease_jumps_into_toes(
     offset: np.ndarray, weight: np.ndarray, toes_pinned: np.ndarray, frames: int
 ) -> np.ndarray:
     """offset (T, 3) without jumps where toes_pinned (T,) bool switches between two pinned
-    frames (weight > 0 on both sides): each jump is eased out over `frames` frames on the
-    toes' side (smoothstep), where the toe step turns the foot onto its pin, so the ankle's
-    own pin is not moved."""
+    frames (weight > 0 on both sides): each jump is eased out over up to `frames` frames on
+    the toes' side (smoothstep), never past the next switch, so the ankle's own pin is not
+    moved. The toes' step still turns the foot onto the toes' pin, so over those frames the
+    toes sit up to the eased part of the jump off it (skating during contacts 0.62 -> 0.93
+    cm/s on the held-out clips, against a jump in one frame)."""
     offset = offset.copy()
     n = len(offset)
     u = np.arange(frames) / frames
     share = 1.0 - u * u * (3 - 2 * u)  # all of the jump next to it, none `frames` away
-    for t in np.flatnonzero(toes_pinned[1:] != toes_pinned[:-1]) + 1:
+    switches = np.flatnonzero(toes_pinned[1:] != toes_pinned[:-1]) + 1
+    for i, t in enumerate(switches):
         if weight[t - 1] == 0 or weight[t] == 0:
             continue  # a blend that ended: nothing jumps
         jump = offset[t] - offset[t - 1]
-        if toes_pinned[t]:  # heel off: the toes' frames follow
-            for k, g in enumerate(share):
-                if t + k < n:
-                    offset[t + k] -= g * jump
-        else:  # toes first, then the heel comes down
-            for k, g in enumerate(share):
-                if t - 1 - k >= 0:
-                    offset[t - 1 - k] += g * jump
+        if toes_pinned[t]:  # heel off: the toes' frames follow, up to the next switch
+            end = switches[i + 1] if i + 1 < len(switches) else n
+            for k, g in enumerate(share[: end - t]):
+                offset[t + k] -= g * jump
+        else:  # toes first, then the heel comes down: the toes' frames come before
+            begin = switches[i - 1] if i > 0 else 0
+            for k, g in enumerate(share[: t - begin]):
+                offset[t - 1 - k] += g * jump
     return offset
 
 

@@ -7,7 +7,7 @@ import numpy as np
 from motion import rotations as R
 
 _EPS = 1e-9
-HINGE_WEIGHT = 0.17  # sin(10 deg): a knee bent more than about this keeps its own plane
+HINGE_WEIGHT = 0.17  # sin(10 deg): the hinge's pull, strong on a straight leg, weak on a bent one
 
 
 def two_bone_ik(
@@ -30,7 +30,9 @@ def two_bone_ik(
     leg's plane normal (whose length is the sine of the knee's bend) with weight
     HINGE_WEIGHT: a nearly straight leg has a plane only noise defines, and asked to bend it
     would bend about that noise (sideways, backwards); the hinge makes it bend the way the
-    knee bends. A zero hinge keeps the leg's own plane (and its pose, at its own ankle).
+    knee bends (a soft pull: a hinge at right angles to the leg's own plane turns that plane
+    by about 44 degrees at a 10-degree bend, 18 at 30, 7 at 90). A zero hinge keeps the
+    leg's own plane (and its pose, at its own ankle).
     The caller keeps the ankle's own global rotation, so the foot keeps its orientation.
     """
     upper = knee - hip
@@ -50,8 +52,10 @@ def two_bone_ik(
         bend_normal = np.broadcast_to(np.array([1.0, 0.0, 0.0]), normal.shape)
     normal = np.where(straight, bend_normal, normal / np.maximum(size, _EPS))
     if hinge is not None:
-        normal = normal * np.minimum(size / (a * b), 1.0) + HINGE_WEIGHT * hinge
-        normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), _EPS)
+        mixed = normal * np.minimum(size / (a * b), 1.0) + HINGE_WEIGHT * hinge
+        length = np.linalg.norm(mixed, axis=-1, keepdims=True)
+        # a straight leg with a zero hinge: no plane to mix, keep the fallback above
+        normal = np.where(length > 1e-9, mixed / np.maximum(length, _EPS), normal)
     # The bending plane must contain the new hip-to-ankle direction.
     normal = normal - np.sum(normal * direction, axis=-1, keepdims=True) * direction
     normal = normal / np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), _EPS)

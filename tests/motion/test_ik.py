@@ -152,3 +152,44 @@ def test_a_nearly_straight_leg_bends_about_its_hinge():
     assert steered[0, 2] > 15.0 and abs(steered[0, 0]) < 5.0  # forward, as knees bend
     # A zero hinge keeps the leg's own plane.
     np.testing.assert_allclose(new_knee(hinge=0 * hinge), plain, atol=1e-9)
+
+
+def test_the_knee_hinge_is_read_from_the_motion_with_its_sign():
+    """_own_hinge, the axis the cleanup bends a straight knee about: on a walk it is the
+    rig's own knee axis (the rest-pose hinge where the rest leg is bent), sign included,
+    and the knee bent backwards (the same walk with every knee bend mirrored) flips it."""
+    from motion.resample import resample
+
+    walk = rigs.to_canonical(resample(bandai("walk_normal_001"), 30))
+    hip, knee, ankle = (rigs.CANONICAL.index(n) for n in ("UpperLeg_L", "LowerLeg_L", "Foot_L"))
+    pos, glob = forward_kinematics(walk)
+    own = foot_cleanup._own_hinge(pos, glob, hip, knee, ankle)
+    assert own is not None and abs(np.linalg.norm(own) - 1) < 1e-9
+    # In the thigh's frame, the bent knee's leg-plane normals agree with it frame by frame.
+    normals = R.rotate(
+        R.inverse(glob[:, hip]), np.cross(pos[:, knee] - pos[:, hip], pos[:, ankle] - pos[:, knee])
+    )
+    bent = np.linalg.norm(normals, axis=-1) > 0.3 * np.linalg.norm(normals, axis=-1).max()
+    assert (normals[bent] @ own > 0).mean() > 0.95
+    # Mirrored bends (positions reflected through the hip-ankle line) give the opposite axis.
+    line = pos[:, ankle] - pos[:, hip]
+    line /= np.linalg.norm(line, axis=-1, keepdims=True)
+    rel = pos[:, knee] - pos[:, hip]
+    along = np.sum(rel * line, axis=-1, keepdims=True) * line
+    mirrored = pos.copy()
+    mirrored[:, knee] = pos[:, hip] + 2 * along - rel
+    flipped = foot_cleanup._own_hinge(mirrored, glob, hip, knee, ankle)
+    assert flipped is not None and flipped @ own < -0.9
+
+
+def test_a_zero_hinge_on_a_straight_leg_still_reaches():
+    n = 2
+    hip = np.zeros((n, 3))
+    knee, ankle = np.tile([0, -40.0, 0], (n, 1)), np.tile([0, -80.0, 0], (n, 1))
+    target = np.tile([0.0, -72.0, 0.0], (n, 1))
+    ident = R.identity((n,))
+    left = np.tile([1.0, 0.0, 0.0], (n, 1))
+    thigh, shin = ik.two_bone_ik(hip, knee, ankle, target, ident, ident, left, hinge=0 * left)
+    new_knee = R.rotate(thigh, knee - hip)
+    new_ankle = new_knee + R.rotate(shin, ankle - knee)
+    np.testing.assert_allclose(new_ankle, target, atol=1e-6)

@@ -34,7 +34,8 @@ def test_the_int8_model_is_what_the_committed_script_builds(tmp_path):
     # differently, and its crops follow the FP32 model's own tracking, so they move a
     # little too: activation scales came out up to 1.8 % apart on an AVX2-only AMD EPYC,
     # and the 32-bit biases (quantized with those scales) as much. So: the same graph, the
-    # same 8-bit weights within one step, scales and 32-bit biases within 2.5 %.
+    # 8-bit weights and zero points within one step, scales and 32-bit biases within 2.5 %,
+    # everything else (the FP32 layers' weights, shapes) exactly.
     assert [n.op_type for n in built.node] == [n.op_type for n in bundled.node]
     ours = {i.name: numpy_helper.to_array(i) for i in built.initializer}
     for init in bundled.initializer:
@@ -42,14 +43,16 @@ def test_the_int8_model_is_what_the_committed_script_builds(tmp_path):
         assert mine.shape == theirs.shape and mine.dtype == theirs.dtype, init.name
         if theirs.dtype in (np.int8, np.uint8):
             assert np.abs(mine.astype(np.int32) - theirs.astype(np.int32)).max(initial=0) <= 1
-        else:
-            slack = 2.0 if np.issubdtype(theirs.dtype, np.integer) else 1e-7
+        elif init.name.endswith("_scale") or theirs.dtype == np.int32:
+            slack = 2.0 if theirs.dtype == np.int32 else 1e-7
             np.testing.assert_allclose(
                 mine.astype(np.float64), theirs, rtol=0.025, atol=slack, err_msg=init.name
             )
+        else:
+            np.testing.assert_array_equal(mine, theirs, err_msg=init.name)
 
 
-def test_the_8_bit_model_is_the_default_only_where_the_cpu_computes_it_exactly():
+def test_the_8_bit_model_is_the_default_only_where_the_cpu_computes_it_exactly(monkeypatch):
     from pose2d import blazepose
 
     vnni = "processor\t: 0\nflags\t\t: fpu sse2 avx2 avx512f avx512_vnni\n"
@@ -59,5 +62,14 @@ def test_the_8_bit_model_is_the_default_only_where_the_cpu_computes_it_exactly()
     assert not blazepose.int8_is_exact(avx2, "x86_64")
     assert not blazepose.int8_is_exact("", "AMD64")  # flags unknown: full precision
     assert blazepose.int8_is_exact("", "aarch64")
+    # and what the package, the CLI and the service default to follows this CPU's answer
+    from pose2d import keypoint_models
+    from service.settings import Settings
+
     expected = "full_int8" if blazepose.int8_is_exact() else "full"
     assert blazepose.DEFAULT_VARIANT == expected
+    assert keypoint_models.DEFAULT == f"blazepose_{expected}"
+    monkeypatch.delenv("STYLIZE_KEYPOINT_MODEL", raising=False)
+    assert Settings().keypoint_model == f"blazepose_{expected}"
+    monkeypatch.setenv("STYLIZE_KEYPOINT_MODEL", "blazepose_full_int8")  # a choice is kept
+    assert Settings().keypoint_model == "blazepose_full_int8"

@@ -63,7 +63,7 @@ def test_over_the_resolution_limit():
         track_video(SAMPLE, max_side=640)
 
 
-@pytest.mark.parametrize("variant", [None, "full"])  # None: the default, full_int8
+@pytest.mark.parametrize("variant", [None, "full"])  # None: the default (full_int8 with VNNI)
 @pytest.mark.parametrize("room", ["noisy", "brightening"])
 def test_no_person_in_any_frame(tmp_path, room, variant):
     # Nobody in an empty room: a noisy grey one, and a plain grey one that brightens slowly

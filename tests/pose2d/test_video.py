@@ -8,7 +8,7 @@ import pytest
 
 from motion.paths import samples_dir
 from pose2d import STYLE_JOINTS, Tracks, style_input, track_video
-from pose2d.blazepose import DEFAULT_VARIANT
+from pose2d.blazepose import DEFAULT_VARIANT, int8_is_exact
 from pose2d.compare import agreement
 from pose2d.joints import COCO_17
 from service.cli import main
@@ -71,19 +71,24 @@ def full_precision() -> Tracks:
 @pytest.mark.parametrize("variant, min_pck", [("full_int8", 0.95), ("full", 0.95), ("lite", 0.90)])
 def test_agrees_with_openpose(variant, min_pck, openpose, tracks, full_precision):
     assert tracks.model == f"blazepose_{DEFAULT_VARIANT}"  # the default on this CPU
-    ours = {DEFAULT_VARIANT: tracks, "full": full_precision}.get(variant)
+    ours = {"full": full_precision, DEFAULT_VARIANT: tracks}.get(variant)  # reuse, not rerun
     result = agreement(ours or track_video(SAMPLE, variant=variant), openpose)
     assert result.pck >= min_pck
     assert abs(result.offset) <= 6  # the reference is "offset by a few frames"
     assert result.mean_error < 0.15 * result.median_torso
 
 
-def test_the_default_keeps_full_precision_accuracy(openpose, tracks, full_precision):
-    # The 8-bit model is the default where the CPU computes it exactly (VNNI), and only as
-    # long as it stays within 0.01 PCK@0.2 of FP32 (and sees nobody in the empty rooms of
-    # tests/pose2d/test_errors.py); elsewhere the default is FP32 itself.
+def test_the_8_bit_default_keeps_full_precision_accuracy(openpose, tracks, full_precision):
+    # The 8-bit model is the default only where the CPU computes it exactly (VNNI), and
+    # there only as long as it stays within 0.01 PCK@0.2 of FP32 (and sees nobody in the
+    # empty rooms of tests/pose2d/test_errors.py). Elsewhere FP32 is the default, and the
+    # 8-bit model is measured as it runs there (test_agrees_with_openpose).
     assert full_precision.model == "blazepose_full"
-    default, full = agreement(tracks, openpose), agreement(full_precision, openpose)
+    int8 = tracks if tracks.model == "blazepose_full_int8" else None
+    assert (int8 is not None) == int8_is_exact()
+    if int8 is None:
+        return  # FP32 is the default on this CPU: the claim above does not arise
+    default, full = agreement(int8, openpose), agreement(full_precision, openpose)
     assert default.pck >= full.pck - 0.01
     assert default.mean_error < 1.5 * full.mean_error
 
