@@ -134,12 +134,16 @@ def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int, height=None)
         offset[start:stop] = pin - path[start:stop]
         weight[start:stop] = 1.0
         for k in range(1, blend + 1):
-            w = 1.0 - k / (blend + 1)
-            w = w * w * (3 - 2 * w)
+            w = _smoothstep(1.0 - k / (blend + 1))
             for t, edge in ((start - k, start), (stop - 1 + k, stop - 1)):
                 if 0 <= t < n and w > weight[t]:
                     offset[t], weight[t] = w * (pin - path[edge]), w
     return offset, weight
+
+
+def _smoothstep(x):
+    """The cleanup's one easing curve: 0 -> 1 on [0, 1] with zero slope at both ends."""
+    return x * x * (3 - 2 * x)
 
 
 def _ease_jumps_into_toes(
@@ -153,8 +157,7 @@ def _ease_jumps_into_toes(
     cm/s on the held-out clips, against a jump in one frame)."""
     offset = offset.copy()
     n = len(offset)
-    u = np.arange(frames) / frames
-    share = 1.0 - u * u * (3 - 2 * u)  # all of the jump next to it, none `frames` away
+    share = 1.0 - _smoothstep(np.arange(frames) / frames)  # all of it next to the jump
     switches = np.flatnonzero(toes_pinned[1:] != toes_pinned[:-1]) + 1
     for i, t in enumerate(switches):
         if weight[t - 1] == 0 or weight[t] == 0:
@@ -176,8 +179,7 @@ def _widen(frames: np.ndarray, blend: int) -> np.ndarray:
     frames either side."""
     out = frames.astype(float)
     for k in range(1, blend + 1):
-        w = 1.0 - k / (blend + 1)
-        w = w * w * (3 - 2 * w)
+        w = _smoothstep(1.0 - k / (blend + 1))
         out[k:] = np.maximum(out[k:], w * frames[:-k])
         out[:-k] = np.maximum(out[:-k], w * frames[k:])
     return out

@@ -72,7 +72,7 @@ class Settings(BaseSettings):
     load_in_background: bool = True
     # The 2D keypoint model for videos: a name in pose2d/keypoint_models.py (default: the
     # 8-bit BlazePose where this CPU computes 8-bit products exactly, else full precision).
-    keypoint_model: str = Field(default_factory=lambda: _default_keypoint_model())
+    keypoint_model: str = Field(default_factory=_default_keypoint_model)
     # onnxruntime threads per network (None: the CPU count, at most 4).
     onnx_threads: int | None = Field(None, ge=1, le=64)
     # Where records and blobs live: a name in service/storage/__init__.py's STORES.
