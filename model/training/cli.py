@@ -6,6 +6,7 @@ model.cli) to build its command line, and must never import torch.
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 from pathlib import Path
@@ -77,6 +78,8 @@ def cmd_train_2d(args) -> int:
         "batch_size",
         "lr",
         "alpha_retrieval",
+        "channels",
+        "mirror_share",
     ):
         if getattr(args, name) is not None:
             setattr(cfg, name, getattr(args, name))
@@ -175,6 +178,9 @@ def _evaluate_2d(args) -> int:
         )
         (out / "detector_format.json").write_text(json.dumps(report, indent=1) + "\n")
         summary["retrieval_2d_detector"] = report["retrieval_2d_detector"]["accuracy"]
+        summary["retrieval_2d_detector_mirrored"] = report["retrieval_2d_detector_mirrored"][
+            "accuracy"
+        ]
         if "style_accuracy_2d_detector" in report:
             summary["style_accuracy_2d_detector"] = report["style_accuracy_2d_detector"]["accuracy"]
         summary["median_norm_2d_over_3d"] = report["median_norm_2d"] / report["median_norm_3d"]
@@ -272,8 +278,32 @@ def register_data_and_train(subparsers) -> None:
         type=float,
         help="stop with a checkpoint after this much wall time (default 60)",
     )
+    t2.add_argument(
+        "--channels",
+        type=_widths,
+        help="widths of a new E_S^2D trained from random weights, e.g. 96,144,144 (one "
+        "strided conv each; the last is the code size, 144); default: fine-tune the model's",
+    )
+    t2.add_argument(
+        "--mirror-share",
+        dest="mirror_share",
+        type=float,
+        help="share of views of the windows' mirror images, read as the same style (default 0)",
+    )
     t2.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     t2.set_defaults(func=cmd_train_2d)
+
+
+def _widths(text: str) -> list[int]:
+    try:
+        widths = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"comma-separated integers expected, got {text!r}"
+        ) from None
+    if not widths or min(widths) < 1:
+        raise argparse.ArgumentTypeError(f"positive widths expected, got {text!r}")
+    return widths
 
 
 def register_export_and_evaluate(subparsers) -> None:

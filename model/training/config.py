@@ -30,6 +30,9 @@ class Config:
     # Style encoders E_S^3D / E_S^2D: two strided convs, 96 then 144 channels, global max pool.
     style_channels: tuple[int, ...] = (96, 144)
     style_kernel: int = 8
+    # E_S^2D's widths where they differ from E_S^3D's (`stylize train-2d --channels`); the
+    # last is the code size and must equal style_channels[-1]. () = style_channels.
+    style2d_channels: tuple[int, ...] = ()
     # MLP from the style code to the AdaIN parameters.
     mlp_dims: tuple[int, ...] = (144, 192, 256)
     # Decoder F: AdaIN res block(s), then x2 upsampling + conv (kernel 8) to rotations.
@@ -104,6 +107,11 @@ class Config:
             raise ValueError(
                 f"smooth_sigma must be above 0 and below {(self.window - 1) / 3:.1f} frames "
                 f"(3 sigma within a {self.window}-frame window), got {self.smooth_sigma}"
+            )
+        if self.style2d_channels and self.style2d_channels[-1] != self.style_channels[-1]:
+            raise ValueError(
+                f"style2d_channels must end with the code size {self.style_channels[-1]} "
+                f"(style_channels[-1]), got {list(self.style2d_channels)}"
             )
 
     def lr_scale(self, iteration: int) -> float:

@@ -107,6 +107,19 @@ def head_up(features: np.ndarray, parents: np.ndarray, joints) -> np.ndarray:
     return R.rotate(g, axis)
 
 
+def mirrored(positions: np.ndarray, up: np.ndarray, joints) -> tuple[np.ndarray, np.ndarray]:
+    """The left-right mirror image of 3D style positions (..., J, 3) and head up axes
+    (..., 3) in the facing-aligned frame (x is the body's left): x negated, the _L and _R
+    joints swapped. The same performance by someone of the other handedness."""
+    names = list(joints)
+    other = {"_L": "_R", "_R": "_L"}
+    swap = [
+        names.index(n[:-2] + other[n[-2:]]) if n[-2:] in other else i for i, n in enumerate(names)
+    ]
+    flip = np.array([-1.0, 1.0, 1.0], dtype=np.asarray(positions).dtype)
+    return positions[..., swap, :] * flip, up * flip.astype(np.asarray(up).dtype)
+
+
 def keypoints_from_rig(positions: np.ndarray, up: np.ndarray, joints) -> np.ndarray:
     """(..., K, 3) the KEYPOINTS of 3D style positions (..., J, 3) and head up axes (..., 3)."""
     names = list(joints)

@@ -92,10 +92,10 @@ class ContentEncoder(nn.Module):
 class StyleEncoder(nn.Module):
     """E_S^3D / E_S^2D: joint positions (N, dJ, T) -> style code (N, 144), any length."""
 
-    def __init__(self, in_channels: int, cfg):
+    def __init__(self, in_channels: int, cfg, channels: tuple[int, ...] = ()):
         super().__init__()
         layers, c_in = [], in_channels
-        for c in cfg.style_channels:
+        for c in channels or cfg.style_channels:
             layers += [conv(c_in, c, cfg.style_kernel, stride=2), nn.LeakyReLU(cfg.leaky_slope)]
             c_in = c
         self.model = nn.Sequential(*layers)
@@ -209,7 +209,7 @@ class Generator(nn.Module):
         super().__init__()
         self.content_encoder = ContentEncoder(content_channels, cfg)
         self.style_encoder_3d = StyleEncoder(pos3d_channels, cfg)
-        self.style_encoder_2d = StyleEncoder(pos2d_channels, cfg)
+        self.style_encoder_2d = StyleEncoder(pos2d_channels, cfg, cfg.style2d_channels)
         self.decoder = Decoder(content_channels, cfg)
 
     def forward(self, content: torch.Tensor, style_code: torch.Tensor) -> torch.Tensor:

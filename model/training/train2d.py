@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from model.runtime.inference import DETECTOR_FORMAT
-from model.training.detector_views import Cameras, Noise, detector_views, head_up
+from model.training.detector_views import Cameras, Noise, detector_views, head_up, mirrored
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +48,14 @@ class Train2dConfig:
     retrieval_temperature: float = 4.0  # squared-distance scale of the retrieval softmax
     noise_scale: float = 1.0
     clean_share: float = 0.15  # share of views without keypoint noise
+    # Share of views of the window's mirror image (detector_views.mirrored), whose target is
+    # still the window's own 3D code: a performance's style does not depend on its handedness.
+    mirror_share: float = 0.0
     seed: int = 0
+    # E_S^2D's widths, one strided conv each, e.g. [128, 192, 144] (the last is the code
+    # size); where they differ from the model's E_S^2D, a new one starts from random weights.
+    # [] = the model's own widths (fine-tune it).
+    channels: list[int] = field(default_factory=list)
     threads: int = 2
     time_limit_minutes: float = 60.0
     checkpoint_every: int = 200
@@ -76,12 +83,19 @@ class Views:
     def positions(self, rows: np.ndarray) -> np.ndarray:
         return self.p.positions[self.frames(rows)]
 
-    def render(self, rows: np.ndarray, rng: np.random.Generator, noisy: bool = True) -> np.ndarray:
-        """(N, T, J2, 2) 2D style positions of windows `rows`, one random camera each."""
+    def render(
+        self, rows: np.ndarray, rng: np.random.Generator, noisy: bool = True, mirror=None
+    ) -> np.ndarray:
+        """(N, T, J2, 2) 2D style positions of windows `rows`, one random camera each;
+        `mirror` (N,) bool: those windows' mirror images."""
         f = self.frames(rows)
+        positions, up = self.p.positions[f], self.up[f]
+        if mirror is not None and np.any(mirror):
+            positions, up = positions.copy(), up.copy()
+            positions[mirror], up[mirror] = mirrored(positions[mirror], up[mirror], self.joints)
         return detector_views(
-            self.p.positions[f],
-            self.up[f],
+            positions,
+            up,
             self.joints,
             rng,
             self.noise if noisy else None,
@@ -89,6 +103,25 @@ class Views:
             self.cams,
             self.hips_height,
         )
+
+
+def style2d_widths(gen) -> list[int]:
+    """Output channels of E_S^2D's convolutions, first to last."""
+    from torch import nn
+
+    return [m.out_channels for m in gen.style_encoder_2d.modules() if isinstance(m, nn.Conv1d)]
+
+
+def new_style_encoder_2d(description: dict, channels: list[int], seed: int):
+    """A randomly initialised E_S^2D of the given widths for the model of `description`."""
+    import torch
+
+    from model.training.config import Config
+    from model.training.networks import StyleEncoder
+
+    cfg = Config.from_dict({**description["config"], "style2d_channels": tuple(channels)})
+    torch.manual_seed(seed)
+    return StyleEncoder(description["dims"]["pos2d_channels"], cfg, cfg.style2d_channels)
 
 
 def view_stats(views: Views, rows: np.ndarray, rng, batch: int = 256) -> tuple:
@@ -124,7 +157,19 @@ def train_2d(
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     stylizer = Stylizer.load(model_dir, threads=1)
-    gen, _ = load_generator_from_onnx(model_dir)
+    gen, description = load_generator_from_onnx(model_dir)
+    ckpt = run_dir / "checkpoint.pt"
+    st = torch.load(ckpt, weights_only=False) if resume and ckpt.exists() else None
+    saved = list(st["config"].get("channels") or []) if st is not None else []
+    if saved and cfg.channels and list(cfg.channels) != saved:
+        raise ValueError(
+            f"{ckpt} holds an E_S^2D of widths {saved}, not {list(cfg.channels)}: resume "
+            "without --channels, or start over with --restart or another run folder"
+        )
+    widths = list(cfg.channels or saved or style2d_widths(gen))
+    if widths != style2d_widths(gen):
+        gen.style_encoder_2d = new_style_encoder_2d(description, widths, cfg.seed)
+    cfg.channels = widths  # recorded in config.json and the checkpoint
     enc2d, enc3d = gen.style_encoder_2d, gen.style_encoder_3d
     enc3d.requires_grad_(False)
     noise = noise or Noise.load()
@@ -151,9 +196,7 @@ def train_2d(
 
     opt = torch.optim.Adam(enc2d.parameters(), lr=cfg.lr)
     iteration = 0
-    ckpt = run_dir / "checkpoint.pt"
-    if resume and ckpt.exists():
-        st = torch.load(ckpt, weights_only=False)
+    if st is not None:
         enc2d.load_state_dict(st["style_encoder_2d"])
         opt.load_state_dict(st["opt"])
         rng.bit_generator.state = st["rng"]
@@ -198,10 +241,13 @@ def train_2d(
             with torch.no_grad():
                 z3 = enc3d(((p3.flatten(2) - p_mean) / p_std).transpose(1, 2))
             rep_rows = np.tile(rows, cfg.views)
-            v = views.render(rep_rows, rng)
+            flip = rng.random(len(rep_rows)) < cfg.mirror_share if cfg.mirror_share > 0 else None
+            v = views.render(rep_rows, rng, mirror=flip)
             clean = rng.random(len(rep_rows)) < cfg.clean_share
             if clean.any():
-                v[clean] = views.render(rep_rows[clean], rng, noisy=False)
+                v[clean] = views.render(
+                    rep_rows[clean], rng, noisy=False, mirror=None if flip is None else flip[clean]
+                )
             x = ((torch.as_tensor(v).flatten(2) - q_mean_t) / q_std_t).transpose(1, 2)
             z2 = enc2d(x).view(cfg.views, cfg.batch_size, -1)
             joint = (z2 - z3[None]).pow(2).sum(-1).mean()
@@ -275,6 +321,11 @@ def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) 
     stats.update({k: np.asarray(v, np.float32) for k, v in stats2d.items()})
     np.savez(out_dir / "stats.npz", **stats)
     description["style2d_format"] = DETECTOR_FORMAT
+    widths = style2d_widths(gen)  # what load_generator_from_onnx rebuilds the network from
+    if widths == list(description["config"]["style_channels"]):
+        description["config"].pop("style2d_channels", None)
+    else:
+        description["config"]["style2d_channels"] = widths
     description.setdefault("export", {})["style_encoder_2d"] = {
         **record,
         "max_abs_difference_torch_onnx": worst,

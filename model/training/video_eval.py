@@ -83,6 +83,15 @@ def detector_format_report(
         "median_norm_2d": float(np.median(np.linalg.norm(z2, axis=1))),
         "median_norm_3d": float(np.median(np.linalg.norm(z3, axis=1))),
     }
+    # the same windows performed mirror-wise (the other handedness): still the same style
+    mirror = np.ones(len(sample), bool)
+    zm = codes_from_views(
+        stylizer, views.render(sample, np.random.default_rng(seed + 100), mirror=mirror)
+    )
+    nearest_m = np.argmin(((zm[:, None] - lib[None]) ** 2).sum(-1), axis=1)
+    report["retrieval_2d_detector_mirrored"] = ev._named(
+        ev._accuracy(nearest_m, w.style[sample]), styles
+    )
     report["retrieval_2d_detector_whole_takes"] = take_retrieval(stylizer, prepared)
     if pairs:
         train_rows = np.flatnonzero(~w.test)

@@ -87,3 +87,26 @@ def test_noise_and_dropouts_follow_the_model(windows):
     measured = dv.Noise.load()
     assert set(measured.sigma) >= {"left_wrist", "right_knee", "left_hip"}
     assert all(0.005 < s < 0.3 for s in measured.sigma.values())
+
+
+def test_a_mirrored_window_is_the_mirror_image_of_its_view(windows):
+    positions, up, joints = windows
+    m_pos, m_up = dv.mirrored(positions, up, joints)
+    again = dv.mirrored(m_pos, m_up, joints)
+    assert np.array_equal(again[0], positions) and np.array_equal(again[1], up)
+    left, right = joints.index("Hand_L"), joints.index("Hand_R")
+    assert np.allclose(m_pos[..., left, 0], -positions[..., right, 0])
+    assert np.allclose(m_pos[..., left, 1:], positions[..., right, 1:])
+    far = dv.Cameras(
+        yaw_deg=0.0, distance=(1e6, 1e6), height=(94.0, 94.0), focal_px=(1e6, 1e6),
+        pitch_jitter_deg=0.0, roll_deg=0.0,
+    )  # fmt: skip
+    px, _ = dv.detector_pixels(positions, up, joints, np.random.default_rng(0), None, far)
+    m_px, _ = dv.detector_pixels(m_pos, m_up, joints, np.random.default_rng(0), None, far)
+    # in the image: x mirrored about the centre, each left keypoint where its right one was
+    swap = [
+        dv.KEYPOINTS.index(k.replace("left", "@").replace("right", "left").replace("@", "right"))
+        for k in dv.KEYPOINTS
+    ]
+    assert np.allclose(m_px[..., 0], 1280.0 - px[..., swap, 0], atol=1e-3)
+    assert np.allclose(m_px[..., 1], px[..., swap, 1], atol=1e-3)

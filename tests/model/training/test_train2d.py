@@ -44,3 +44,64 @@ def test_fine_tune_resume_and_export(tmp_path, prepared_data):
     with torch.no_grad():
         expected = gen.style_encoder_2d(torch.from_numpy(x)).numpy()
     assert np.abs(stylizer.run("style_encoder_2d", positions2d=x) - expected).max() < 1e-4
+
+
+def test_new_deeper_encoder_resumes_exports_and_reloads(tmp_path, prepared_data):
+    import torch
+
+    from model.training.onnx_import import load_generator_from_onnx
+    from model.training.train2d import style2d_widths
+
+    cfg = Train2dConfig(
+        iterations=2, batch_size=4, threads=1, stats_windows=64, channels=[32, 64, 144]
+    )
+    run = tmp_path / "run"
+    gen, stats, _ = train_2d(BUNDLED_DIR, prepared_data, run, cfg, resume=False)
+    assert style2d_widths(gen) == [32, 64, 144]
+    resumed = Train2dConfig(iterations=3, batch_size=4, threads=1, stats_windows=64)
+    gen, stats, iteration = train_2d(BUNDLED_DIR, prepared_data, run, resumed)  # no widths given
+    assert iteration == 3 and style2d_widths(gen) == [32, 64, 144]
+    other = Train2dConfig(iterations=4, batch_size=4, threads=1, channels=[64, 144])
+    with pytest.raises(ValueError, match=r"holds an E_S\^2D of widths \[32, 64, 144\]"):
+        train_2d(BUNDLED_DIR, prepared_data, run, other)
+
+    out = tmp_path / "model"
+    export_2d(gen, stats, BUNDLED_DIR, out, {"iterations": iteration})
+    description = json.loads((out / "model.json").read_text())
+    assert description["config"]["style2d_channels"] == [32, 64, 144]
+    reloaded, _ = load_generator_from_onnx(out)  # rebuilt from model.json's widths
+    x = torch.from_numpy(np.random.default_rng(1).standard_normal((2, 34, 16)).astype(np.float32))
+    with torch.no_grad():
+        assert torch.allclose(reloaded.style_encoder_2d(x), gen.style_encoder_2d(x), atol=1e-6)
+    code = Stylizer.load(out).run("style_encoder_2d", positions2d=x.numpy())
+    assert code.shape == (2, 144)
+
+    # fine-tuning that model again keeps its widths; going back to the bundled widths drops them
+    again = Train2dConfig(iterations=1, batch_size=4, threads=1, stats_windows=64)
+    gen, stats, _ = train_2d(out, prepared_data, tmp_path / "run2", again, resume=False)
+    assert style2d_widths(gen) == [32, 64, 144]
+    back = Train2dConfig(
+        iterations=1, batch_size=4, threads=1, stats_windows=64, channels=[96, 144]
+    )
+    gen, stats, _ = train_2d(out, prepared_data, tmp_path / "run3", back, resume=False)
+    export_2d(gen, stats, out, tmp_path / "model3", {"iterations": 1})
+    description = json.loads((tmp_path / "model3" / "model.json").read_text())
+    assert "style2d_channels" not in description["config"]
+
+
+def test_style2d_widths_must_end_with_the_code_size():
+    from model.training.config import Config
+
+    with pytest.raises(ValueError, match="style2d_channels must end with the code size 144"):
+        Config(style2d_channels=(96, 128))
+
+
+def test_channels_argument():
+    import argparse
+
+    from model.training.cli import _widths
+
+    assert _widths("128,192,144") == [128, 192, 144]
+    for bad in ("", "96,x", "96,0,144"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            _widths(bad)
