@@ -67,10 +67,14 @@ def cmd_train(args) -> int:
 def cmd_train_2d(args) -> int:
     from model.runtime.inference import BUNDLED_DIR
     from model.training.data import load
-    from model.training.train2d import Train2dConfig, export_2d, train_2d
+    from model.training.train2d import Train2dConfig, config_of_run, export_2d, train_2d
 
     _log_to_stderr()
-    cfg = Train2dConfig()
+    run_config = Path(args.run_dir) / "config.json"
+    if not args.restart and run_config.exists():  # a resumed run keeps its own settings
+        cfg = config_of_run(json.loads(run_config.read_text()))
+    else:
+        cfg = Train2dConfig()
     for name in (
         "iterations",
         "threads",
@@ -89,7 +93,9 @@ def cmd_train_2d(args) -> int:
     )
     print(f"iteration {iteration}: checkpoint in {Path(args.run_dir) / 'checkpoint.pt'}")
     if args.output:
-        record = {"fine_tuned": "stylize train-2d", "iterations": iteration, "run": args.run_dir}
+        record = {"trained_by": "stylize train-2d", "iterations": iteration, "run": args.run_dir}
+        if run_config.exists():  # the run's own settings
+            record["config"] = json.loads(run_config.read_text())
         export_2d(gen, stats2d, model_dir, Path(args.output), record)
         print(f"wrote {args.output} (style_encoder_2d.onnx, stats.npz, model.json)")
     return 0
@@ -254,15 +260,16 @@ def register_data_and_train(subparsers) -> None:
 
     t2 = subparsers.add_parser(
         "train-2d",
-        help="fine-tune the 2D style encoder alone on detector-format views (PyTorch)",
-        description="Fine-tune E_S^2D of an exported model on what a keypoint detector sees "
-        "(model/training/train2d.py); resumes from RUN_DIR/checkpoint.pt unless --restart.",
+        help="train the 2D style encoder alone on detector-format views (PyTorch)",
+        description="Train E_S^2D of an exported model (fine-tuned, or new with --channels) on "
+        "what a keypoint detector sees (model/training/train2d.py); resumes from "
+        "RUN_DIR/checkpoint.pt, with the run's own settings, unless --restart.",
     )
     t2.add_argument("--model", help="model folder to start from (default: the bundled model)")
     t2.add_argument("--data", default="cache/bandai.npz", help="prepared data cache")
     t2.add_argument("--run-dir", dest="run_dir", default="runs/style2d", help="run folder")
     t2.add_argument("-o", "--output", help="write the fine-tuned model folder here")
-    t2.add_argument("--iterations", type=int, help="total iterations (default 6000)")
+    t2.add_argument("--iterations", type=int, help="total iterations (default 30000)")
     t2.add_argument("--batch-size", dest="batch_size", type=int, help="windows per iteration")
     t2.add_argument("--threads", type=int, help="torch threads (default 2)")
     t2.add_argument("--lr", type=float, help="peak learning rate (default 3e-4, cosine decay)")
@@ -281,14 +288,15 @@ def register_data_and_train(subparsers) -> None:
     t2.add_argument(
         "--channels",
         type=_widths,
-        help="widths of a new E_S^2D trained from random weights, e.g. 96,144,144 (one "
-        "strided conv each; the last is the code size, 144); default: fine-tune the model's",
+        help="E_S^2D's widths, one strided conv each, the last the code size (144), e.g. "
+        "128,192,144 (the bundled one's); widths other than the model's start a new E_S^2D "
+        "from random weights (default: the model's, or a resumed run's)",
     )
     t2.add_argument(
         "--mirror-share",
         dest="mirror_share",
         type=float,
-        help="share of views of the windows' mirror images, read as the same style (default 0)",
+        help="share of views of the windows' mirror images, read as the same style (default 0.5)",
     )
     t2.add_argument("--restart", action="store_true", help="ignore an existing checkpoint")
     t2.set_defaults(func=cmd_train_2d)

@@ -108,6 +108,17 @@ class Config:
                 f"smooth_sigma must be above 0 and below {(self.window - 1) / 3:.1f} frames "
                 f"(3 sigma within a {self.window}-frame window), got {self.smooth_sigma}"
             )
+        from model.runtime.inference import MIN_FRAMES
+
+        # each strided conv halves the clip; its reflection padding needs more frames than
+        # it pads, down to the shortest clip inference accepts
+        for name, widths in (("style_channels", self.style_channels),
+                             ("style2d_channels", self.style2d_channels)):  # fmt: skip
+            if widths and MIN_FRAMES // 2 ** (len(widths) - 1) <= (self.style_kernel - 1) // 2:
+                raise ValueError(
+                    f"{name}: {len(widths)} strided convs leave too few frames of a "
+                    f"{MIN_FRAMES}-frame clip for kernel {self.style_kernel}"
+                )
         if self.style2d_channels and self.style2d_channels[-1] != self.style_channels[-1]:
             raise ValueError(
                 f"style2d_channels must end with the code size {self.style_channels[-1]} "

@@ -116,6 +116,8 @@ def mirrored(positions: np.ndarray, up: np.ndarray, joints) -> tuple[np.ndarray,
     swap = [
         names.index(n[:-2] + other[n[-2:]]) if n[-2:] in other else i for i, n in enumerate(names)
     ]
+    if swap == list(range(len(names))):
+        raise ValueError(f"no _L / _R joint pairs to swap among {names}")
     flip = np.array([-1.0, 1.0, 1.0], dtype=np.asarray(positions).dtype)
     return positions[..., swap, :] * flip, up * flip.astype(np.asarray(up).dtype)
 

@@ -405,6 +405,14 @@ def model_card(
             lines[-1] += f"; on real inputs ({export.get('real_inputs')}): " + ", ".join(
                 f"{k} {v:.1e}" for k, v in real.items()
             )
+        later_2d = export.get("style_encoder_2d")  # E_S^2D replaced by `train-2d`
+        if later_2d and "max_abs_difference_torch_onnx" in later_2d:
+            lines[-1] += (
+                ". style_encoder_2d.onnx was replaced afterwards by `stylize train-2d` "
+                f"({later_2d.get('iterations')} iterations; the figures above are the "
+                "replaced network's); the new one against torch on random inputs: "
+                f"{later_2d['max_abs_difference_torch_onnx']:.1e}"
+            )
     if report:
         lines += [
             "",

@@ -112,6 +112,20 @@ def generator_weights_from(model_dir: Path, dims: dict) -> dict:
     return gen.state_dict()
 
 
+def _take_style2d_widths(cfg: Config, model_dir: Path) -> None:
+    """A run that starts from an exported model builds that model's E_S^2D: its widths
+    (`style2d_channels`, from `stylize train-2d --channels`) unless the config names them."""
+    source = Config.from_dict(json.loads((model_dir / "model.json").read_text())["config"])
+    theirs = tuple(source.style2d_channels or source.style_channels)
+    if not cfg.style2d_channels:
+        cfg.style2d_channels = () if theirs == tuple(cfg.style_channels) else theirs
+    elif tuple(cfg.style2d_channels) != theirs:
+        raise ValueError(
+            f"{model_dir}: its E_S^2D has widths {list(theirs)}, the config's "
+            f"style2d_channels {list(cfg.style2d_channels)}"
+        )
+
+
 class Trainer:
     def __init__(self, cfg: Config, prepared: Prepared, device: torch.device | None = None):
         self.cfg = cfg
@@ -147,6 +161,8 @@ class Trainer:
         ]
         self.styles_present = np.array([s for s, w in enumerate(self.by_style) if len(w)])
 
+        if cfg.init_from:
+            _take_style2d_widths(cfg, Path(cfg.init_from))
         self.gen, self.dis = build_networks(cfg, self.dims)
         if cfg.init_from:
             self.gen.load_state_dict(generator_weights_from(Path(cfg.init_from), self.dims))

@@ -1,7 +1,8 @@
-"""`stylize train-2d`: fine-tune E_S^2D alone on what a detector sees (detector-v1).
+"""`stylize train-2d`: train E_S^2D alone on what a detector sees (detector-v1).
 
 Starts from an exported model folder (its ONNX weights, model/training/onnx_import.py), keeps
-E_C, E_S^3D and F frozen, and trains E_S^2D on detector-format views of the training
+E_C, E_S^3D and F frozen, and trains E_S^2D (the model's own, fine-tuned, or a new one of
+other widths from random weights: `channels`) on detector-format views of the training
 windows (model/training/detector_views.py: detector keypoint definitions, random perspective
 cameras, the measured keypoint noise, dropouts, missing frames, the source frame rate),
 prepared exactly as inference prepares tracks. Losses, per window and view:
@@ -11,6 +12,10 @@ prepared exactly as inference prepares tracks. Losses, per window and view:
 - style retrieval: cross-entropy of the negative squared distances to the library's style
   codes (styles.json, the per-style means of E_S^3D codes that inference ranks by), so a
   2D code lands nearest its own style even where it cannot reach its window's 3D code.
+
+A share of the views (`mirror_share`) shows the window's mirror image (the same style
+performed by someone of the other handedness) with the unmirrored window's targets, so
+that a performance and its mirror image read alike.
 
 The 2D normalisation statistics are those of the detector-format views of the training
 windows (they replace `pos2d_mean` / `pos2d_std` in the exported stats.npz). A run folder
@@ -26,12 +31,12 @@ import logging
 import os
 import shutil
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
 
-from model.runtime.inference import DETECTOR_FORMAT
+from model.runtime.inference import DETECTOR_FORMAT, MIN_FRAMES
 from model.training.detector_views import Cameras, Noise, detector_views, head_up, mirrored
 
 log = logging.getLogger(__name__)
@@ -39,7 +44,7 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class Train2dConfig:
-    iterations: int = 6000
+    iterations: int = 30000
     batch_size: int = 48
     views: int = 2  # detector views per window and iteration
     lr: float = 3e-4
@@ -50,7 +55,7 @@ class Train2dConfig:
     clean_share: float = 0.15  # share of views without keypoint noise
     # Share of views of the window's mirror image (detector_views.mirrored), whose target is
     # still the window's own 3D code: a performance's style does not depend on its handedness.
-    mirror_share: float = 0.0
+    mirror_share: float = 0.5
     seed: int = 0
     # E_S^2D's widths, one strided conv each, e.g. [128, 192, 144] (the last is the code
     # size); where they differ from the model's E_S^2D, a new one starts from random weights.
@@ -62,6 +67,14 @@ class Train2dConfig:
     log_every: int = 50
     stats_windows: int = 6000
     cameras: dict = field(default_factory=lambda: asdict(Cameras()))
+
+
+def config_of_run(data: dict) -> Train2dConfig:
+    """The Train2dConfig of a run folder's config.json. A run from before mirrored views
+    had none (mirror_share 0), whatever today's default."""
+    known = {f.name for f in fields(Train2dConfig)}
+    values = {"mirror_share": 0.0, **{k: v for k, v in data.items() if k in known}}
+    return Train2dConfig(**values)
 
 
 class Views:
@@ -112,6 +125,12 @@ def style2d_widths(gen) -> list[int]:
     return [m.out_channels for m in gen.style_encoder_2d.modules() if isinstance(m, nn.Conv1d)]
 
 
+def checkpoint_widths(state: dict) -> list[int]:
+    """E_S^2D's widths in a checkpoint's state_dict (any run, also from before --channels):
+    the output channels of its conv weights (keys `model.<i>.1.weight`), first to last."""
+    return [int(v.shape[0]) for k, v in state.items() if k.endswith(".1.weight")]
+
+
 def new_style_encoder_2d(description: dict, channels: list[int], seed: int):
     """A randomly initialised E_S^2D of the given widths for the model of `description`."""
     import torch
@@ -160,7 +179,7 @@ def train_2d(
     gen, description = load_generator_from_onnx(model_dir)
     ckpt = run_dir / "checkpoint.pt"
     st = torch.load(ckpt, weights_only=False) if resume and ckpt.exists() else None
-    saved = list(st["config"].get("channels") or []) if st is not None else []
+    saved = checkpoint_widths(st["style_encoder_2d"]) if st is not None else []
     if saved and cfg.channels and list(cfg.channels) != saved:
         raise ValueError(
             f"{ckpt} holds an E_S^2D of widths {saved}, not {list(cfg.channels)}: resume "
@@ -312,7 +331,7 @@ def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) 
                 ).astype(np.float32)
             },
         )  # fmt: skip
-        for t in (32, 150)
+        for t in (MIN_FRAMES, 32, 150, 600)
     )
     if worst > 1e-4:
         raise RuntimeError(f"style_encoder_2d.onnx differs from torch by {worst:.2e}")

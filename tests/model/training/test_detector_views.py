@@ -110,3 +110,29 @@ def test_a_mirrored_window_is_the_mirror_image_of_its_view(windows):
     ]
     assert np.allclose(m_px[..., 0], 1280.0 - px[..., swap, 0], atol=1e-3)
     assert np.allclose(m_px[..., 1], px[..., swap, 1], atol=1e-3)
+
+
+def test_views_of_mirrored_windows_render_the_mirror_images(prepared_data):
+    from model.runtime.inference import Stylizer
+    from model.training.train2d import Views
+
+    views = Views(prepared_data, Stylizer.load(), dv.Noise.load(), dv.Cameras())
+    rows = np.flatnonzero(~prepared_data.window_is_test)[:3]
+    flip = np.array([True, False, True])
+    got = views.render(rows, np.random.default_rng(0), noisy=False, mirror=flip)
+    f = views.frames(rows)
+    m_pos, m_up = dv.mirrored(views.p.positions[f], views.up[f], views.joints)
+    args = (views.scale_reference, views.cams, views.hips_height)
+    want = dv.detector_views(
+        np.where(flip[:, None, None, None], m_pos, views.p.positions[f]),
+        np.where(flip[:, None, None], m_up, views.up[f]),
+        views.joints, np.random.default_rng(0), None, *args,
+    )  # fmt: skip
+    plain = views.render(rows, np.random.default_rng(0), noisy=False)
+    assert np.allclose(got, want)
+    assert np.allclose(got[1], plain[1]) and not np.allclose(got[0], plain[0])
+
+
+def test_mirroring_needs_left_and_right_joints():
+    with pytest.raises(ValueError, match="no _L / _R joint pairs"):
+        dv.mirrored(np.zeros((2, 3, 3)), np.zeros((2, 3)), ("Hips", "Spine", "Head"))

@@ -76,7 +76,7 @@ def test_new_deeper_encoder_resumes_exports_and_reloads(tmp_path, prepared_data)
     code = Stylizer.load(out).run("style_encoder_2d", positions2d=x.numpy())
     assert code.shape == (2, 144)
 
-    # fine-tuning that model again keeps its widths; going back to the bundled widths drops them
+    # fine-tuning that model again keeps its widths; E_S^3D's widths drop the record of them
     again = Train2dConfig(iterations=1, batch_size=4, threads=1, stats_windows=64)
     gen, stats, _ = train_2d(out, prepared_data, tmp_path / "run2", again, resume=False)
     assert style2d_widths(gen) == [32, 64, 144]
@@ -105,3 +105,54 @@ def test_channels_argument():
     for bad in ("", "96,x", "96,0,144"):
         with pytest.raises(argparse.ArgumentTypeError):
             _widths(bad)
+
+
+def test_a_run_from_before_its_widths_and_settings_were_recorded_resumes_as_it_was(
+    tmp_path, prepared_data
+):
+    from model.training.train2d import config_of_run, style2d_widths
+
+    run = tmp_path / "run"
+    cfg = Train2dConfig(
+        iterations=2, batch_size=4, threads=1, stats_windows=64, channels=[32, 64, 144]
+    )
+    train_2d(BUNDLED_DIR, prepared_data, run, cfg, resume=False)
+    # as written before --channels and --mirror-share existed
+    old = json.loads((run / "config.json").read_text())
+    del old["channels"], old["mirror_share"]
+    state = __import__("torch").load(run / "checkpoint.pt", weights_only=False)
+    del state["config"]["channels"]
+    __import__("torch").save(state, run / "checkpoint.pt")
+    resumed = config_of_run(old)
+    assert resumed.mirror_share == 0.0 and resumed.iterations == 2 and resumed.channels == []
+    resumed.iterations = 3
+    gen, _, iteration = train_2d(BUNDLED_DIR, prepared_data, run, resumed)
+    assert iteration == 3 and style2d_widths(gen) == [32, 64, 144]  # from the weights
+
+
+def test_a_generator_run_from_the_bundled_model_builds_its_style2d_widths(tmp_path, prepared_data):
+    import torch
+
+    from model.training.config import Config
+    from model.training.onnx_import import load_generator_from_onnx
+    from model.training.train import Trainer
+
+    # the training defaults (E_S^2D of style_channels) with only --init-from given
+    cfg = Config(init_from=str(BUNDLED_DIR), run_dir=str(tmp_path), batch_size=4)
+    trainer = Trainer(cfg, prepared_data)
+    bundled = json.loads((BUNDLED_DIR / "model.json").read_text())["config"]
+    assert list(cfg.style2d_channels) == bundled["style2d_channels"]
+    expected, _ = load_generator_from_onnx(BUNDLED_DIR)
+    for key, value in expected.style_encoder_2d.state_dict().items():
+        assert torch.equal(trainer.gen.style_encoder_2d.state_dict()[key], value), key
+    other = Config(init_from=str(BUNDLED_DIR), run_dir=str(tmp_path), style2d_channels=(8, 144))
+    with pytest.raises(ValueError, match="its E_S\\^2D has widths"):
+        Trainer(other, prepared_data)
+
+
+def test_style2d_widths_must_leave_frames_for_the_shortest_clip():
+    from model.training.config import Config
+
+    Config(style2d_channels=(128, 192, 144))  # three convs: 16 -> 8 -> 4 -> 2 frames
+    with pytest.raises(ValueError, match="4 strided convs leave too few frames"):
+        Config(style2d_channels=(64, 96, 128, 144))

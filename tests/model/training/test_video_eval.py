@@ -34,7 +34,7 @@ def test_video_report_per_clip(tmp_path, stylizer, prepared, sample_tracks):
 def test_detector_format_figures(stylizer, prepared):
     report = detector_format_report(stylizer, prepared, per_style=8, pairs=0)
     assert 0.0 <= report["retrieval_2d_detector"]["accuracy"] <= 1.0
-    # the bundled E_S^2D reads the mirror images of most held-out windows as their own style
+    # the mirror images of held-out windows read as their own style far above chance (1/16)
     assert report["retrieval_2d_detector_mirrored"]["accuracy"] > 3 / 16
     # The 2D codes of detector views land near their windows' own 3D codes, nearer than
     # 3D codes of random other windows are to each other (chance would be the other way).
