@@ -118,17 +118,16 @@ class Views:
         )
 
 
-def style2d_widths(gen) -> list[int]:
-    """Output channels of E_S^2D's convolutions, first to last."""
-    from torch import nn
-
-    return [m.out_channels for m in gen.style_encoder_2d.modules() if isinstance(m, nn.Conv1d)]
-
-
 def checkpoint_widths(state: dict) -> list[int]:
-    """E_S^2D's widths in a checkpoint's state_dict (any run, also from before --channels):
-    the output channels of its conv weights (keys `model.<i>.1.weight`), first to last."""
+    """E_S^2D's widths in its state_dict (a network's, or a checkpoint's from any run, also
+    from before --channels): the output channels of its conv weights (keys
+    `model.<i>.1.weight`), first to last."""
     return [int(v.shape[0]) for k, v in state.items() if k.endswith(".1.weight")]
+
+
+def style2d_widths(gen) -> list[int]:
+    """The widths of a generator's E_S^2D."""
+    return checkpoint_widths(gen.style_encoder_2d.state_dict())
 
 
 def new_style_encoder_2d(description: dict, channels: list[int], seed: int):

@@ -69,13 +69,16 @@ def detector_format_report(
     z2 = codes_from_views(stylizer, views.render(sample, view_rng))
     z3 = ev.codes_3d(w, sample)
     lib = np.stack([stylizer.library_code(s) for s in styles])
-    nearest = np.argmin(((z2[:, None] - lib[None]) ** 2).sum(-1), axis=1)
-    nearest3 = np.argmin(((z3[:, None] - lib[None]) ** 2).sum(-1), axis=1)
+
+    def retrieval(codes: np.ndarray) -> dict:  # the nearest library style is the window's own
+        nearest = np.argmin(((codes[:, None] - lib[None]) ** 2).sum(-1), axis=1)
+        return ev._named(ev._accuracy(nearest, w.style[sample]), styles)
+
     report: dict = {
         "views": "held-out test windows, detector keypoints, random perspective cameras "
         "(yaw +-90 deg), measured keypoint noise, dropouts, missing frames, 24-30 fps source",
-        "retrieval_2d_detector": ev._named(ev._accuracy(nearest, w.style[sample]), styles),
-        "retrieval_3d": ev._named(ev._accuracy(nearest3, w.style[sample]), styles),
+        "retrieval_2d_detector": retrieval(z2),
+        "retrieval_3d": retrieval(z3),
         "mean_distance_2d_to_3d_same_window": float(np.linalg.norm(z2 - z3, axis=1).mean()),
         "mean_distance_3d_to_other_window": float(
             np.linalg.norm(z3 - z3[rng.permutation(len(z3))], axis=1).mean()
@@ -83,15 +86,13 @@ def detector_format_report(
         "median_norm_2d": float(np.median(np.linalg.norm(z2, axis=1))),
         "median_norm_3d": float(np.median(np.linalg.norm(z3, axis=1))),
     }
-    # the same windows performed mirror-wise (the other handedness): still the same style
+    # the same windows performed mirror-wise (the other handedness), seen by the same
+    # cameras (the same seed): still the same style
     mirror = np.ones(len(sample), bool)
     zm = codes_from_views(
         stylizer, views.render(sample, np.random.default_rng(seed + 100), mirror=mirror)
     )
-    nearest_m = np.argmin(((zm[:, None] - lib[None]) ** 2).sum(-1), axis=1)
-    report["retrieval_2d_detector_mirrored"] = ev._named(
-        ev._accuracy(nearest_m, w.style[sample]), styles
-    )
+    report["retrieval_2d_detector_mirrored"] = retrieval(zm)
     report["retrieval_2d_detector_whole_takes"] = take_retrieval(stylizer, prepared)
     if pairs:
         train_rows = np.flatnonzero(~w.test)
