@@ -5,12 +5,17 @@ from __future__ import annotations
 import numpy as np
 
 from motion import rigs
+from motion.gaps import runs
 from motion.kinematics import forward_kinematics
 from motion.skeleton import Motion
 
 # Thresholds as fractions of the leg length (hips to ankles, about 0.5 of body height).
 HEIGHT = 0.06  # a foot joint this close to its lowest height in the clip may be planted...
 SPEED = 0.6  # ...if it also moves slower than this many leg lengths per second
+# Contacts and gaps between contacts shorter than this (seconds) are noise of the thresholds
+# (a heel that trembles at the height limit), not steps: a one-frame gap in a stance made
+# the cleanup release and re-pin the foot within four frames (model/README.md).
+SHORTEST = 0.1
 
 
 def foot_contacts(
@@ -48,7 +53,21 @@ def contacts_from_positions(
     # are not cut short.
     velocity = np.gradient(feet, frame_time, axis=0)
     slow = np.linalg.norm(velocity, axis=-1) < speed * unit
-    return low & slow
+    frames = max(1, round(SHORTEST / frame_time))
+    return np.stack([_debounced(c, frames) for c in (low & slow).T], axis=1)
+
+
+def _debounced(planted: np.ndarray, frames: int) -> np.ndarray:
+    """planted (T,) bool with gaps shorter than `frames` between two contacts filled, then
+    contacts shorter than `frames` dropped."""
+    out = planted.copy()
+    for start, stop in runs(~out):
+        if start > 0 and stop < len(out) and stop - start < frames:
+            out[start:stop] = True
+    for start, stop in runs(out):
+        if stop - start < frames:
+            out[start:stop] = False
+    return out
 
 
 def skating(feet: np.ndarray, contacts: np.ndarray, frame_time: float) -> float:

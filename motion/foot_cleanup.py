@@ -13,10 +13,18 @@ import numpy as np
 
 from motion import rotations as R
 from motion.errors import RigError
+from motion.gaps import runs
 from motion.ik import two_bone_ik
 from motion.kinematics import forward_kinematics
 from motion.rigs import joint_map
 from motion.skeleton import Motion
+
+# The last share of the leg's reach that IK approaches softly (motion.ik.soft_reach): a pinned
+# foot under a hip that moves a little snapped a nearly straight knee between bent and
+# straight, most of the cleanup's jitter (the knees' energy above 5 Hz ~4.5x that of real
+# clips; model/README.md, "Motion quality"). At 1 % the ankle stops at most 0.37 % of the
+# reach (~0.3 cm on an 85 cm leg) short of where a hard limit puts it.
+SOFT_REACH = 0.01
 
 
 def fix_foot_contacts(
@@ -32,8 +40,8 @@ def fix_foot_contacts(
     ankle, right toes), from the content input. For each contact the joint is held at one
     point (its mean position over the contact, as the output has it): the ankle while the
     ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
-    IK to put the ankle there, and over `blend` frames either side the pin's offset eases in
-    and out (see _pin_offsets); where the toes' pin takes over from the ankle's, the
+    IK to put the ankle there (softly near full reach, SOFT_REACH), and over `blend` frames
+    either side the pin's offset eases in and out (see _pin_offsets); where the toes' pin takes over from the ankle's, the
     difference between the two eases in over `blend` frames too. The knee bends about the
     axis it bends about elsewhere in the clip (_own_hinge), not about whatever plane a
     nearly straight leg happens to have. The foot keeps the output's orientation, so
@@ -88,7 +96,7 @@ def fix_foot_contacts(
         touched = steer > 0
         thigh, shin = two_bone_ik(
             positions[:, hip], positions[:, knee], path, goal, glob[:, hip], glob[:, knee],
-            bend, hinge=bend * steer[:, None],
+            bend, hinge=bend * steer[:, None], soft=SOFT_REACH,
         )  # fmt: skip
         rot = out.rotations
         new_hip = R.multiply(R.inverse(glob[:, parents[hip]]), thigh)
@@ -121,23 +129,32 @@ def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int, height=None)
     (smoothstep) from the offset at the contact's edge to nothing: easing the offset, not
     the position, keeps the joint's own motion outside the contact, so the only change
     there is a small, smooth shift (easing the position towards a fixed pin while the foot
-    swings away put a jerk in every step).
+    swings away put a jerk in every step). Where the eases of two contacts meet in a short
+    gap, the gap takes both: their offsets averaged by their weights, the weight
+    1 - (1 - w1)(1 - w2); taking the larger one instead switched between two offsets in one
+    frame (model/README.md, "Foot cleanup").
     """
     n = len(path)
+    planted = np.asarray(planted, dtype=bool)
     offset = np.zeros_like(path)
-    weight = np.zeros(n)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], planted.astype(int), [0]])))
-    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+    eased = np.zeros_like(path)  # sum of weight x offset of the eases reaching a frame
+    total = np.zeros(n)  # sum of their weights
+    unpinned = np.ones(n)  # product of (1 - weight)
+    for start, stop in runs(planted):
         pin = path[start:stop].mean(axis=0)
         if height is not None:
             pin[1] = np.median(height[start:stop])
         offset[start:stop] = pin - path[start:stop]
-        weight[start:stop] = 1.0
         for k in range(1, blend + 1):
             w = _smoothstep(1.0 - k / (blend + 1))
             for t, edge in ((start - k, start), (stop - 1 + k, stop - 1)):
-                if 0 <= t < n and w > weight[t]:
-                    offset[t], weight[t] = w * (pin - path[edge]), w
+                if 0 <= t < n and not planted[t]:
+                    eased[t] += w * (pin - path[edge])
+                    total[t] += w
+                    unpinned[t] *= 1.0 - w
+    weight = np.where(planted, 1.0, 1.0 - unpinned)
+    near = ~planted & (total > 0)
+    offset[near] = weight[near, None] * eased[near] / total[near, None]
     return offset, weight
 
 

@@ -50,3 +50,27 @@ def test_skating_of_still_and_moving_feet():
     planted = np.ones((10, 2), dtype=bool)
     assert contacts.skating(still, planted, 0.1) == 0.0
     assert np.isclose(contacts.skating(moving, planted, 0.1), 5.0)
+
+
+def test_no_contact_or_gap_is_shorter_than_a_tenth_of_a_second():
+    from motion.gaps import runs
+
+    for motion in (bandai("walk_normal_001"), bandai("run_normal_001"), *map(xia, XIA)):
+        labels = contacts.foot_contacts(motion)
+        shortest = round(contacts.SHORTEST / motion.frame_time)
+        for column in labels.T:
+            assert all(stop - start >= shortest for start, stop in runs(column))
+            inner = [(a, b) for a, b in runs(~column) if a > 0 and b < len(column)]
+            assert all(stop - start >= shortest for start, stop in inner)
+
+
+def test_a_trembling_heel_does_not_break_its_stance():
+    """A heel at the height limit for one frame mid-stance, and one frame of a swing that
+    dips to the floor: one stance, one swing (at 30 fps, 0.1 s is 3 frames)."""
+    t = 30
+    feet = np.zeros((t, 1, 3))
+    feet[12:, 0, 1] = 10.0  # stance 0-11, then the foot is up
+    feet[5, 0, 1] = 0.5  # one trembling frame at the limit (0.06 x 5 = 0.3)
+    feet[20, 0, 1] = 0.0  # one swing frame at floor height
+    labels = contacts.contacts_from_positions(feet, 1 / 30, unit=5.0, speed=1e9)
+    assert labels[:12, 0].all() and not labels[12:, 0].any()

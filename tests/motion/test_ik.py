@@ -193,3 +193,65 @@ def test_a_zero_hinge_on_a_straight_leg_still_reaches():
     new_knee = R.rotate(thigh, knee - hip)
     new_ankle = new_knee + R.rotate(shin, ankle - knee)
     np.testing.assert_allclose(new_ankle, target, atol=1e-6)
+
+
+def test_soft_reach_is_the_distance_until_the_last_share_then_eases_to_the_reach():
+    reach, soft = 80.0, 0.01
+    d = np.linspace(10.0, 100.0, 9001)
+    got = ik.soft_reach(d, reach, soft)
+    start = reach * (1 - soft)
+    np.testing.assert_array_equal(got[d <= start], d[d <= start])
+    assert np.all(got < reach) and np.all(np.diff(got) > 0)  # never straight, monotonic
+    slope = np.diff(got) / np.diff(d)
+    step = d[1] - d[0]
+    # no kink where the easing starts: the slope turns by at most its curvature, 1/width
+    assert np.abs(np.diff(slope)).max() <= 1.01 * step / (reach * soft)
+    # the most it stops short of the hard limit: 1/e of the soft share of the reach
+    assert np.isclose((np.minimum(d, reach) - got).max(), reach * soft / np.e, rtol=1e-3)
+
+
+def test_two_contacts_with_a_short_gap_hand_over_smoothly():
+    """A foot sliding 2 cm a frame, planted twice with five frames between: the eases of
+    the two pins meet in the gap and share it; taking the larger one switched from one
+    pin's offset to the other's in one frame (6.8 cm/frame^2 here, against 2.9)."""
+    n = 40
+    path = np.zeros((n, 3))
+    path[:, 0] = np.arange(n) * 2.0
+    planted = np.zeros(n, bool)
+    planted[5:15] = planted[20:30] = True
+    offset, weight = foot_cleanup._pin_offsets(path, planted, 4)
+    goal = path + offset
+    np.testing.assert_allclose(goal[5:15, 0], goal[5, 0])  # each pin holds
+    np.testing.assert_allclose(goal[20:30, 0], goal[20, 0])
+    assert np.abs(np.diff(goal[:, 0], 2)).max() < 3.5
+    assert np.all((weight[15:20] > 0) & (weight[15:20] < 1))  # the gap is eased all through
+
+
+@pytest.mark.parametrize("source", ["walk_normal_001", "walk_old_001"])
+def test_cleanup_of_a_leg_pinned_nearly_straight_keeps_the_knee_smooth(source, monkeypatch):
+    """The output's hips a little higher than the content's: the pins at the content's
+    foot heights need the stance leg nearly straight, where a hard IK limit snaps the knee
+    between bent and straight as the hips move. The soft reach takes most of that out of
+    the knees' energy above 5 Hz (here 0.105 -> 0.071 and 0.185 -> 0.075)."""
+    from motion import metrics
+    from motion.resample import resample
+
+    content = rigs.to_canonical(resample(bandai(source), 30))
+    labels = contacts.foot_contacts(content)
+    heights = forward_kinematics(content)[0][:, list(rigs.FEET), 1]
+    output = content.copy()
+    output.translations[:, rigs.HIPS, 1] += 0.02 * rigs.leg_length(content.skeleton)
+    names = content.skeleton.names
+    knees = [names.index("LowerLeg_L"), names.index("LowerLeg_R")]
+
+    def knee_hf(motion):
+        loc = metrics.motion_local(motion)[:, knees]
+        v = np.diff(loc, axis=0) * 30
+        f = np.fft.rfftfreq(len(v), 1 / 30)
+        e = np.abs(np.fft.rfft(v - v.mean(0), axis=0)) ** 2
+        return e[f > 5].sum() / e.sum()
+
+    soft = knee_hf(foot_cleanup.fix_foot_contacts(output, labels, heights=heights))
+    monkeypatch.setattr(foot_cleanup, "SOFT_REACH", 0.0)
+    hard = knee_hf(foot_cleanup.fix_foot_contacts(output, labels, heights=heights))
+    assert soft < 0.7 * hard
