@@ -59,13 +59,15 @@ def contacts_from_positions(
 
 def _debounced(planted: np.ndarray, frames: int) -> np.ndarray:
     """planted (T,) bool with gaps shorter than `frames` between two contacts filled, then
-    contacts shorter than `frames` dropped."""
+    contacts shorter than `frames` dropped; runs that touch the clip's ends may be cut by
+    it and stay. Filling first favours stances: a stance that flickers twice stays one."""
     out = planted.copy()
+    inside = lambda start, stop: start > 0 and stop < len(out)  # noqa: E731
     for start, stop in runs(~out):
-        if start > 0 and stop < len(out) and stop - start < frames:
+        if inside(start, stop) and stop - start < frames:
             out[start:stop] = True
     for start, stop in runs(out):
-        if stop - start < frames:
+        if inside(start, stop) and stop - start < frames:
             out[start:stop] = False
     return out
 

@@ -23,7 +23,8 @@ from motion.skeleton import Motion
 # foot under a hip that moves a little snapped a nearly straight knee between bent and
 # straight, most of the cleanup's jitter (the knees' energy above 5 Hz ~4.5x that of real
 # clips; model/README.md, "Motion quality"). At 1 % the ankle stops at most 0.37 % of the
-# reach (~0.3 cm on an 85 cm leg) short of where a hard limit puts it.
+# reach (~0.3 cm on the canonical rig's 80 cm leg) short of where a hard limit puts it. The
+# share follows the pin's weight, so frames no pin acts on keep the leg's own pose.
 SOFT_REACH = 0.01
 
 
@@ -41,10 +42,10 @@ def fix_foot_contacts(
     point (its mean position over the contact, as the output has it): the ankle while the
     ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
     IK to put the ankle there (softly near full reach, SOFT_REACH), and over `blend` frames
-    either side the pin's offset eases in and out (see _pin_offsets); where the toes' pin takes over from the ankle's, the
-    difference between the two eases in over `blend` frames too. The knee bends about the
-    axis it bends about elsewhere in the clip (_own_hinge), not about whatever plane a
-    nearly straight leg happens to have. The foot keeps the output's orientation, so
+    either side the pin's offset eases in and out (see _pin_offsets); where the toes' pin
+    takes over from the ankle's, the difference between the two eases in over `blend`
+    frames too. The knee bends about the axis it bends about elsewhere in the clip
+    (_own_hinge), not about whatever plane a nearly straight leg happens to have. The foot keeps the output's orientation, so
     pinned toes follow from the ankle; the root is not moved. heights: (T, 4) the content's
     heights of the same joints; given, each pin stands at the content's median height over
     the contact instead of the output's (a stylized foot hovering above the floor would
@@ -96,7 +97,7 @@ def fix_foot_contacts(
         touched = steer > 0
         thigh, shin = two_bone_ik(
             positions[:, hip], positions[:, knee], path, goal, glob[:, hip], glob[:, knee],
-            bend, hinge=bend * steer[:, None], soft=SOFT_REACH,
+            bend, hinge=bend * steer[:, None], soft=SOFT_REACH * weight[:, None],
         )  # fmt: skip
         rot = out.rotations
         new_hip = R.multiply(R.inverse(glob[:, parents[hip]]), thigh)

@@ -19,7 +19,7 @@ def two_bone_ik(
     shin: np.ndarray,
     bend_normal: np.ndarray | None = None,
     hinge: np.ndarray | None = None,
-    soft: float = 0.0,
+    soft: float | np.ndarray = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """New global rotations (thigh, shin) that put the ankle at `target` (or as near as the
     bones reach), keeping the leg in its current bending plane.
@@ -34,8 +34,9 @@ def two_bone_ik(
     knee bends (a soft pull: a hinge at right angles to the leg's own plane turns that plane
     by about 44 degrees at a 10-degree bend, 18 at 30, 7 at 90). A zero hinge keeps the
     leg's own plane (and its pose, at its own ankle).
-    soft > 0: the last `soft` share of the reach is approached softly (soft_reach), the
-    ankle stopping a little short of targets that need the leg nearly straight.
+    soft (a share of the reach, or one per target (..., 1)) > 0: the last `soft` of the
+    reach is approached softly (soft_reach), the ankle stopping a little short of targets
+    that need the leg nearly straight; 0 is the hard limit.
     The caller keeps the ankle's own global rotation, so the foot keeps its orientation.
     """
     upper = knee - hip
@@ -44,7 +45,7 @@ def two_bone_ik(
     b = np.linalg.norm(lower, axis=-1, keepdims=True)
     to_target = target - hip
     dist = np.linalg.norm(to_target, axis=-1, keepdims=True)
-    if soft > 0:
+    if np.any(np.asarray(soft) > 0):
         dist = soft_reach(dist, a + b, soft)
     # Keep the leg a hair short of straight so the hinge stays defined.
     dist = np.clip(dist, np.abs(a - b) + 1e-6 * (a + b), (a + b) * (1.0 - 1e-6))
@@ -80,12 +81,12 @@ def two_bone_ik(
     return R.normalize(new_thigh), R.normalize(new_shin)
 
 
-def soft_reach(dist: np.ndarray, reach: np.ndarray, soft: float) -> np.ndarray:
+def soft_reach(dist: np.ndarray, reach: np.ndarray, soft) -> np.ndarray:
     """The hip-to-ankle distance to solve for, given the hip-to-target distance (soft IK):
     the same up to (1 - soft) of the reach, then approaching the reach exponentially (smooth
     in value and slope, never quite straight). Near full extension the knee's angle changes
     without bound for a small change of distance; softened, it unbends gradually."""
     width = soft * reach
     start = reach - width
-    eased = reach - width * np.exp(-(dist - start) / np.maximum(width, _EPS))
+    eased = reach - width * np.exp(-np.maximum(dist - start, 0.0) / np.maximum(width, _EPS))
     return np.where(dist > start, eased, dist)

@@ -52,16 +52,16 @@ def test_skating_of_still_and_moving_feet():
     assert np.isclose(contacts.skating(moving, planted, 0.1), 5.0)
 
 
-def test_no_contact_or_gap_is_shorter_than_a_tenth_of_a_second():
+def test_no_contact_or_gap_inside_a_clip_is_shorter_than_a_tenth_of_a_second():
     from motion.gaps import runs
 
     for motion in (bandai("walk_normal_001"), bandai("run_normal_001"), *map(xia, XIA)):
         labels = contacts.foot_contacts(motion)
         shortest = round(contacts.SHORTEST / motion.frame_time)
         for column in labels.T:
-            assert all(stop - start >= shortest for start, stop in runs(column))
-            inner = [(a, b) for a, b in runs(~column) if a > 0 and b < len(column)]
-            assert all(stop - start >= shortest for start, stop in inner)
+            for flags in (column, ~column):  # contacts, and the gaps between them
+                inner = [(a, b) for a, b in runs(flags) if a > 0 and b < len(column)]
+                assert all(stop - start >= shortest for start, stop in inner)
 
 
 def test_a_trembling_heel_does_not_break_its_stance():
@@ -74,3 +74,11 @@ def test_a_trembling_heel_does_not_break_its_stance():
     feet[20, 0, 1] = 0.0  # one swing frame at floor height
     labels = contacts.contacts_from_positions(feet, 1 / 30, unit=5.0, speed=1e9)
     assert labels[:12, 0].all() and not labels[12:, 0].any()
+
+
+def test_a_landing_cut_by_the_clip_end_stays():
+    feet = np.full((30, 1, 3), 10.0)
+    feet[:15, 0, 1] = 0.0  # a stance, a swing, then a landing on the last two frames
+    feet[28:, 0, 1] = 0.0
+    labels = contacts.contacts_from_positions(feet, 1 / 30, unit=5.0, speed=1e9)
+    assert labels[:15, 0].all() and not labels[15:28, 0].any() and labels[28:, 0].all()

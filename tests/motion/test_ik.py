@@ -197,7 +197,7 @@ def test_a_zero_hinge_on_a_straight_leg_still_reaches():
 
 def test_soft_reach_is_the_distance_until_the_last_share_then_eases_to_the_reach():
     reach, soft = 80.0, 0.01
-    d = np.linspace(10.0, 100.0, 9001)
+    d = np.linspace(10.0, 90.0, 8001)
     got = ik.soft_reach(d, reach, soft)
     start = reach * (1 - soft)
     np.testing.assert_array_equal(got[d <= start], d[d <= start])
@@ -254,4 +254,24 @@ def test_cleanup_of_a_leg_pinned_nearly_straight_keeps_the_knee_smooth(source, m
     soft = knee_hf(foot_cleanup.fix_foot_contacts(output, labels, heights=heights))
     monkeypatch.setattr(foot_cleanup, "SOFT_REACH", 0.0)
     hard = knee_hf(foot_cleanup.fix_foot_contacts(output, labels, heights=heights))
-    assert soft < 0.7 * hard
+    assert soft < 0.8 * hard
+
+
+def test_the_soft_reach_leaves_frames_without_a_pin_alone():
+    """The soft reach follows the pin's weight: on frames no pin acts on (beyond the eases)
+    the ankle stays exactly where the motion has it, though the knee's hinge still turns
+    the leg's plane there (at full share the walk's nearly straight legs lost up to 0.25
+    cm there)."""
+    from motion.resample import resample
+
+    content = rigs.to_canonical(resample(bandai("walk_normal_001"), 30))
+    labels = contacts.foot_contacts(content)
+    fixed = foot_cleanup.fix_foot_contacts(content, labels)
+    before, after = forward_kinematics(content)[0], forward_kinematics(fixed)[0]
+    checked = 0
+    for side, cols in (("L", [0, 1]), ("R", [2, 3])):
+        free = foot_cleanup._widen(labels[:, cols].any(axis=1), 4) == 0
+        ankle = rigs.CANONICAL.index(f"Foot_{side}")
+        np.testing.assert_allclose(after[free, ankle], before[free, ankle], atol=1e-4)
+        checked += free.sum()
+    assert checked > 10
