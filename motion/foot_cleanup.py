@@ -45,8 +45,9 @@ def fix_foot_contacts(
     either side the pin's offset eases in and out (see _pin_offsets); where the toes' pin
     takes over from the ankle's, the difference between the two eases in over `blend`
     frames too. The knee bends about the axis it bends about elsewhere in the clip
-    (_own_hinge), not about whatever plane a nearly straight leg happens to have. The foot keeps the output's orientation, so
-    pinned toes follow from the ankle; the root is not moved. heights: (T, 4) the content's
+    (_own_hinge), not about whatever plane a nearly straight leg happens to have. The foot
+    keeps the output's orientation, so pinned toes follow from the ankle; the root is not
+    moved. heights: (T, 4) the content's
     heights of the same joints; given, each pin stands at the content's median height over
     the contact instead of the output's (a stylized foot hovering above the floor would
     otherwise be pinned in the air).
