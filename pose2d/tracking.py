@@ -248,7 +248,7 @@ def track_video(
         between = np.zeros(len(rows), bool)
         between[skipped] = True
         keypoints, _ = fill_gaps_linear(keypoints, ~between, hold_ends=True)
-    found = np.isfinite(keypoints[:, :, 0]).all(axis=1)
+    found = np.asarray(np.isfinite(keypoints[:, :, 0]).all(axis=1))  # (T,): a typed array
     if not found.any():
         raise VideoError(f"no person found in any frame of {Path(path).name}")
     times = np.asarray(stamps)
