@@ -289,7 +289,7 @@ def register_data_and_train(subparsers) -> None:
         "--channels",
         type=_widths,
         help="E_S^2D's widths, one strided conv each, the last the code size (144), e.g. "
-        "128,192,144 (the bundled one's); widths other than the model's start a new E_S^2D "
+        "192,256,144 (the bundled one's); widths other than the model's start a new E_S^2D "
         "from random weights (default: the model's, or a resumed run's)",
     )
     t2.add_argument(
