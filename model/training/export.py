@@ -427,7 +427,7 @@ def model_card(
             "",
             "The rows on a 2D projection and on 2D-to-3D retrieval feed E_S^2D the rig's own "
             "joints under a weak-perspective camera, the format of the joint training. This "
-            "model's E_S^2D is fine-tuned on a detector's keypoints (`style2d_format: "
+            "model's E_S^2D is trained on a detector's keypoints (`style2d_format: "
             f"{DETECTOR_FORMAT}`), so those rows no longer measure it; its 2D figures are "
             'under "Video input" below (`stylize evaluate --detector-format`).',
         ]
