@@ -12,7 +12,8 @@ frame rate; fixed seed, so every model is judged on the same views):
 
 `video_report` reads every video (and tracks JSON) of a folder as the service does (frame
 selection, robust window aggregate) and writes per clip: frames used, confidence, nearest
-library styles, the code norm against the norms of held-out 3D clip codes, the distance
+library styles, the code norm against the norms of held-out 3D clip codes (all of them, and
+those of the nearest style, since styles differ in norm), the distance
 between the codes of its two halves, and a PCA plot of the video codes among the 3D codes
 of the held-out takes.
 """
@@ -212,22 +213,23 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, cont
             continue
         assert style.frame_range is not None
         first, stop = style.frame_range
+        nearest = stylizer.nearest_styles(style.code, 3)
         entry = {
             "frames": len(tracks),
             "fps": round(float(tracks.fps), 4),
             "shot_cuts": cuts,
             "frames_used": [first, stop],
             "confidence": style.confidence,
-            "nearest_styles": [
-                {"style": n, "distance": round(d, 3)}
-                for n, d in stylizer.nearest_styles(style.code, 3)
-            ],
+            "nearest_styles": [{"style": n, "distance": round(d, 3)} for n, d in nearest],
             "code_norm": round(float(np.linalg.norm(style.code)), 3),
             "norm_over_median_3d_whole_clip": round(
                 float(np.linalg.norm(style.code) / np.median(norms_whole)), 3
             ),
             "norm_over_median_3d_windows": round(
                 float(np.linalg.norm(style.code) / np.median(norms_windows)), 3
+            ),
+            "norm_over_median_3d_of_nearest_style": _norm_over_style(
+                style.code, nearest[0][0], ref, list(prepared.styles)
             ),
         }
         half = first + (stop - first) // 2
@@ -275,9 +277,26 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, cont
         report["median_norm_video_over_3d_windows"] = float(
             np.median(norms) / np.median(norms_windows)
         )
+        own = [
+            c["norm_over_median_3d_of_nearest_style"] for c in clips.values() if "code_norm" in c
+        ]
+        own = [r for r in own if r is not None]
+        report["median_norm_video_over_3d_of_nearest_style"] = (
+            float(np.median(own)) if own else None
+        )
         _plot(ref, np.stack(codes), names, list(prepared.styles), out_dir / "video_codes_pca.png")
     (out_dir / "videos.json").write_text(json.dumps(report, indent=1) + "\n")
     return report
+
+
+def _norm_over_style(code: np.ndarray, style: str, ref: dict, styles: list[str]) -> float | None:
+    """The code's norm over the median norm of held-out whole-clip 3D codes of one style:
+    styles differ in norm (normal and elderly lie near the centre), so a clip that reads as
+    normal is judged against normal walks. None if no held-out clip has that style."""
+    own = ref["whole"][ref["labels"] == styles.index(style)]
+    if not len(own):
+        return None
+    return round(float(np.linalg.norm(code) / np.median(np.linalg.norm(own, axis=1))), 3)
 
 
 def _library_separation(stylizer: Stylizer) -> float:

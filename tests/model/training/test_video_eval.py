@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from model.training.video_eval import detector_format_report, video_report
+from model.training.video_eval import detector_format_report, held_out_clip_codes, video_report
 
 pytestmark = [pytest.mark.torch, pytest.mark.video]
 
@@ -25,6 +25,16 @@ def test_video_report_per_clip(tmp_path, stylizer, prepared, sample_tracks):
     assert len(clip["nearest_styles"]) == 3
     assert clip["code_norm"] == pytest.approx(
         clip["norm_over_median_3d_whole_clip"] * report["median_norm_3d_whole_clip"], rel=1e-2
+    )
+    # against the held-out 3D clips of the style the clip reads as, not of every style
+    ref = held_out_clip_codes(stylizer, prepared)
+    nearest = list(prepared.styles).index(clip["nearest_styles"][0]["style"])
+    own = np.linalg.norm(ref["whole"][ref["labels"] == nearest], axis=1)
+    assert clip["norm_over_median_3d_of_nearest_style"] == pytest.approx(
+        clip["code_norm"] / np.median(own), rel=1e-2
+    )
+    assert report["median_norm_video_over_3d_of_nearest_style"] == pytest.approx(
+        clip["norm_over_median_3d_of_nearest_style"]
     )
     assert "distance_between" in clip["halves"]
     assert "error" in report["clips"]["broken.json"]
