@@ -12,6 +12,11 @@ make them), each with its drifting pace (variation_timing 1, the default) and wi
 against the distance between two styles' transfers of the same frames (content's timing). A
 repeat a viewer can spot is one whose poses come back alike: a ratio of 0 is an exact
 repeat; 1 is as different as another style.
+
+The natural reference: the captured walk itself, and its plain transfer in each style (not
+prolonged), measured the same way at the same period, from its first frame: how much a real
+walker's own performance differs one loop later. Repeats that differ at least that much are
+no more alike than the captured walk's own cycles are.
 """
 
 from __future__ import annotations
@@ -29,12 +34,24 @@ def held_out_walk():
     return bvh.loads(clip_bytes("dataset-1_walk_happy_001"))
 
 
+def body_joints(motion) -> list[int]:
+    """The hips and every joint below them: a joint above (the Bandai rig's joint_Root, a
+    static anchor) says where in the room the body is, not how it moves."""
+    from motion import rigs
+
+    hips = rigs.joint_map(motion.skeleton)["Hips"]
+    inside = [False] * len(motion.skeleton.parents)
+    for j, parent in enumerate(motion.skeleton.parents):
+        inside[j] = j == hips or (parent >= 0 and inside[parent])
+    return [j for j, keep in enumerate(inside) if keep]
+
+
 def repeat_distance(motion, first: int, period: int, slack: int = 0) -> float:
     """Mean body-pose distance (body heights) of frames t >= first from frame t + period,
     or from the nearest pose of frames t + period +- slack."""
     from motion import metrics as M
 
-    local = M.motion_local(motion, rate=motion.fps)
+    local = M.motion_local(motion, rate=motion.fps)[:, body_joints(motion)]
     t = np.arange(first, len(local) - period - slack)
     shifts = [
         np.linalg.norm(local[t] - local[t + period + k], axis=-1).mean(axis=-1)
@@ -76,8 +93,13 @@ def main() -> None:
                 rows[name] = repeat_distance(out, j, j - i)
                 aligned[name] = repeat_distance(out, j, j - i, slack=8)
                 outs[(style, spread, timing)] = out
+    period = j - i
+    natural = {"content": repeat_distance(walk, 0, period, slack=8)}
+    for style in args.styles:
+        plain, _ = pipeline.transfer(stylizer, walk, pipeline.library_style(stylizer, style))
+        natural[f"{style}, plain transfer"] = repeat_distance(plain, 0, period, slack=8)
     a, b = (outs[(s, 1.0, 0.0)] for s in args.styles[:2])
-    la, lb = (M.motion_local(m, rate=m.fps) for m in (a, b))
+    la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
     between = float(np.linalg.norm(la - lb, axis=-1).mean())
     report = {
         "loop_frames": [i, j],
@@ -87,6 +109,8 @@ def main() -> None:
         "ratio_to_between_styles": {k: v / between for k, v in rows.items()},
         "aligned_repeat_distance_h": aligned,
         "aligned_ratio_to_between_styles": {k: v / between for k, v in aligned.items()},
+        "natural_aligned_distance_h": natural,
+        "natural_aligned_ratio_to_between_styles": {k: v / between for k, v in natural.items()},
     }
     print(json.dumps(report, indent=1))
 
