@@ -312,6 +312,20 @@ def export_untrained(out_dir: Path, clips: list, seed: int = 0) -> dict:
     return {"generator": gen, "dims": dims}
 
 
+def _train_2d_iterations(record: dict) -> str:
+    """'N iterations', with the runs it was fine-tuned on top of (train2d.export_2d's
+    started_from chain) where there were any."""
+    counts = [record.get("iterations")]
+    start = record.get("started_from")
+    while isinstance(start, dict):
+        counts.append(start.get("iterations"))
+        start = start.get("started_from")
+    if len(counts) == 1:
+        return f"{counts[0]} iterations"
+    runs = " + ".join(str(c) for c in reversed(counts))
+    return f"{runs} iterations, each run fine-tuning the one before"
+
+
 def model_card(
     model_dir: Path, report: dict | None, run_log: Path | None = None, notes: str = ""
 ) -> str:
@@ -409,7 +423,7 @@ def model_card(
         if later_2d and "max_abs_difference_torch_onnx" in later_2d:
             lines[-1] += (
                 ". style_encoder_2d.onnx was replaced afterwards by `stylize train-2d` "
-                f"({later_2d.get('iterations')} iterations; the figures above are the "
+                f"({_train_2d_iterations(later_2d)}; the figures above are the "
                 "replaced network's); the new one against torch on random inputs: "
                 f"{later_2d['max_abs_difference_torch_onnx']:.1e}"
             )

@@ -340,12 +340,18 @@ def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) 
     np.savez(out_dir / "stats.npz", **stats)
     description["style2d_format"] = DETECTOR_FORMAT
     widths = style2d_widths(gen)  # what load_generator_from_onnx rebuilds the network from
-    if widths == list(description["config"]["style_channels"]):
-        description["config"].pop("style2d_channels", None)
+    config = description["config"]
+    before = list(config.get("style2d_channels", config["style_channels"]))
+    previous = description.setdefault("export", {}).get("style_encoder_2d")
+    if widths == list(config["style_channels"]):
+        config.pop("style2d_channels", None)
     else:
-        description["config"]["style2d_channels"] = widths
-    description.setdefault("export", {})["style_encoder_2d"] = {
+        config["style2d_channels"] = widths
+    # train_2d fine-tunes the model's own E_S^2D when the widths agree, else starts anew
+    started_from = (previous or "the model's own E_S^2D") if widths == before else "random weights"
+    description["export"]["style_encoder_2d"] = {
         **record,
+        "started_from": started_from,
         "max_abs_difference_torch_onnx": worst,
     }
     (out_dir / "model.json").write_text(json.dumps(description, indent=1) + "\n")

@@ -36,7 +36,10 @@ def test_fine_tune_resume_and_export(tmp_path, prepared_data):
         assert (out / name).read_bytes() == (BUNDLED_DIR / name).read_bytes(), name
     description = json.loads((out / "model.json").read_text())
     assert description["style2d_format"] == "detector-v1"
-    assert description["export"]["style_encoder_2d"]["max_abs_difference_torch_onnx"] < 1e-4
+    record = description["export"]["style_encoder_2d"]
+    assert record["max_abs_difference_torch_onnx"] < 1e-4
+    bundled = json.loads((BUNDLED_DIR / "model.json").read_text())["export"]["style_encoder_2d"]
+    assert record["started_from"] == bundled  # fine-tuned: the record of what it started from
     stylizer = Stylizer.load(out)
     assert stylizer.detector_format
     assert np.allclose(stylizer.stats["pos2d_std"], stats["pos2d_std"])
@@ -69,6 +72,7 @@ def test_new_deeper_encoder_resumes_exports_and_reloads(tmp_path, prepared_data)
     export_2d(gen, stats, BUNDLED_DIR, out, {"iterations": iteration})
     description = json.loads((out / "model.json").read_text())
     assert description["config"]["style2d_channels"] == [32, 64, 144]
+    assert description["export"]["style_encoder_2d"]["started_from"] == "random weights"
     reloaded, _ = load_generator_from_onnx(out)  # rebuilt from model.json's widths
     x = torch.from_numpy(np.random.default_rng(1).standard_normal((2, 34, 16)).astype(np.float32))
     with torch.no_grad():
@@ -80,6 +84,10 @@ def test_new_deeper_encoder_resumes_exports_and_reloads(tmp_path, prepared_data)
     again = Train2dConfig(iterations=1, batch_size=4, threads=1, stats_windows=64)
     gen, stats, _ = train_2d(out, prepared_data, tmp_path / "run2", again, resume=False)
     assert style2d_widths(gen) == [32, 64, 144]
+    export_2d(gen, stats, out, tmp_path / "model2", {"iterations": 1})
+    chain = json.loads((tmp_path / "model2" / "model.json").read_text())["export"]
+    assert chain["style_encoder_2d"]["started_from"]["iterations"] == iteration
+    assert chain["style_encoder_2d"]["started_from"]["started_from"] == "random weights"
     back = Train2dConfig(
         iterations=1, batch_size=4, threads=1, stats_windows=64, channels=[96, 144]
     )
@@ -156,3 +164,13 @@ def test_style2d_widths_must_leave_frames_for_the_shortest_clip():
     Config(style2d_channels=(128, 192, 144))  # three convs: 16 -> 8 -> 4 -> 2 frames
     with pytest.raises(ValueError, match="4 strided convs leave too few frames"):
         Config(style2d_channels=(64, 96, 128, 144))
+
+
+def test_the_card_counts_every_run_of_a_fine_tuned_chain():
+    from model.training.export import _train_2d_iterations
+
+    assert _train_2d_iterations({"iterations": 36000}) == "36000 iterations"
+    first = {"iterations": 36000, "started_from": "random weights"}
+    assert _train_2d_iterations({"iterations": 12000, "started_from": first}) == (
+        "36000 + 12000 iterations, each run fine-tuning the one before"
+    )
