@@ -67,7 +67,13 @@ def cmd_train(args) -> int:
 def cmd_train_2d(args) -> int:
     from model.runtime.inference import BUNDLED_DIR
     from model.training.data import load
-    from model.training.train2d import Train2dConfig, config_of_run, export_2d, train_2d
+    from model.training.train2d import (
+        Train2dConfig,
+        config_of_run,
+        export_2d,
+        run_record,
+        train_2d,
+    )
 
     _log_to_stderr()
     run_config = Path(args.run_dir) / "config.json"
@@ -93,9 +99,7 @@ def cmd_train_2d(args) -> int:
     )
     print(f"iteration {iteration}: checkpoint in {Path(args.run_dir) / 'checkpoint.pt'}")
     if args.output:
-        record = {"trained_by": "stylize train-2d", "iterations": iteration, "run": args.run_dir}
-        if run_config.exists():  # the run's own settings
-            record["config"] = json.loads(run_config.read_text())
+        record = run_record(Path(args.run_dir), iteration)
         export_2d(gen, stats2d, model_dir, Path(args.output), record)
         print(f"wrote {args.output} (style_encoder_2d.onnx, stats.npz, model.json)")
     return 0

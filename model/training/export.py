@@ -320,10 +320,11 @@ def _train_2d_iterations(record: dict) -> str:
     while isinstance(start, dict):
         counts.append(start.get("iterations"))
         start = start.get("started_from")
+    on_joint = " on the jointly trained one" if start == "the model's own E_S^2D" else ""
     if len(counts) == 1:
-        return f"{counts[0]} iterations"
+        return f"{counts[0]} iterations{on_joint}"
     runs = " + ".join(str(c) for c in reversed(counts))
-    return f"{runs} iterations, each run fine-tuning the one before"
+    return f"{runs} iterations, each run fine-tuning the one before{on_joint}"
 
 
 def model_card(

@@ -185,8 +185,13 @@ def train_2d(
             "without --channels, or start over with --restart or another run folder"
         )
     widths = list(cfg.channels or saved or style2d_widths(gen))
-    if widths != style2d_widths(gen):
+    fine_tune = widths == style2d_widths(gen)
+    if not fine_tune:
         gen.style_encoder_2d = new_style_encoder_2d(description, widths, cfg.seed)
+    if st is None:  # what this run starts from, for the export's record (run_record)
+        previous = description.get("export", {}).get("style_encoder_2d")
+        start = (previous or "the model's own E_S^2D") if fine_tune else "random weights"
+        (run_dir / STARTED_FROM).write_text(json.dumps(start, indent=1) + "\n")
     cfg.channels = widths  # recorded in config.json and the checkpoint
     enc2d, enc3d = gen.style_encoder_2d, gen.style_encoder_3d
     enc3d.requires_grad_(False)
@@ -303,6 +308,21 @@ def train_2d(
     return gen, {"pos2d_mean": q_mean, "pos2d_std": q_std}, iteration
 
 
+STARTED_FROM = "started_from.json"  # in the run folder, written when the run starts
+
+
+def run_record(run_dir: Path, iteration: int) -> dict:
+    """model.json's record of a train-2d export: the run, its settings and what it started
+    from ("random weights", or the record of the E_S^2D it fine-tuned: a chain of runs)."""
+    run_dir = Path(run_dir)
+    record: dict = {"trained_by": "stylize train-2d", "iterations": iteration, "run": str(run_dir)}
+    if (run_dir / "config.json").exists():  # the run's own settings
+        record["config"] = json.loads((run_dir / "config.json").read_text())
+    if (run_dir / STARTED_FROM).exists():  # runs from before 2026-12-23 lack it
+        record["started_from"] = json.loads((run_dir / STARTED_FROM).read_text())
+    return record
+
+
 def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) -> dict:
     """A copy of model_dir with the fine-tuned style_encoder_2d.onnx, the detector-format
     2D statistics in stats.npz and model.json's `style2d_format`; the other networks are
@@ -340,18 +360,12 @@ def export_2d(gen, stats2d: dict, model_dir: Path, out_dir: Path, record: dict) 
     np.savez(out_dir / "stats.npz", **stats)
     description["style2d_format"] = DETECTOR_FORMAT
     widths = style2d_widths(gen)  # what load_generator_from_onnx rebuilds the network from
-    config = description["config"]
-    before = list(config.get("style2d_channels", config["style_channels"]))
-    previous = description.setdefault("export", {}).get("style_encoder_2d")
-    if widths == list(config["style_channels"]):
-        config.pop("style2d_channels", None)
+    if widths == list(description["config"]["style_channels"]):
+        description["config"].pop("style2d_channels", None)
     else:
-        config["style2d_channels"] = widths
-    # train_2d fine-tunes the model's own E_S^2D when the widths agree, else starts anew
-    started_from = (previous or "the model's own E_S^2D") if widths == before else "random weights"
-    description["export"]["style_encoder_2d"] = {
+        description["config"]["style2d_channels"] = widths
+    description.setdefault("export", {})["style_encoder_2d"] = {
         **record,
-        "started_from": started_from,
         "max_abs_difference_torch_onnx": worst,
     }
     (out_dir / "model.json").write_text(json.dumps(description, indent=1) + "\n")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from model.runtime.inference import BUNDLED_DIR, Stylizer
-from model.training.train2d import Train2dConfig, export_2d, train_2d
+from model.training.train2d import Train2dConfig, export_2d, run_record, train_2d
 
 pytestmark = [pytest.mark.torch, pytest.mark.slow]
 
@@ -31,7 +31,7 @@ def test_fine_tune_resume_and_export(tmp_path, prepared_data):
         assert torch.equal(value, before[key])  # E_S^3D stays frozen
 
     out = tmp_path / "model"
-    export_2d(gen, stats, BUNDLED_DIR, out, {"iterations": iteration})
+    export_2d(gen, stats, BUNDLED_DIR, out, run_record(run, iteration))
     for name in ("content_encoder.onnx", "style_encoder_3d.onnx", "decoder.onnx", "styles.json"):
         assert (out / name).read_bytes() == (BUNDLED_DIR / name).read_bytes(), name
     description = json.loads((out / "model.json").read_text())
@@ -69,7 +69,7 @@ def test_new_deeper_encoder_resumes_exports_and_reloads(tmp_path, prepared_data)
         train_2d(BUNDLED_DIR, prepared_data, run, other)
 
     out = tmp_path / "model"
-    export_2d(gen, stats, BUNDLED_DIR, out, {"iterations": iteration})
+    export_2d(gen, stats, BUNDLED_DIR, out, run_record(run, iteration))
     description = json.loads((out / "model.json").read_text())
     assert description["config"]["style2d_channels"] == [32, 64, 144]
     assert description["export"]["style_encoder_2d"]["started_from"] == "random weights"
@@ -84,10 +84,19 @@ def test_new_deeper_encoder_resumes_exports_and_reloads(tmp_path, prepared_data)
     again = Train2dConfig(iterations=1, batch_size=4, threads=1, stats_windows=64)
     gen, stats, _ = train_2d(out, prepared_data, tmp_path / "run2", again, resume=False)
     assert style2d_widths(gen) == [32, 64, 144]
-    export_2d(gen, stats, out, tmp_path / "model2", {"iterations": 1})
+    export_2d(gen, stats, out, tmp_path / "model2", run_record(tmp_path / "run2", 1))
     chain = json.loads((tmp_path / "model2" / "model.json").read_text())["export"]
     assert chain["style_encoder_2d"]["started_from"]["iterations"] == iteration
     assert chain["style_encoder_2d"]["started_from"]["started_from"] == "random weights"
+    # the record is the run's, whatever model a later export-only call is given
+    export_2d(
+        gen, stats, tmp_path / "model2", tmp_path / "model4", run_record(tmp_path / "run2", 1)
+    )
+    again_record = json.loads((tmp_path / "model4" / "model.json").read_text())["export"]
+    assert (
+        again_record["style_encoder_2d"]["started_from"]
+        == chain["style_encoder_2d"]["started_from"]
+    )
     back = Train2dConfig(
         iterations=1, batch_size=4, threads=1, stats_windows=64, channels=[96, 144]
     )
@@ -174,3 +183,5 @@ def test_the_card_counts_every_run_of_a_fine_tuned_chain():
     assert _train_2d_iterations({"iterations": 12000, "started_from": first}) == (
         "36000 + 12000 iterations, each run fine-tuning the one before"
     )
+    joint = {"iterations": 6000, "started_from": "the model's own E_S^2D"}
+    assert _train_2d_iterations(joint) == "6000 iterations on the jointly trained one"
