@@ -13,7 +13,7 @@ frame rate; fixed seed, so every model is judged on the same views):
 `video_report` reads every video (and tracks JSON) of a folder as the service does (frame
 selection, robust window aggregate) and writes per clip: frames used, confidence, nearest
 library styles, the code norm against the norms of held-out 3D clip codes (all of them, and
-those of the nearest style, since styles differ in norm), the distance
+those of the nearest style's takes, since styles differ in norm), the distance
 between the codes of its two halves, and a PCA plot of the video codes among the 3D codes
 of the held-out takes.
 """
@@ -277,26 +277,31 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, cont
         report["median_norm_video_over_3d_windows"] = float(
             np.median(norms) / np.median(norms_windows)
         )
+        # the median of the clips' own ratios (each against its nearest style's takes)
         own = [
             c["norm_over_median_3d_of_nearest_style"] for c in clips.values() if "code_norm" in c
         ]
-        own = [r for r in own if r is not None]
+        ratios = [r["ratio"] for r in own if r is not None]
         report["median_norm_video_over_3d_of_nearest_style"] = (
-            float(np.median(own)) if own else None
+            float(np.median(ratios)) if ratios else None
         )
         _plot(ref, np.stack(codes), names, list(prepared.styles), out_dir / "video_codes_pca.png")
     (out_dir / "videos.json").write_text(json.dumps(report, indent=1) + "\n")
     return report
 
 
-def _norm_over_style(code: np.ndarray, style: str, ref: dict, styles: list[str]) -> float | None:
-    """The code's norm over the median norm of held-out whole-clip 3D codes of one style:
-    styles differ in norm (normal and elderly lie near the centre), so a clip that reads as
-    normal is judged against normal walks. None if no held-out clip has that style."""
+def _norm_over_style(code: np.ndarray, style: str, ref: dict, styles: list[str]) -> dict | None:
+    """The code's norm over the median norm of the held-out whole-clip 3D codes of one style
+    (all its contents: walks, runs, waves...), and how many clips that median is of. Styles
+    differ in norm (normal and elderly lie near the centre), so a clip that reads as normal
+    is judged against normal takes. None if no held-out clip of that style is among them."""
+    if style not in styles:
+        return None
     own = ref["whole"][ref["labels"] == styles.index(style)]
     if not len(own):
         return None
-    return round(float(np.linalg.norm(code) / np.median(np.linalg.norm(own, axis=1))), 3)
+    ratio = float(np.linalg.norm(code) / np.median(np.linalg.norm(own, axis=1)))
+    return {"ratio": round(ratio, 3), "held_out_3d_clips": int(len(own))}
 
 
 def _library_separation(stylizer: Stylizer) -> float:

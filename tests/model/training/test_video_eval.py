@@ -30,12 +30,10 @@ def test_video_report_per_clip(tmp_path, stylizer, prepared, sample_tracks):
     ref = held_out_clip_codes(stylizer, prepared)
     nearest = list(prepared.styles).index(clip["nearest_styles"][0]["style"])
     own = np.linalg.norm(ref["whole"][ref["labels"] == nearest], axis=1)
-    assert clip["norm_over_median_3d_of_nearest_style"] == pytest.approx(
-        clip["code_norm"] / np.median(own), rel=1e-2
-    )
-    assert report["median_norm_video_over_3d_of_nearest_style"] == pytest.approx(
-        clip["norm_over_median_3d_of_nearest_style"]
-    )
+    against_own = clip["norm_over_median_3d_of_nearest_style"]
+    assert against_own["ratio"] == pytest.approx(clip["code_norm"] / np.median(own), rel=1e-2)
+    assert against_own["held_out_3d_clips"] == len(own)
+    assert report["median_norm_video_over_3d_of_nearest_style"] == against_own["ratio"]
     assert "distance_between" in clip["halves"]
     assert "error" in report["clips"]["broken.json"]
     assert (tmp_path / "out" / "video_codes_pca.png").stat().st_size > 10_000
@@ -51,3 +49,16 @@ def test_detector_format_figures(stylizer, prepared):
     assert report["mean_distance_2d_to_3d_same_window"] < report["mean_distance_3d_to_other_window"]
     assert 0.5 < report["median_norm_2d"] / report["median_norm_3d"] < 2.0
     assert np.isfinite(report["median_norm_2d"])
+
+
+def test_norm_against_a_style_without_held_out_clips_is_none():
+    from model.training.video_eval import _norm_over_style
+
+    ref = {"whole": np.ones((3, 4)), "labels": np.array([0, 0, 1])}
+    code = np.full(4, 4.0)  # norm 8; style a's clips have norm 2
+    assert _norm_over_style(code, "a", ref, ["a", "b", "c"]) == {
+        "ratio": 4.0,
+        "held_out_3d_clips": 2,
+    }
+    assert _norm_over_style(code, "c", ref, ["a", "b", "c"]) is None  # no clip of c
+    assert _norm_over_style(code, "d", ref, ["a", "b", "c"]) is None  # not in the data
