@@ -14,7 +14,7 @@ repeat a viewer can spot is one whose poses come back alike: a ratio of 0 is an 
 repeat; 1 is as different as another style.
 
 The natural reference: the captured walk itself, and its plain transfer in each style (not
-prolonged), measured the same way at the same period, from its first frame: how much a real
+prolonged), measured the same way at the same period, from the loop's first frame: how much a real
 walker's own performance differs one loop later. Repeats that differ at least that much are
 no more alike than the captured walk's own cycles are.
 """
@@ -93,11 +93,11 @@ def main() -> None:
                 rows[name] = repeat_distance(out, j, j - i)
                 aligned[name] = repeat_distance(out, j, j - i, slack=8)
                 outs[(style, spread, timing)] = out
-    period = j - i
-    natural = {"content": repeat_distance(walk, 0, period, slack=8)}
+    # (i, j: the loop, the same for every run above: the content's)
+    natural = {"content": repeat_distance(walk, i, j - i, slack=8)}
     for style in args.styles:
         plain, _ = pipeline.transfer(stylizer, walk, pipeline.library_style(stylizer, style))
-        natural[f"{style}, plain transfer"] = repeat_distance(plain, 0, period, slack=8)
+        natural[f"{style}, plain transfer"] = repeat_distance(plain, i, j - i, slack=8)
     a, b = (outs[(s, 1.0, 0.0)] for s in args.styles[:2])
     la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
     between = float(np.linalg.norm(la - lb, axis=-1).mean())
