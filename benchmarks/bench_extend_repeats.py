@@ -37,13 +37,9 @@ def held_out_walk():
 def body_joints(motion) -> list[int]:
     """The hips and every joint below them: a joint above (the Bandai rig's joint_Root, a
     static anchor) says where in the room the body is, not how it moves."""
-    from motion import rigs
+    from motion import cycles, rigs
 
-    hips = rigs.joint_map(motion.skeleton)["Hips"]
-    inside = [False] * len(motion.skeleton.parents)
-    for j, parent in enumerate(motion.skeleton.parents):
-        inside[j] = j == hips or (parent >= 0 and inside[parent])
-    return [j for j, keep in enumerate(inside) if keep]
+    return cycles.joints_below(motion.skeleton.parents, rigs.joint_map(motion.skeleton)["Hips"])
 
 
 def repeat_distance(motion, first: int, period: int, slack: int = 0) -> float:

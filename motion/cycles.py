@@ -55,12 +55,12 @@ def body_poses(motion: Motion, name_map=None) -> tuple[np.ndarray, np.ndarray]:
     above the hips (a static world anchor such as the Bandai rig's joint_Root) are left
     out: relative to the hips they only say where in the room the body is."""
     positions, yaw, hips = _body(motion, name_map)
-    body = _below(motion.skeleton.parents, hips)
+    body = joints_below(motion.skeleton.parents, hips)
     local = R.rotate(R.inverse(yaw)[:, None], positions[:, body] - positions[:, hips : hips + 1])
     return local, np.diff(local, axis=0, append=local[-1:])
 
 
-def _below(parents, joint: int) -> list[int]:
+def joints_below(parents, joint: int) -> list[int]:
     """The joint and all its descendants (parents: each joint's parent, parents first)."""
     inside = np.zeros(len(parents), dtype=bool)
     inside[joint] = True
