@@ -200,6 +200,7 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, cont
     norms_whole = np.linalg.norm(ref["whole"], axis=1)
     norms_windows = np.linalg.norm(ref["windows"], axis=1)
     lib_dist = _library_separation(stylizer)
+    styles = list(prepared.styles)
     clips: dict = {}
     codes, names = [], []
     for path in sorted(Path(videos).iterdir()):
@@ -229,7 +230,7 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, cont
                 float(np.linalg.norm(style.code) / np.median(norms_windows)), 3
             ),
             "norm_over_median_3d_of_nearest_style": _norm_over_style(
-                style.code, nearest[0][0], ref, list(prepared.styles)
+                style.code, nearest[0][0], norms_whole, ref["labels"], styles
             ),
         }
         half = first + (stop - first) // 2
@@ -285,22 +286,24 @@ def video_report(stylizer: Stylizer, prepared, videos: Path, out_dir: Path, cont
         report["median_norm_video_over_3d_of_nearest_style"] = (
             float(np.median(ratios)) if ratios else None
         )
-        _plot(ref, np.stack(codes), names, list(prepared.styles), out_dir / "video_codes_pca.png")
+        _plot(ref, np.stack(codes), names, styles, out_dir / "video_codes_pca.png")
     (out_dir / "videos.json").write_text(json.dumps(report, indent=1) + "\n")
     return report
 
 
-def _norm_over_style(code: np.ndarray, style: str, ref: dict, styles: list[str]) -> dict | None:
+def _norm_over_style(
+    code: np.ndarray, style: str, norms: np.ndarray, labels: np.ndarray, styles: list[str]
+) -> dict | None:
     """The code's norm over the median norm of the held-out whole-clip 3D codes of one style
     (all its contents: walks, runs, waves...), and how many clips that median is of. Styles
     differ in norm (normal and elderly lie near the centre), so a clip that reads as normal
     is judged against normal takes. None if no held-out clip of that style is among them."""
     if style not in styles:
         return None
-    own = ref["whole"][ref["labels"] == styles.index(style)]
+    own = norms[labels == styles.index(style)]  # the held-out whole-clip codes' norms
     if not len(own):
         return None
-    ratio = float(np.linalg.norm(code) / np.median(np.linalg.norm(own, axis=1)))
+    ratio = float(np.linalg.norm(code) / np.median(own))
     return {"ratio": round(ratio, 3), "held_out_3d_clips": int(len(own))}
 
 

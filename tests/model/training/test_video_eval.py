@@ -54,11 +54,11 @@ def test_detector_format_figures(stylizer, prepared):
 def test_norm_against_a_style_without_held_out_clips_is_none():
     from model.training.video_eval import _norm_over_style
 
-    ref = {"whole": np.ones((3, 4)), "labels": np.array([0, 0, 1])}
-    code = np.full(4, 4.0)  # norm 8; style a's clips have norm 2
-    assert _norm_over_style(code, "a", ref, ["a", "b", "c"]) == {
+    norms, labels = np.full(3, 2.0), np.array([0, 0, 1])  # style a's clips have norm 2
+    code = np.full(4, 4.0)  # norm 8
+    assert _norm_over_style(code, "a", norms, labels, ["a", "b", "c"]) == {
         "ratio": 4.0,
         "held_out_3d_clips": 2,
     }
-    assert _norm_over_style(code, "c", ref, ["a", "b", "c"]) is None  # no clip of c
-    assert _norm_over_style(code, "d", ref, ["a", "b", "c"]) is None  # not in the data
+    assert _norm_over_style(code, "c", norms, labels, ["a", "b", "c"]) is None  # no clip of c
+    assert _norm_over_style(code, "d", norms, labels, ["a", "b", "c"]) is None  # not in the data
