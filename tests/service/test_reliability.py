@@ -314,66 +314,59 @@ def test_retry_after_follows_the_measured_drain_rate():
         pool.shutdown()
 
 
-@pytest.fixture(scope="module")
-def long_video(tmp_path_factory) -> bytes:
-    """The sample video looped to 50 s at 240x240: tracking it keeps a worker busy for
-    many seconds (the test cancels it at its end)."""
-    path = tmp_path_factory.mktemp("video") / "long.mp4"
-    capture = cv2.VideoCapture(str(VIDEO))
-    frames = []
-    while True:
-        ok, frame = capture.read()
-        if not ok:
-            break
-        frames.append(cv2.resize(frame, (240, 240)))
-    capture.release()
-    fps = 24
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (240, 240))
-    for k in range(50 * fps):
-        writer.write(frames[k % len(frames)])
-    writer.release()
-    return path.read_bytes()
-
-
 @pytest.mark.slow
-def test_a_full_queue_answers_503_with_retry_after_from_the_drain_rate(tmp_path, long_video):
+def test_a_full_queue_answers_503_with_retry_after_from_the_drain_rate(tmp_path):
     """One worker, a queue of one. Two transfers finish GAP seconds apart, so the pool has
-    measured one completion per ~GAP s; two long jobs then fill the worker and the queue.
-    The next request is answered 503 with Retry-After = the one task ahead over that rate,
-    and, as nothing drains, a later one is told to wait longer."""
+    measured one completion per ~GAP s; two jobs whose tracking is held until the test lets
+    go then fill the worker and the queue. The next request is answered 503 with
+    Retry-After = the one task ahead over that rate, and, as nothing drains, a later one is
+    told to wait longer."""
     gap = 6.0
     settings = make_settings(tmp_path, workers=1, queue_length=1)
+    release = threading.Event()
+
+    def held_track(*args, **kwargs):
+        # Held rather than a long video: how long tracking takes depends on the machine.
+        release.wait(120)
+        raise Cancelled("released by the test")
+
     with TestClient(create_app(settings)) as c:
+        state = c.app.state.stylize
         style = c.get("/styles").json()["styles"][0]["name"]
-        pool = c.app.state.stylize.pool
+        pool = state.pool
         request = {"files": {"bvh": ("w.bvh", XIA)}, "data": {"style": style}}
         assert c.post("/transfer", **request).status_code == 200
         first_done = time.monotonic()
         time.sleep(gap)
         assert c.post("/transfer", **request).status_code == 200
-        for _ in range(2):
-            r = c.post(
-                "/jobs/transfer", files={"bvh": ("w.bvh", XIA), "video": ("v.mp4", long_video)}
-            )
-            assert r.status_code == 202, r.text
-        assert pool.depth == pool.capacity == 2  # the jobs are still tracking
+        state.engine.track = held_track
+        try:
+            for _ in range(2):
+                r = c.post(
+                    "/jobs/transfer",
+                    files={"bvh": ("w.bvh", XIA), "video": ("v.mp4", VIDEO.read_bytes())},
+                )
+                assert r.status_code == 202, r.text
+            assert pool.depth == pool.capacity == 2
 
-        busy = c.post("/transfer", **request)
-        since_first = time.monotonic() - first_done
-        doc = problem(busy, 503)
-        retry_after = int(busy.headers["Retry-After"])
-        # 1 completion over `since_first` s (the drain rate), 1 task ahead of this one.
-        assert math.ceil(since_first) - 1 <= retry_after <= math.ceil(since_first) + 1
-        assert retry_after >= gap  # not the fallback guess from the mean task time
-        assert f"retry in {retry_after} s" in doc["detail"]
+            busy = c.post("/transfer", **request)
+            since_first = time.monotonic() - first_done
+            doc = problem(busy, 503)
+            retry_after = int(busy.headers["Retry-After"])
+            # 1 completion over `since_first` s (the drain rate), 1 task ahead of this one.
+            assert math.ceil(since_first) - 1 <= retry_after <= math.ceil(since_first) + 1
+            assert retry_after >= gap  # not the fallback guess from the mean task time
+            assert f"retry in {retry_after} s" in doc["detail"]
 
-        time.sleep(3)
-        later = c.post("/transfer", **request)
-        problem(later, 503)
-        assert pool.depth == 2  # still nothing drained
-        assert int(later.headers["Retry-After"]) >= retry_after + 2
-        # /metrics counts both refusals
-        assert "stylize_rejected_busy_total 2.0" in c.get("/metrics").text
+            time.sleep(3)
+            later = c.post("/transfer", **request)
+            problem(later, 503)
+            assert pool.depth == 2  # still nothing drained
+            assert int(later.headers["Retry-After"]) >= retry_after + 2
+            # /metrics counts both refusals
+            assert "stylize_rejected_busy_total 2.0" in c.get("/metrics").text
+        finally:
+            release.set()
 
 
 # ------------------------------------------------------------------ 3. timeouts
