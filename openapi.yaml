@@ -1573,7 +1573,8 @@ components:
           description: 'Answer a zip of this many different performances (1-32) of the content in the
             style (each file: variation_NN.bvh, or .glb/.gltf with `format`): each one''s code moves through
             codes sampled within the spread of the style''s training windows (a new one every ~2 s, crossfaded),
-            and each keeps its own time (`variation_timing`).'
+            each keeps its own time (`variation_timing`) and moves a little differently from stride to
+            stride (`variation_noise`).'
         seed:
           anyOf:
           - type: integer
@@ -1601,8 +1602,8 @@ components:
           title: Extend
           description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
             each repeat continuing from where the last ended, performed with a chain of variations of
-            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread`, `variation_timing`
-            apply). One style only: not with `timeline` or `variations`.'
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread`, `variation_timing`,
+            `variation_noise` apply). One style only: not with `timeline` or `variations`.'
         variation_timing:
           anyOf:
           - type: number
@@ -1616,6 +1617,18 @@ components:
             pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
             plain transfer. With `extend`: the pace of the prolonged clip drifts by up to 5 % x `variation_timing`,
             so the repeats of its loop last up to that much longer or shorter.'
+        variation_noise:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Noise
+          description: 'How differently each of `variations` (or each repeat of `extend`''s loop) moves
+            from stride to stride (default 0.2; 0: none): a slow noise (0.5 s time scale) on the content
+            code the decoder reads, this many standard deviations of each of its channels over the clip.
+            At 0.2 the repeats of an extended walk differ about as much as the captured walker''s own
+            strides do (docs/timeline-variations.md).'
       type: object
       title: Body_startTransferJob
     Body_trackPose2d:
@@ -1814,7 +1827,8 @@ components:
           description: 'Answer a zip of this many different performances (1-32) of the content in the
             style (each file: variation_NN.bvh, or .glb/.gltf with `format`): each one''s code moves through
             codes sampled within the spread of the style''s training windows (a new one every ~2 s, crossfaded),
-            and each keeps its own time (`variation_timing`).'
+            each keeps its own time (`variation_timing`) and moves a little differently from stride to
+            stride (`variation_noise`).'
         seed:
           anyOf:
           - type: integer
@@ -1842,8 +1856,8 @@ components:
           title: Extend
           description: 'Prolong a cyclic content (a walk, a run) to this many seconds: its best loop repeated,
             each repeat continuing from where the last ended, performed with a chain of variations of
-            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread`, `variation_timing`
-            apply). One style only: not with `timeline` or `variations`.'
+            the style (a new one every ~3 s, 1 s crossfades; `seed`, `variation_spread`, `variation_timing`,
+            `variation_noise` apply). One style only: not with `timeline` or `variations`.'
         variation_timing:
           anyOf:
           - type: number
@@ -1857,6 +1871,18 @@ components:
             pace drifts slowly by up to 5 % x `variation_timing`. Each file has as many frames as the
             plain transfer. With `extend`: the pace of the prolonged clip drifts by up to 5 % x `variation_timing`,
             so the repeats of its loop last up to that much longer or shorter.'
+        variation_noise:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Variation Noise
+          description: 'How differently each of `variations` (or each repeat of `extend`''s loop) moves
+            from stride to stride (default 0.2; 0: none): a slow noise (0.5 s time scale) on the content
+            code the decoder reads, this many standard deviations of each of its channels over the clip.
+            At 0.2 the repeats of an extended walk differ about as much as the captured walker''s own
+            strides do (docs/timeline-variations.md).'
       type: object
       title: Body_transfer
     Body_uploadMotion:

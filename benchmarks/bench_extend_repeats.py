@@ -8,10 +8,11 @@ repeat within +-8 frames of it ("aligned").
 The held-out walk dataset-1_walk_happy_001 (7.1 s) prolonged with `pipeline.extended`, with
 its chain of variations (variation_spread 1, the default) and with none (spread 0: every
 repeat the same code, so the repeats differ only where the crossfades and the foot cleanup
-make them), each with its drifting pace (variation_timing 1, the default) and without (0),
-against the distance between two styles' transfers of the same frames (content's timing). A
-repeat a viewer can spot is one whose poses come back alike: a ratio of 0 is an exact
-repeat; 1 is as different as another style.
+make them), with its drifting pace (variation_timing 1, the default) and without (0), with
+its content noise (variation_noise, default 0.2) and without (0): RUNS; against the distance
+between two styles' extends of the same frames (content's pace, no noise). A repeat a
+viewer can spot is one whose poses come back alike: a ratio of 0 is an exact repeat; 1 is
+as different as another style.
 
 The natural reference: the captured walk itself, and its plain transfer in each style (not
 prolonged), measured the same way at the same period, from the loop's first frame: how much a real
@@ -25,6 +26,8 @@ import argparse
 import json
 
 import numpy as np
+
+from model.runtime.variations import DEFAULT_NOISE
 
 
 def held_out_walk():
@@ -56,11 +59,23 @@ def repeat_distance(motion, first: int, period: int, slack: int = 0) -> float:
     return float(np.min(shifts, axis=0).mean())
 
 
+# (variation_spread, variation_timing, variation_noise) of each run: the defaults first
+RUNS = (
+    (1.0, 1.0, DEFAULT_NOISE),
+    (1.0, 1.0, 0.0),
+    (1.0, 0.0, DEFAULT_NOISE),
+    (1.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0),
+    (0.0, 0.0, 0.0),
+)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--styles", nargs="+", default=["elderly", "sad"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--figure", help="also draw the repeats' curves overlaid into this PNG")
     args = ap.parse_args()
 
     from model import pipeline
@@ -72,29 +87,30 @@ def main() -> None:
     rows, aligned, outs = {}, {}, {}
     for style in args.styles:
         chosen = pipeline.library_style(stylizer, style)
-        for spread in (1.0, 0.0):
-            for timing in (1.0, 0.0):
-                out, info = pipeline.extended(
-                    stylizer,
-                    walk,
-                    chosen,
-                    None,
-                    seconds=args.seconds,
-                    seed=args.seed,
-                    amount=spread,
-                    timing=timing,
-                )
-                i, j = info["extend"]["loop_frames"]
-                name = f"{style}, spread {spread:g}, timing {timing:g}"
-                rows[name] = repeat_distance(out, j, j - i)
-                aligned[name] = repeat_distance(out, j, j - i, slack=8)
-                outs[(style, spread, timing)] = out
+        for spread, timing, noise in RUNS:
+            out, info = pipeline.extended(
+                stylizer,
+                walk,
+                chosen,
+                None,
+                seconds=args.seconds,
+                seed=args.seed,
+                amount=spread,
+                timing=timing,
+                noise=noise,
+            )
+            i, j = info["extend"]["loop_frames"]
+            name = f"{style}, spread {spread:g}, timing {timing:g}, noise {noise:g}"
+            rows[name] = repeat_distance(out, j, j - i)
+            aligned[name] = repeat_distance(out, j, j - i, slack=8)
+            outs[(style, spread, timing, noise)] = out
     # (i, j: the loop, the same for every run above: the content's)
     natural = {"content": repeat_distance(walk, i, j - i, slack=8)}
     for style in args.styles:
         plain, _ = pipeline.transfer(stylizer, walk, pipeline.library_style(stylizer, style))
         natural[f"{style}, plain transfer"] = repeat_distance(plain, i, j - i, slack=8)
-    a, b = (outs[(s, 1.0, 0.0)] for s in args.styles[:2])
+    # the unit: two styles' extends of the same frames (content's pace, no noise)
+    a, b = (outs[(s, 1.0, 0.0, 0.0)] for s in args.styles[:2])
     la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
     between = float(np.linalg.norm(la - lb, axis=-1).mean())
     report = {
@@ -109,6 +125,57 @@ def main() -> None:
         "natural_aligned_ratio_to_between_styles": {k: v / between for k, v in natural.items()},
     }
     print(json.dumps(report, indent=1))
+    if args.figure:
+        style = args.styles[0]
+        figure(
+            args.figure,
+            walk,
+            {
+                "no noise": outs[(style, 1.0, 0.0, 0.0)],
+                f"noise {DEFAULT_NOISE:g} (the default)": outs[(style, 1.0, 0.0, DEFAULT_NOISE)],
+            },
+            (i, j),
+            style,
+        )
+
+
+def figure(path: str, walk, extends: dict, loop: tuple[int, int], style: str) -> None:
+    """Two body curves of each loop period overlaid, repeat after repeat: the captured walk
+    (from the loop's start: one period and the 2.5 s the clip has after it) and the style's
+    extends at the content's pace (variation_timing 0, so every repeat lines up with the
+    last without any shift)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from motion import metrics as M
+
+    i, j = loop
+    period = j - i
+    names = walk.skeleton.names
+    hand, head = names.index("Hand_R"), names.index("Head")
+    clips = {"captured walk": (walk, i), **{f"{style}, {k}": (m, j) for k, m in extends.items()}}
+    fig, axes = plt.subplots(2, len(clips), figsize=(5 * len(clips), 6), sharey="row")
+    for col, (title, (motion, first)) in enumerate(clips.items()):
+        local = M.motion_local(motion, rate=motion.fps)
+        for k, a in enumerate(range(first, len(local) - 1, period)):
+            part = local[a : a + period]  # (the last one as far as the clip goes)
+            seconds = np.arange(len(part)) / motion.fps
+            axes[0, col].plot(seconds, part[:, hand, 2], lw=1, label=f"period {k}")
+            axes[1, col].plot(seconds, part[:, head, 1], lw=1)
+        axes[0, col].set_title(title)
+        axes[1, col].set_xlabel(f"seconds into the loop period ({period / walk.fps:.1f} s)")
+    axes[0, 0].set_ylabel("right hand ahead of the hips (H)")
+    axes[1, 0].set_ylabel("head above the hips (H)")
+    axes[0, 0].legend(fontsize=7)
+    axes[0, -1].legend(fontsize=7)
+    fig.suptitle(
+        "Repeats of a loop period overlaid: a real walker's strides differ; an exact repeat "
+        "draws one line"
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
 
 
 if __name__ == "__main__":

@@ -23,16 +23,17 @@ the distance between the two constant transfers) and its blend ratio.
 
 Variations: 4 variations (seed 0) of each clip in one style, made three ways
 (VARIATION_KINDS): one constant code each (as variations were first made), the path of codes
-alone (variation timing 0), and the path with each variation's own timing (the defaults).
+alone (variation timing 0, no noise), the path with each variation's own timing (no noise),
+and with the content noise as well (the defaults).
 Reported for each: the mean pairwise distance between variations (mean joint distance, in
 body heights; also with the hips' travel taken out, "pose") against the distance between
 the outputs of two different styles of the same clip; the classifier's accuracy on the
 variations' windows against the plain transfer's (target >= 0.95 of it); the landing lag,
 the mean number of frames from a landing of one variation's foot to the nearest landing of
 the same foot in another (0 in lockstep), and the share of landings within 1 frame of it;
-and the foot skating (ankles' horizontal speed over their contact frames) against the
-plain transfer's. With --figures, also the landing lag of 20 variations of the figure clip
-(docs/variations-landings.png).
+and the foot skating (ankles' horizontal speed over their contact frames) and the HF share
+(jitter, motion/metrics.py) against the plain transfer's. With --figures, also the landing
+lag of 20 variations of the figure clip (docs/variations-landings.png).
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ import numpy as np
 from model import pipeline
 from model.runtime.inference import Stylizer
 from model.runtime.timeline import Segment, Timeline, blend_acceleration_ratio
+from model.runtime.variations import DEFAULT_NOISE
+from motion import metrics as M
 from motion.kinematics import forward_kinematics
 from motion.paths import REPO_ROOT, bandai_dir
 
@@ -180,8 +183,9 @@ def filmstrip(path: Path, motions: list, titles: list[str], frames: list[int], t
 
 # The variations compared: "constant" one code per variation and the content's own timing
 # (what variations were before the knots and the timing), "knots" the code path alone
-# (timing 0), "default" the code path and the timing (the service's defaults).
-VARIATION_KINDS = ("constant", "knots", "default")
+# (timing 0, no noise), "timed" the code path and the timing (no noise: the defaults before
+# the content noise), "default" all three (the service's defaults).
+VARIATION_KINDS = ("constant", "knots", "timed", "default")
 VARIATIONS = 4
 
 
@@ -197,8 +201,9 @@ def make_variations(stylizer: Stylizer, content, style, kind: str, count: int, a
             for c in codes
         ]
     timing = 0.0 if kind == "knots" else 1.0
+    noise = {"default": DEFAULT_NOISE}.get(kind, 0.0)
     outs = pipeline.variations(
-        stylizer, content, style, count=count, seed=0, amount=amount, timing=timing
+        stylizer, content, style, count=count, seed=0, amount=amount, timing=timing, noise=noise
     )
     return [m for m, _ in outs]
 
@@ -234,6 +239,17 @@ def foot_skating(motion) -> float:
     return skating(feet, foot_contacts(motion)[:, [0, 2]], motion.frame_time) / body_height(p)
 
 
+def body_hf(motion) -> float:
+    """HF share (motion/metrics.py) of the hips and the joints below them. Not of the Bandai
+    rig's joint_Root: that static anchor, seen from the hips and turned with the facing, is
+    metres away and swings with every small turn of the path (a prolonged walk's seam)."""
+    from motion import cycles, rigs
+
+    body = cycles.joints_below(motion.skeleton.parents, rigs.joint_map(motion.skeleton)["Hips"])
+    names = [motion.skeleton.names[j] for j in body]
+    return M.figures_of_local(M.motion_local(motion)[:, body], names).hf
+
+
 def mean_pairwise(positions: list, height: float) -> float:
     """Mean over pairs of the mean joint distance between two motions, in body heights."""
     n = len(positions)
@@ -261,6 +277,7 @@ def variation_figures(stylizer, content, style, plains, predict, label: int, amo
             np.mean(predict(window_positions(stylizer, plain_a, every)) == label)
         ),
         "plain_skating": foot_skating(plain_a),
+        "plain_hf": body_hf(plain_a),
     }
     for kind in VARIATION_KINDS:
         motions = make_variations(stylizer, content, style, kind, VARIATIONS, amount)
@@ -277,6 +294,7 @@ def variation_figures(stylizer, content, style, plains, predict, label: int, amo
         )
         row[f"{kind}_landing_lag"], row[f"{kind}_lockstep_share"] = landing_lag(motions)
         row[f"{kind}_skating"] = float(np.mean([foot_skating(m) for m in motions]))
+        row[f"{kind}_hf"] = float(np.mean([body_hf(m) for m in motions]))
     return row
 
 
@@ -296,6 +314,9 @@ def variation_summary(rows: list[dict], kind: str) -> dict:
         "lockstep_share": mean(f"{kind}_lockstep_share"),
         "clips_with_landings": len(walks),
         "skating_vs_plain": mean(f"{kind}_skating") / max(mean("plain_skating"), 1e-12),
+        # jitter: share of joint-velocity energy above 5 Hz (motion/metrics.py), the
+        # variations' over the plain transfer's
+        "hf_vs_plain": mean(f"{kind}_hf") / max(mean("plain_hf"), 1e-12),
     }
 
 

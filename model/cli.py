@@ -178,8 +178,9 @@ def cmd_transfer(args) -> int:
         return _variations(args, options)
     if (args.seed is not None or args.variation_spread is not None) and args.extend is None:
         raise InputError("--seed and --variation-spread go with --variations or --extend")
-    if args.variation_timing is not None and args.extend is None:
-        raise InputError("--variation-timing goes with --variations or --extend")
+    for given, flag in ((args.variation_timing, "timing"), (args.variation_noise, "noise")):
+        if given is not None and args.extend is None:
+            raise InputError(f"--variation-{flag} goes with --variations or --extend")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
@@ -197,6 +198,7 @@ def cmd_transfer(args) -> int:
             seed=args.seed or 0,
             amount=spread,
             timing=1.0 if args.variation_timing is None else args.variation_timing,
+            noise=_noise(args),
         )
     else:
         out, info = pipeline.transfer(stylizer, content, style, options)
@@ -218,6 +220,12 @@ def cmd_transfer(args) -> int:
     if args.info:
         Path(args.info).write_text(json.dumps(info, indent=1, default=float) + "\n")
     return 0
+
+
+def _noise(args) -> float:
+    from model.runtime.variations import DEFAULT_NOISE
+
+    return DEFAULT_NOISE if args.variation_noise is None else args.variation_noise
 
 
 def _variations(args, options) -> int:
@@ -244,6 +252,7 @@ def _variations(args, options) -> int:
         seed=args.seed or 0,
         amount=1.0 if args.variation_spread is None else args.variation_spread,
         timing=1.0 if args.variation_timing is None else args.variation_timing,
+        noise=_noise(args),
     )
     outdir.mkdir(parents=True, exist_ok=True)
     for i, (motion, info) in enumerate(outs):
@@ -392,7 +401,8 @@ def register(subparsers) -> None:
         metavar="N",
         help="write N (1-32) different performances in the style into the folder -o "
         "(variation_01.bvh, ...): each one's code moves through codes sampled within the "
-        "style's training spread, and each keeps its own time (--variation-timing)",
+        "style's training spread, each keeps its own time (--variation-timing) and moves "
+        "a little differently from stride to stride (--variation-noise)",
     )
     tr.add_argument(
         "--seed",
@@ -406,7 +416,7 @@ def register(subparsers) -> None:
         metavar="S",
         help="prolong a cyclic content (a walk, a run) to S seconds: its best loop repeated, "
         "performed with a chain of variations of the style (--seed, --variation-spread, "
-        "--variation-timing)",
+        "--variation-timing, --variation-noise)",
     )
     tr.add_argument(
         "--variation-spread",
@@ -423,6 +433,15 @@ def register(subparsers) -> None:
         "content's timing): a walk starts up to X strides later and continues its cycle "
         "past the end by as much; the pace drifts by up to 5%% x X; same number of frames. "
         "With --extend: the pace of the prolonged clip drifts by up to 5%% x X",
+    )
+    tr.add_argument(
+        "--variation-noise",
+        type=float,
+        metavar="X",
+        help="how differently each of --variations (or each repeat of --extend's loop) "
+        "moves from stride to stride: a slow noise on the content code the decoder reads, "
+        "X standard deviations of each of its channels over the clip (0-1, default 0.2; "
+        "0: none)",
     )
     tr.add_argument(
         "--strength",

@@ -42,9 +42,12 @@ from model.runtime.errors import ModelInputError
 from model.runtime.inference import MIN_FRAMES, Stylizer
 from model.runtime.timeline import DEFAULT_BLEND, Segment, Timeline
 from model.runtime.variations import (
+    DEFAULT_NOISE,
     MAX_VARIATIONS,
+    ContentNoise,
     check_amount,
     check_count,
+    check_noise,
     check_timing,
     knot_count,
     source_frames,
@@ -281,11 +284,14 @@ def transfer(
     content: Motion,
     style: Style | list[TimedStyle],
     options: TransferOptions | None = None,
+    *,
+    noise: ContentNoise | None = None,
 ) -> tuple[Motion, dict]:
     """The content performed in the style, in its own rig, up axis and frame time, and an
     info dict (ms per step, velocity factors, warp factor, foot contacts, up axis, frames).
     `style` may be a timeline (TimedStyle segments, model/runtime/timeline.py): the style
-    then changes over the clip, its times counted from `options.start`.
+    then changes over the clip, its times counted from `options.start`. noise: a
+    variation's content noise (model/runtime/variations.py), None for none.
 
     Around the networks' steps (model/runtime/transfer.py): the content is trimmed to
     start/end and turned Y-up; afterwards the joints the canonical rig lacks get the
@@ -303,7 +309,7 @@ def transfer(
             raise error
         code = Timeline(tuple(Segment(s.start, s.style.code, s.blend) for s in style))
         velocity = None
-    return _transfer(stylizer, content, code, velocity, options)
+    return _transfer(stylizer, content, code, velocity, options, noise)
 
 
 def _transfer(
@@ -312,8 +318,10 @@ def _transfer(
     code: np.ndarray | Timeline,
     velocity: float | None,
     options: TransferOptions,
+    noise: ContentNoise | None = None,
 ) -> tuple[Motion, dict]:
-    """transfer, for a code or a Timeline of codes, with the style's velocity factor V."""
+    """transfer, for a code or a Timeline of codes, with the style's velocity factor V (and
+    a variation's content noise)."""
     name_map = options.name_map
     rigs.joint_map(content.skeleton, name_map)  # an unmappable rig is the first error
     axis = up_axis.detect(content, name_map, options.up_axis)
@@ -327,6 +335,7 @@ def _transfer(
         velocity_warp=options.velocity_warp,
         style_velocity=velocity,
         name_map=name_map,
+        noise=noise,
     )
     out = keep_own_joints(out, work, name_map)
     if options.foot_fix and out.num_frames == work.num_frames:
@@ -444,6 +453,7 @@ def variations(
     seed: int = 0,
     amount: float = 1.0,
     timing: float = 1.0,
+    noise: float = DEFAULT_NOISE,
 ) -> list[tuple[Motion, dict]]:
     """`count` different performances of the content in the style (model/runtime/
     variations.py). Each one's code moves through codes sampled around the style's within
@@ -451,12 +461,14 @@ def variations(
     every ~2 s, crossfaded over the whole time between them (a style timeline of knots);
     and each one keeps its own time (`timing`, 0 turns it off): a walk starts at another
     point of its stride, continuing its cycle past the content's end by as much, and every
-    content's pace drifts by up to 5 %. A variation has as many frames as the plain
-    transfer. Same seed, same motions."""
+    content's pace drifts by up to 5 %; and each one moves a little differently from stride
+    to stride (`noise`, 0 turns it off: ContentNoise). A variation has as many frames as
+    the plain transfer. Same seed, same motions."""
     options = options or TransferOptions()
     check_count(count)
     check_amount(amount)
     check_timing(timing)
+    check_noise(noise)
     nearest = stylizer.nearest_styles(style.code, k=1)
     if not nearest:
         raise ModelInputError("the model has no style library to take a spread from")
@@ -482,14 +494,16 @@ def variations(
             longer = cycles.prolong(work, int(np.ceil(source[-1] - 1e-6)) + 1, name_map)
             performed = retime(longer, source)
         performed = up_axis.from_y_up(performed, axis.axis, content.skeleton)
+        own_noise = ContentNoise(noise, (seed, i, 2)) if noise > 0 else None
         motion, info = _transfer(
-            stylizer, performed, knot_timeline(codes, span), style.velocity, plain
+            stylizer, performed, knot_timeline(codes, span), style.velocity, plain, own_noise
         )
         info.update(
             variation=i,
             seed=int(seed),
             spread_of=nearest[0][0],
             knots=knots,
+            noise=float(noise),
             timing={
                 "phase_frames": round(float(source[0]), 3),
                 "stride_frames": stride,
@@ -530,6 +544,7 @@ def extended(
     seed: int = 0,
     amount: float = 1.0,
     timing: float = 1.0,
+    noise: float = DEFAULT_NOISE,
 ) -> tuple[Motion, dict]:
     """A cyclic content (a walk, a run) prolonged to `seconds` (motion/cycles.py: its cycle
     repeated, each repeat continuing from where the last one ended) and performed in the
@@ -537,9 +552,11 @@ def extended(
     1 s (a style timeline), so the repeats are not performed alike; and at a pace that
     drifts slowly by up to 5 % x `timing` over the whole clip (variations.source_frames,
     without a phase), so the repeats of its loop last up to 5 % longer or shorter than the
-    content's. Same seed, same motion."""
+    content's; and with a content noise over the whole clip (`noise`, ContentNoise), so no
+    repeat moves quite like the last. Same seed, same motion."""
     options = options or TransferOptions()
     check_timing(timing)
+    check_noise(noise)
     name_map = options.name_map
     rigs.joint_map(content.skeleton, name_map)
     axis = up_axis.detect(content, name_map, options.up_axis)
@@ -563,9 +580,17 @@ def extended(
         for k, code in enumerate(codes)
     ]
     plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
-    out, info = transfer(stylizer, long, timeline, plain)
+    # (the noise draw of a variation no request can have, as for the timing)
+    own_noise = ContentNoise(noise, (seed, MAX_VARIATIONS, 2)) if noise > 0 else None
+    out, info = transfer(stylizer, long, timeline, plain, noise=own_noise)
     info.update(
-        extend={**loop, "seconds": float(seconds), "variations": count, "seed": seed},
+        extend={
+            **loop,
+            "seconds": float(seconds),
+            "variations": count,
+            "seed": seed,
+            "noise": float(noise),
+        },
         timing={"pace_range": _pace_range(source)} if timing > 0 else None,
     )
     info["frame_range"] = [first, stop]

@@ -23,6 +23,7 @@ import pose2d
 from model import pipeline
 from model.options import TransferOptions
 from model.runtime.timings import Timings
+from model.runtime.variations import DEFAULT_NOISE
 from motion import rigs
 from motion.errors import InputError
 from pose2d.video import probe
@@ -532,12 +533,13 @@ class Engine:
         variation_spread: float = 1.0,
         extend: float | None = None,
         variation_timing: float = 1.0,
+        variation_noise: float = DEFAULT_NOISE,
     ) -> TransferResult:
         """The stylized content as `fmt` bytes: in one style, or a timeline of them
         (src.timeline, src.auto_timeline); with `variations`, a zip of that many variations
         (pipeline.variations); with `extend`, the content prolonged to that many seconds
-        (pipeline.extended). `seed`, `variation_spread` and `variation_timing` go with the
-        last two."""
+        (pipeline.extended). `seed`, `variation_spread`, `variation_timing` and
+        `variation_noise` go with the last two."""
         progress = _checked(progress, checkpoint)
         with timings.stage("parse"):
             progress("parse", 0.01)
@@ -555,7 +557,7 @@ class Engine:
             target = pipeline.Style(style.code, style.velocity)
         if variations is not None:
             assert isinstance(target, pipeline.Style)  # the router refuses a timeline's
-            how = (variations, seed, variation_spread, variation_timing)
+            how = (variations, seed, variation_spread, variation_timing, variation_noise)
             return self._variations(
                 motion, style, target, options, fmt, how, facts, timings, progress
             )
@@ -572,6 +574,7 @@ class Engine:
                     seed=seed,
                     amount=variation_spread,
                     timing=variation_timing,
+                    noise=variation_noise,
                 )
             else:
                 out, info = pipeline.transfer(self.stylizer, motion, target, options)
@@ -609,7 +612,7 @@ class Engine:
     def _variations(
         self, motion, style: Style, target, options, fmt, how, facts, timings, progress
     ) -> TransferResult:
-        count, seed, spread, timing = how
+        count, seed, spread, timing, noise = how
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
             outs = pipeline.variations(
@@ -621,6 +624,7 @@ class Engine:
                 seed=seed,
                 amount=spread,
                 timing=timing,
+                noise=noise,
             )
         with timings.stage("write"):
             progress("write", 0.95)
@@ -635,6 +639,7 @@ class Engine:
             "seed": seed,
             "variation_spread": spread,
             "variation_timing": timing,
+            "variation_noise": noise,
         }
         return TransferResult(data, style, _jsonable(info), facts, fmt, variations=count)
 

@@ -47,6 +47,7 @@ FIELDS = {
     "variation_spread",
     "extend",
     "variation_timing",
+    "variation_noise",
 }
 STYLE_FIELDS = ("video", "keypoints", "style_bvh", "style_code_id", "style")
 UPLOAD_FIELDS = ("video", "keypoints", "style_bvh")
@@ -80,6 +81,7 @@ class TransferForm:
     variation_spread: float | None = None
     extend: float | None = None
     variation_timing: float | None = None
+    variation_noise: float | None = None
 
 
 def transfer_form(
@@ -215,8 +217,9 @@ def transfer_form(
             description="Answer a zip of this many different performances (1-32) of the "
             "content in the style (each file: variation_NN.bvh, or .glb/.gltf with "
             "`format`): each one's code moves through codes sampled within the spread of "
-            "the style's training windows (a new one every ~2 s, crossfaded), and each keeps "
-            "its own time (`variation_timing`).",
+            "the style's training windows (a new one every ~2 s, crossfaded), each keeps its "
+            "own time (`variation_timing`) and moves a little differently from stride to "
+            "stride (`variation_noise`).",
         ),
     ] = None,
     seed: Annotated[
@@ -241,9 +244,8 @@ def transfer_form(
             description="Prolong a cyclic content (a walk, a run) to this many seconds: its "
             "best loop repeated, each repeat continuing from where the last ended, performed "
             "with a chain of variations of the style (a new one every ~3 s, 1 s crossfades; "
-            "`seed`, `variation_spread`, `variation_timing` apply). One style only: not with "
-            "`timeline` or "
-            "`variations`.",
+            "`seed`, `variation_spread`, `variation_timing`, `variation_noise` apply). One "
+            "style only: not with `timeline` or `variations`.",
         ),
     ] = None,
     variation_timing: Annotated[
@@ -259,6 +261,19 @@ def transfer_form(
             "With `extend`: the pace of the prolonged clip drifts by up to 5 % x "
             "`variation_timing`, so the repeats of its loop last up to that much longer or "
             "shorter.",
+        ),
+    ] = None,
+    variation_noise: Annotated[
+        float | None,
+        Form(
+            ge=0,
+            le=1,
+            description="How differently each of `variations` (or each repeat of `extend`'s "
+            "loop) moves from stride to stride (default 0.2; 0: none): a slow noise (0.5 s "
+            "time scale) on the content code the decoder reads, this many standard "
+            "deviations of each of its channels over the clip. At 0.2 the repeats of an "
+            "extended walk differ about as much as the captured walker's own strides do "
+            "(docs/timeline-variations.md).",
         ),
     ] = None,
 ) -> TransferForm:
@@ -289,6 +304,7 @@ def transfer_form(
         variation_spread,
         extend,
         variation_timing,
+        variation_noise,
     )
 
 
@@ -463,7 +479,7 @@ async def prepare(
         auto_timeline=auto_timeline,
         owner=owner,
     )
-    for name in ("seed", "variation_spread", "variation_timing"):
+    for name in ("seed", "variation_spread", "variation_timing", "variation_noise"):
         if getattr(form, name) is not None and form.variations is None and form.extend is None:
             raise Problem(
                 400,
@@ -491,4 +507,5 @@ async def prepare(
         form.variation_spread,
         form.extend,
         form.variation_timing,
+        form.variation_noise,
     )

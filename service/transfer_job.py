@@ -28,6 +28,7 @@ class Prepared:
     variation_spread: float | None = None
     extend: float | None = None
     variation_timing: float | None = None
+    variation_noise: float | None = None
 
     def cleanup(self) -> None:
         remove_upload(self.style.video)
@@ -49,6 +50,7 @@ class Prepared:
             "variation_spread": self.variation_spread,
             "extend": self.extend,
             "variation_timing": self.variation_timing,
+            "variation_noise": self.variation_noise,
             "files": sorted(files),
         }
         return spec, files
@@ -76,6 +78,7 @@ class Prepared:
             spec.get("variation_spread"),
             spec.get("extend"),
             spec.get("variation_timing"),
+            spec.get("variation_noise"),
         )
 
 
@@ -101,6 +104,8 @@ def run_transfer(
         kwargs["variation_spread"] = job.variation_spread
     if job.variation_timing is not None:
         kwargs["variation_timing"] = job.variation_timing
+    if job.variation_noise is not None:
+        kwargs["variation_noise"] = job.variation_noise
     return engine.transfer(
         content, job.style, options=job.options, fmt=job.format, timings=timings, **kwargs
     )

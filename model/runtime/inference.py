@@ -30,6 +30,7 @@ from model.runtime.library import LIBRARY_FILE, StyleLibrary
 from model.runtime.modulation import split_decoder
 from model.runtime.onnx import open_session
 from model.runtime.timeline import Timeline
+from model.runtime.variations import ContentNoise
 from motion import rotations as R
 from motion.resample import resample
 from motion.rigs import CANONICAL, leg_length, to_canonical
@@ -389,6 +390,7 @@ class Stylizer:
         stages: dict[str, Motion] | None = None,
         name_map: dict[str, str] | None = None,
         smoothing: float = steps.OUTPUT_SMOOTHING,
+        noise: ContentNoise | None = None,
     ) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
@@ -400,8 +402,9 @@ class Stylizer:
         decoder's output alone, as in the paper; 1: only what the decoder changes, applied to
         the content). smoothing: sigma in frames of the low-pass on the decoder's output (0:
         none). stages: filled with the motion after each step. name_map: the content
-        rig's {canonical joint: joint}, for names no registry entry knows. The steps:
-        model/runtime/transfer.py.
+        rig's {canonical joint: joint}, for names no registry entry knows. noise: a
+        variation's content noise (model/runtime/variations.py ContentNoise), None for
+        none. The steps: model/runtime/transfer.py.
         """
         return steps.transfer(
             self,
@@ -415,6 +418,7 @@ class Stylizer:
             stages=stages,
             name_map=name_map,
             smoothing=smoothing,
+            noise=noise,
         )
 
     def canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:

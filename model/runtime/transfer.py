@@ -22,6 +22,7 @@ from model.runtime import representation as rep
 from model.runtime.errors import ModelInputError
 from model.runtime.timeline import Timeline
 from model.runtime.timings import Timings
+from model.runtime.variations import ContentNoise
 from motion import rotations as R
 from motion.contacts import contacts_from_positions
 from motion.foot_cleanup import fix_foot_contacts
@@ -78,6 +79,7 @@ def decode(
     residual: float = CONTENT_RESIDUAL,
     weights: np.ndarray | None = None,
     smoothing: float = OUTPUT_SMOOTHING,
+    noise: ContentNoise | None = None,
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
@@ -100,6 +102,10 @@ def decode(
     smoothing: the sigma (frames) of a Gaussian low-pass over time of F's output (both of its
     decodings), which takes out the jitter a short training leaves (OUTPUT_SMOOTHING); 0 is
     F's output as it is.
+
+    noise: added to the content code of the styled decoding only (a variation's own way of
+    moving, model/runtime/variations.py); the reconstruction the residual compares against
+    keeps the content's code, so the residual does not take the noise back out.
     """
     if not (np.isfinite(residual) and 0.0 <= residual <= 1.0):
         raise ModelInputError("the content residual must be between 0 and 1")
@@ -109,8 +115,12 @@ def decode(
     code = content.own_code + np.float32(strength) * (style_code - content.own_code)
     t = content.x.shape[1]
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
+    styled_code = content_code
+    if noise is not None:
+        styled_code = content_code + noise.sample(content_code, stylizer.fps / 2)
 
-    def rotations(z: np.ndarray, weights=None) -> np.ndarray:  # (T, J, 4), root facing +Z
+    def rotations(z: np.ndarray, weights=None, content_code=content_code) -> np.ndarray:
+        """(T, J, 4), root facing +Z"""
         if weights is None:
             y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
         else:
@@ -122,7 +132,7 @@ def decode(
             rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
         )
 
-    q = rotations(code, weights)
+    q = rotations(code, weights, styled_code)
     if weight > 0:
         q = with_residual(q, rotations(content.own_code), content.rotations, weight)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
@@ -213,6 +223,7 @@ def transfer(
     stages: dict[str, Motion] | None = None,
     name_map: dict[str, str] | None = None,
     smoothing: float = OUTPUT_SMOOTHING,
+    noise: ContentNoise | None = None,
 ) -> tuple[Motion, dict]:
     """The content performed in the style of `style_code` (or of a Timeline of codes,
     model/runtime/timeline.py), and an info dict (ms per stage,
@@ -238,7 +249,7 @@ def transfer(
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
-        out = decode(stylizer, encoded, code, strength, residual, weights, smoothing)
+        out = decode(stylizer, encoded, code, strength, residual, weights, smoothing, noise)
     info["content_residual"] = residual_weight(strength, residual)
     info["smoothing"] = float(smoothing)
     keep = stages.__setitem__ if stages is not None else lambda *_: None

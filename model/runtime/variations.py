@@ -17,12 +17,18 @@ docs/timeline-variations.md). And it keeps its own time (source_frames): a walk 
 another point of its stride, and its pace drifts by a few percent over the clip, so
 variations do not put their feet down on the same frames.
 
+And it moves a little differently from stride to stride (ContentNoise): a smooth noise added
+to the content code E_C gives the decoder, the paper's "injecting noise" of its future work.
+
 Same seed, same variations: variation i draws its codes from numpy's generator seeded with
-(seed, i) and its timing from (seed, i, 1), so the first N variations of a seed are the same
-whatever N is, and its first knot is the one code variation_codes gives it.
+(seed, i), its timing from (seed, i, 1) and its noise from (seed, i, 2), so the first N
+variations of a seed are the same whatever N is, and its first knot is the one code
+variation_codes gives it.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +38,10 @@ MAX_VARIATIONS = 32
 CUT = 2.0  # standard deviations
 KNOT_SECONDS = 2.0  # a variation's code moves to a new draw about this often
 TEMPO = 0.05  # at timing 1, a variation's pace strays up to this share from the content's
+NOISE_SECONDS = 0.5  # the content noise's time scale (Gaussian sigma): slow, so no jitter
+# The content noise of variations and extend (ContentNoise.amount), chosen in
+# docs/timeline-variations.md ("Content noise").
+DEFAULT_NOISE = 0.2
 
 
 def check_count(count: int) -> None:
@@ -47,6 +57,43 @@ def check_amount(amount: float) -> None:
 def check_timing(timing: float) -> None:
     if not (np.isfinite(timing) and 0.0 <= timing <= 1.0):
         raise ModelInputError(f"the variation timing must be 0-1, got {timing}")
+
+
+def check_noise(noise: float) -> None:
+    if not (np.isfinite(noise) and 0.0 <= noise <= 1.0):
+        raise ModelInputError(f"the variation noise must be 0-1, got {noise}")
+
+
+@dataclass(frozen=True)
+class ContentNoise:
+    """A smooth noise for E_C's content code (C, T/2): each channel moves by `amount` times
+    its own standard deviation over the clip, along a Gaussian-smoothed random path of time
+    scale NOISE_SECONDS and mean 0, drawn from numpy's generator seeded with `key`. The decoder then
+    performs each stride a little differently (how much its poses differ, not when); a
+    channel that does not move (a still pose) gets none."""
+
+    amount: float
+    key: tuple[int, ...]
+
+    def sample(self, content_code: np.ndarray, steps_per_second: float) -> np.ndarray:
+        """The noise to add to content_code (1, C, S) of `steps_per_second` steps (E_C's
+        code has one per two of the model's frames): same shape, float32."""
+        from scipy.ndimage import gaussian_filter1d  # deferred: scipy costs start-up time
+
+        check_noise(self.amount)
+        _, channels, steps = content_code.shape
+        rng = np.random.default_rng([int(k) for k in self.key])
+        path = gaussian_filter1d(
+            rng.standard_normal((channels, steps)),
+            NOISE_SECONDS * steps_per_second,
+            axis=-1,
+            mode="reflect",
+        )
+        # Centred: the clip's mean code (its posture on average) stays the content's.
+        path -= path.mean(axis=-1, keepdims=True)
+        path /= np.maximum(path.std(axis=-1, keepdims=True), 1e-12)
+        spread = content_code[0].std(axis=-1, keepdims=True)
+        return (self.amount * spread * path)[None].astype(np.float32)
 
 
 def variation_codes(

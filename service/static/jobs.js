@@ -45,6 +45,7 @@ function buildForm() {
     fd.append("variations", variations);
     fd.append("seed", $("seed").value.trim() || "0");
     if (!$("variation_timing").checked) fd.append("variation_timing", "0");
+    if (!$("variation_noise").checked) fd.append("variation_noise", "0");
   }
   fd.append("strength", $("strength").value);
   fd.append("foot_fix", String($("foot_fix").checked));

@@ -1,5 +1,6 @@
 """Variations (model/runtime/variations.py): paths of codes sampled within a style's training
-spread and each variation's own timing, on the bundled model and a real held-out walk."""
+spread, each variation's own timing and its content noise, on the bundled model and a real
+held-out walk."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,10 @@ from model import pipeline
 from model.runtime.errors import ModelInputError
 from model.runtime.variations import (
     CUT,
+    DEFAULT_NOISE,
+    NOISE_SECONDS,
     TEMPO,
+    ContentNoise,
     knot_count,
     source_frames,
     variation_codes,
@@ -185,3 +189,61 @@ def test_an_extended_walk_chains_variations_without_a_jump(stylizer, held_out_wa
     # the repeats are not performed alike: the same content frame, two repeats apart
     q = out.rotations
     assert not np.allclose(q[j + 10], q[j + 10 + 2 * (j - i)], atol=1e-4)
+
+
+def test_content_noise_is_seeded_slow_and_scaled_to_each_channel():
+    rng = np.random.default_rng(0)
+    code = rng.standard_normal((1, 6, 400)) * np.array([0.5, 1, 2, 3, 4, 0])[None, :, None]
+    code[0, 5] = 7.0  # a channel that does not move over the clip
+    noise = ContentNoise(0.2, (3, 1, 2))
+    a = noise.sample(code, 15.0)
+    assert a.shape == code.shape and a.dtype == np.float32
+    assert np.array_equal(a, ContentNoise(0.2, (3, 1, 2)).sample(code, 15.0))
+    assert not np.allclose(a, ContentNoise(0.2, (3, 2, 2)).sample(code, 15.0))
+    # each channel strays 0.2 of its own standard deviation; the still one not at all
+    np.testing.assert_allclose(a[0].std(axis=-1), 0.2 * code[0].std(axis=-1), rtol=1e-4)
+    assert not a[0, 5].any()
+    # slow: from one step to the next it moves a small part of its range (white noise: 1.4)
+    steps = np.diff(a[0, :5], axis=-1).std(axis=-1) / a[0, :5].std(axis=-1)
+    assert steps.max() < 1.5 / (NOISE_SECONDS * 15.0)
+    with pytest.raises(ModelInputError, match="variation noise must be 0-1"):
+        ContentNoise(1.5, (0,)).sample(code, 15.0)
+
+
+def repeat_distance(motion, first: int, period: int, slack: int = 8) -> float:
+    """Mean body-pose distance of frames t >= first from the nearest of frames t + period
+    +- slack (benchmarks/bench_extend_repeats.py measures the same)."""
+    from motion import metrics as M
+
+    local = M.motion_local(motion, rate=motion.fps)
+    t = np.arange(first, len(local) - period - slack)
+    return float(
+        np.min(
+            [
+                np.linalg.norm(local[t] - local[t + period + k], axis=-1).mean(axis=-1)
+                for k in range(-slack, slack + 1)
+            ],
+            axis=0,
+        ).mean()
+    )
+
+
+def test_the_content_noise_makes_the_repeats_of_an_extended_walk_differ(stylizer, held_out_walk):
+    sad = pipeline.library_style(stylizer, "sad")
+    runs = {
+        noise: pipeline.extended(
+            stylizer, held_out_walk, sad, seconds=15.0, seed=4, timing=0.0, noise=noise
+        )
+        for noise in (0.0, DEFAULT_NOISE)
+    }
+    assert runs[DEFAULT_NOISE][1]["extend"]["noise"] == DEFAULT_NOISE
+    i, j = runs[0.0][1]["extend"]["loop_frames"]
+    alike, differ = (repeat_distance(out, j, j - i) for out, _ in runs.values())
+    assert differ > 2 * alike
+    # the variations too: the same seed without the noise is another performance
+    plain = pipeline.variations(stylizer, held_out_walk, sad, count=1, seed=4, noise=0.0)
+    noisy = pipeline.variations(stylizer, held_out_walk, sad, count=1, seed=4)
+    assert noisy[0][1]["noise"] == DEFAULT_NOISE and plain[0][1]["noise"] == 0.0
+    assert not np.allclose(plain[0][0].rotations, noisy[0][0].rotations, atol=1e-3)
+    with pytest.raises(ModelInputError, match="variation noise must be 0-1"):
+        pipeline.variations(stylizer, held_out_walk, sad, count=1, noise=-0.5)

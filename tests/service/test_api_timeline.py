@@ -114,9 +114,15 @@ def test_variations_answer_a_zip_and_repeat_with_the_seed(client, walk):
     assert not np.allclose(motions[0].rotations, motions[1].rotations, atol=1e-3)
     assert post(client, walk, style="elderly", variations="3", seed="5").content == r.content
     assert post(client, walk, style="elderly", variations="3", seed="6").content != r.content
-    # The spread alone (the content's timing for all): twice the spread, about twice as
-    # different.
-    same_time = {"style": "elderly", "variations": "3", "seed": "5", "variation_timing": "0"}
+    # The spread alone (the content's timing for all, no noise): twice the spread, about
+    # twice as different.
+    same_time = {
+        "style": "elderly",
+        "variations": "3",
+        "seed": "5",
+        "variation_timing": "0",
+        "variation_noise": "0",
+    }
     near, far = (
         [bvh.loads(z.read(n).decode()) for n in names]
         for z in (
@@ -149,6 +155,12 @@ def test_variation_jobs_keep_the_zip(client, walk):
     done = wait_for_job(client, r.json()["id"])
     kept = client.get(done["result"]).content
     assert kept == post(client, walk, **timing).content and kept != result.content
+    # and variation_noise
+    noise = {"style": "sad", "variations": "2", "seed": "1", "variation_noise": "0"}
+    r = post(client, walk, "/jobs/transfer", **noise)
+    done = wait_for_job(client, r.json()["id"])
+    kept = client.get(done["result"]).content
+    assert kept == post(client, walk, **noise).content and kept != result.content
 
 
 @pytest.mark.parametrize(
@@ -164,6 +176,10 @@ def test_variation_jobs_keep_the_zip(client, walk):
         ({"style": "sad", "variations": "2", "variation_timing": "-1"}, 422, "variation_timing"),
         ({"style": "sad", "variation_timing": "1"}, 400, "variation_timing"),
         ({"style": "sad", "extend": "20", "variation_timing": "2"}, 422, "variation_timing"),
+        ({"style": "sad", "variations": "2", "variation_noise": "1.5"}, 422, "variation_noise"),
+        ({"style": "sad", "variations": "2", "variation_noise": "-0.1"}, 422, "variation_noise"),
+        ({"style": "sad", "variation_noise": "0.2"}, 400, "variation_noise"),
+        ({"style": "sad", "extend": "20", "variation_noise": "nan"}, 422, "variation_noise"),
         ({"timeline": json.dumps(TIMELINE), "variations": "2"}, 400, "variations"),
     ],
 )
@@ -197,6 +213,10 @@ def test_the_cli_takes_a_timeline_and_writes_variations(tmp_path, walk):
     assert (folder / "variation_01.bvh").read_bytes() != first
     assert main([*many, "--variations", "2", "--variation-timing", "3"]) == 2
     assert main([*args, "--style-name", "sad", "--variation-timing", "0"]) == 2
+    assert main([*many, "--variations", "2", "--seed", "9", "--variation-noise", "0"]) == 0
+    assert (folder / "variation_01.bvh").read_bytes() != first
+    assert main([*many, "--variations", "2", "--variation-noise", "1.5"]) == 2
+    assert main([*args, "--style-name", "sad", "--variation-noise", "0"]) == 2
 
 
 @pytest.fixture(scope="module")

@@ -87,6 +87,17 @@ def test_timeline_editor_and_variations(service_url, browser, held_out_walk, tmp
     download_info.value.save_as(saved)
     with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
         assert z.namelist() == [f"variation_0{k}.bvh" for k in (1, 2, 3)]
-        assert z.read("variation_01.bvh") != timed
+        untimed = z.read("variation_01.bvh")
+        assert untimed != timed
+    # And without the content noise: every stride performed alike, other bytes again.
+    page.uncheck("#variation_noise")
+    page.click("#start")
+    expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
+    with page.expect_download() as download_info:
+        page.click("#download")
+    saved = tmp_path / ("plain_" + download_info.value.suggested_filename)
+    download_info.value.save_as(saved)
+    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
+        assert z.read("variation_01.bvh") not in (timed, untimed)
     assert not console_errors, console_errors
     context.close()
