@@ -21,7 +21,7 @@ cleanup), the two ways of following a timeline side by side: F's outputs mixed p
 how far each strays from the constant transfers inside the segments ("leak", in units of
 the distance between the two constant transfers) and its blend ratio.
 
-Variations: 4 variations (seed 0) of each clip in one style, made three ways
+Variations: 4 variations (seed 0) of each clip in one style, made four ways
 (VARIATION_KINDS): one constant code each (as variations were first made), the path of codes
 alone (variation timing 0, no noise), the path with each variation's own timing (no noise),
 and with the content noise as well (the defaults).

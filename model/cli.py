@@ -166,9 +166,22 @@ def _format(args, output: str) -> str:
 
 def cmd_transfer(args) -> int:
     from model import pipeline
+    from model.runtime.variations import MAX_SEED
     from motion.errors import InputError
 
     options = _options(args)  # bad options fail before the model loads
+    if args.variations is None and args.extend is None:
+        given = {
+            "--seed": args.seed,
+            "--variation-spread": args.variation_spread,
+            "--variation-timing": args.variation_timing,
+            "--variation-noise": args.variation_noise,
+        }
+        for flag, value in given.items():
+            if value is not None:
+                raise InputError(f"{flag} goes with --variations or --extend")
+    if args.seed is not None and not 0 <= args.seed <= MAX_SEED:
+        raise InputError(f"--seed must be 0-{MAX_SEED}, got {args.seed}")
     files = _content_files(args.content)
     if files is not None:
         if args.variations is not None or args.extend is not None:
@@ -176,11 +189,6 @@ def cmd_transfer(args) -> int:
         return _batch(args, options, files)
     if args.variations is not None:
         return _variations(args, options)
-    if (args.seed is not None or args.variation_spread is not None) and args.extend is None:
-        raise InputError("--seed and --variation-spread go with --variations or --extend")
-    for given, flag in ((args.variation_timing, "timing"), (args.variation_noise, "noise")):
-        if given is not None and args.extend is None:
-            raise InputError(f"--variation-{flag} goes with --variations or --extend")
     fmt = _format(args, args.output)
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)

@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 from fastapi import File, Form, Request, UploadFile
 
 from model.options import build, parse_timeline
-from model.runtime.variations import MAX_VARIATIONS
+from model.runtime.variations import MAX_SEED, MAX_VARIATIONS
 from service.dependencies import AppState
 from service.engine import Engine, StyleSource
 from service.problems import Problem
@@ -224,7 +224,7 @@ def transfer_form(
     ] = None,
     seed: Annotated[
         int | None,
-        Form(ge=0, le=2**32 - 1, description="Seed of `variations`: same seed, same bytes."),
+        Form(ge=0, le=MAX_SEED, description="Seed of `variations`: same seed, same bytes."),
     ] = None,
     variation_spread: Annotated[
         float | None,

@@ -35,6 +35,9 @@ import numpy as np
 from model.runtime.errors import ModelInputError
 
 MAX_VARIATIONS = 32
+# Seeds are one 32-bit word: numpy splits a larger one into words, and (2**32 + s, i) would
+# then draw what (s, i, ...) draws for another variation.
+MAX_SEED = 2**32 - 1
 CUT = 2.0  # standard deviations
 KNOT_SECONDS = 2.0  # a variation's code moves to a new draw about this often
 TEMPO = 0.05  # at timing 1, a variation's pace strays up to this share from the content's

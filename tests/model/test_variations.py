@@ -203,6 +203,7 @@ def test_content_noise_is_seeded_slow_and_scaled_to_each_channel():
     # each channel strays 0.2 of its own standard deviation; the still one not at all
     np.testing.assert_allclose(a[0].std(axis=-1), 0.2 * code[0].std(axis=-1), rtol=1e-4)
     assert not a[0, 5].any()
+    np.testing.assert_allclose(a[0].mean(axis=-1), 0.0, atol=1e-6)  # centred
     # slow: from one step to the next it moves a small part of its range (white noise: 1.4)
     steps = np.diff(a[0, :5], axis=-1).std(axis=-1) / a[0, :5].std(axis=-1)
     assert steps.max() < 1.5 / (NOISE_SECONDS * 15.0)
@@ -247,3 +248,20 @@ def test_the_content_noise_makes_the_repeats_of_an_extended_walk_differ(stylizer
     assert not np.allclose(plain[0][0].rotations, noisy[0][0].rotations, atol=1e-3)
     with pytest.raises(ModelInputError, match="variation noise must be 0-1"):
         pipeline.variations(stylizer, held_out_walk, sad, count=1, noise=-0.5)
+
+
+def test_the_content_noise_reaches_the_styled_decoding_only(stylizer, held_out_walk):
+    """At strength 0 with the whole residual the transfer gives the content back: the styled
+    and the reconstruction decodings are the same. With the noise in the styled one only,
+    it no longer does; were the noise in both, it still would."""
+    own = stylizer.style_code_from_motion(held_out_walk)
+    noise = ContentNoise(DEFAULT_NOISE, (1, 0, 2))
+    kept, changed = (
+        stylizer.transfer(held_out_walk, own, strength=0.0, residual=1.0, foot_fix=False, noise=n)[
+            0
+        ]
+        for n in (None, noise)
+    )
+    content = forward_kinematics(held_out_walk)[0]
+    assert np.abs(forward_kinematics(kept)[0] - content).max() < 0.05  # cm
+    assert np.abs(forward_kinematics(changed)[0] - content).mean() > 0.3  # cm, per axis

@@ -326,6 +326,10 @@ def test_extend_prolongs_a_walk(client, walk):
     job = post(client, walk, "/jobs/transfer", style="elderly", extend="15", seed="3")
     done = wait_for_job(client, job.json()["id"])
     assert client.get(done["result"]).text == r.text
+    # without the content noise: every repeat of the loop performed alike, other bytes
+    alike = post(client, walk, style="elderly", extend="15", seed="3", variation_noise="0")
+    assert alike.status_code == 200, alike.text
+    assert bvh.loads(alike.text).num_frames == out.num_frames and alike.text != r.text
 
 
 @pytest.mark.parametrize(
@@ -348,3 +352,9 @@ def test_the_cli_extends(tmp_path, walk):
     assert main([*args, "--extend", "12", "--seed", "1"]) == 0
     assert bvh.load(out).num_frames == 360
     assert main([*args, "--extend", "2"]) == 2
+    assert main([*args, "--extend", "12", "--seed", "1", "--variation-noise", "0"]) == 0
+    assert main([*args, "--extend", "12", "--seed", "-1"]) == 2
+    assert main([*args, "--extend", "12", "--seed", str(2**32)]) == 2
+    # a batch (a folder) takes no variation options: refused, not ignored
+    batch = ["transfer", "--content", str(tmp_path), "--style-name", "proud", "-o", str(out)]
+    assert main([*batch, "--variation-noise", "0.1"]) == 2

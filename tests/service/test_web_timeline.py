@@ -44,8 +44,10 @@ def test_timeline_editor_and_variations(service_url, browser, held_out_walk, tmp
     expect(bar.nth(0)).to_have_text("proud")
     expect(bar.nth(1)).to_have_text("exhausted")
     # A click on the bar adds a segment there (at about 6 s of the 7.1 s walk); remove it.
+    # (a locator's click scrolls the bar into view first; a mouse click at page coordinates
+    # would miss it below the fold)
     box = page.locator("#timeline-bar").bounding_box()
-    page.mouse.click(box["x"] + box["width"] * 0.85, box["y"] + box["height"] / 2)
+    page.locator("#timeline-bar").click(position={"x": box["width"] * 0.85, "y": box["height"] / 2})
     expect(rows).to_have_count(3)
     assert 5.5 < float(rows.nth(2).locator(".seg-start").input_value()) < 6.5
     rows.nth(2).locator(".seg-remove").click()
