@@ -247,18 +247,23 @@ def test_a_client_that_hangs_up_stops_its_work(client):
             await asyncio.sleep(0.01)
         return {"type": "http.disconnect"}
 
-    tracked = []
+    tracked, frames_seen = [], []
     original = state.engine.track
 
-    def track(*args, **kwargs):
+    def track(video, progress, checkpoint=None, each_frame=None):
         tracked.append(1)
         gone.set()  # the client hangs up once the tracking has started
-        return original(*args, **kwargs)
+
+        def count(frame):
+            frames_seen.append(1)
+            if each_frame is not None:
+                each_frame(frame)
+
+        return original(video, progress, checkpoint, count)
 
     state.engine.track = track
     before = state.metrics.cancelled._value.get()
     try:
-        start = time.perf_counter()
         status, _, _ = client.portal.call(
             call_asgi,
             app,
@@ -268,13 +273,16 @@ def test_a_client_that_hangs_up_stops_its_work(client):
             body,
             disconnect,
         )
-        took = time.perf_counter() - start
     finally:
         state.engine.track = original
     assert status == 499 and tracked
     assert state.metrics.cancelled._value.get() == before + 1
-    # Tracking the whole sample takes seconds; stopping at the first frame batch does not.
-    assert took < 3.0, took
+    # The tracking stopped at one of its first checkpoints (every CHECKPOINT_FRAMES frames),
+    # far from the sample's last frame, however fast this machine tracks.
+    capture = cv2.VideoCapture(str(VIDEO))
+    total = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+    capture.release()
+    assert len(frames_seen) < total / 2, (len(frames_seen), total)
     assert state.pool.depth == 0
 
 
