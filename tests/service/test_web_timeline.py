@@ -71,35 +71,34 @@ def test_timeline_editor_and_variations(service_url, browser, held_out_walk, tmp
         wait_for_ink(page, f"#variations-grid figure:nth-child({k}) canvas", 40)
     expect(page.locator("#download")).to_have_text("Download ZIP")
     expect(page.locator("#download-glb")).to_be_hidden()
-    with page.expect_download() as download_info:
-        page.click("#download")
-    saved = tmp_path / download_info.value.suggested_filename
-    download_info.value.save_as(saved)
-    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
-        assert z.namelist() == [f"variation_0{k}.bvh" for k in (1, 2, 3)]
-        assert len({z.read(name) for name in z.namelist()}) == 3  # three performances
-        timed = z.read("variation_01.bvh")
+    first = downloaded_zip(page, tmp_path / "timed")
+    assert list(first) == [f"variation_0{k}.bvh" for k in (1, 2, 3)]
+    assert len(set(first.values())) == 3  # three performances
     # The same three at the content's own timing: other performances of the same seed.
     page.uncheck("#variation_timing")
-    page.click("#start")
-    expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
-    with page.expect_download() as download_info:
-        page.click("#download")
-    saved = tmp_path / ("untimed_" + download_info.value.suggested_filename)
-    download_info.value.save_as(saved)
-    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
-        assert z.namelist() == [f"variation_0{k}.bvh" for k in (1, 2, 3)]
-        untimed = z.read("variation_01.bvh")
-        assert untimed != timed
+    untimed = rerun_and_download(page, tmp_path / "untimed")
+    assert list(untimed) == list(first)
+    assert untimed["variation_01.bvh"] != first["variation_01.bvh"]
     # And without the content noise: every stride performed alike, other bytes again.
     page.uncheck("#variation_noise")
-    page.click("#start")
-    expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
-    with page.expect_download() as download_info:
-        page.click("#download")
-    saved = tmp_path / ("plain_" + download_info.value.suggested_filename)
-    download_info.value.save_as(saved)
-    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
-        assert z.read("variation_01.bvh") not in (timed, untimed)
+    plain = rerun_and_download(page, tmp_path / "plain")
+    assert plain["variation_01.bvh"] not in (first["variation_01.bvh"], untimed["variation_01.bvh"])
     assert not console_errors, console_errors
     context.close()
+
+
+def downloaded_zip(page, folder) -> dict[str, bytes]:
+    """The result's zip, downloaded through the page's button: {file name: bytes}."""
+    with page.expect_download() as download_info:
+        page.click("#download")
+    folder.mkdir()
+    saved = folder / download_info.value.suggested_filename
+    download_info.value.save_as(saved)
+    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as z:
+        return {name: z.read(name) for name in z.namelist()}
+
+
+def rerun_and_download(page, folder) -> dict[str, bytes]:
+    page.click("#start")
+    expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
+    return downloaded_zip(page, folder)
