@@ -42,8 +42,9 @@ CUT = 2.0  # standard deviations
 KNOT_SECONDS = 2.0  # a variation's code moves to a new draw about this often
 TEMPO = 0.05  # at timing 1, a variation's pace strays up to this share from the content's
 NOISE_SECONDS = 0.5  # the content noise's time scale (Gaussian sigma): slow, so no jitter
-# The content noise of variations and extend (ContentNoise.amount), chosen in
-# docs/timeline-variations.md ("Content noise").
+# The content noise of variations and extend (ContentNoise.amount): the smallest amount tried
+# whose extended walk's repeats differ as much as the captured walk's own cycles
+# (docs/timeline-variations.md, "With the content noise").
 DEFAULT_NOISE = 0.2
 
 
@@ -71,9 +72,9 @@ def check_noise(noise: float) -> None:
 class ContentNoise:
     """A smooth noise for E_C's content code (C, T/2): each channel moves by `amount` times
     its own standard deviation over the clip, along a Gaussian-smoothed random path of time
-    scale NOISE_SECONDS and mean 0, drawn from numpy's generator seeded with `key`. The decoder then
-    performs each stride a little differently (how much its poses differ, not when); a
-    channel that does not move (a still pose) gets none."""
+    scale NOISE_SECONDS and mean 0, drawn from numpy's generator seeded with `key`. The
+    decoder then performs each stride a little differently (how much its poses differ, not
+    when); a channel that does not move (a still pose) gets none."""
 
     amount: float
     key: tuple[int, ...]
