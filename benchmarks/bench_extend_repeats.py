@@ -4,6 +4,7 @@ drifting pace alone cannot make repeats look different, from the nearest pose of
 repeat within +-8 frames of it ("aligned").
 
     .venv/bin/python benchmarks/bench_extend_repeats.py [--seconds 20] [--styles elderly sad]
+        [--figure PNG] [--amounts 0.1 0.15 0.3] [--other-walks] [--json OUT]
 
 The held-out walk dataset-1_walk_happy_001 (7.1 s) prolonged with `pipeline.extended`, with
 its chain of variations (variation_spread 1, the default) and with none (spread 0: every
@@ -24,10 +25,12 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
 from model.runtime.variations import DEFAULT_NOISE
+from motion.paths import REPO_ROOT
 
 
 def held_out_walk():
@@ -76,6 +79,20 @@ def main() -> None:
     ap.add_argument("--styles", nargs="+", default=["elderly", "sad"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--figure", help="also draw the repeats' curves overlaid into this PNG")
+    ap.add_argument(
+        "--amounts",
+        nargs="*",
+        type=float,
+        default=[],
+        help="also the defaults with these variation_noise amounts (the choice of the default)",
+    )
+    ap.add_argument(
+        "--other-walks",
+        action="store_true",
+        help="also every held-out walk of dataset 1 of at least 6 s, at the content's pace, "
+        "with and without the noise, and the captured walk where it lasts a second period",
+    )
+    ap.add_argument("--json", help="also write the report here")
     args = ap.parse_args()
 
     from model import pipeline
@@ -124,7 +141,13 @@ def main() -> None:
         "natural_aligned_distance_h": natural,
         "natural_aligned_ratio_to_between_styles": {k: v / between for k, v in natural.items()},
     }
+    if args.amounts:
+        report["noise_sweep_aligned_ratio"] = noise_sweep(stylizer, walk, args, between)
+    if args.other_walks:
+        report["held_out_walks"] = other_walks(stylizer, args)
     print(json.dumps(report, indent=1))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1) + "\n")
     if args.figure:
         style = args.styles[0]
         figure(
@@ -137,6 +160,82 @@ def main() -> None:
             (i, j),
             style,
         )
+
+
+def aligned_ratio(out, info, between: float) -> float:
+    i, j = info["extend"]["loop_frames"]
+    return repeat_distance(out, j, j - i, slack=8) / between
+
+
+def noise_sweep(stylizer, walk, args, between: float) -> dict:
+    """{amount: {style: aligned ratio}} of the defaults with other noise amounts."""
+    from model import pipeline
+
+    sweep = {}
+    for amount in args.amounts:
+        sweep[f"{amount:g}"] = {
+            style: aligned_ratio(
+                *pipeline.extended(
+                    stylizer,
+                    walk,
+                    pipeline.library_style(stylizer, style),
+                    None,
+                    seconds=args.seconds,
+                    seed=args.seed,
+                    noise=amount,
+                ),
+                between,
+            )
+            for style in args.styles
+        }
+    return sweep
+
+
+def other_walks(stylizer, args) -> dict:
+    """Per held-out walk of dataset 1 (>= 6 s): aligned ratios at the content's pace without
+    and with the default noise, in units of that walk's two styles' extends (no noise), and
+    the captured walk's own where it lasts a loop period past the loop's start (else None)."""
+    from model import pipeline
+    from model.training.data import clip_bytes
+    from motion import bvh
+    from motion import metrics as M
+
+    split = json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())
+    names = sorted(n for n in split["test"] if n.startswith("dataset-1_walk_"))
+    found = {}
+    for name in names:
+        walk = bvh.loads(clip_bytes(name))
+        if walk.num_frames / walk.fps < 6.0:
+            continue
+        runs = {}
+        for style in args.styles[:2]:
+            chosen = pipeline.library_style(stylizer, style)
+            for noise in (0.0, DEFAULT_NOISE):
+                runs[(style, noise)] = pipeline.extended(
+                    stylizer,
+                    walk,
+                    chosen,
+                    None,
+                    seconds=args.seconds,
+                    seed=args.seed,
+                    timing=0.0,
+                    noise=noise,
+                )
+        a, b = (runs[(s, 0.0)][0] for s in args.styles[:2])
+        la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
+        between = float(np.linalg.norm(la - lb, axis=-1).mean())
+        i, j = runs[(args.styles[0], 0.0)][1]["extend"]["loop_frames"]
+        long_enough = walk.num_frames > j + 20  # at least 20 frames of a second period
+        found[name] = {
+            "seconds": walk.num_frames / walk.fps,
+            "loop_frames": [i, j],
+            "captured": repeat_distance(walk, i, j - i, slack=8) / between if long_enough else None,
+            **{
+                f"{style}, noise {noise:g}": aligned_ratio(*runs[(style, noise)], between)
+                for style, noise in runs
+            },
+        }
+    return found
 
 
 def figure(path: str, walk, extends: dict, loop: tuple[int, int], style: str) -> None:
