@@ -97,7 +97,6 @@ def main() -> None:
 
     from model import pipeline
     from model.runtime.inference import Stylizer
-    from motion import metrics as M
 
     stylizer = Stylizer.load()
     walk = held_out_walk()
@@ -105,16 +104,8 @@ def main() -> None:
     for style in args.styles:
         chosen = pipeline.library_style(stylizer, style)
         for spread, timing, noise in RUNS:
-            out, info = pipeline.extended(
-                stylizer,
-                walk,
-                chosen,
-                None,
-                seconds=args.seconds,
-                seed=args.seed,
-                amount=spread,
-                timing=timing,
-                noise=noise,
+            out, info = extend(
+                stylizer, walk, chosen, args, amount=spread, timing=timing, noise=noise
             )
             i, j = info["extend"]["loop_frames"]
             name = f"{style}, spread {spread:g}, timing {timing:g}, noise {noise:g}"
@@ -127,9 +118,7 @@ def main() -> None:
         plain, _ = pipeline.transfer(stylizer, walk, pipeline.library_style(stylizer, style))
         natural[f"{style}, plain transfer"] = repeat_distance(plain, i, j - i, slack=8)
     # the unit: two styles' extends of the same frames (content's pace, no noise)
-    a, b = (outs[(s, 1.0, 0.0, 0.0)] for s in args.styles[:2])
-    la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
-    between = float(np.linalg.norm(la - lb, axis=-1).mean())
+    between = body_distance(*(outs[(s, 1.0, 0.0, 0.0)] for s in args.styles[:2]))
     report = {
         "loop_frames": [i, j],
         "loop_seconds": (j - i) / walk.fps,
@@ -162,6 +151,25 @@ def main() -> None:
         )
 
 
+def extend(stylizer, walk, style, args, **variation):
+    """pipeline.extended of the walk to --seconds with --seed (variation: amount, timing,
+    noise; the defaults otherwise)."""
+    from model import pipeline
+
+    return pipeline.extended(
+        stylizer, walk, style, None, seconds=args.seconds, seed=args.seed, **variation
+    )
+
+
+def body_distance(a, b) -> float:
+    """Mean distance of the body's joints (body heights) between two motions, frame by frame:
+    the unit, two styles' extends of the same frames."""
+    from motion import metrics as M
+
+    la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
+    return float(np.linalg.norm(la - lb, axis=-1).mean())
+
+
 def aligned_ratio(out, info, between: float) -> float:
     i, j = info["extend"]["loop_frames"]
     return repeat_distance(out, j, j - i, slack=8) / between
@@ -175,14 +183,8 @@ def noise_sweep(stylizer, walk, args, between: float) -> dict:
     for amount in args.amounts:
         sweep[f"{amount:g}"] = {
             style: aligned_ratio(
-                *pipeline.extended(
-                    stylizer,
-                    walk,
-                    pipeline.library_style(stylizer, style),
-                    None,
-                    seconds=args.seconds,
-                    seed=args.seed,
-                    noise=amount,
+                *extend(
+                    stylizer, walk, pipeline.library_style(stylizer, style), args, noise=amount
                 ),
                 between,
             )
@@ -198,7 +200,6 @@ def other_walks(stylizer, args) -> dict:
     from model import pipeline
     from model.training.data import clip_bytes
     from motion import bvh
-    from motion import metrics as M
 
     split = json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())
     names = sorted(n for n in split["test"] if n.startswith("dataset-1_walk_"))
@@ -211,19 +212,8 @@ def other_walks(stylizer, args) -> dict:
         for style in args.styles[:2]:
             chosen = pipeline.library_style(stylizer, style)
             for noise in (0.0, DEFAULT_NOISE):
-                runs[(style, noise)] = pipeline.extended(
-                    stylizer,
-                    walk,
-                    chosen,
-                    None,
-                    seconds=args.seconds,
-                    seed=args.seed,
-                    timing=0.0,
-                    noise=noise,
-                )
-        a, b = (runs[(s, 0.0)][0] for s in args.styles[:2])
-        la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
-        between = float(np.linalg.norm(la - lb, axis=-1).mean())
+                runs[(style, noise)] = extend(stylizer, walk, chosen, args, timing=0.0, noise=noise)
+        between = body_distance(*(runs[(s, 0.0)][0] for s in args.styles[:2]))
         i, j = runs[(args.styles[0], 0.0)][1]["extend"]["loop_frames"]
         long_enough = walk.num_frames > j + 20  # at least 20 frames of a second period
         found[name] = {
