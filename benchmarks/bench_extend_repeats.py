@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from model.runtime.variations import DEFAULT_NOISE
+from motion import cycles
 from motion.paths import REPO_ROOT
 
 
@@ -40,20 +41,12 @@ def held_out_walk():
     return bvh.loads(clip_bytes("dataset-1_walk_happy_001"))
 
 
-def body_joints(motion) -> list[int]:
-    """The hips and every joint below them: a joint above (the Bandai rig's joint_Root, a
-    static anchor) says where in the room the body is, not how it moves."""
-    from motion import cycles, rigs
-
-    return cycles.joints_below(motion.skeleton.parents, rigs.joint_map(motion.skeleton)["Hips"])
-
-
 def repeat_distance(motion, first: int, period: int, slack: int = 0) -> float:
     """Mean body-pose distance (body heights) of frames t >= first from frame t + period,
     or from the nearest pose of frames t + period +- slack."""
     from motion import metrics as M
 
-    local = M.motion_local(motion, rate=motion.fps)[:, body_joints(motion)]
+    local = M.motion_local(motion, rate=motion.fps)[:, cycles.body_joints(motion.skeleton)]
     t = np.arange(first, len(local) - period - slack)
     shifts = [
         np.linalg.norm(local[t] - local[t + period + k], axis=-1).mean(axis=-1)
@@ -166,7 +159,7 @@ def body_distance(a, b) -> float:
     the unit, two styles' extends of the same frames."""
     from motion import metrics as M
 
-    la, lb = (M.motion_local(m, rate=m.fps)[:, body_joints(m)] for m in (a, b))
+    la, lb = (M.motion_local(m, rate=m.fps)[:, cycles.body_joints(m.skeleton)] for m in (a, b))
     return float(np.linalg.norm(la - lb, axis=-1).mean())
 
 

@@ -243,9 +243,9 @@ def body_hf(motion) -> float:
     """HF share (motion/metrics.py) of the hips and the joints below them. Not of the Bandai
     rig's joint_Root: that static anchor, seen from the hips and turned with the facing, is
     metres away and swings with every small turn of the path (a prolonged walk's seam)."""
-    from motion import cycles, rigs
+    from motion import cycles
 
-    body = cycles.joints_below(motion.skeleton.parents, rigs.joint_map(motion.skeleton)["Hips"])
+    body = cycles.body_joints(motion.skeleton)
     names = [motion.skeleton.names[j] for j in body]
     return M.figures_of_local(M.motion_local(motion)[:, body], names).hf
 

@@ -60,6 +60,12 @@ def body_poses(motion: Motion, name_map=None) -> tuple[np.ndarray, np.ndarray]:
     return local, np.diff(local, axis=0, append=local[-1:])
 
 
+def body_joints(skeleton, name_map=None) -> list[int]:
+    """The hips and every joint below them: a joint above (the Bandai rig's joint_Root, a
+    static anchor) says where in the room the body is, not how it moves."""
+    return joints_below(skeleton.parents, rigs.joint_map(skeleton, name_map)["Hips"])
+
+
 def joints_below(parents, joint: int) -> list[int]:
     """The joint and all its descendants (parents: each joint's parent, parents first)."""
     inside = np.zeros(len(parents), dtype=bool)

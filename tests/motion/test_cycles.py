@@ -84,3 +84,10 @@ def test_prolong_plays_the_clip_to_its_end_and_walks_on(held_out_walk):
     )
     assert step[n - 2 :].max() < 2 * own.max()  # no jump where the repeat starts
     assert cycles.prolong(held_out_walk, n) is held_out_walk
+
+
+def test_the_body_is_the_hips_and_every_joint_below_them(held_out_walk):
+    names = held_out_walk.skeleton.names
+    body = [names[j] for j in cycles.body_joints(held_out_walk.skeleton)]
+    assert body[0] == "Hips" and "joint_Root" not in body  # the Bandai rig's room anchor
+    assert len(body) == len(names) - 1  # everything else hangs below the hips
