@@ -2,6 +2,11 @@
 speed-up of each setting over the first one, all measured in this one process.
 
     .venv/bin/python benchmarks/bench_train.py --precision fp32 bf16 --iterations 20
+    .venv/bin/python benchmarks/bench_train.py --threads 2 --precision fp32 --compile-fk off on
+
+Each line also gives the step's arithmetic: the multiply-adds of every convolution and linear
+layer in one step's forward passes, counted with forward hooks (the backward passes add up
+to about twice that).
 
 Needs the cache from `stylize data prepare`. The numbers depend heavily on what else runs
 on the machine: on the shared 2-core box, one thread beat two whenever it was busy. The
@@ -16,6 +21,36 @@ import itertools
 import time
 
 
+def forward_multiply_adds(trainer) -> int:
+    """Multiply-adds of the convolutions and linear layers in one training step's forwards."""
+    from torch import nn
+
+    total = 0
+
+    def count(module, inputs, output):
+        nonlocal total
+        out = output[0] if isinstance(output, tuple) else output
+        if isinstance(module, nn.Conv1d):
+            per_output = module.in_channels // module.groups * module.kernel_size[0]
+        else:
+            per_output = module.in_features
+        total += out.numel() * per_output
+
+    layers = [
+        m
+        for net in (trainer.gen, trainer.dis)
+        for m in net.modules()
+        if isinstance(m, nn.Conv1d | nn.Linear)
+    ]
+    hooks = [m.register_forward_hook(count) for m in layers]
+    try:
+        trainer.step()
+    finally:
+        for h in hooks:
+            h.remove()
+    return total
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, nargs="+", default=[32])
@@ -25,6 +60,13 @@ def main() -> None:
         nargs="+",
         default=["fp32", "auto"],
         help="fp32, bf16 or auto (Config.precision); the first is the baseline",
+    )
+    ap.add_argument(
+        "--compile-fk",
+        nargs="+",
+        choices=["off", "on"],
+        default=["off"],
+        help="Config.compile_fk (compiled during the warm-up, not timed)",
     )
     ap.add_argument("--iterations", type=int, default=10, help="per round")
     ap.add_argument("--rounds", type=int, default=3)
@@ -38,16 +80,20 @@ def main() -> None:
     from model.training.train import Trainer
 
     prepared = load(args.cache)
-    settings = list(itertools.product(args.threads, args.batch, args.precision))
+    settings = list(itertools.product(args.threads, args.batch, args.precision, args.compile_fk))
     trainers = {}
-    for threads, batch, precision in settings:
+    for threads, batch, precision, compiled in settings:
         torch.set_num_threads(threads)
-        trainer = Trainer(
-            Config(batch_size=batch, num_threads=threads, precision=precision), prepared
+        cfg = Config(
+            batch_size=batch,
+            num_threads=threads,
+            precision=precision,
+            compile_fk=compiled == "on",
         )
+        trainer = Trainer(cfg, prepared)
         for _ in range(3):  # warm-up
             trainer.step()
-        trainers[(threads, batch, precision)] = trainer
+        trainers[(threads, batch, precision, compiled)] = trainer
     seconds = dict.fromkeys(settings, 0.0)
     for _ in range(args.rounds):
         for key in settings:
@@ -59,10 +105,12 @@ def main() -> None:
     base = seconds[settings[0]]
     for key in settings:
         per_it = seconds[key] / (args.rounds * args.iterations)
-        threads, batch, precision = key
+        threads, batch, precision, compiled = key
+        macs = forward_multiply_adds(trainers[key])
         print(
-            f"threads={threads} batch={batch} precision={precision}: {per_it:.3f} s/it, "
-            f"{1 / per_it:.2f} it/s, {base / seconds[key]:.2f}x the first"
+            f"threads={threads} batch={batch} precision={precision} compile_fk={compiled}: "
+            f"{per_it:.3f} s/it, {1 / per_it:.2f} it/s, {base / seconds[key]:.2f}x the first; "
+            f"{macs / 1e9:.2f} G multiply-adds in the forwards"
         )
 
 

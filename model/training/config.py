@@ -85,6 +85,11 @@ class Config:
     # (2-3x faster on CPUs with AMX/AVX512-BF16 and on GPUs; weights, optimiser, FK and
     # losses stay float32), "fp32" everything in float32. "auto": bf16 where supported.
     precision: str = "auto"
+    # torch.compile the forward kinematics (its ~400 small per-joint ops fused): 12 % more
+    # iterations/s at batch 32 on a 2-core AVX2 CPU after a compile of about 50 s. Off by
+    # default: every new batch shape compiles again (tests, short runs); the networks
+    # themselves ran slower compiled (model/README.md, "Training speed").
+    compile_fk: bool = False
     time_limit_minutes: float = 0.0  # > 0: stop (with a checkpoint) after this much wall time
     # An exported model folder whose ONNX weights start E_C, E_S^3D, E_S^2D and F (the
     # discriminator and the optimisers start afresh): continues a model when its training

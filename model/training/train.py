@@ -17,6 +17,7 @@ import json
 import logging
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -145,7 +146,10 @@ class Trainer:
         self.q_mean = torch.as_tensor(st["pos2d_mean"], device=dev)
         self.q_std = torch.as_tensor(st["pos2d_std"], device=dev)
         self.joints2d = torch.as_tensor(st["joints2d"], device=dev)
-        self.fk = ForwardKinematics(prepared.parents, prepared.offsets).to(dev)
+        fk = ForwardKinematics(prepared.parents, prepared.offsets).to(dev)
+        self.fk: Callable[..., torch.Tensor] = (
+            torch.compile(fk, dynamic=False) if cfg.compile_fk else fk
+        )
         names = list(prepared.meta["joints"])
         if cfg.alpha_foot > 0 and not set(FOOT_JOINTS) <= set(names):
             raise ValueError(f"alpha_foot needs the joints {FOOT_JOINTS} in the data's rig")

@@ -113,6 +113,28 @@ def test_tiny_training_reduces_losses(prepared, tmp_path):
     assert all(np.isfinite(v) for h in history for v in h.values())
 
 
+def test_a_compiled_fk_trains_as_the_plain_one(prepared, tmp_path):
+    from model.training.train import Trainer
+
+    torch.set_num_threads(1)
+    plain = Trainer(_tiny_config(tmp_path), prepared)
+    compiled = Trainer(_tiny_config(tmp_path, compile_fk=True), prepared)
+    assert type(compiled.fk) is not type(plain.fk)  # wrapped by torch.compile
+    a, b = plain.step(), compiled.step()  # same seed, same batch: the same losses
+    for name in a:
+        assert b[name] == pytest.approx(a[name], rel=1e-6, abs=1e-7), name
+    # and the same gradients back into the decoder's output (later steps drift apart by
+    # ~1e-4 as Adam scales float rounding up, as any change of kernels would)
+    features, _ = plain.window(np.arange(12))  # 2B real windows, as F's output would be:
+    y = plain.norm_content(features)  # normalised, channels-first (2B, 4J, T)
+    grads = []
+    for fk in (plain.fk, compiled.fk):
+        x = y.clone().requires_grad_(True)
+        fk(plain.rotations(x)).pow(2).sum().backward()
+        grads.append(x.grad)
+    assert (grads[0] - grads[1]).abs().max() < 1e-5 * grads[0].abs().max()  # float rounding
+
+
 def test_resume_continues_exactly(prepared, tmp_path):
     from model.training.train import load_generator, train
 
