@@ -25,7 +25,15 @@ def _config(args):
     from model.training.config import Config
 
     cfg = Config.load(args.config) if getattr(args, "config", None) else Config()
-    names = ("iterations", "batch_size", "run_dir", "device", "time_limit_minutes", "init_from")
+    names = (
+        "iterations",
+        "batch_size",
+        "run_dir",
+        "device",
+        "time_limit_minutes",
+        "init_from",
+        "compile_fk",
+    )
     for name in names:
         value = getattr(args, name, None)
         if value is not None:
@@ -88,6 +96,7 @@ def cmd_train_2d(args) -> int:
         "batch_size",
         "lr",
         "alpha_retrieval",
+        "alpha_adain",
         "channels",
         "mirror_share",
     ):
@@ -259,6 +268,14 @@ def register_data_and_train(subparsers) -> None:
         dest="init_from",
         help="exported model folder (e.g. model/bundled) whose weights start the generator",
     )
+    tr.add_argument(
+        "--compile-fk",
+        dest="compile_fk",
+        action="store_true",
+        default=None,
+        help="torch.compile the forward kinematics: about 12%% more iterations/s on a CPU, "
+        "after a compile of about a minute",
+    )
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
 
@@ -282,6 +299,13 @@ def register_data_and_train(subparsers) -> None:
         dest="alpha_retrieval",
         type=float,
         help="weight of the style retrieval loss against the joint embedding (default 1)",
+    )
+    t2.add_argument(
+        "--alpha-adain",
+        dest="alpha_adain",
+        type=float,
+        help="weight of the loss between the decoder's AdaIN parameters from the 2D code and "
+        "from the window's 3D code (default 0: off)",
     )
     t2.add_argument(
         "--time-limit-minutes",

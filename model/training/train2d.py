@@ -50,6 +50,10 @@ class Train2dConfig:
     lr: float = 3e-4
     lr_final_fraction: float = 0.05  # cosine decay to this share of lr
     alpha_retrieval: float = 1.0
+    # Weight of a loss on what the decoder makes of the code: F reads a style code only
+    # through its MLP's AdaIN parameters, so matching MLP(z2) to MLP(z3) weighs the code's
+    # directions by how much they change an output, where the joint loss weighs all alike.
+    alpha_adain: float = 0.0
     retrieval_temperature: float = 4.0  # squared-distance scale of the retrieval softmax
     noise_scale: float = 1.0
     clean_share: float = 0.15  # share of views without keypoint noise
@@ -193,8 +197,9 @@ def train_2d(
         start = (previous or "the model's own E_S^2D") if fine_tune else "random weights"
         (run_dir / STARTED_FROM).write_text(json.dumps(start, indent=1) + "\n")
     cfg.channels = widths  # recorded in config.json and the checkpoint
-    enc2d, enc3d = gen.style_encoder_2d, gen.style_encoder_3d
+    enc2d, enc3d, mlp = gen.style_encoder_2d, gen.style_encoder_3d, gen.decoder.mlp
     enc3d.requires_grad_(False)
+    mlp.requires_grad_(False)  # gradients still flow through it to E_S^2D
     noise = noise or Noise.load()
     noise = Noise(**{**asdict(noise), "scale": cfg.noise_scale})
     views = Views(prepared, stylizer, noise, Cameras(**cfg.cameras))
@@ -245,9 +250,11 @@ def train_2d(
     fh = open(log_path, "w" if new_log else "a", newline="")
     writer = csv.writer(fh)
     if new_log:
-        writer.writerow(["iteration", "loss", "joint", "retrieval", "accuracy", "lr", "seconds"])
+        writer.writerow(
+            ["iteration", "loss", "joint", "retrieval", "accuracy", "adain", "lr", "seconds"]
+        )
     started = time.time()
-    sums = np.zeros(4)
+    sums = np.zeros(5)
     count = 0
     enc2d.train()
     try:
@@ -279,12 +286,18 @@ def train_2d(
             target = labels.repeat(cfg.views)
             retrieval = torch.nn.functional.cross_entropy(logits, target)
             loss = joint + cfg.alpha_retrieval * retrieval
+            with torch.no_grad():
+                target_params = mlp(z3)
+            # summed over the parameters like the joint loss over the code (logged when off)
+            adain = (mlp(z2) - target_params[None]).pow(2).sum(-1).mean()
+            if cfg.alpha_adain > 0:
+                loss = loss + cfg.alpha_adain * adain
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
             iteration += 1
             acc = float((logits.argmax(1) == target).float().mean())
-            sums += [loss.item(), joint.item(), retrieval.item(), acc]
+            sums += [loss.item(), joint.item(), retrieval.item(), acc, adain.item()]
             count += 1
             if iteration % cfg.log_every == 0:
                 mean = sums / count
@@ -294,7 +307,7 @@ def train_2d(
                 )  # fmt: skip
                 fh.flush()
                 log.info(
-                    "it %d loss %.3f joint %.3f retrieval %.3f acc %.3f (%.0f s)",
+                    "it %d loss %.3f joint %.3f retrieval %.3f acc %.3f adain %.4f (%.0f s)",
                     iteration, *mean, time.time() - started,
                 )  # fmt: skip
                 sums[:] = 0

@@ -185,3 +185,32 @@ def test_the_card_counts_every_run_of_a_fine_tuned_chain():
     )
     joint = {"iterations": 6000, "started_from": "the model's own E_S^2D"}
     assert _train_2d_iterations(joint) == "6000 iterations on the jointly trained one"
+
+
+def test_the_adain_loss_moves_the_2d_encoder_and_leaves_the_decoder_alone(tmp_path, prepared_data):
+    import torch
+
+    from model.training.onnx_import import load_generator_from_onnx
+
+    def run(alpha: float, name: str):
+        cfg = Train2dConfig(
+            iterations=2, batch_size=4, threads=1, stats_windows=64, log_every=1, alpha_adain=alpha
+        )
+        gen, _, _ = train_2d(BUNDLED_DIR, prepared_data, tmp_path / name, cfg, resume=False)
+        rows = (tmp_path / name / "log.csv").read_text().splitlines()
+        header = rows[0].split(",")
+        first = dict(zip(header, rows[1].split(","), strict=True))
+        return gen, first
+
+    plain, plain_log = run(0.0, "plain")
+    weighted, weighted_log = run(4.0, "weighted")
+    # Same seed, same first batch: the AdaIN distance before the first step is the same and
+    # logged in both; only the weighted run adds it to the loss, so its encoder moves apart.
+    assert float(plain_log["adain"]) > 0
+    assert plain_log["adain"] == weighted_log["adain"]
+    assert float(weighted_log["loss"]) > float(plain_log["loss"])
+    a, b = plain.style_encoder_2d.state_dict(), weighted.style_encoder_2d.state_dict()
+    assert any(not torch.equal(a[k], b[k]) for k in a)
+    fresh, _ = load_generator_from_onnx(BUNDLED_DIR)
+    for key, value in fresh.decoder.mlp.state_dict().items():
+        assert torch.equal(weighted.decoder.mlp.state_dict()[key], value)  # the MLP is frozen
