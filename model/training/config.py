@@ -85,7 +85,7 @@ class Config:
     # (2-3x faster on CPUs with AMX/AVX512-BF16 and on GPUs; weights, optimiser, FK and
     # losses stay float32), "fp32" everything in float32. "auto": bf16 where supported.
     precision: str = "auto"
-    # torch.compile the forward kinematics (its ~400 small per-joint ops fused): 12 % more
+    # torch.compile the forward kinematics (its hundreds of small per-joint ops fused): 12 % more
     # iterations/s at batch 32 on a 2-core AVX2 CPU after a compile of about 50 s. Off by
     # default: every new batch shape compiles again (tests, short runs); the networks
     # themselves ran slower compiled (model/README.md, "Training speed").
@@ -98,6 +98,11 @@ class Config:
     # Iterations at the start that update D alone (G frozen): a discriminator started afresh
     # on a trained generator catches up before G is pushed by it (model/README.md).
     dis_warmup_iterations: int = 0
+    # R1 penalty on D (not in the paper; in the authors' code, after FUNIT): this weight times
+    # the mean squared gradient of D's real scores with respect to its real input, added to
+    # D's loss. It keeps D smooth around the real clips, so it cannot separate them from the
+    # translations outright (model/README.md, "A run twice as long"). 0: off.
+    r1_weight: float = 0.0
 
     # Bookkeeping.
     checkpoint_every: int = 250

@@ -31,6 +31,15 @@ def discriminator_adversarial(real_scores, real_labels, fake_scores, fake_labels
     return real + fake
 
 
+def r1_penalty(real_scores, real_labels, real_inputs):
+    """Mean over the batch of ||d D_s(x) / d x||^2 for real clips x of style s (R1); the
+    graph is kept so that D's update descends it."""
+    (grad,) = torch.autograd.grad(
+        _pick(real_scores, real_labels).sum(), real_inputs, create_graph=True
+    )
+    return grad.pow(2).flatten(1).sum(1).mean()
+
+
 def generator_adversarial(fake_scores, target_labels):
     """Eq. 4 for G: the target style's output of D should call the translation real."""
     return (_pick(fake_scores, target_labels) - 1).pow(2).mean()

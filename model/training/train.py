@@ -31,7 +31,7 @@ from model.training.networks import Discriminator, Generator
 
 log = logging.getLogger(__name__)
 
-LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "smooth", "foot", "dis")
+LOSS_NAMES = ("total", "con", "adv", "reg", "joint", "trip", "smooth", "foot", "dis", "r1")
 FOOT_JOINTS = ("Foot_L", "Toes_L", "Foot_R", "Toes_R")
 
 
@@ -267,13 +267,18 @@ class Trainer:
         # Discriminator update (eq. 4): real style inputs x of their style t, translations to
         # t; one forward over both halves (D has no batch statistics, so this is exact).
         real = self.norm_pos3d(p_x)
+        if cfg.r1_weight > 0:
+            real.requires_grad_(True)
         with self.autocast():
             scores, feats = self.dis(torch.cat([real, fake.detach()]))
         real_scores, fake_scores = scores.float().split(b)
         real_feat = feats[:b].float()
         loss_dis = L.discriminator_adversarial(real_scores, t, fake_scores, t)
+        loss_r1 = torch.zeros((), device=dev)
+        if cfg.r1_weight > 0:
+            loss_r1 = L.r1_penalty(real_scores, t, real)
         self.opt_dis.zero_grad(set_to_none=True)
-        loss_dis.backward()
+        (loss_dis + cfg.r1_weight * loss_r1).backward()
         self.opt_dis.step()
 
         # Generator update (eq. 8).
@@ -311,7 +316,7 @@ class Trainer:
         self.iteration += 1
         values = (
             *(total, loss_con, loss_adv, loss_reg, loss_joint, loss_trip),
-            *(loss_smooth, loss_foot, loss_dis),
+            *(loss_smooth, loss_foot, loss_dis, loss_r1),
         )
         return {k: float(v.detach()) for k, v in zip(LOSS_NAMES, values, strict=True)}
 
@@ -378,8 +383,10 @@ def plot_losses(log_path: Path, out_path: Path) -> None:
     if not rows:
         return
     it = np.array([int(r["iteration"]) for r in rows])
-    fig, axes = plt.subplots(3, 3, figsize=(14, 10))
-    for ax, name in zip(axes.flat, LOSS_NAMES, strict=True):
+    fig, axes = plt.subplots(4, 3, figsize=(14, 13))
+    for ax in axes.flat[len(LOSS_NAMES) :]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.flat, LOSS_NAMES, strict=False):
         # logs of runs older than a loss have no value for it
         y = np.array([float(r.get(name) or "nan") for r in rows])
         ax.plot(it, y, lw=0.6, alpha=0.4)

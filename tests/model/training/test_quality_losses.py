@@ -1,4 +1,5 @@
-"""The losses added for issue 10 (not in the paper) and the discriminator warm-up."""
+"""The losses added for issue 10 (not in the paper), the discriminator warm-up and its R1
+penalty."""
 
 import math
 
@@ -42,6 +43,17 @@ def test_planted_foot_height_only_counts_planted_frames():
     assert torch.equal(weights[0, :8], torch.ones(8, 2))
 
 
+def test_r1_penalty_is_the_squared_input_gradient_of_the_real_style_score():
+    # a linear D: style s scores x . w_s, so the gradient of a real clip of style s is w_s
+    w = torch.tensor([[1.0, 2.0, 0.0], [0.0, 0.0, 3.0]])  # 2 styles, inputs of 3 values
+    x = torch.randn(4, 3, requires_grad=True)
+    labels = torch.tensor([0, 1, 1, 0])
+    penalty = L.r1_penalty(x @ w.T, labels, x)
+    assert float(penalty) == pytest.approx((5.0 + 9.0 + 9.0 + 5.0) / 4)
+    # a D whose scores do not depend on its input costs nothing
+    assert float(L.r1_penalty(x[:, :2] * 0, labels, x)) == 0.0
+
+
 def test_bad_smoothing_widths_are_refused():
     from model.training.config import Config
 
@@ -73,3 +85,25 @@ def test_dis_warmup_leaves_the_generator_untouched(tmp_path):
     tr.step()
     assert not all(torch.equal(a, b) for a, b in zip(before, tr.gen.parameters(), strict=True))
     assert all(np.isfinite(v["smooth"]) and np.isfinite(v["foot"]) for v in values)
+
+
+@pytest.mark.slow
+def test_the_r1_penalty_changes_the_discriminator_update(tmp_path):
+    from model.training.config import Config
+    from model.training.data import load, prepare
+    from model.training.train import Trainer
+
+    out = tmp_path / "tiny.npz"
+    prepare(Config(), out=out, limit=12, progress=False)
+    prepared = load(out)
+    torch.set_num_threads(1)
+
+    def one_step(r1_weight: float):
+        tr = Trainer(Config(batch_size=4, r1_weight=r1_weight, run_dir=str(tmp_path)), prepared)
+        return tr.step(), [p.detach().clone() for p in tr.dis.parameters()]
+
+    plain, plain_dis = one_step(0.0)
+    penalised, penalised_dis = one_step(10.0)
+    assert plain["r1"] == 0.0 and penalised["r1"] > 0  # logged only when it weighs
+    assert penalised["dis"] == pytest.approx(plain["dis"])  # the same batch, the same D
+    assert not all(torch.equal(a, b) for a, b in zip(plain_dis, penalised_dis, strict=True))
