@@ -24,7 +24,11 @@ def _log_to_stderr() -> None:
 def _config(args):
     from model.training.config import Config
 
-    cfg = Config.load(args.config) if getattr(args, "config", None) else Config()
+    source = getattr(args, "config", None)
+    if not source and getattr(args, "resume", False):  # a resumed run keeps its own settings
+        run_config = Path(args.run_dir or Config.run_dir) / "config.json"
+        source = run_config if run_config.exists() else None
+    cfg = Config.load(source) if source else Config()
     names = (
         "iterations",
         "batch_size",
@@ -271,7 +275,7 @@ def register_data_and_train(subparsers) -> None:
     tr.add_argument(
         "--compile-fk",
         dest="compile_fk",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
         default=None,
         help="torch.compile the forward kinematics: about 12%% more iterations/s on a CPU, "
         "after a compile of about a minute",

@@ -246,13 +246,20 @@ def train_2d(
         os.replace(tmp, ckpt)
 
     log_path = run_dir / "log.csv"
+    header = ["iteration", "loss", "joint", "retrieval", "accuracy", "adain", "lr", "seconds"]
     new_log = not log_path.exists() or iteration == 0
+    if not new_log:  # a log from before a column was added: rewritten with it left blank
+        with open(log_path, newline="") as old:
+            rows = list(csv.DictReader(old))
+        if rows and list(rows[0]) != header:
+            with open(log_path, "w", newline="") as fresh:
+                rewriter = csv.DictWriter(fresh, header)
+                rewriter.writeheader()
+                rewriter.writerows({k: r.get(k, "") for k in header} for r in rows)
     fh = open(log_path, "w" if new_log else "a", newline="")
     writer = csv.writer(fh)
     if new_log:
-        writer.writerow(
-            ["iteration", "loss", "joint", "retrieval", "accuracy", "adain", "lr", "seconds"]
-        )
+        writer.writerow(header)
     started = time.time()
     sums = np.zeros(5)
     count = 0
@@ -286,10 +293,9 @@ def train_2d(
             target = labels.repeat(cfg.views)
             retrieval = torch.nn.functional.cross_entropy(logits, target)
             loss = joint + cfg.alpha_retrieval * retrieval
-            with torch.no_grad():
-                target_params = mlp(z3)
             # summed over the parameters like the joint loss over the code (logged when off)
-            adain = (mlp(z2) - target_params[None]).pow(2).sum(-1).mean()
+            with torch.set_grad_enabled(cfg.alpha_adain > 0):
+                adain = (mlp(z2) - mlp(z3)[None]).pow(2).sum(-1).mean()
             if cfg.alpha_adain > 0:
                 loss = loss + cfg.alpha_adain * adain
             opt.zero_grad(set_to_none=True)

@@ -190,8 +190,6 @@ def test_the_card_counts_every_run_of_a_fine_tuned_chain():
 def test_the_adain_loss_moves_the_2d_encoder_and_leaves_the_decoder_alone(tmp_path, prepared_data):
     import torch
 
-    from model.training.onnx_import import load_generator_from_onnx
-
     def run(alpha: float, name: str):
         cfg = Train2dConfig(
             iterations=2, batch_size=4, threads=1, stats_windows=64, log_every=1, alpha_adain=alpha
@@ -211,6 +209,19 @@ def test_the_adain_loss_moves_the_2d_encoder_and_leaves_the_decoder_alone(tmp_pa
     assert float(weighted_log["loss"]) > float(plain_log["loss"])
     a, b = plain.style_encoder_2d.state_dict(), weighted.style_encoder_2d.state_dict()
     assert any(not torch.equal(a[k], b[k]) for k in a)
-    fresh, _ = load_generator_from_onnx(BUNDLED_DIR)
-    for key, value in fresh.decoder.mlp.state_dict().items():
-        assert torch.equal(weighted.decoder.mlp.state_dict()[key], value)  # the MLP is frozen
+    # the loss reaches E_S^2D through the MLP without training it: no gradient lands there
+    assert all(p.grad is None for p in weighted.decoder.mlp.parameters())
+
+
+def test_a_log_from_before_the_adain_column_is_rewritten_when_resumed(tmp_path, prepared_data):
+    run = tmp_path / "run"
+    cfg = Train2dConfig(iterations=2, batch_size=4, threads=1, stats_windows=64, log_every=1)
+    train_2d(BUNDLED_DIR, prepared_data, run, cfg, resume=False)
+    lines = (run / "log.csv").read_text().splitlines()
+    old = [",".join(c for i, c in enumerate(line.split(",")) if i != 5) for line in lines]
+    (run / "log.csv").write_text("\n".join(old) + "\n")  # as written without "adain"
+    cfg.iterations = 3
+    train_2d(BUNDLED_DIR, prepared_data, run, cfg)
+    rows = [line.split(",") for line in (run / "log.csv").read_text().splitlines()]
+    assert rows[0][5] == "adain" and all(len(r) == len(rows[0]) for r in rows)
+    assert [r[5] == "" for r in rows[1:]] == [True, True, False]  # only the new row has it

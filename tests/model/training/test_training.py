@@ -220,3 +220,22 @@ def test_a_run_can_start_from_an_exported_models_weights(prepared, tmp_path):
     # A model of other sizes cannot start this run: a clear error, before any training.
     with pytest.raises(RuntimeError, match="size mismatch"):
         Trainer(Config.from_dict({**cfg.to_dict(), "content_channels": 96}), prepared)
+
+
+def test_stylize_train_resume_keeps_the_runs_own_settings(tmp_path):
+    import argparse
+
+    from model.training.cli import _config
+
+    run = tmp_path / "run"
+    run.mkdir()
+    Config(r1_weight=3.0, compile_fk=True, iterations=50).save(run / "config.json")
+    args = argparse.Namespace(
+        config=None, resume=True, run_dir=str(run), iterations=80, batch_size=None,
+        device=None, time_limit_minutes=None, init_from=None, compile_fk=False,
+    )  # fmt: skip
+    cfg = _config(args)
+    assert cfg.r1_weight == 3.0  # from the run's config.json
+    assert cfg.iterations == 80 and cfg.compile_fk is False  # the flags given override it
+    args.resume = False
+    assert _config(args).r1_weight == 0.0  # a new run starts from the defaults
