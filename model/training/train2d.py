@@ -250,12 +250,12 @@ def train_2d(
     new_log = not log_path.exists() or iteration == 0
     if not new_log:  # a log from before a column was added: rewritten with it left blank
         with open(log_path, newline="") as old:
-            rows = list(csv.DictReader(old))
-        if rows and list(rows[0]) != header:
+            logged = list(csv.DictReader(old))
+        if logged and list(logged[0]) != header:
             with open(log_path, "w", newline="") as fresh:
                 rewriter = csv.DictWriter(fresh, header)
                 rewriter.writeheader()
-                rewriter.writerows({k: r.get(k, "") for k in header} for r in rows)
+                rewriter.writerows({k: r.get(k, "") for k in header} for r in logged)
     fh = open(log_path, "w" if new_log else "a", newline="")
     writer = csv.writer(fh)
     if new_log:
