@@ -266,6 +266,7 @@ class Trainer:
 
         # Discriminator update (eq. 4): real style inputs x of their style t, translations to
         # t; one forward over both halves (D has no batch statistics, so this is exact).
+        zero = torch.zeros((), device=dev)  # a loss computed only when it is weighted
         real = self.norm_pos3d(p_x)
         if cfg.r1_weight > 0:
             real.requires_grad_(True)
@@ -274,7 +275,7 @@ class Trainer:
         real_scores, fake_scores = scores.float().split(b)
         real_feat = feats[:b].float()
         loss_dis = L.discriminator_adversarial(real_scores, t, fake_scores, t)
-        loss_r1 = torch.zeros((), device=dev)
+        loss_r1 = zero
         if cfg.r1_weight > 0:
             loss_r1 = L.r1_penalty(real_scores, t, real)
         self.opt_dis.zero_grad(set_to_none=True)
@@ -292,8 +293,7 @@ class Trainer:
         loss_reg = L.feature_matching(fake_feat, t, real_feat, t, self.dims["num_styles"])
         loss_joint = L.joint_embedding(z3, z2)
         loss_trip = L.triplet(z_m, z_n, z_x, cfg.triplet_margin)
-        zero = torch.zeros((), device=dev)
-        loss_smooth = loss_foot = zero  # (each computed only when it is weighted)
+        loss_smooth = loss_foot = zero
         if cfg.alpha_smooth > 0:
             diff = out_pos - target_pos.repeat(2, 1, 1)
             loss_smooth = L.temporal_smoothness(diff, cfg.smooth_sigma)
