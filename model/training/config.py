@@ -47,6 +47,10 @@ class Config:
     disc_pool: int = 3
     disc_pool_stride: int = 2
     leaky_slope: float = 0.2
+    # What D reads: "positions" (the paper's figure: the FK positions of a clip) or
+    # "velocities" (the authors' code: the first frame, then frame-to-frame differences,
+    # scaled to the positions' spread), where jitter stands out.
+    disc_input: str = "positions"
 
     # Losses (equations 3-8).
     alpha_adv: float = 1.0
@@ -112,6 +116,10 @@ class Config:
     run_dir: str = "runs/default"
 
     def __post_init__(self) -> None:
+        if self.disc_input not in ("positions", "velocities"):
+            raise ValueError(
+                f"disc_input must be 'positions' or 'velocities', got {self.disc_input!r}"
+            )
         # the smoothness loss pads each window by 3 sigma on both sides (reflected)
         if self.alpha_smooth > 0 and not 0 < 3 * self.smooth_sigma < self.window - 1:
             raise ValueError(

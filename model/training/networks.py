@@ -168,17 +168,30 @@ class ActFirstResBlock(nn.Module):
         return self.shortcut(x) + self.body(x)
 
 
+def velocity_view(x: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
+    """(N, C, T) positions -> the first frame, then each frame's difference from the one
+    before times `scale` (same shape): what the authors' D reads."""
+    return torch.cat([x[:, :, :1], (x[:, :, 1:] - x[:, :, :-1]) * scale], dim=2)
+
+
 class Discriminator(nn.Module):
     """D: 3D positions (N, 3J, T) -> one real/fake score per style (N, |S|).
 
     conv; per stage two act-first res blocks and an average pool (3, stride 2); two more
     res blocks; conv to |S| outputs, averaged over time. `features` is D_f, the last
     feature before the prediction layer, averaged over time (feature matching, eq. 5).
+    With cfg.disc_input "velocities" it reads `velocity_view` of the positions, the
+    differences scaled by the buffer `velocity_scale` (set from the data by the trainer).
     """
+
+    velocity_scale: torch.Tensor
 
     def __init__(self, in_channels: int, num_styles: int, cfg):
         super().__init__()
         k, s = cfg.disc_kernel, cfg.leaky_slope
+        self.reads_velocities = cfg.disc_input == "velocities"
+        if self.reads_velocities:
+            self.register_buffer("velocity_scale", torch.ones(()))
         layers: list[nn.Module] = [conv(in_channels, in_channels, k)]
         chans = [in_channels] + list(cfg.disc_channels)
         for a, b in zip(chans[:-1], chans[1:], strict=True):
@@ -198,6 +211,8 @@ class Discriminator(nn.Module):
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(scores (N, |S|), features D_f (N, C))."""
+        if self.reads_velocities:
+            x = velocity_view(x, self.velocity_scale)
         h = self.body(x)
         return self.head(h).mean(dim=2), h.mean(dim=2)
 

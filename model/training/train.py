@@ -170,6 +170,8 @@ class Trainer:
         self.gen, self.dis = build_networks(cfg, self.dims)
         if cfg.init_from:
             self.gen.load_state_dict(generator_weights_from(Path(cfg.init_from), self.dims))
+        if cfg.disc_input == "velocities":
+            self.dis.velocity_scale.fill_(self._velocity_scale(np.flatnonzero(train)))
         self.gen.to(dev)
         self.dis.to(dev)
         adam = _adam_options(self.device)
@@ -191,6 +193,13 @@ class Trainer:
             self.starts[idx][:, None] + np.arange(self.cfg.window), device=self.device
         )
         return self.features[frames], self.positions[frames]
+
+    def _velocity_scale(self, windows: np.ndarray) -> float:
+        """1 / the spread of frame-to-frame differences of normalised positions (of up to
+        2,000 of these windows, evenly picked): D's velocity input at the positions' scale."""
+        picked = windows[np.linspace(0, len(windows) - 1, min(len(windows), 2000)).astype(int)]
+        _, p = self.window(picked)
+        return float(1.0 / self.norm_pos3d(p).diff(dim=2).std())
 
     def norm_content(self, f):  # (B, T, 4J) -> (B, 4J, T)
         return ((f - self.c_mean) / self.c_std).transpose(1, 2)

@@ -6,7 +6,14 @@ import torch
 
 from model.training.config import Config  # noqa: E402
 from model.training.fk import ForwardKinematics  # noqa: E402
-from model.training.networks import ContentEncoder, Decoder, Discriminator, Generator, StyleEncoder  # noqa: E402
+from model.training.networks import (  # noqa: E402
+    ContentEncoder,
+    Decoder,
+    Discriminator,
+    Generator,
+    StyleEncoder,
+    velocity_view,
+)
 from motion import rotations as R  # noqa: E402
 from motion.kinematics import forward_kinematics_arrays  # noqa: E402
 
@@ -68,6 +75,34 @@ def test_discriminator_outputs_per_style(t):
     scores, feats = dis(torch.randn(4, P3, t))
     assert scores.shape == (4, S)
     assert feats.shape == (4, 144)
+
+
+def test_velocity_view_keeps_the_first_frame_and_scales_the_differences():
+    x = torch.tensor([[[1.0, 3.0, 6.0, 6.0]]])
+    assert velocity_view(x, torch.tensor(2.0)).tolist() == [[[1.0, 4.0, 6.0, 0.0]]]
+
+
+def test_a_velocity_discriminator_sees_a_shake_that_a_position_one_sees_less_of():
+    """D on velocities reads the frame differences: a small 15 Hz shake barely moves the
+    positions but changes every difference, so its input changes far more."""
+    t = torch.arange(64) / 30
+    walk = torch.sin(2 * torch.pi * t).expand(1, P3, 64)
+    shake = walk + 0.05 * torch.sin(2 * torch.pi * 15 * t)
+    scale = 1 / walk.diff(dim=2).std()
+    position_change = (shake - walk).norm() / walk.norm()
+    velocity_change = (velocity_view(shake, scale) - velocity_view(walk, scale)).norm() / (
+        velocity_view(walk, scale).norm()
+    )
+    assert velocity_change > 5 * position_change
+    dis = Discriminator(P3, S, Config(disc_input="velocities"))
+    assert dis.velocity_scale.shape == ()  # a buffer the trainer sets; saved with D
+    assert "velocity_scale" in dis.state_dict()
+    assert "velocity_scale" not in Discriminator(P3, S, CFG).state_dict()
+
+
+def test_disc_input_is_checked():
+    with pytest.raises(ValueError, match="disc_input"):
+        Config(disc_input="rotations")
 
 
 def test_torch_fk_matches_numpy_fk():

@@ -107,3 +107,27 @@ def test_the_r1_penalty_changes_the_discriminator_update(tmp_path):
     assert plain["r1"] == 0.0 and penalised["r1"] > 0  # logged only when it weighs
     assert penalised["dis"] == pytest.approx(plain["dis"])  # the same batch, the same D
     assert not all(torch.equal(a, b) for a, b in zip(plain_dis, penalised_dis, strict=True))
+
+
+@pytest.mark.slow
+def test_a_velocity_discriminator_trains_and_resumes_with_its_scale(tmp_path):
+    from model.training.config import Config
+    from model.training.data import load, prepare
+    from model.training.train import Trainer
+
+    out = tmp_path / "tiny.npz"
+    prepare(Config(), out=out, limit=12, progress=False)
+    prepared = load(out)
+    torch.set_num_threads(1)
+    cfg = Config(batch_size=4, disc_input="velocities", run_dir=str(tmp_path))
+    tr = Trainer(cfg, prepared)
+    scale = float(tr.dis.velocity_scale)
+    # frame differences of normalised positions are a small part of their spread
+    assert scale > 2
+    values = tr.step()
+    assert all(np.isfinite(v) for v in values.values())
+    resumed = Trainer(cfg, prepared)
+    resumed.dis.velocity_scale.fill_(1.0)
+    tr.save(tmp_path / "checkpoint.pt")
+    resumed.load(tmp_path / "checkpoint.pt")
+    assert float(resumed.dis.velocity_scale) == scale
