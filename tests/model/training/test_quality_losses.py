@@ -63,20 +63,28 @@ def test_bad_smoothing_widths_are_refused():
     Config(alpha_smooth=0.0, smooth_sigma=0.0)  # unused: not checked
 
 
-@pytest.mark.slow
-def test_dis_warmup_leaves_the_generator_untouched(tmp_path):
+def _tiny_data(tmp_path):
+    """12 clips of the real data, prepared; one torch thread."""
     from model.training.config import Config
     from model.training.data import load, prepare
-    from model.training.train import Trainer
 
     out = tmp_path / "tiny.npz"
     prepare(Config(), out=out, limit=12, progress=False)
+    torch.set_num_threads(1)
+    return load(out)
+
+
+@pytest.mark.slow
+def test_dis_warmup_leaves_the_generator_untouched(tmp_path):
+    from model.training.config import Config
+    from model.training.train import Trainer
+
+    prepared = _tiny_data(tmp_path)
     cfg = Config(
         batch_size=4, iterations=4, dis_warmup_iterations=2, alpha_smooth=1.0, alpha_foot=1.0
     )
     cfg.run_dir = str(tmp_path / "run")
-    torch.set_num_threads(1)
-    tr = Trainer(cfg, load(out))
+    tr = Trainer(cfg, prepared)
     before = [p.detach().clone() for p in tr.gen.parameters()]
     dis_before = [p.detach().clone() for p in tr.dis.parameters()]
     values = [tr.step() for _ in range(2)]
@@ -90,13 +98,9 @@ def test_dis_warmup_leaves_the_generator_untouched(tmp_path):
 @pytest.mark.slow
 def test_the_r1_penalty_changes_the_discriminator_update(tmp_path):
     from model.training.config import Config
-    from model.training.data import load, prepare
     from model.training.train import Trainer
 
-    out = tmp_path / "tiny.npz"
-    prepare(Config(), out=out, limit=12, progress=False)
-    prepared = load(out)
-    torch.set_num_threads(1)
+    prepared = _tiny_data(tmp_path)
 
     def one_step(r1_weight: float):
         tr = Trainer(Config(batch_size=4, r1_weight=r1_weight, run_dir=str(tmp_path)), prepared)
@@ -112,13 +116,9 @@ def test_the_r1_penalty_changes_the_discriminator_update(tmp_path):
 @pytest.mark.slow
 def test_a_velocity_discriminator_trains_and_resumes_with_its_scale(tmp_path):
     from model.training.config import Config
-    from model.training.data import load, prepare
     from model.training.train import Trainer
 
-    out = tmp_path / "tiny.npz"
-    prepare(Config(), out=out, limit=12, progress=False)
-    prepared = load(out)
-    torch.set_num_threads(1)
+    prepared = _tiny_data(tmp_path)
     cfg = Config(batch_size=4, disc_input="velocities", run_dir=str(tmp_path))
     tr = Trainer(cfg, prepared)
     scale = float(tr.dis.velocity_scale)
