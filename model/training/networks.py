@@ -171,7 +171,7 @@ class ActFirstResBlock(nn.Module):
 def velocity_view(x: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
     """(N, C, T) positions -> the first frame, then each frame's difference from the one
     before times `scale` (same shape): what the authors' D reads."""
-    return torch.cat([x[:, :, :1], (x[:, :, 1:] - x[:, :, :-1]) * scale], dim=2)
+    return torch.cat([x[:, :, :1], x.diff(dim=2) * scale], dim=2)
 
 
 class Discriminator(nn.Module):

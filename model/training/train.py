@@ -170,7 +170,7 @@ class Trainer:
         self.gen, self.dis = build_networks(cfg, self.dims)
         if cfg.init_from:
             self.gen.load_state_dict(generator_weights_from(Path(cfg.init_from), self.dims))
-        if cfg.disc_input == "velocities":
+        if self.dis.reads_velocities:
             self.dis.velocity_scale.fill_(self._velocity_scale(np.flatnonzero(train)))
         self.gen.to(dev)
         self.dis.to(dev)
