@@ -49,7 +49,8 @@ class Config:
     leaky_slope: float = 0.2
     # What D reads: "positions" (the paper's figure: the FK positions of a clip) or
     # "velocities" (the authors' code: the first frame, then frame-to-frame differences,
-    # scaled to the positions' spread), where jitter stands out.
+    # scaled to the positions' spread), where jitter stands out; "both": the two stacked
+    # as channels (the posture from the positions, the jitter from the velocities).
     disc_input: str = "positions"
 
     # Losses (equations 3-8).
@@ -116,9 +117,9 @@ class Config:
     run_dir: str = "runs/default"
 
     def __post_init__(self) -> None:
-        if self.disc_input not in ("positions", "velocities"):
+        if self.disc_input not in ("positions", "velocities", "both"):
             raise ValueError(
-                f"disc_input must be 'positions' or 'velocities', got {self.disc_input!r}"
+                f"disc_input must be 'positions', 'velocities' or 'both', got {self.disc_input!r}"
             )
         # the smoothness loss pads each window by 3 sigma on both sides (reflected)
         if self.alpha_smooth > 0 and not 0 < 3 * self.smooth_sigma < self.window - 1:

@@ -181,7 +181,9 @@ class Discriminator(nn.Module):
     res blocks; conv to |S| outputs, averaged over time. `features` is D_f, the last
     feature before the prediction layer, averaged over time (feature matching, eq. 5).
     With cfg.disc_input "velocities" it reads `velocity_view` of the positions, the
-    differences scaled by the buffer `velocity_scale` (set from the data by the trainer).
+    differences scaled by the buffer `velocity_scale` (set from the data by the trainer);
+    with "both", the positions and that view stacked as channels (its first conv reads
+    twice the channels; the rest of D is the same).
     """
 
     velocity_scale: torch.Tensor
@@ -189,10 +191,12 @@ class Discriminator(nn.Module):
     def __init__(self, in_channels: int, num_styles: int, cfg):
         super().__init__()
         k, s = cfg.disc_kernel, cfg.leaky_slope
-        self.reads_velocities = cfg.disc_input == "velocities"
+        self.reads_positions = cfg.disc_input in ("positions", "both")
+        self.reads_velocities = cfg.disc_input in ("velocities", "both")
         if self.reads_velocities:
             self.register_buffer("velocity_scale", torch.ones(()))
-        layers: list[nn.Module] = [conv(in_channels, in_channels, k)]
+        views = int(self.reads_positions) + int(self.reads_velocities)
+        layers: list[nn.Module] = [conv(views * in_channels, in_channels, k)]
         chans = [in_channels] + list(cfg.disc_channels)
         for a, b in zip(chans[:-1], chans[1:], strict=True):
             layers += [
@@ -212,7 +216,8 @@ class Discriminator(nn.Module):
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(scores (N, |S|), features D_f (N, C))."""
         if self.reads_velocities:
-            x = velocity_view(x, self.velocity_scale)
+            velocities = velocity_view(x, self.velocity_scale)
+            x = torch.cat([x, velocities], dim=1) if self.reads_positions else velocities
         h = self.body(x)
         return self.head(h).mean(dim=2), h.mean(dim=2)
 

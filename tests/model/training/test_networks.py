@@ -100,6 +100,22 @@ def test_a_velocity_discriminator_sees_a_shake_that_a_position_one_sees_less_of(
     assert "velocity_scale" not in Discriminator(P3, S, CFG).state_dict()
 
 
+def test_a_discriminator_on_both_views_stacks_positions_and_velocities():
+    """'both': the first conv reads the positions and their velocity view as channels, so a
+    posture offset (no velocity) and a shake (small in positions) each reach D's input."""
+    dis = Discriminator(P3, S, Config(disc_input="both"))
+    first = dis.body[0][1]
+    assert first.in_channels == 2 * P3 and first.out_channels == P3
+    assert "velocity_scale" in dis.state_dict()
+    x = torch.randn(2, P3, 32)
+    seen = []
+    dis.body.register_forward_hook(lambda _m, args, _out: seen.append(args[0]))
+    dis.velocity_scale.fill_(3.0)
+    scores, feats = dis(x)
+    assert scores.shape == (2, S) and feats.shape == (2, 144)
+    assert torch.equal(seen[0], torch.cat([x, velocity_view(x, torch.tensor(3.0))], dim=1))
+
+
 def test_disc_input_is_checked():
     with pytest.raises(ValueError, match="disc_input"):
         Config(disc_input="rotations")

@@ -114,12 +114,13 @@ def test_the_r1_penalty_changes_the_discriminator_update(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_velocity_discriminator_trains_and_resumes_with_its_scale(tmp_path):
+@pytest.mark.parametrize("disc_input", ["velocities", "both"])
+def test_a_velocity_discriminator_trains_and_resumes_with_its_scale(tmp_path, disc_input):
     from model.training.config import Config
     from model.training.train import Trainer
 
     prepared = _tiny_data(tmp_path)
-    cfg = Config(batch_size=4, disc_input="velocities", run_dir=str(tmp_path))
+    cfg = Config(batch_size=4, disc_input=disc_input, run_dir=str(tmp_path))
     tr = Trainer(cfg, prepared)
     scale = float(tr.dis.velocity_scale)
     # frame differences of normalised positions are a small part of their spread
