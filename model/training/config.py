@@ -60,6 +60,9 @@ class Config:
     alpha_trip: float = 0.3
     triplet_margin: float = 5.0
     position_weight: float = 1.0  # content loss on FK positions next to rotations (section 3.2)
+    # 2D projections of every style window for E_S^2D and the joint embedding (eq. 6); 0
+    # trains E_S^3D alone, the 2D encoder being fitted to it afterwards (`stylize train-2d`,
+    # as the bundled E_S^2D is): the 3D codes then keep what a camera does not see.
     num_projections: int = 5
     # Not in the paper (issue 10), 0 = off: the output's energy above the walk's frequencies
     # (losses.temporal_smoothness of output minus content, FK positions of both decodes),
@@ -117,6 +120,8 @@ class Config:
     run_dir: str = "runs/default"
 
     def __post_init__(self) -> None:
+        if self.num_projections < 0:
+            raise ValueError(f"num_projections must be 0 or more, got {self.num_projections}")
         if self.disc_input not in ("positions", "velocities", "both"):
             raise ValueError(
                 f"disc_input must be 'positions', 'velocities' or 'both', got {self.disc_input!r}"

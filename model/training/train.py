@@ -215,9 +215,12 @@ class Trainer:
         return ((p.flatten(2) - self.q_mean) / self.q_std).transpose(1, 2)
 
     def encode_style(self, positions: torch.Tensor):
-        """z_s = mean of E_S^3D and E_S^2D over K random weak-perspective projections."""
+        """z_s = mean of E_S^3D and E_S^2D over K random weak-perspective projections;
+        E_S^3D's code alone when K = 0 (E_S^2D is then fitted afterwards, `train-2d`)."""
         cfg, n, k = self.cfg, positions.shape[0], self.cfg.num_projections
         z3 = self.gen.style_encoder_3d(self.norm_pos3d(positions))
+        if k == 0:
+            return z3, z3, None
         yaw_max = np.radians(cfg.yaw_range_deg)
         yaw = (torch.rand(k * n, generator=self.torch_rng) * 2 - 1) * yaw_max
         lo, hi = cfg.scale_range
@@ -266,7 +269,7 @@ class Trainer:
             code = self.gen.content_encoder(m)
             # Decode twice: with the same-style code (eq. 3) and with the target style's.
             out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z[b : 2 * b], z[2 * b :]]))
-        z, z3, z2, out = z.float(), z3.float(), z2.float(), out.float()
+        z, z3, out = z.float(), z3.float(), out.float()
         z_m, z_n, z_x = z.split(b)
         out_fk = self.fk(self.rotations(out))  # (2B, T, J, 3), root at the origin
         out_pos = self.norm_pos3d(out_fk)
@@ -300,7 +303,7 @@ class Trainer:
         loss_con = L.content_consistency(out[:b], m, out_pos[:b], target_pos, cfg.position_weight)
         loss_adv = L.generator_adversarial(fake_scores, t)
         loss_reg = L.feature_matching(fake_feat, t, real_feat, t, self.dims["num_styles"])
-        loss_joint = L.joint_embedding(z3, z2)
+        loss_joint = zero if z2 is None else L.joint_embedding(z3, z2.float())
         loss_trip = L.triplet(z_m, z_n, z_x, cfg.triplet_margin)
         loss_smooth = loss_foot = zero
         if cfg.alpha_smooth > 0:

@@ -132,3 +132,24 @@ def test_a_velocity_discriminator_trains_and_resumes_with_its_scale(tmp_path, di
     tr.save(tmp_path / "checkpoint.pt")
     resumed.load(tmp_path / "checkpoint.pt")
     assert float(resumed.dis.velocity_scale) == scale
+
+
+@pytest.mark.slow
+def test_without_projections_only_e_s_3d_codes_the_style(tmp_path):
+    """num_projections 0: E_S^3D's code drives F alone, no joint loss, E_S^2D is untouched
+    (it is fitted afterwards by train-2d)."""
+    from model.training.config import Config
+    from model.training.train import Trainer
+
+    tr = Trainer(
+        Config(batch_size=4, num_projections=0, run_dir=str(tmp_path)), _tiny_data(tmp_path)
+    )
+    before = [p.detach().clone() for p in tr.gen.style_encoder_2d.parameters()]
+    values = tr.step()
+    assert values["joint"] == 0.0
+    assert all(np.isfinite(v) for v in values.values())
+    after = list(tr.gen.style_encoder_2d.parameters())
+    assert all(torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    assert any(p.grad is not None for p in tr.gen.style_encoder_3d.parameters())
+    with pytest.raises(ValueError, match="num_projections"):
+        Config(num_projections=-1)
