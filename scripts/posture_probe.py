@@ -8,6 +8,9 @@
    content's, and the lean its code adds to the upright walks.
 3. The same reconstructions' error split into its static part (each joint's mean offset over
    the clip) and the rest, in body heights H (motion/metrics.py's frame).
+4. The library's codes: the lean that elderly / sad / exhausted add to the upright walks from
+   the library's mean code, from the mean code of the style's training walk windows only,
+   and from single training walk windows' codes (does averaging lose the posture?).
 
     python scripts/posture_probe.py [--model DIR] [-o probe.json]
 """
@@ -26,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from model.runtime.inference import Stylizer  # noqa: E402
 from model.training.data import ARCHIVES, iter_archive, load  # noqa: E402
 from model.training.evaluate import _clip_is_test, held_out_clips  # noqa: E402
+from model.training.library import style_codes  # noqa: E402
 from motion import metrics as M  # noqa: E402
 from motion import rotations as R  # noqa: E402
 from motion.bvh import loads  # noqa: E402
@@ -76,6 +80,41 @@ def held_out_walks(prepared) -> list[tuple[str, str, Motion]]:
     return walks
 
 
+def added_lean(st: Stylizer, upright: list[Motion], code: np.ndarray) -> float:
+    """Mean lean the code adds to the upright walks, network alone."""
+    return float(
+        np.mean(
+            [
+                M.figures(network_alone(st, u, code, 1.0)).lean_deg - M.figures(u).lean_deg
+                for u in upright
+            ]
+        )
+    )
+
+
+def library_probe(st: Stylizer, prepared, upright: list[Motion], singles: int = 8) -> dict:
+    """Probe 4: library mean code against walk-window codes, per leaning style."""
+    rng = np.random.default_rng(0)
+    train = ~prepared.window_is_test
+    styles_of_windows = prepared.window_styles()
+    contents = np.array(prepared.meta["contents"])[prepared.content_index[prepared.windows[:, 0]]]
+    out = {}
+    for style in ("elderly", "sad", "exhausted"):
+        rows = np.flatnonzero(train & (styles_of_windows == prepared.styles.index(style)))
+        walks = rows[np.char.startswith(contents[rows].astype(str), "walk")]
+        codes = style_codes(st, prepared, walks)
+        picked = rng.choice(len(walks), min(singles, len(walks)), replace=False)
+        single = [added_lean(st, upright, codes[i]) for i in picked]
+        out[style] = {
+            "library_code_deg": added_lean(st, upright, st.library_code(style)),
+            "mean_of_walk_windows_deg": added_lean(st, upright, codes.mean(0)),
+            "single_walk_windows_deg": float(np.mean(single)),
+            "single_walk_windows_sd_deg": float(np.std(single)),
+        }
+        print(style, {k: round(v, 1) for k, v in out[style].items()})
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--model", default="model/bundled", help="exported model folder")
@@ -107,14 +146,10 @@ def main(argv: list[str] | None = None) -> int:
             change = (np.mean(content_change), np.mean(output_change))
             print(f"{key}: content lean {change[0]:+.1f} deg, output {change[1]:+.1f} deg")
 
-    upright_lean = [M.figures(c).lean_deg for c in upright]
     for stem, style, c in held_out_walks(prepared):
         own = network_alone(st, c, st.library_code("normal"), 0.0)
         code = st.style_from_motion(c)[0]
-        added = [
-            M.figures(network_alone(st, u, code, 1.0)).lean_deg - lean
-            for u, lean in zip(upright, upright_lean, strict=True)
-        ]
+        added = added_lean(st, upright, code)
         a, b = M.motion_local(c), M.motion_local(own)
         n = min(len(a), len(b))
         error = b[:n] - a[:n]
@@ -124,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
             "style": style,
             "content_lean_deg": M.figures(c).lean_deg,
             "own_code_lean_deg": M.figures(own).lean_deg,
-            "added_to_upright_walks_deg": float(np.mean(added)),
+            "added_to_upright_walks_deg": added,
             "mpjpe_h": float(np.linalg.norm(error, axis=-1).mean()),
             "static_part_h": float(np.linalg.norm(static, axis=-1).mean()),
             "dynamic_part_h": float(np.linalg.norm(error - static, axis=-1).mean()),
@@ -139,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{stem:42s} {style:9s} lean {leans[0]:5.1f} -> {leans[1]:5.1f}, adds {leans[2]:5.1f}"
         )
 
+    report["library"] = library_probe(st, prepared, upright)
     walks = report["walks"]
     report["summary"] = {
         "walks": len(walks),
