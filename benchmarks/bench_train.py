@@ -3,6 +3,7 @@ speed-up of each setting over the first one, all measured in this one process.
 
     .venv/bin/python benchmarks/bench_train.py --precision fp32 bf16 --iterations 20
     .venv/bin/python benchmarks/bench_train.py --threads 2 --precision fp32 --compile-fk off on
+    .venv/bin/python benchmarks/bench_train.py --precision fp32 --projections 5 0
 
 Each line also gives the step's arithmetic: the multiply-adds of every convolution and linear
 layer in one step's forward passes, counted with forward hooks (the backward passes add up
@@ -68,6 +69,13 @@ def main() -> None:
         default=["off"],
         help="Config.compile_fk (compiled during the warm-up, not timed)",
     )
+    ap.add_argument(
+        "--projections",
+        type=int,
+        nargs="+",
+        default=[5],
+        help="Config.num_projections (0: E_S^3D alone, no 2D projections)",
+    )
     ap.add_argument("--iterations", type=int, default=10, help="per round")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--cache", default="cache/bandai.npz")
@@ -80,20 +88,25 @@ def main() -> None:
     from model.training.train import Trainer
 
     prepared = load(args.cache)
-    settings = list(itertools.product(args.threads, args.batch, args.precision, args.compile_fk))
+    settings = list(
+        itertools.product(
+            args.threads, args.batch, args.precision, args.compile_fk, args.projections
+        )
+    )
     trainers = {}
-    for threads, batch, precision, compiled in settings:
+    for threads, batch, precision, compiled, projections in settings:
         torch.set_num_threads(threads)
         cfg = Config(
             batch_size=batch,
             num_threads=threads,
             precision=precision,
             compile_fk=compiled == "on",
+            num_projections=projections,
         )
         trainer = Trainer(cfg, prepared)
         for _ in range(3):  # warm-up
             trainer.step()
-        trainers[(threads, batch, precision, compiled)] = trainer
+        trainers[(threads, batch, precision, compiled, projections)] = trainer
     seconds = dict.fromkeys(settings, 0.0)
     for _ in range(args.rounds):
         for key in settings:
@@ -105,10 +118,11 @@ def main() -> None:
     base = seconds[settings[0]]
     for key in settings:
         per_it = seconds[key] / (args.rounds * args.iterations)
-        threads, batch, precision, compiled = key
+        threads, batch, precision, compiled, projections = key
         macs = forward_multiply_adds(trainers[key])
         print(
-            f"threads={threads} batch={batch} precision={precision} compile_fk={compiled}: "
+            f"threads={threads} batch={batch} precision={precision} compile_fk={compiled} "
+            f"projections={projections}: "
             f"{per_it:.3f} s/it, {1 / per_it:.2f} it/s, {base / seconds[key]:.2f}x the first; "
             f"{macs / 1e9:.2f} G multiply-adds in the forwards"
         )
