@@ -80,19 +80,16 @@ def held_out_walks(prepared) -> list[tuple[str, str, Motion]]:
     return walks
 
 
-def added_lean(st: Stylizer, upright: list[Motion], code: np.ndarray) -> float:
-    """Mean lean the code adds to the upright walks, network alone."""
+def added_lean(st: Stylizer, upright: list[tuple[Motion, float]], code: np.ndarray) -> float:
+    """Mean lean the code adds to the upright walks (each with its own lean), network alone."""
     return float(
-        np.mean(
-            [
-                M.figures(network_alone(st, u, code, 1.0)).lean_deg - M.figures(u).lean_deg
-                for u in upright
-            ]
-        )
+        np.mean([M.figures(network_alone(st, u, code, 1.0)).lean_deg - lean for u, lean in upright])
     )
 
 
-def library_probe(st: Stylizer, prepared, upright: list[Motion], singles: int = 8) -> dict:
+def library_probe(
+    st: Stylizer, prepared, upright: list[tuple[Motion, float]], singles: int = 8
+) -> dict:
     """Probe 4: library mean code against walk-window codes, per leaning style."""
     rng = np.random.default_rng(0)
     train = ~prepared.window_is_test
@@ -124,20 +121,23 @@ def main(argv: list[str] | None = None) -> int:
 
     prepared = load(args.data)
     st = Stylizer.load(args.model, threads=1)
-    upright = [c for _, c in held_out_clips(prepared, 4, upright_walks=True)]
-    axis, sign = lean_axis(upright[0])
+    # the upright walks with their own leans, measured once
+    upright = [
+        (c, M.figures(c).lean_deg) for _, c in held_out_clips(prepared, 4, upright_walks=True)
+    ]
+    axis, sign = lean_axis(upright[0][0])
     report: dict = {"model": args.model, "invariance": {}, "walks": []}
 
     for style in ("normal", "sad"):
         code = st.library_code(style)
+        before = [M.figures(network_alone(st, c, code, 1.0)).lean_deg for c, _ in upright]
         for degrees in (-25.0, 25.0):
             content_change, output_change = [], []
-            for c in upright:
+            for (c, lean), out_lean in zip(upright, before, strict=True):
                 turned = spine_turned(c, axis, sign * degrees)
-                before = network_alone(st, c, code, 1.0)
                 after = network_alone(st, turned, code, 1.0)
-                content_change.append(M.figures(turned).lean_deg - M.figures(c).lean_deg)
-                output_change.append(M.figures(after).lean_deg - M.figures(before).lean_deg)
+                content_change.append(M.figures(turned).lean_deg - lean)
+                output_change.append(M.figures(after).lean_deg - out_lean)
             key = f"{style} code, spine {degrees:+.0f} deg"
             report["invariance"][key] = {
                 "content_lean_change_deg": float(np.mean(content_change)),
