@@ -391,6 +391,7 @@ class Stylizer:
         name_map: dict[str, str] | None = None,
         smoothing: float = steps.OUTPUT_SMOOTHING,
         noise: ContentNoise | None = None,
+        posture: float = steps.CONTENT_POSTURE,
     ) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
@@ -400,11 +401,13 @@ class Stylizer:
         input: style_from_motion, velocity_2d or library_velocity); without it the warp is
         skipped and info says so. residual: the weight of the content residual (0: the
         decoder's output alone, as in the paper; 1: only what the decoder changes, applied to
-        the content). smoothing: sigma in frames of the low-pass on the decoder's output (0:
-        none). stages: filled with the motion after each step. name_map: the content
-        rig's {canonical joint: joint}, for names no registry entry knows. noise: a
-        variation's content noise (model/runtime/variations.py ContentNoise), None for
-        none. The steps: model/runtime/transfer.py.
+        the content). posture: the same for its slow part, the take's own posture (1: kept
+        whatever the style, 0: the style's typical posture; transfer.CONTENT_POSTURE).
+        smoothing: sigma in frames of the low-pass on the decoder's output (0: none).
+        stages: filled with the motion after each step. name_map: the content rig's
+        {canonical joint: joint}, for names no registry entry knows. noise: a variation's
+        content noise (model/runtime/variations.py ContentNoise), None for none. The steps:
+        model/runtime/transfer.py.
         """
         return steps.transfer(
             self,
@@ -419,6 +422,7 @@ class Stylizer:
             name_map=name_map,
             smoothing=smoothing,
             noise=noise,
+            posture=posture,
         )
 
     def canonical_motion(self, canon: Motion, q: np.ndarray) -> Motion:

@@ -40,6 +40,20 @@ from motion.velocity import time_warp
 # out more of the error, so that strength 0 gives the content back exactly.
 CONTENT_RESIDUAL = 0.5
 
+# Weight at full strength of the residual's slow part, the take's own posture (see decode):
+# the decoder gives every take its style's typical posture (model/README.md, "Where the
+# posture goes"), so a take's own lean or hunch is in its reconstruction error, most of that
+# error being such a slow offset. 1 keeps the take's posture against its style's typical one
+# whatever the target style, 0 gives the target style's typical posture. Measured on the
+# held-out takes (model/README.md, "The take's posture apart from its motion"): this weight,
+# not the motion's, trades style for reconstruction (at a motion weight of 0.5: posture 1,
+# style accuracy 0.59 and 2.8 cm; 0.5, 0.71 and 3.9 cm; 0, 0.79 and 5.6 cm). The default is
+# the residual's own weight: one turn by the whole error, as before the split.
+CONTENT_POSTURE = CONTENT_RESIDUAL
+# What "slow" means: the residual low-passed by a Gaussian of this sigma (seconds); a 32-frame
+# window's posture is about its mean, a long take's may change along it.
+POSTURE_SIGMA_S = 1.0
+
 # Gaussian low-pass of the decoder's output along time, sigma in frames at the model's 30 fps
 # (see decode and model/README.md, "Motion quality"): real mocap has 1-2 % of its velocity
 # energy above 5 Hz, this model's raw output several times that. The filter's gain is 0.82 at
@@ -80,6 +94,7 @@ def decode(
     weights: np.ndarray | None = None,
     smoothing: float = OUTPUT_SMOOTHING,
     noise: ContentNoise | None = None,
+    posture: float = CONTENT_POSTURE,
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
@@ -99,6 +114,10 @@ def decode(
     cancels, and strength 0 gives the content back. residual 0 turns it off: F's output
     alone, as in the paper.
 
+    posture in [0, 1]: the same for the error's slow part (low-passed over POSTURE_SIGMA_S),
+    the take's own posture against its style's typical one: w_posture = 1 - strength
+    (1 - posture) turns by that part, w by the rest. posture and residual 0: F alone.
+
     smoothing: the sigma (frames) of a Gaussian low-pass over time of F's output (both of its
     decodings), which takes out the jitter a short training leaves (OUTPUT_SMOOTHING); 0 is
     F's output as it is.
@@ -109,9 +128,12 @@ def decode(
     """
     if not (np.isfinite(residual) and 0.0 <= residual <= 1.0):
         raise ModelInputError("the content residual must be between 0 and 1")
+    if not (np.isfinite(posture) and 0.0 <= posture <= 1.0):
+        raise ModelInputError("the content posture weight must be between 0 and 1")
     if not (np.isfinite(smoothing) and 0.0 <= smoothing <= MAX_SMOOTHING):
         raise ModelInputError(f"smoothing must be between 0 and {MAX_SMOOTHING:g} frames")
     weight = residual_weight(strength, residual)
+    posture_weight = residual_weight(strength, posture)
     code = content.own_code + np.float32(strength) * (style_code - content.own_code)
     t = content.x.shape[1]
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
@@ -133,8 +155,10 @@ def decode(
         )
 
     q = rotations(code, weights, styled_code)
-    if weight > 0:
-        q = with_residual(q, rotations(content.own_code), content.rotations, weight)
+    if weight > 0 or posture_weight > 0:
+        recon = rotations(content.own_code)
+        sigma = POSTURE_SIGMA_S * stylizer.fps
+        q = with_residual(q, recon, content.rotations, weight, posture_weight, sigma)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
     return stylizer.canonical_motion(content.canon, q)
 
@@ -149,14 +173,43 @@ def low_pass(y: np.ndarray, sigma: float) -> np.ndarray:
 
 
 def with_residual(
-    q: np.ndarray, reconstruction: np.ndarray, content: np.ndarray, weight: float
+    q: np.ndarray,
+    reconstruction: np.ndarray,
+    content: np.ndarray,
+    weight: float,
+    posture_weight: float | None = None,
+    posture_sigma: float = 0.0,
 ) -> np.ndarray:
-    """Decoder rotations q (..., J, 4) turned by (reconstruction^-1 content)^weight: the part
-    of the content the decoder's reconstruction misses, put back (see decode)."""
+    """Decoder rotations q (..., T, J, 4) turned by the part of the content its
+    reconstruction misses, e = reconstruction^-1 content (see decode): by e^weight, or, with
+    another posture_weight, by slow^posture_weight fast^weight, slow being e low-passed over
+    time (Gaussian of posture_sigma frames) and fast = slow^-1 e what moves about it."""
     error = R.multiply(R.inverse(reconstruction), content)
-    if weight < 1:
-        error = R.slerp(R.identity(error.shape[:-1]), error, np.float64(weight))
-    return R.normalize(R.multiply(q, error))
+    if posture_weight is None or posture_weight == weight:
+        return R.normalize(R.multiply(q, _power(error, weight)))
+    slow = posture_part(error, posture_sigma)
+    fast = R.multiply(R.inverse(slow), error)
+    turn = R.multiply(_power(slow, posture_weight), _power(fast, weight))
+    return R.normalize(R.multiply(q, turn))
+
+
+def posture_part(error: np.ndarray, sigma: float) -> np.ndarray:
+    """The slow part of rotations (..., T, J, 4): a Gaussian average along T of `sigma`
+    frames over the frames there are (no padding: near a clip's ends, and over a window
+    shorter than the kernel, it is the mean of what is there), renormalised. Signs are made
+    continuous first, so that q and -q average as one rotation."""
+    from scipy.ndimage import gaussian_filter1d  # deferred: scipy costs start-up time
+
+    continuous = R.make_continuous(error, axis=-3)
+    # zeros outside the clip: every frame's weights scale alike, which renormalising undoes
+    return R.normalize(gaussian_filter1d(continuous, sigma, axis=-3, mode="constant"))
+
+
+def _power(q: np.ndarray, weight: float) -> np.ndarray:
+    """q^weight, 0 <= weight <= 1 (slerp from the identity)."""
+    if weight >= 1:
+        return q
+    return R.slerp(R.identity(q.shape[:-1]), q, np.float64(weight))
 
 
 def residual_weight(strength: float, residual: float) -> float:
@@ -224,6 +277,7 @@ def transfer(
     name_map: dict[str, str] | None = None,
     smoothing: float = OUTPUT_SMOOTHING,
     noise: ContentNoise | None = None,
+    posture: float = CONTENT_POSTURE,
 ) -> tuple[Motion, dict]:
     """The content performed in the style of `style_code` (or of a Timeline of codes,
     model/runtime/timeline.py), and an info dict (ms per stage,
@@ -249,8 +303,11 @@ def transfer(
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
     with timings.stage("decode"):
-        out = decode(stylizer, encoded, code, strength, residual, weights, smoothing, noise)
+        out = decode(
+            stylizer, encoded, code, strength, residual, weights, smoothing, noise, posture
+        )
     info["content_residual"] = residual_weight(strength, residual)
+    info["content_posture"] = residual_weight(strength, posture)
     info["smoothing"] = float(smoothing)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)

@@ -11,7 +11,7 @@ import json
 import logging
 from pathlib import Path
 
-from model.runtime.transfer import CONTENT_RESIDUAL, OUTPUT_SMOOTHING
+from model.runtime.transfer import CONTENT_POSTURE, CONTENT_RESIDUAL, OUTPUT_SMOOTHING
 
 log = logging.getLogger(__name__)
 
@@ -164,6 +164,7 @@ def cmd_evaluate(args) -> int:
         classifier_cache=Path(args.classifiers) if args.classifiers else None,
         residual=args.residual,
         smoothing=args.smoothing,
+        posture=args.posture,
     )
     print(json.dumps(report["summary"], indent=1))
     if args.model_card:
@@ -373,6 +374,13 @@ def register_export_and_evaluate(subparsers) -> None:
         default=CONTENT_RESIDUAL,
         help=f"content-residual weight to measure, 0-1 (default {CONTENT_RESIDUAL}, the "
         "service's); the network alone is always measured too",
+    )
+    ev.add_argument(
+        "--posture",
+        type=float,
+        default=CONTENT_POSTURE,
+        help=f"weight of the content residual's slow part (the take's posture) to measure, "
+        f"0-1 (default {CONTENT_POSTURE:g}, the service's)",
     )
     ev.add_argument(
         "--smoothing",

@@ -37,7 +37,14 @@ import numpy as np
 
 from model.runtime import representation as rep
 from model.runtime.inference import Stylizer
-from model.runtime.transfer import CONTENT_RESIDUAL, OUTPUT_SMOOTHING, low_pass, with_residual
+from model.runtime.transfer import (
+    CONTENT_POSTURE,
+    CONTENT_RESIDUAL,
+    OUTPUT_SMOOTHING,
+    POSTURE_SIGMA_S,
+    low_pass,
+    with_residual,
+)
 
 log = logging.getLogger(__name__)
 
@@ -141,13 +148,19 @@ def codes_2d(w: Windows, rows, rng, tracks_format: bool = False) -> np.ndarray:
 
 
 def transfer_positions(
-    w: Windows, content_rows, codes, residual: float = 0.0, smoothing: float = 0.0
+    w: Windows,
+    content_rows,
+    codes,
+    residual: float = 0.0,
+    smoothing: float = 0.0,
+    posture: float = 0.0,
 ) -> np.ndarray:
     """(N, T, J, 3) root-relative positions of F(E_C(content) | code), no warp, no cleanup.
 
     residual: the weight of the content residual, as in Stylizer.transfer: the decoder's
     rotations turned by (F's reconstruction^-1 content)^residual; 0 is F alone. smoothing:
-    the low-pass of F's output (frames), as in Stylizer.transfer; 0 is none.
+    the low-pass of F's output (frames), as in Stylizer.transfer; 0 is none. posture: the
+    weight of the residual's slow part (the window's posture), as in Stylizer.transfer.
     """
     from motion import rotations as R
 
@@ -161,12 +174,13 @@ def transfer_positions(
 
     def run(x, c, own, content):
         q = rotations(x, c)
-        if residual > 0:
+        if residual > 0 or posture > 0:
             q_content = R.normalize(content.reshape(q.shape).astype(np.float64))
-            q = with_residual(q, rotations(x, own), q_content, residual)
+            sigma = POSTURE_SIGMA_S * w.s.fps
+            q = with_residual(q, rotations(x, own), q_content, residual, posture, sigma)
         return np.stack([w.s.positions_3d(qi.reshape(len(qi), -1)) for qi in q])
 
-    own = codes_3d(w, content_rows) if residual else codes
+    own = codes_3d(w, content_rows) if residual or posture else codes
     return _batched(run, w.content_input(content_rows), codes, own, w.features(content_rows))
 
 
@@ -329,12 +343,13 @@ def evaluate(
     classifier_cache: Path | None = None,
     residual: float = CONTENT_RESIDUAL,
     smoothing: float = OUTPUT_SMOOTHING,
+    posture: float = CONTENT_POSTURE,
 ) -> dict:
     """Run items 1-6 and write out_dir/report.json and the figures; returns the report.
 
-    residual, smoothing: the content-residual weight and the output low-pass of the
-    "residual" measures and of part 6 (the service's defaults unless given); part 6 is also
-    run with the network alone (neither)."""
+    residual, smoothing, posture: the content-residual weight, the output low-pass and the
+    residual's posture weight of the "residual" measures and of part 6 (the service's
+    defaults unless given); part 6 is also run with the network alone (none of them)."""
     import torch
 
     from model.training.data import load
@@ -433,11 +448,12 @@ def evaluate(
     # The same two measures with the content residual at the service's default weight: the
     # network's change from its reconstruction, applied to the content.
     _say(started, "content residual")
-    service = {"residual": residual, "smoothing": smoothing}
+    service = {"residual": residual, "smoothing": smoothing, "posture": posture}
     out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), **service)
     same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), **service)
     report["residual"] = {
         "weight": residual,
+        "posture_weight": posture,
         "smoothing": smoothing,
         "style_accuracy_transfer_3d": _named(_accuracy(style_clf(out3d_r), target), styles),
         "mpjpe_cm_same_style_input": mpjpe(same_r, truth),
@@ -501,8 +517,7 @@ def evaluate(
         whole,
         xia,
         out_dir,
-        residual=residual,
-        smoothing=smoothing,
+        {"residual": residual, "smoothing": smoothing, "posture": posture},
         styles_per_clip=1 if quick else 3,
         seed=seed,
     )
@@ -511,8 +526,7 @@ def evaluate(
         whole,
         xia,
         out_dir / "network_alone",
-        residual=0.0,
-        smoothing=0.0,
+        {"residual": 0.0, "smoothing": 0.0, "posture": 0.0},
         styles_per_clip=1 if quick else 3,
         seed=seed,
     )

@@ -33,23 +33,17 @@ def transfer(
     content: Motion,
     style: str,
     strength: float = 1.0,
-    residual: float = 1.0,
-    smoothing: float = 0.0,
+    **decoding: float,
 ) -> Motion:
+    """decoding: Stylizer.transfer's residual, posture and smoothing (its defaults where
+    not given)."""
     out, _ = stylizer.transfer(
-        content,
-        stylizer.library_code(style),
-        strength=strength,
-        velocity_warp=False,
-        residual=residual,
-        smoothing=smoothing,
+        content, stylizer.library_code(style), strength=strength, velocity_warp=False, **decoding
     )
     return out
 
 
-def clip_rows(
-    stylizer, clips: list[tuple[str, Motion]], styles, residual: float, smoothing: float = 0.0
-) -> list[dict]:
+def clip_rows(stylizer, clips: list[tuple[str, Motion]], styles, **decoding: float) -> list[dict]:
     """One row per (clip, target style) and one at strength 0 per clip."""
     rows = []
     for name, content in clips:
@@ -60,8 +54,7 @@ def clip_rows(
                 content,
                 style or styles[0],
                 strength=0.0 if style is None else 1.0,
-                residual=residual,
-                smoothing=smoothing,
+                **decoding,
             )
             after = M.figures(out)
             rows.append(
@@ -160,12 +153,12 @@ def evaluate_user_view(
     held_out: list[tuple[str, Motion]],
     xia: list[tuple[str, Motion]],
     out_dir: Path,
-    residual: float = 1.0,
-    smoothing: float = 0.0,
+    decoding: dict[str, float],
     styles_per_clip: int = 3,
     seed: int = 0,
 ) -> dict:
-    """The report's part 6 (see the module docstring); filmstrips go to out_dir."""
+    """The report's part 6 (see the module docstring); filmstrips go to out_dir. decoding:
+    Stylizer.transfer's residual, posture and smoothing."""
     rng = np.random.default_rng(seed)
     library = list(stylizer.styles)
     upright = [(n, m) for n, m in held_out if "walk" in n and n.split("_")[-2] == "normal"]
@@ -176,13 +169,12 @@ def evaluate_user_view(
 
     rows = []
     for name, m in others:
-        rows += clip_rows(stylizer, [(name, m)], some_styles(), residual, smoothing)
+        rows += clip_rows(stylizer, [(name, m)], some_styles(), **decoding)
     leaning = [s for s in LEANING_STYLES if s in library]
-    upright_rows = clip_rows(stylizer, upright, leaning, residual, smoothing) if leaning else []
-    xia_rows = clip_rows(stylizer, xia, leaning or library[:3], residual, smoothing)
+    upright_rows = clip_rows(stylizer, upright, leaning, **decoding) if leaning else []
+    xia_rows = clip_rows(stylizer, xia, leaning or library[:3], **decoding)
     report = {
-        "residual": residual,
-        "smoothing": smoothing,
+        **decoding,
         "held_out": summarise(rows + upright_rows),
         "upright_walks": summarise(upright_rows) if upright_rows else None,
         "upright_walk_clips": [n for n, _ in upright],
@@ -193,7 +185,7 @@ def evaluate_user_view(
             for name, m in xia
             for strength, style in ((0.0, "sad"), (1.0, "sad"))
             if style in library
-            for row in stage_rows(stylizer, name, m, style, strength, residual, smoothing)
+            for row in stage_rows(stylizer, name, m, style, strength, **decoding)
         ],
     }
     strips = []
@@ -203,7 +195,7 @@ def evaluate_user_view(
     pairs += [(clip, "sad" if "sad" in library else library[0]) for clip in xia[:3]]
     for (name, content), style in pairs:
         path = out_dir / f"filmstrip_{name}_{style}.png"
-        output = transfer(stylizer, content, style, residual=residual, smoothing=smoothing)
+        output = transfer(stylizer, content, style, **decoding)
         filmstrip(content, output, path, f"{name} -> {style}")
         curves(content, output, out_dir / f"curves_{name}_{style}.png", f"{name} -> {style}")
         strips.append(path.name)
@@ -234,8 +226,7 @@ def stage_rows(
     content: Motion,
     style: str,
     strength: float,
-    residual: float,
-    smoothing: float = 0.0,
+    **decoding: float,
 ) -> list[dict]:
     """Smoothness and posture after each step of one transfer (model/README.md's table):
     the content, on the canonical rig at 30 fps, the network's output, the foot cleanup,
@@ -247,9 +238,8 @@ def stage_rows(
         stylizer.library_code(style),
         strength=strength,
         velocity_warp=False,
-        residual=residual,
-        smoothing=smoothing,
         stages=stages,
+        **decoding,
     )
     canon = stylizer.canonical(content)
     steps = [("content", content), ("canonical_30fps", canon), *stages.items(), ("resample", out)]
