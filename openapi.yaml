@@ -1471,6 +1471,16 @@ components:
           title: Strength
           description: 0 keeps the content's own style, 1 applies the full target style.
           default: 1.0
+        keep_posture:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Keep Posture
+          description: 'How much of the content''s own posture (its lean, its hunch) to keep against the
+            target style''s typical one: 0 the style''s, 1 the take''s own (the style''s change of posture
+            still applies; the style reads less clearly). Default 0.5.'
         foot_fix:
           type: boolean
           title: Foot Fix
@@ -1725,6 +1735,16 @@ components:
           title: Strength
           description: 0 keeps the content's own style, 1 applies the full target style.
           default: 1.0
+        keep_posture:
+          anyOf:
+          - type: number
+            maximum: 1.0
+            minimum: 0.0
+          - type: 'null'
+          title: Keep Posture
+          description: 'How much of the content''s own posture (its lean, its hunch) to keep against the
+            target style''s typical one: 0 the style''s, 1 the take''s own (the style''s change of posture
+            still applies; the style reads less clearly). Default 0.5.'
         foot_fix:
           type: boolean
           title: Foot Fix

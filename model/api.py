@@ -54,8 +54,9 @@ def stylize(
     stylizer: Stylizer | None = None,
     **options,
 ) -> tuple[Motion, dict]:
-    """The content in the style; options as TransferOptions (strength, foot_fix,
-    velocity_warp, in_place, start, end, up, name_map). Bad input raises InputError."""
+    """The content in the style; options as TransferOptions (strength, keep_posture,
+    foot_fix, velocity_warp, in_place, start, end, up, name_map). Bad input raises
+    InputError."""
     stylizer = stylizer or load()
     settings = build(**options)
     motion = content if isinstance(content, Motion) else pipeline.load_motion(Path(content))

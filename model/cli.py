@@ -111,6 +111,7 @@ def _options(args):
         name_map = _read_text(args.name_map, "--name-map")
     return build(
         strength=getattr(args, "strength", None),
+        keep_posture=getattr(args, "keep_posture", None),
         foot_fix=not getattr(args, "no_foot_fix", False),
         velocity_warp=getattr(args, "velocity_warp", False),
         in_place=getattr(args, "in_place", False),
@@ -456,6 +457,13 @@ def register(subparsers) -> None:
         type=float,
         default=1.0,
         help="0 keeps the content's own style, 1 the target's (0-1, default 1)",
+    )
+    tr.add_argument(
+        "--keep-posture",
+        type=float,
+        metavar="W",
+        help="how much of the content's own posture (lean, hunch) to keep against the "
+        "target style's typical one: 0 the style's, 1 the take's own (0-1, default 0.5)",
     )
     tr.add_argument(
         "--no-foot-fix",

@@ -10,6 +10,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from model.runtime.transfer import CONTENT_POSTURE
 from motion.errors import InputError
 from motion.rigs.registry import orient_name_map
 
@@ -23,6 +24,15 @@ class TransferOptions(BaseModel):
 
     strength: float = Field(
         1.0, ge=0.0, le=1.0, description="0 keeps the content's own style, 1 the target's."
+    )
+    keep_posture: float = Field(
+        CONTENT_POSTURE,
+        ge=0.0,
+        le=1.0,
+        description="How much of the content's own posture (its lean, its hunch) to keep "
+        "where the target style's typical posture would replace it: 0 the style's, 1 the "
+        "take's own (the style's change of posture still applies). More keeps the content "
+        "closer and the style less recognisable.",
     )
     foot_fix: bool = Field(True, description="Pin the feet during the content's contacts.")
     velocity_warp: bool = Field(

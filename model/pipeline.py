@@ -331,6 +331,7 @@ def _transfer(
         work,
         code,
         strength=options.strength,
+        posture=options.keep_posture,
         foot_fix=options.foot_fix,
         velocity_warp=options.velocity_warp,
         style_velocity=velocity,

@@ -11,6 +11,7 @@ from typing import Annotated, Literal
 from fastapi import File, Form, Request, UploadFile
 
 from model.options import build, parse_timeline
+from model.runtime.transfer import CONTENT_POSTURE
 from model.runtime.variations import MAX_SEED, MAX_VARIATIONS
 from service.dependencies import AppState
 from service.engine import Engine, StyleSource
@@ -31,6 +32,7 @@ FIELDS = {
     "style",
     "mix",
     "strength",
+    "keep_posture",
     "foot_fix",
     "velocity_warp",
     "in_place",
@@ -82,6 +84,7 @@ class TransferForm:
     extend: float | None = None
     variation_timing: float | None = None
     variation_noise: float | None = None
+    keep_posture: float | None = None
 
 
 def transfer_form(
@@ -142,6 +145,17 @@ def transfer_form(
             description="0 keeps the content's own style, 1 applies the full target style.",
         ),
     ] = 1.0,
+    keep_posture: Annotated[
+        float | None,
+        Form(
+            ge=0.0,
+            le=1.0,
+            description="How much of the content's own posture (its lean, its hunch) to keep "
+            "against the target style's typical one: 0 the style's, 1 the take's own (the "
+            "style's change of posture still applies; the style reads less clearly). "
+            f"Default {CONTENT_POSTURE:g}.",
+        ),
+    ] = None,
     foot_fix: Annotated[
         bool, Form(description="Pin feet during contacts (paper section 3.1).")
     ] = True,
@@ -305,6 +319,7 @@ def transfer_form(
         extend,
         variation_timing,
         variation_noise,
+        keep_posture,
     )
 
 
@@ -368,6 +383,7 @@ async def prepare(
     # motion's name map and up axis apply unless the request gives its own.
     options = build(
         strength=form.strength,
+        keep_posture=form.keep_posture,
         foot_fix=form.foot_fix,
         velocity_warp=form.velocity_warp,
         in_place=form.in_place,

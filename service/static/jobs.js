@@ -48,6 +48,7 @@ function buildForm() {
     if (!$("variation_noise").checked) fd.append("variation_noise", "0");
   }
   fd.append("strength", $("strength").value);
+  fd.append("keep_posture", $("keep_posture").value);
   fd.append("foot_fix", String($("foot_fix").checked));
   fd.append("velocity_warp", String($("velocity_warp").checked));
   return ok ? fd : null;

@@ -52,6 +52,9 @@ function start() {
   $("strength").addEventListener("input", (e) => {
     $("strength-value").textContent = Number(e.target.value).toFixed(2);
   });
+  $("keep_posture").addEventListener("input", (e) => {
+    $("keep_posture-value").textContent = Number(e.target.value).toFixed(2);
+  });
   $("transfer-form").addEventListener("submit", onSubmit);
   $("api-key").addEventListener("change", () => {
     clearError("motion_id");

@@ -79,6 +79,7 @@ def test_batch_folder_with_a_summary_and_a_failure(tmp_path, capsys):
     "flags, message",
     [
         (["--strength", "1.5"], "strength"),
+        (["--keep-posture", "-1"], "keep_posture"),
         (["--start", "2", "--end", "1"], "end must be after start"),
         (["--up", "w"], "invalid choice"),
     ],
@@ -119,3 +120,4 @@ def test_help_documents_exit_codes_and_defaults(capsys):
     assert code == 0
     assert "exit codes:" in text and "keeps the content's duration" in text
     assert "--name-map" in text and "--up" in text and "--in-place" in text
+    assert "--keep-posture" in text

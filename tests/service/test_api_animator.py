@@ -103,10 +103,28 @@ def test_trimming_in_place_and_warp_opt_in(client, xia):
     assert warped.status_code == 200 and warped.headers["x-frames"] != str(xia.num_frames)
 
 
+def test_keep_posture_keeps_the_takes_lean(client, xia):
+    """keep_posture=1 keeps the Xia walk's own forward lean, which the style's typical
+    posture takes away; the default is the same as giving 0.5."""
+    from motion import metrics
+
+    lean = lambda r: metrics.figures(bvh.loads(r.content)).lean_deg  # noqa: E731
+    default = post(client, XIA.read_bytes(), style="proud")
+    half = post(client, XIA.read_bytes(), style="proud", keep_posture=0.5)
+    kept = post(client, XIA.read_bytes(), style="proud", keep_posture=1)
+    typical = post(client, XIA.read_bytes(), style="proud", keep_posture=0)
+    assert all(r.status_code == 200 for r in (default, half, kept, typical))
+    assert default.content == half.content
+    content = metrics.figures(xia).lean_deg
+    assert abs(lean(kept) - content) < abs(lean(default) - content) < abs(lean(typical) - content)
+
+
 @pytest.mark.parametrize(
     "fields, field",
     [
         ({"strength": 1.5}, "strength"),
+        ({"keep_posture": -0.1}, "keep_posture"),
+        ({"keep_posture": "much"}, "keep_posture"),
         ({"start": 2.0, "end": 1.0}, "end"),
         ({"start": 60}, "start"),
         ({"up": "w"}, "up"),
@@ -129,7 +147,13 @@ def test_a_stored_job_keeps_every_option(tmp_path):
     from service.transfer_job import Prepared
 
     options = build(
-        strength=0.5, in_place=True, start=0.5, end=2.0, up="z", name_map='{"Hips": "pelvis"}'
+        strength=0.5,
+        keep_posture=0.8,
+        in_place=True,
+        start=0.5,
+        end=2.0,
+        up="z",
+        name_map='{"Hips": "pelvis"}',
     )
     source = StyleSource(style="x", style_start=1.0, style_end=2.0, owner="tenant")
     spec, files = Prepared(b"BVH", None, source, options, "glb").job_spec()
