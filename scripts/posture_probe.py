@@ -27,13 +27,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from model.runtime.inference import Stylizer  # noqa: E402
-from model.training.data import ARCHIVES, iter_archive, load  # noqa: E402
-from model.training.evaluate import _clip_is_test, held_out_clips  # noqa: E402
+from model.training.data import load  # noqa: E402
+from model.training.evaluate import held_out_clips  # noqa: E402
 from model.training.library import style_codes  # noqa: E402
 from motion import metrics as M  # noqa: E402
 from motion import rotations as R  # noqa: E402
-from motion.bvh import loads  # noqa: E402
-from motion.paths import bandai_dir  # noqa: E402
 from motion.skeleton import Motion  # noqa: E402
 
 STYLES = ("normal", "elderly", "sad", "exhausted")
@@ -66,18 +64,12 @@ def lean_axis(motion) -> tuple[int, float]:
 
 
 def held_out_walks(prepared) -> list[tuple[str, str, Motion]]:
-    flags = _clip_is_test(prepared)
-    wanted = {
-        c["name"]: c["style"]
-        for c, test in zip(prepared.meta["clips"], flags, strict=True)
-        if test and c["content"].startswith("walk") and c["style"] in STYLES
-    }
-    walks = []
-    for archive in ARCHIVES:
-        for stem, data, _ in iter_archive(bandai_dir() / archive):
-            if data is not None and stem in wanted:
-                walks.append((stem, wanted[stem], loads(data)))
-    return walks
+    """Every held-out walk of STYLES as (name, style, Motion)."""
+    style_of = {c["name"]: c["style"] for c in prepared.meta["clips"]}
+    walks = held_out_clips(
+        prepared, None, keep=lambda c: c["content"].startswith("walk") and c["style"] in STYLES
+    )
+    return [(stem, style_of[stem], motion) for stem, motion in walks]
 
 
 def added_lean(st: Stylizer, upright: list[tuple[Motion, float]], code: np.ndarray) -> float:

@@ -391,7 +391,7 @@ class Stylizer:
         name_map: dict[str, str] | None = None,
         smoothing: float = steps.OUTPUT_SMOOTHING,
         noise: ContentNoise | None = None,
-        posture: float = steps.CONTENT_POSTURE,
+        posture: float | None = None,
     ) -> tuple[Motion, dict]:
         """The content performed in the style of `style_code`, in the content's own rig and
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
@@ -402,7 +402,7 @@ class Stylizer:
         skipped and info says so. residual: the weight of the content residual (0: the
         decoder's output alone, as in the paper; 1: only what the decoder changes, applied to
         the content). posture: the same for its slow part, the take's own posture (1: kept
-        whatever the style, 0: the style's typical posture; transfer.CONTENT_POSTURE).
+        whatever the style, 0: the style's typical posture; None: the residual's weight).
         smoothing: sigma in frames of the low-pass on the decoder's output (0: none).
         stages: filled with the motion after each step. name_map: the content rig's
         {canonical joint: joint}, for names no registry entry knows. noise: a variation's

@@ -48,7 +48,8 @@ CONTENT_RESIDUAL = 0.5
 # held-out takes (model/README.md, "The take's posture apart from its motion"): this weight,
 # not the motion's, trades style for reconstruction (at a motion weight of 0.5: posture 1,
 # style accuracy 0.59 and 2.8 cm; 0.5, 0.71 and 3.9 cm; 0, 0.79 and 5.6 cm). The default is
-# the residual's own weight: one turn by the whole error, as before the split.
+# the residual's own weight: one turn by the whole error, as before the split (the default
+# of TransferOptions.keep_posture; Stylizer.transfer's posture=None follows its residual).
 CONTENT_POSTURE = CONTENT_RESIDUAL
 # What "slow" means: the residual low-passed by a Gaussian of this sigma (seconds); a 32-frame
 # window's posture is about its mean, a long take's may change along it.
@@ -94,7 +95,7 @@ def decode(
     weights: np.ndarray | None = None,
     smoothing: float = OUTPUT_SMOOTHING,
     noise: ContentNoise | None = None,
-    posture: float = CONTENT_POSTURE,
+    posture: float | None = None,
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
@@ -116,7 +117,8 @@ def decode(
 
     posture in [0, 1]: the same for the error's slow part (low-passed over POSTURE_SIGMA_S),
     the take's own posture against its style's typical one: w_posture = 1 - strength
-    (1 - posture) turns by that part, w by the rest. posture and residual 0: F alone.
+    (1 - posture) turns by that part, w by the rest. None: the residual's weight (one turn
+    by the whole error), so residual 0 alone is still F alone.
 
     smoothing: the sigma (frames) of a Gaussian low-pass over time of F's output (both of its
     decodings), which takes out the jitter a short training leaves (OUTPUT_SMOOTHING); 0 is
@@ -128,6 +130,8 @@ def decode(
     """
     if not (np.isfinite(residual) and 0.0 <= residual <= 1.0):
         raise ModelInputError("the content residual must be between 0 and 1")
+    if posture is None:
+        posture = residual
     if not (np.isfinite(posture) and 0.0 <= posture <= 1.0):
         raise ModelInputError("the content posture weight must be between 0 and 1")
     if not (np.isfinite(smoothing) and 0.0 <= smoothing <= MAX_SMOOTHING):
@@ -277,7 +281,7 @@ def transfer(
     name_map: dict[str, str] | None = None,
     smoothing: float = OUTPUT_SMOOTHING,
     noise: ContentNoise | None = None,
-    posture: float = CONTENT_POSTURE,
+    posture: float | None = None,
 ) -> tuple[Motion, dict]:
     """The content performed in the style of `style_code` (or of a Timeline of codes,
     model/runtime/timeline.py), and an info dict (ms per stage,
@@ -307,7 +311,7 @@ def transfer(
             stylizer, encoded, code, strength, residual, weights, smoothing, noise, posture
         )
     info["content_residual"] = residual_weight(strength, residual)
-    info["content_posture"] = residual_weight(strength, posture)
+    info["content_posture"] = residual_weight(strength, residual if posture is None else posture)
     info["smoothing"] = float(smoothing)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)

@@ -378,9 +378,9 @@ def register_export_and_evaluate(subparsers) -> None:
     ev.add_argument(
         "--posture",
         type=float,
-        default=CONTENT_POSTURE,
-        help=f"weight of the content residual's slow part (the take's posture) to measure, "
-        f"0-1 (default {CONTENT_POSTURE:g}, the service's)",
+        help="weight of the content residual's slow part (the take's posture) to measure, "
+        "0-1 (default: --residual's, as the service's keep_posture default "
+        f"{CONTENT_POSTURE:g} is its residual's)",
     )
     ev.add_argument(
         "--smoothing",

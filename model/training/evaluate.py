@@ -38,7 +38,6 @@ import numpy as np
 from model.runtime import representation as rep
 from model.runtime.inference import Stylizer
 from model.runtime.transfer import (
-    CONTENT_POSTURE,
     CONTENT_RESIDUAL,
     OUTPUT_SMOOTHING,
     POSTURE_SIGMA_S,
@@ -153,14 +152,15 @@ def transfer_positions(
     codes,
     residual: float = 0.0,
     smoothing: float = 0.0,
-    posture: float = 0.0,
+    posture: float | None = None,
 ) -> np.ndarray:
     """(N, T, J, 3) root-relative positions of F(E_C(content) | code), no warp, no cleanup.
 
     residual: the weight of the content residual, as in Stylizer.transfer: the decoder's
     rotations turned by (F's reconstruction^-1 content)^residual; 0 is F alone. smoothing:
     the low-pass of F's output (frames), as in Stylizer.transfer; 0 is none. posture: the
-    weight of the residual's slow part (the window's posture), as in Stylizer.transfer.
+    weight of the residual's slow part (the window's posture), as in Stylizer.transfer
+    (None: the residual's).
     """
     from motion import rotations as R
 
@@ -171,6 +171,8 @@ def transfer_positions(
         y = low_pass(y, smoothing)
         f = y.transpose(0, 2, 1) * st["content_std"] + st["content_mean"]
         return R.normalize(f.reshape(*f.shape[:2], -1, 4).astype(np.float64))
+
+    posture = residual if posture is None else posture
 
     def run(x, c, own, content):
         q = rotations(x, c)
@@ -343,13 +345,14 @@ def evaluate(
     classifier_cache: Path | None = None,
     residual: float = CONTENT_RESIDUAL,
     smoothing: float = OUTPUT_SMOOTHING,
-    posture: float = CONTENT_POSTURE,
+    posture: float | None = None,
 ) -> dict:
     """Run items 1-6 and write out_dir/report.json and the figures; returns the report.
 
     residual, smoothing, posture: the content-residual weight, the output low-pass and the
     residual's posture weight of the "residual" measures and of part 6 (the service's
-    defaults unless given); part 6 is also run with the network alone (none of them)."""
+    defaults unless given; posture None: the residual's weight); part 6 is also run with the
+    network alone (none of them)."""
     import torch
 
     from model.training.data import load
@@ -448,6 +451,7 @@ def evaluate(
     # The same two measures with the content residual at the service's default weight: the
     # network's change from its reconstruction, applied to the content.
     _say(started, "content residual")
+    posture = residual if posture is None else posture
     service = {"residual": residual, "smoothing": smoothing, "posture": posture}
     out3d_r = transfer_positions(w, c_rows, codes_3d(w, s_rows), **service)
     same_r = transfer_positions(w, cs_rows, codes_3d(w, ss_rows), **service)
@@ -632,21 +636,25 @@ def _check_same_representation(stylizer: Stylizer, prepared) -> None:
 # --- 4. foot skating --------------------------------------------------------------------------
 
 
-def held_out_clips(prepared, limit: int, upright_walks: bool = False) -> list:
-    """Whole held-out clips as Motions, read from the archives (dataset-1 first, then
-    dataset-2 until `limit`), alternating datasets so both are represented.
-    upright_walks: only the `walk*` takes of the `normal` style."""
+def held_out_clips(prepared, limit: int | None, upright_walks: bool = False, keep=None) -> list:
+    """Whole held-out clips as (name, Motion), read from the archives (dataset-1 first, then
+    dataset-2 until `limit`), alternating datasets so both are represented; limit None:
+    every one. upright_walks: only the `walk*` takes of the `normal` style. keep: a further
+    test on a clip's entry of prepared.meta["clips"] (its name, style, content)."""
     from model.training.data import ARCHIVES, iter_archive
     from motion.bvh import loads
     from motion.paths import bandai_dir
 
+    def wanted(clip: dict) -> bool:
+        if upright_walks and not (clip["content"].startswith("walk") and clip["style"] == "normal"):
+            return False
+        return keep is None or bool(keep(clip))
+
     flags = _clip_is_test(prepared)
     test = {
-        c["name"]
-        for c, t in zip(prepared.meta["clips"], flags, strict=True)
-        if t and (not upright_walks or (c["content"].startswith("walk") and c["style"] == "normal"))
+        c["name"] for c, t in zip(prepared.meta["clips"], flags, strict=True) if t and wanted(c)
     }
-    per_archive = max(1, limit // len(ARCHIVES))
+    per_archive = None if limit is None else max(1, limit // len(ARCHIVES))
     clips = []
     for archive in ARCHIVES:
         found = 0
@@ -654,7 +662,7 @@ def held_out_clips(prepared, limit: int, upright_walks: bool = False) -> list:
             if data is not None and stem in test:
                 clips.append((stem, loads(data)))
                 found += 1
-                if found >= per_archive:
+                if per_archive is not None and found >= per_archive:
                     break
     return clips
 

@@ -83,6 +83,21 @@ def test_posture_keeps_the_takes_lean_and_the_styles_change(stylizer, neutral):
     assert metrics.mpjpe(kept_sad, neutral) > 0.02
 
 
+def test_posture_follows_the_residual_unless_given(stylizer, neutral):
+    """posture=None (Stylizer.transfer's default) is the residual's weight: residual 0 alone
+    is still the decoder alone, and the options' default (0.5) is the single turn of before."""
+    from model.options import TransferOptions
+
+    code = stylizer.library_code("sad")
+    kw = dict(foot_fix=False, velocity_warp=False)
+    for residual in (0.0, 0.5):
+        implied, info = stylizer.transfer(neutral, code, residual=residual, **kw)
+        given, _ = stylizer.transfer(neutral, code, residual=residual, posture=residual, **kw)
+        np.testing.assert_array_equal(implied.rotations, given.rotations)
+        assert info["content_posture"] == info["content_residual"] == residual
+    assert TransferOptions().keep_posture == 0.5
+
+
 def test_bad_posture_weights_are_refused(stylizer, neutral):
     code = stylizer.library_code("sad")
     for bad in (-0.1, 1.5, float("nan")):

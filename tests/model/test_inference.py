@@ -79,7 +79,7 @@ def test_strength_zero_gives_the_content_back_through_the_residual(stylizer, neu
     code = stylizer.library_code("sad")
     kw = dict(foot_fix=False, velocity_warp=False, strength=0.0)
     kept, info = stylizer.transfer(neutral, code, **kw)
-    alone, _ = stylizer.transfer(neutral, code, residual=0.0, posture=0.0, **kw)
+    alone, _ = stylizer.transfer(neutral, code, residual=0.0, **kw)
     assert info["content_residual"] == 1.0
     assert metrics.mpjpe(neutral, kept) < 0.01
     lean = metrics.figures(neutral).lean_deg
