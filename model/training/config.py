@@ -60,6 +60,10 @@ class Config:
     alpha_trip: float = 0.3
     triplet_margin: float = 5.0
     position_weight: float = 1.0  # content loss on FK positions next to rotations (section 3.2)
+    # Share of the batch whose eq. 3 style input is the content window itself (the rest: another
+    # window of its style, the paper's case, where the take's own posture cannot be known and
+    # the best answer is the style's typical one; model/README.md, "Where the posture goes").
+    same_window_share: float = 0.25
     # 2D projections of every style window for E_S^2D and the joint embedding (eq. 6); 0
     # trains E_S^3D alone, the 2D encoder being fitted to it afterwards (`stylize train-2d`,
     # as the bundled E_S^2D is): the 3D codes then keep what a camera does not see.
@@ -120,6 +124,8 @@ class Config:
     run_dir: str = "runs/default"
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.same_window_share <= 1.0:
+            raise ValueError(f"same_window_share must be in [0, 1], got {self.same_window_share}")
         if self.num_projections < 0:
             raise ValueError(f"num_projections must be 0 or more, got {self.num_projections}")
         if self.disc_input not in ("positions", "velocities", "both"):

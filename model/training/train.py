@@ -237,15 +237,16 @@ class Trainer:
         return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
 
     def sample(self, b: int):
-        """Content m (style s); another clip n of style s (m itself for a quarter of the
-        batch: the plain reconstruction case of eq. 3); a style input x of style t != s."""
+        """Content m (style s); another clip n of style s (m itself for a share of the batch,
+        Config.same_window_share: the plain reconstruction case of eq. 3); a style input x of
+        style t != s."""
         rng = self.rng
         styles = self.styles_present
         s = rng.choice(styles, size=b)
         t = np.array([rng.choice(styles[styles != si]) for si in s])
         pick = lambda st: np.array([rng.choice(self.by_style[i]) for i in st])  # noqa: E731
         m, n = pick(s), pick(s)
-        n = np.where(rng.random(b) < 0.25, m, n)
+        n = np.where(rng.random(b) < self.cfg.same_window_share, m, n)
         return m, n, pick(t), s, t
 
     def step(self) -> dict:

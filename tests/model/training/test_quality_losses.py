@@ -153,3 +153,22 @@ def test_without_projections_only_e_s_3d_codes_the_style(tmp_path):
     assert any(p.grad is not None for p in tr.gen.style_encoder_3d.parameters())
     with pytest.raises(ValueError, match="num_projections"):
         Config(num_projections=-1)
+
+
+@pytest.mark.slow
+def test_same_window_share_sets_how_often_eq3_reads_the_content_itself(tmp_path):
+    """Config.same_window_share: the share of the batch whose same-style input n is the
+    content window m itself (the rest another window of its style)."""
+    from model.training.config import Config
+    from model.training.train import Trainer
+
+    data = _tiny_data(tmp_path)
+    for share in (0.0, 1.0):
+        tr = Trainer(Config(batch_size=64, same_window_share=share, run_dir=str(tmp_path)), data)
+        m, n, x, s, t = tr.sample(64)
+        same = np.mean(m == n)
+        assert same == 1.0 if share == 1.0 else same < 0.5  # by chance only at 0
+        assert (s != t).all()
+    for bad in (-0.1, 1.5):
+        with pytest.raises(ValueError, match="same_window_share"):
+            Config(same_window_share=bad)
