@@ -117,8 +117,9 @@ def decode(
 
     posture in [0, 1]: the same for the error's slow part (low-passed over POSTURE_SIGMA_S),
     the take's own posture against its style's typical one: w_posture = 1 - strength
-    (1 - posture) turns by that part, w by the rest. None: the residual's weight (one turn
-    by the whole error), so residual 0 alone is still F alone.
+    (1 - posture) turns by that part, w by the rest, so strength 0 still gives the content
+    back (posture_share). None: the residual's weight (one turn by the whole error), so
+    residual 0 alone is still F alone.
 
     smoothing: the sigma (frames) of a Gaussian low-pass over time of F's output (both of its
     decodings), which takes out the jitter a short training leaves (OUTPUT_SMOOTHING); 0 is
@@ -137,7 +138,7 @@ def decode(
     if not (np.isfinite(smoothing) and 0.0 <= smoothing <= MAX_SMOOTHING):
         raise ModelInputError(f"smoothing must be between 0 and {MAX_SMOOTHING:g} frames")
     weight = residual_weight(strength, residual)
-    posture_weight = residual_weight(strength, posture)
+    posture_weight = posture_share(strength, posture, residual)
     code = content.own_code + np.float32(strength) * (style_code - content.own_code)
     t = content.x.shape[1]
     content_code = stylizer.run("content_encoder", content=even_frames(content.x)[None])
@@ -222,6 +223,15 @@ def residual_weight(strength: float, residual: float) -> float:
     if residual <= 0:
         return 0.0
     return float(np.clip(1.0 - float(strength) * (1.0 - residual), 0.0, 1.0))
+
+
+def posture_share(strength: float, posture: float, residual: float) -> float:
+    """The weight of the residual's slow part at `strength` (see decode): 1 - strength
+    (1 - posture), so that strength 0 gives the content's posture back whatever `posture`;
+    off only where the residual is too (both 0: the paper's decoder alone)."""
+    if posture <= 0 and residual <= 0:
+        return 0.0
+    return float(np.clip(1.0 - float(strength) * (1.0 - posture), 0.0, 1.0))
 
 
 def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
@@ -311,7 +321,9 @@ def transfer(
             stylizer, encoded, code, strength, residual, weights, smoothing, noise, posture
         )
     info["content_residual"] = residual_weight(strength, residual)
-    info["content_posture"] = residual_weight(strength, residual if posture is None else posture)
+    info["content_posture"] = posture_share(
+        strength, residual if posture is None else posture, residual
+    )
     info["smoothing"] = float(smoothing)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)
