@@ -98,6 +98,21 @@ def test_posture_follows_the_residual_unless_given(stylizer, neutral):
     assert TransferOptions().keep_posture == 0.5
 
 
+def test_strength_zero_gives_the_content_back_at_any_posture_weight(stylizer, neutral):
+    from model.runtime.transfer import posture_share
+
+    assert posture_share(0.0, 0.0, 0.5) == 1.0 and posture_share(1.0, 0.0, 0.5) == 0.0
+    assert posture_share(0.5, 0.5, 0.5) == 0.75 and posture_share(1.0, 1.0, 0.0) == 1.0
+    assert posture_share(0.0, 0.0, 0.0) == 0.0  # both off: the paper's decoder alone
+    code = stylizer.library_code("sad")
+    for keep in (0.0, 1.0):
+        out, info = stylizer.transfer(
+            neutral, code, strength=0.0, posture=keep, foot_fix=False, velocity_warp=False
+        )
+        assert info["content_posture"] == 1.0
+        assert metrics.mpjpe(neutral, out) < 0.01
+
+
 def test_bad_posture_weights_are_refused(stylizer, neutral):
     code = stylizer.library_code("sad")
     for bad in (-0.1, 1.5, float("nan")):
