@@ -222,7 +222,7 @@ def residual_weight(strength: float, residual: float) -> float:
     residual 0 turns the residual off at every strength (the paper's decoder alone)."""
     if residual <= 0:
         return 0.0
-    return float(np.clip(1.0 - float(strength) * (1.0 - residual), 0.0, 1.0))
+    return _toward_one(strength, residual)
 
 
 def posture_share(strength: float, posture: float, residual: float) -> float:
@@ -231,7 +231,12 @@ def posture_share(strength: float, posture: float, residual: float) -> float:
     off only where the residual is too (both 0: the paper's decoder alone)."""
     if posture <= 0 and residual <= 0:
         return 0.0
-    return float(np.clip(1.0 - float(strength) * (1.0 - posture), 0.0, 1.0))
+    return _toward_one(strength, posture)
+
+
+def _toward_one(strength: float, weight: float) -> float:
+    """`weight` at full strength, 1 at strength 0, linear between: 1 - strength (1 - weight)."""
+    return float(np.clip(1.0 - float(strength) * (1.0 - weight), 0.0, 1.0))
 
 
 def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
@@ -316,14 +321,13 @@ def transfer(
     assert code is not None
     with timings.stage("encode"):
         encoded = encode_content(stylizer, canon)
+    posture = residual if posture is None else posture
     with timings.stage("decode"):
         out = decode(
             stylizer, encoded, code, strength, residual, weights, smoothing, noise, posture
         )
     info["content_residual"] = residual_weight(strength, residual)
-    info["content_posture"] = posture_share(
-        strength, residual if posture is None else posture, residual
-    )
+    info["content_posture"] = posture_share(strength, posture, residual)
     info["smoothing"] = float(smoothing)
     keep = stages.__setitem__ if stages is not None else lambda *_: None
     keep("network", out)

@@ -173,12 +173,12 @@ def transfer_positions(
         return R.normalize(f.reshape(*f.shape[:2], -1, 4).astype(np.float64))
 
     posture = residual if posture is None else posture
+    sigma = POSTURE_SIGMA_S * w.s.fps
 
     def run(x, c, own, content):
         q = rotations(x, c)
         if residual > 0 or posture > 0:
             q_content = R.normalize(content.reshape(q.shape).astype(np.float64))
-            sigma = POSTURE_SIGMA_S * w.s.fps
             q = with_residual(q, rotations(x, own), q_content, residual, posture, sigma)
         return np.stack([w.s.positions_3d(qi.reshape(len(qi), -1)) for qi in q])
 
