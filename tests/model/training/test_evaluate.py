@@ -10,7 +10,13 @@ import torch
 
 from model.runtime.inference import Stylizer  # noqa: E402
 from model.training.data import CACHE_VERSION, iter_archive, load  # noqa: E402
-from model.training.evaluate import Windows, _accuracy, _pairs, evaluate  # noqa: E402
+from model.training.evaluate import (  # noqa: E402
+    Windows,
+    _accuracy,
+    _pairs,
+    evaluate,
+    style_input_takes,
+)
 from model.training.export import export_untrained  # noqa: E402
 from model.training.library import build_library  # noqa: E402
 from motion import bvh  # noqa: E402
@@ -115,6 +121,22 @@ def test_pairs_are_cross_style_or_same_style_as_asked(world):
     assert (w.style[c] == w.style[s]).all()
 
 
+def test_style_input_takes_counts_the_held_out_takes_behind_each_style(world):
+    model, cache, _ = world
+    prepared = load(cache)
+    w = Windows(prepared, Stylizer.load(model))
+    _, s = _pairs(w, 200, np.random.default_rng(0), same_style=False)
+    takes = style_input_takes(w, s, list(prepared.styles))
+    # 200 pairs draw from every held-out take of the few in this cache
+    held_out: dict[str, int] = {}
+    for clip in np.unique(w.clip[w.test]):
+        name = prepared.styles[prepared.style_index[clip]]
+        held_out[name] = held_out.get(name, 0) + 1
+    assert takes == held_out and sum(takes.values()) >= 2
+    # a single style window: one take of its style, no other style listed
+    assert style_input_takes(w, s[:1], list(prepared.styles)) == {prepared.styles[w.style[s[0]]]: 1}
+
+
 def test_accuracy_helper():
     acc = _accuracy([0, 1, 1, 2], [0, 1, 2, 2])
     assert acc["accuracy"] == 0.75 and acc["balanced_accuracy"] == pytest.approx(2.5 / 3)
@@ -136,6 +158,8 @@ def test_evaluate_writes_the_report_and_figures(world, tmp_path):
     ):
         assert 0.0 <= values[key] <= 1.0, key
     assert values["content_mpjpe_cm"] > 0 and np.isfinite(values["content_mpjpe_cm"])
+    takes = report["style_accuracy"]["style_input_takes"]
+    assert set(takes) <= set(STYLES) and all(n >= 1 for n in takes.values())
     fs = report["foot_skating"]
     assert fs["input"] >= 0 and fs["output_with_cleanup"] >= 0
     # The cleanup pins the feet the content planted: it never adds skating.
