@@ -321,12 +321,12 @@ def _pairs(w: Windows, n: int, rng, same_style: bool):
 
 def style_input_takes(w: Windows, style_rows: np.ndarray, styles) -> dict[str, int]:
     """{style: number of distinct held-out takes} among the style input windows."""
-    takes = {}
-    for i, name in enumerate(styles):
-        clips = w.clip[style_rows][w.style[style_rows] == i]
-        if len(clips):
-            takes[name] = int(len(np.unique(clips)))
-    return takes
+    clips, style = w.clip[style_rows], w.style[style_rows]
+    return {
+        name: int(len(np.unique(clips[style == i])))
+        for i, name in enumerate(styles)
+        if np.any(style == i)
+    }
 
 
 def library_codes(stylizer: Stylizer, w: Windows, styles) -> np.ndarray:
@@ -413,7 +413,7 @@ def evaluate(
         "transfer_2d": _named(acc2d, styles),
         "transfer_3d_labelled_as_source_style": kept,
         "pairs": int(n_pairs),
-        # A style's figure rests on this many held-out takes (2 for some dataset-1 styles).
+        # A style's figure rests on this many held-out takes (2 for each dataset-1-only style).
         "style_input_takes": style_input_takes(w, s_rows, styles),
         "classifier_iterations": iters,
     }
