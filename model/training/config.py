@@ -68,6 +68,10 @@ class Config:
     # trains E_S^3D alone, the 2D encoder being fitted to it afterwards (`stylize train-2d`,
     # as the bundled E_S^2D is): the 3D codes then keep what a camera does not see.
     num_projections: int = 5
+    # Share of the training windows (content, same-style and style inputs alike) read as
+    # their left-right mirror images (model/training/mirror.py), their style label kept: the
+    # same performance by someone of the other handedness. 0 = off (the paper).
+    mirror_share: float = 0.0
     # Not in the paper (issue 10), 0 = off: the output's energy above the walk's frequencies
     # (losses.temporal_smoothness of output minus content, FK positions of both decodes),
     # and the output's planted feet at the content's height (losses.planted_foot_height, cm).
@@ -126,6 +130,8 @@ class Config:
     def __post_init__(self) -> None:
         if not 0.0 <= self.same_window_share <= 1.0:
             raise ValueError(f"same_window_share must be in [0, 1], got {self.same_window_share}")
+        if not 0.0 <= self.mirror_share <= 1.0:
+            raise ValueError(f"mirror_share must be in [0, 1], got {self.mirror_share}")
         if self.num_projections < 0:
             raise ValueError(f"num_projections must be 0 or more, got {self.num_projections}")
         if self.disc_input not in ("positions", "velocities", "both"):

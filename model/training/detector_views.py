@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from model.runtime import representation as rep
+from model.training import mirror
 from motion import rotations as R
 from pose2d.joints import STYLE_JOINTS, recipe_for
 
@@ -111,15 +112,8 @@ def mirrored(positions: np.ndarray, up: np.ndarray, joints) -> tuple[np.ndarray,
     """The left-right mirror image of 3D style positions (..., J, 3) and head up axes
     (..., 3) in the facing-aligned frame (x is the body's left): x negated, the _L and _R
     joints swapped. The same performance by someone of the other handedness."""
-    names = list(joints)
-    other = {"_L": "_R", "_R": "_L"}
-    swap = [
-        names.index(n[:-2] + other[n[-2:]]) if n[-2:] in other else i for i, n in enumerate(names)
-    ]
-    if swap == list(range(len(names))):
-        raise ValueError(f"no _L / _R joint pairs to swap among {names}")
-    flip = np.array([-1.0, 1.0, 1.0], dtype=np.asarray(positions).dtype)
-    return positions[..., swap, :] * flip, up * flip.astype(np.asarray(up).dtype)
+    flip = np.array([-1.0, 1.0, 1.0], dtype=np.asarray(up).dtype)
+    return mirror.positions(positions, joints), up * flip
 
 
 def keypoints_from_rig(positions: np.ndarray, up: np.ndarray, joints) -> np.ndarray:

@@ -7,7 +7,9 @@ What is measured (issue 4, "Evaluation"), all on test windows (T = 32) of model/
    on real test windows (the upper bound) and the share of transfer outputs (content of
    style s, style input of another style t, both test windows) that it labels t, with the
    style code from E_S^3D (3D input) and from E_S^2D of a weak-perspective projection at a
-   random yaw in +-90 deg and scale in [0.8, 1.2] (2D input).
+   random yaw in +-90 deg and scale in [0.8, 1.2] (2D input). The same with 3D style inputs
+   from the training takes (the gap to the held-out inputs is the encoder's) and with the
+   held-out inputs' mirror images.
 2. Content preservation. MPJPE (cm, root-relative, facing-aligned) of outputs against their
    content input when the style input is another test window of the content's own style
    (and of plain reconstruction, style input = the content itself); a content classifier
@@ -134,9 +136,12 @@ def _batched(fn, *arrays, batch=256):
 
 
 def codes_3d(w: Windows, rows) -> np.ndarray:
-    return _batched(
-        lambda p: w.s.run("style_encoder_3d", positions3d=w.pos3d_input(p)), w.positions(rows)
-    )
+    return codes_3d_of(w, w.positions(rows))
+
+
+def codes_3d_of(w: Windows, positions: np.ndarray) -> np.ndarray:
+    """E_S^3D codes of 3D style positions (N, T, J, 3)."""
+    return _batched(lambda p: w.s.run("style_encoder_3d", positions3d=w.pos3d_input(p)), positions)
 
 
 def codes_2d(w: Windows, rows, rng, tracks_format: bool = False) -> np.ndarray:
@@ -329,6 +334,35 @@ def style_input_takes(w: Windows, style_rows: np.ndarray, styles) -> dict[str, i
     }
 
 
+def training_style_rows(w: Windows, styles: np.ndarray, rng) -> np.ndarray | None:
+    """A random training window of each of `styles`; None if one has no training window."""
+    train_rows = np.flatnonzero(~w.test)
+    by_style = {t: train_rows[w.style[train_rows] == t] for t in np.unique(styles)}
+    if not all(len(rows) for rows in by_style.values()):
+        return None
+    return np.array([rng.choice(by_style[t]) for t in styles])
+
+
+def other_style_inputs(w: Windows, c_rows, s_rows, style_clf, seed: int) -> dict:
+    """Style accuracy of the same content windows with two other kinds of 3D style input:
+    `training_takes`, a window of the target style from a training take (F rendering codes
+    of clips E_S^3D was trained on: the gap to the held-out inputs is the encoder's on new
+    takes), and `mirrored`, the held-out style inputs' mirror images (the same performances
+    by someone of the other handedness). Drawn from their own random stream, so the rest of
+    the report stays as it was without them."""
+    from model.training import mirror
+
+    target = w.style[s_rows]
+    out = {}
+    rows = training_style_rows(w, target, np.random.default_rng([seed, 1]))
+    if rows is not None:
+        out["training_takes"] = transfer_positions(w, c_rows, codes_3d(w, rows))
+    joints = list(w.p.meta["joints"])
+    mirrored = mirror.positions(w.positions(s_rows), joints)
+    out["mirrored"] = transfer_positions(w, c_rows, codes_3d_of(w, mirrored))
+    return {k: _accuracy(style_clf(v), target) for k, v in out.items()}
+
+
 def library_codes(stylizer: Stylizer, w: Windows, styles) -> np.ndarray:
     """(S, 144) per-style mean 3D codes: the bundled library, else from the training windows."""
     if all(s in stylizer.styles for s in styles):
@@ -407,11 +441,13 @@ def evaluate(
     acc2d = _accuracy(style_clf(out2d), target)
     # How often the output is still classified as the content's own style (no transfer).
     kept = float(np.mean(style_clf(out3d) == w.style[c_rows]))
+    other_inputs = other_style_inputs(w, c_rows, s_rows, style_clf, seed)
     report["style_accuracy"] = {
         "classifier_on_real_test": _named(real, styles),
         "transfer_3d": _named(acc3d, styles),
         "transfer_2d": _named(acc2d, styles),
         "transfer_3d_labelled_as_source_style": kept,
+        **{f"transfer_3d_{k}": _named(v, styles) for k, v in other_inputs.items()},
         "pairs": int(n_pairs),
         # A style's figure rests on this many held-out takes (2 for each dataset-1-only style).
         "style_input_takes": style_input_takes(w, s_rows, styles),
@@ -560,6 +596,10 @@ def _summary(r: dict) -> dict:
         "style_classifier_real_test": r["style_accuracy"]["classifier_on_real_test"]["accuracy"],
         "style_accuracy_3d": r["style_accuracy"]["transfer_3d"]["accuracy"],
         "style_accuracy_2d": r["style_accuracy"]["transfer_2d"]["accuracy"],
+        "style_accuracy_3d_training_takes": r["style_accuracy"]
+        .get("transfer_3d_training_takes", {})
+        .get("accuracy"),
+        "style_accuracy_3d_mirrored": r["style_accuracy"]["transfer_3d_mirrored"]["accuracy"],
         "content_mpjpe_cm": r["content_preservation"]["mpjpe_cm_same_style_input"],
         "content_classifier_transfer": r["content_preservation"][
             "content_classifier_on_transfer_3d"

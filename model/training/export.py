@@ -385,6 +385,7 @@ def model_card(
                 "alpha_trip",
                 "triplet_margin",
                 "num_projections",
+                "mirror_share",
                 "yaw_range_deg",
                 "scale_range",
                 "content_channels",

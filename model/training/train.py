@@ -113,6 +113,23 @@ def generator_weights_from(model_dir: Path, dims: dict) -> dict:
     return gen.state_dict()
 
 
+def _mirror_images(prepared: Prepared, chunk: int = 50000) -> tuple[np.ndarray, np.ndarray]:
+    """The content features and 3D positions of every frame, mirrored (mirror.py)."""
+    from model.training import mirror
+
+    names, ref = list(prepared.meta["joints"]), prepared.stats["content_reference"]
+    reflections = mirror.local_reflections(prepared.parents, prepared.offsets, names, ref)
+    features = np.concatenate(
+        [
+            mirror.features(
+                prepared.features[i : i + chunk], prepared.parents, reflections, names, ref
+            )
+            for i in range(0, len(prepared.features), chunk)
+        ]
+    )
+    return features, mirror.positions(prepared.positions, names)
+
+
 def _take_style2d_widths(cfg: Config, model_dir: Path) -> None:
     """A run that starts from an exported model builds that model's E_S^2D: its widths
     (`style2d_channels`, from `stylize train-2d --channels`) unless the config names them."""
@@ -139,6 +156,10 @@ class Trainer:
         st = prepared.stats
         self.features = torch.as_tensor(prepared.features, device=dev)
         self.positions = torch.as_tensor(prepared.positions, device=dev)
+        if cfg.mirror_share > 0:
+            f_mirror, p_mirror = _mirror_images(prepared)
+            self.features_mirrored = torch.as_tensor(f_mirror, device=dev)
+            self.positions_mirrored = torch.as_tensor(p_mirror, device=dev)
         self.c_mean = torch.as_tensor(st["content_mean"], device=dev)
         self.c_std = torch.as_tensor(st["content_std"], device=dev)
         self.p_mean = torch.as_tensor(st["pos3d_mean"], device=dev)
@@ -187,12 +208,20 @@ class Trainer:
         self.iteration = 0
 
     # --- representations ----------------------------------------------------------------
-    def window(self, idx: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-        """Content features (B, T, 4J) and 3D positions (B, T, J, 3) of windows idx."""
+    def window(
+        self, idx: np.ndarray, mirrored: np.ndarray | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Content features (B, T, 4J) and 3D positions (B, T, J, 3) of windows idx; where
+        `mirrored` (B,) is true, of their mirror images."""
         frames = torch.as_tensor(
             self.starts[idx][:, None] + np.arange(self.cfg.window), device=self.device
         )
-        return self.features[frames], self.positions[frames]
+        f, p = self.features[frames], self.positions[frames]
+        if mirrored is not None and mirrored.any():
+            flip = torch.as_tensor(mirrored, device=self.device)
+            f[flip] = self.features_mirrored[frames[flip]]
+            p[flip] = self.positions_mirrored[frames[flip]]
+        return f, p
 
     def _velocity_scale(self, windows: np.ndarray) -> float:
         """1 / the spread of frame-to-frame differences of normalised positions (of up to
@@ -249,6 +278,15 @@ class Trainer:
         n = np.where(rng.random(b) < self.cfg.same_window_share, m, n)
         return m, n, pick(t), s, t
 
+    def mirror_flags(self, m: np.ndarray, n: np.ndarray, b: int):
+        """Which of the content, same-style and style windows are read mirrored
+        (Config.mirror_share each); n is mirrored with m where it is m itself. None when off
+        (no random numbers drawn, so runs without mirroring repeat as before)."""
+        if self.cfg.mirror_share <= 0:
+            return None, None, None
+        flip_m, flip_n, flip_x = self.rng.random((3, b)) < self.cfg.mirror_share
+        return flip_m, np.where(n == m, flip_m, flip_n), flip_x
+
     def step(self) -> dict:
         cfg, dev = self.cfg, self.device
         b = cfg.batch_size
@@ -258,9 +296,10 @@ class Trainer:
         for group in self.opt_dis.param_groups:
             group["lr"] = cfg.lr_dis * scale
         im, in_, ix, s, t = self.sample(b)
-        f_m, p_m = self.window(im)
-        _, p_n = self.window(in_)
-        _, p_x = self.window(ix)
+        flip_m, flip_n, flip_x = self.mirror_flags(im, in_, b)
+        f_m, p_m = self.window(im, flip_m)
+        _, p_n = self.window(in_, flip_n)
+        _, p_x = self.window(ix, flip_x)
         s = torch.as_tensor(s, device=dev)
         t = torch.as_tensor(t, device=dev)
 

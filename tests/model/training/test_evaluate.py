@@ -16,6 +16,7 @@ from model.training.evaluate import (  # noqa: E402
     _pairs,
     evaluate,
     style_input_takes,
+    training_style_rows,
 )
 from model.training.export import export_untrained  # noqa: E402
 from model.training.library import build_library  # noqa: E402
@@ -137,6 +138,19 @@ def test_style_input_takes_counts_the_held_out_takes_behind_each_style(world):
     assert style_input_takes(w, s[:1], list(prepared.styles)) == {prepared.styles[w.style[s[0]]]: 1}
 
 
+def test_training_style_rows_are_training_windows_of_the_asked_styles(world):
+    model, cache, _ = world
+    w = Windows(load(cache), Stylizer.load(model))
+    _, s = _pairs(w, 100, np.random.default_rng(0), same_style=False)
+    rows = training_style_rows(w, w.style[s], np.random.default_rng(1))
+    assert rows is not None and len(rows) == len(s)
+    assert not w.test[rows].any() and (w.style[rows] == w.style[s]).all()
+    # none of these windows is a held-out take's
+    assert not set(w.clip[rows]) & set(w.clip[w.test])
+    missing = w.style.max() + 1  # a style without any window
+    assert training_style_rows(w, np.array([missing]), np.random.default_rng(1)) is None
+
+
 def test_accuracy_helper():
     acc = _accuracy([0, 1, 1, 2], [0, 1, 2, 2])
     assert acc["accuracy"] == 0.75 and acc["balanced_accuracy"] == pytest.approx(2.5 / 3)
@@ -155,6 +169,8 @@ def test_evaluate_writes_the_report_and_figures(world, tmp_path):
         "style_accuracy_2d",
         "retrieval_2d",
         "content_classifier_transfer",
+        "style_accuracy_3d_training_takes",
+        "style_accuracy_3d_mirrored",
     ):
         assert 0.0 <= values[key] <= 1.0, key
     assert values["content_mpjpe_cm"] > 0 and np.isfinite(values["content_mpjpe_cm"])
