@@ -457,6 +457,8 @@ CARD_ROWS = (
     ("style classifier on real test windows (upper bound)", "style_classifier_real_test"),
     ("style accuracy of outputs, 3D style input", "style_accuracy_3d"),
     ("same, with the content residual (the service's default)", "residual_style_accuracy_3d"),
+    ("same, style inputs from training takes (not held out)", "style_accuracy_3d_training_takes"),
+    ("same, the held-out style inputs mirrored", "style_accuracy_3d_mirrored"),
     ("style accuracy of outputs, 2D projection (random yaw)", "style_accuracy_2d"),
     ("content MPJPE, style input of the content's own style (cm)", "content_mpjpe_cm"),
     ("same, with the content residual (cm)", "residual_content_mpjpe_cm"),
