@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import sys
 from pathlib import Path
 
 from model.runtime.transfer import CONTENT_POSTURE, CONTENT_RESIDUAL, OUTPUT_SMOOTHING
@@ -63,7 +64,7 @@ def cmd_prepare(args) -> int:
 
 def cmd_train(args) -> int:
     from model.training.data import load, prepare
-    from model.training.train import train
+    from model.training.train import TrainingDiverged, train
 
     _log_to_stderr()
     cfg = _config(args)
@@ -71,7 +72,11 @@ def cmd_train(args) -> int:
     if not cache.exists():
         log.info("no prepared data at %s: preparing it first", cache)
         prepare(cfg, out=cache)
-    trainer = train(cfg, load(cache), resume=args.resume, progress=not args.no_progress)
+    try:
+        trainer = train(cfg, load(cache), resume=args.resume, progress=not args.no_progress)
+    except TrainingDiverged as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     print(f"iteration {trainer.iteration}: checkpoint in {Path(cfg.run_dir) / 'checkpoint.pt'}")
     return 0
 

@@ -120,6 +120,11 @@ class Config:
     # translations outright (model/README.md, "A run twice as long"). 0: off.
     r1_weight: float = 0.0
 
+    # A run stops (its last checkpoint kept) when a logged generator loss is not finite or
+    # above this many times the median of its last 50 logged values: a GAN that has blown up
+    # (model/README.md, "Mirror images in training") does not come back. 0 = never.
+    divergence_factor: float = 100.0
+
     # Bookkeeping.
     checkpoint_every: int = 250
     keep_every: int = 2000  # also keep a numbered copy of these checkpoints

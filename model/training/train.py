@@ -452,6 +452,30 @@ def plot_losses(log_path: Path, out_path: Path) -> None:
     plt.close(fig)
 
 
+class TrainingDiverged(RuntimeError):
+    """A run's losses blew up (Config.divergence_factor); its last checkpoint is kept."""
+
+
+def _stop_if_diverged(total: float, recent: list, factor: float, it: int, ckpt: Path) -> None:
+    """Raise before a diverged step is saved (Config.divergence_factor)."""
+    if factor <= 0:
+        return
+    median = float(np.median(recent)) if len(recent) >= 10 else None
+    if not np.isfinite(total):
+        why = f"generator loss {total}"
+    elif median is not None and total > factor * median:
+        why = (
+            f"generator loss {total:.4g}, {total / median:.0f} times the median of the "
+            f"last {len(recent)} logs"
+        )
+    else:
+        return
+    kept = f"{ckpt} is kept" if ckpt.exists() else "no checkpoint was saved"
+    raise TrainingDiverged(
+        f"training diverged at iteration {it}: {why} (Config.divergence_factor {factor:g}); {kept}"
+    )
+
+
 def train(
     cfg: Config,
     prepared: Prepared,
@@ -493,6 +517,7 @@ def train(
     )
     sums = dict.fromkeys(LOSS_NAMES, 0.0)
     count, t_start, t_log = 0, time.time(), time.time()
+    recent = [float(r["total"]) for r in rows[-50:]]  # logged generator losses
     while trainer.iteration < cfg.iterations:
         values = trainer.step()
         for k, v in values.items():
@@ -513,6 +538,8 @@ def train(
             bar.set_postfix({k: f"{row[k]:.3f}" for k in LOSS_NAMES[1:]})
             sums = dict.fromkeys(LOSS_NAMES, 0.0)
             count, t_log = 0, now
+            _stop_if_diverged(row["total"], recent, cfg.divergence_factor, it, ckpt)
+            recent = [*recent[-49:], row["total"]]
         limit_s = 60 * cfg.time_limit_minutes
         out_of_time = limit_s > 0 and time.time() - t_start > limit_s
         if it % cfg.checkpoint_every == 0 or it == cfg.iterations or out_of_time:

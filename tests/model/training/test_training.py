@@ -239,3 +239,36 @@ def test_stylize_train_resume_keeps_the_runs_own_settings(tmp_path):
     assert cfg.iterations == 80 and cfg.compile_fk is False  # the flags given override it
     args.resume = False
     assert _config(args).r1_weight == 0.0  # a new run starts from the defaults
+
+
+def test_a_run_whose_losses_blow_up_stops_and_keeps_its_last_good_checkpoint(
+    prepared, tmp_path, monkeypatch
+):
+    """Config.divergence_factor: a logged generator loss 1,000 times its recent median (a GAN
+    that has blown up, as one run did at 14,170 iterations) stops the run before that step is
+    saved; `stylize train` says so and exits 1."""
+    from model.training import train as T
+
+    torch.set_num_threads(1)
+    real_step = T.Trainer.step
+
+    def exploding_step(self):
+        values = real_step(self)
+        if self.iteration > 24:  # a real step, its reported losses made to blow up
+            values = {**values, "total": values["total"] * 1000.0}
+        return values
+
+    monkeypatch.setattr(T.Trainer, "step", exploding_step)
+    cfg = _tiny_config(tmp_path, iterations=60, run_dir=str(tmp_path / "run"))
+    cfg.log_every, cfg.checkpoint_every = 2, 8
+    with pytest.raises(T.TrainingDiverged, match="diverged at iteration 26"):
+        T.train(cfg, prepared, progress=False)
+    _, state = T.load_generator(tmp_path / "run" / "checkpoint.pt")
+    assert state["iteration"] == 24  # the last save before the blow-up, not after it
+    # off: the same run goes to its end
+    cfg.divergence_factor, cfg.run_dir = 0.0, str(tmp_path / "off")
+    assert T.train(cfg, prepared, progress=False).iteration == 60
+    # a loss that is not finite stops it at once, whatever the factor
+    with pytest.raises(T.TrainingDiverged, match="nan"):
+        T._stop_if_diverged(float("nan"), [], 100.0, 3, tmp_path / "none.pt")
+    T._stop_if_diverged(50.0, [1.0] * 9, 10.0, 3, tmp_path / "none.pt")  # too few logs to judge
