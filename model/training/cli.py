@@ -68,6 +68,14 @@ def cmd_train(args) -> int:
 
     _log_to_stderr()
     cfg = _config(args)
+    existing = Path(cfg.run_dir) / "checkpoint.pt"
+    if existing.exists() and not args.resume and not args.restart:
+        print(
+            f"error: {existing} exists: pass --resume to continue that run, or --restart to "
+            "start afresh in its folder (its log and checkpoints are then overwritten)",
+            file=sys.stderr,
+        )
+        return 2
     cache = _cache_path(cfg)
     if not cache.exists():
         log.info("no prepared data at %s: preparing it first", cache)
@@ -263,6 +271,11 @@ def register_data_and_train(subparsers) -> None:
     tr = subparsers.add_parser("train", help="train the style transfer network (PyTorch)")
     tr.add_argument("--config", help="JSON config file (fields of model.training.config.Config)")
     tr.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
+    tr.add_argument(
+        "--restart",
+        action="store_true",
+        help="start afresh where RUN_DIR already holds a run (overwrites its log and checkpoints)",
+    )
     tr.add_argument("--run-dir", dest="run_dir", help="run folder (default runs/default)")
     tr.add_argument("--iterations", type=int, help="override the config's iteration count")
     tr.add_argument("--batch-size", dest="batch_size", type=int)

@@ -241,12 +241,23 @@ def test_stylize_train_resume_keeps_the_runs_own_settings(tmp_path):
     assert _config(args).r1_weight == 0.0  # a new run starts from the defaults
 
 
+def test_stylize_train_will_not_overwrite_a_run_unless_told(tmp_path, capsys):
+    from service.cli import main
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "checkpoint.pt").write_bytes(b"a run's checkpoint")
+    assert main(["train", "--run-dir", str(run), "--iterations", "1"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert (run / "checkpoint.pt").read_bytes() == b"a run's checkpoint"  # untouched
+
+
 def test_a_run_whose_losses_blow_up_stops_and_keeps_its_last_good_checkpoint(
     prepared, tmp_path, monkeypatch
 ):
     """Config.divergence_factor: a logged generator loss 1,000 times its recent median (a GAN
     that has blown up, as one run did at 14,170 iterations) stops the run before that step is
-    saved; `stylize train` says so and exits 1."""
+    saved."""
     from model.training import train as T
 
     torch.set_num_threads(1)
