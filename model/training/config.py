@@ -70,7 +70,8 @@ class Config:
     num_projections: int = 5
     # Share of the training windows (content, same-style and style inputs alike) read as
     # their left-right mirror images (model/training/mirror.py), their style label kept: the
-    # same performance by someone of the other handedness. 0 = off (the paper).
+    # same performance by someone of the other handedness. 0 = off (the paper); 0.5 cost
+    # held-out style accuracy (model/README.md, "Where the held-out style accuracy goes").
     mirror_share: float = 0.0
     # Not in the paper (issue 10), 0 = off: the output's energy above the walk's frequencies
     # (losses.temporal_smoothness of output minus content, FK positions of both decodes),
@@ -122,7 +123,7 @@ class Config:
 
     # A run stops (its last checkpoint kept) when a logged generator loss is not finite or
     # above this many times the median of its last 50 logged values: a GAN that has blown up
-    # (model/README.md, "Mirror images in training") does not come back. 0 = never.
+    # does not come back (model/README.md, "Where the held-out style accuracy goes"). 0: never.
     divergence_factor: float = 100.0
 
     # Bookkeeping.
