@@ -112,8 +112,7 @@ def mirrored(positions: np.ndarray, up: np.ndarray, joints) -> tuple[np.ndarray,
     """The left-right mirror image of 3D style positions (..., J, 3) and head up axes
     (..., 3) in the facing-aligned frame (x is the body's left): x negated, the _L and _R
     joints swapped. The same performance by someone of the other handedness."""
-    flip = np.array([-1.0, 1.0, 1.0], dtype=np.asarray(up).dtype)
-    return mirror.positions(positions, joints), up * flip
+    return mirror.positions(positions, joints), up * mirror.WORLD_FLIP.astype(np.asarray(up).dtype)
 
 
 def keypoints_from_rig(positions: np.ndarray, up: np.ndarray, joints) -> np.ndarray:

@@ -23,7 +23,8 @@ import numpy as np
 
 from motion import rotations as R
 
-WORLD = np.diag([-1.0, 1.0, 1.0])  # x is the body's left in the facing-aligned frame
+WORLD_FLIP = np.array([-1.0, 1.0, 1.0])  # x is the body's left in the facing-aligned frame
+WORLD = np.diag(WORLD_FLIP)
 # The axis reflections a joint's local frame can need (det -1).
 REFLECTIONS = [np.diag(s) for s in itertools.product((1.0, -1.0), repeat=3) if np.prod(s) < 0]
 
@@ -42,7 +43,7 @@ def partners(joints) -> np.ndarray:
 
 def positions(p: np.ndarray, joints) -> np.ndarray:
     """The mirror image of positions (..., J, 3) in the facing-aligned frame."""
-    return p[..., partners(joints), :] * np.array([-1.0, 1.0, 1.0], dtype=p.dtype)
+    return p[..., partners(joints), :] * WORLD_FLIP.astype(p.dtype)
 
 
 def local_reflections(parents, offsets, joints, reference) -> np.ndarray:
