@@ -346,6 +346,11 @@ class Prepared:
     def window_styles(self) -> np.ndarray:
         return self.style_index[self.windows[:, 0]]
 
+    @property
+    def clip_starts(self) -> np.ndarray:
+        """(clips + 1,) first frame of every clip in `features` / `positions`, then the end."""
+        return np.cumsum([0] + [c["frames"] for c in self.meta["clips"]])
+
 
 def load(path: Path | str) -> Prepared:
     z = np.load(path, allow_pickle=False)

@@ -132,7 +132,7 @@ def take_retrieval(stylizer: Stylizer, prepared, per_style: int = 20, seed: int 
 
     rng = np.random.default_rng(seed)
     joints = tuple(prepared.meta["joints"])
-    starts = np.cumsum([0] + [c["frames"] for c in prepared.meta["clips"]])
+    starts = prepared.clip_starts
     test = np.unique(prepared.windows[prepared.window_is_test, 0])
     styles = list(prepared.styles)
     lib = np.stack([stylizer.library_code(s) for s in styles])
@@ -155,7 +155,7 @@ def take_retrieval(stylizer: Stylizer, prepared, per_style: int = 20, seed: int 
 def held_out_clip_codes(stylizer: Stylizer, prepared, limit: int = 200) -> dict:
     """3D codes of held-out clips from the cache: whole clip (E_S^3D over all frames, what a
     BVH style input gets) and the robust mean of its windows (what a video gets)."""
-    starts = np.cumsum([0] + [c["frames"] for c in prepared.meta["clips"]])
+    starts = prepared.clip_starts
     test_clips = np.unique(prepared.windows[prepared.window_is_test, 0])
     rng = np.random.default_rng(0)
     chosen = np.sort(rng.choice(test_clips, min(limit, len(test_clips)), replace=False))
@@ -364,7 +364,7 @@ def rendered_leaning_walks(
 
     rng = np.random.default_rng(seed)
     joints = tuple(prepared.meta["joints"])
-    starts = np.cumsum([0] + [c["frames"] for c in prepared.meta["clips"]])
+    starts = prepared.clip_starts
     test = set(np.unique(prepared.windows[prepared.window_is_test, 0]).tolist())
     styles = list(prepared.styles)
 
