@@ -64,6 +64,10 @@ class Config:
     # window of its style, the paper's case, where the take's own posture cannot be known and
     # the best answer is the style's typical one; model/README.md, "Where the posture goes").
     same_window_share: float = 0.25
+    # Draw that other window from another take than the content's (in styles with more than
+    # one): dataset-1 styles have about 9 training takes, so a plain draw is the content's own
+    # take 13-15 % of the time, where a code of the take (not of the style) reconstructs it.
+    other_take: bool = False
     # 2D projections of every style window for E_S^2D and the joint embedding (eq. 6); 0
     # trains E_S^3D alone, the 2D encoder being fitted to it afterwards (`stylize train-2d`,
     # as the bundled E_S^2D is): the 3D codes then keep what a camera does not see.
@@ -73,6 +77,10 @@ class Config:
     # same performance by someone of the other handedness. 0 = off (the paper); 0.5 cost
     # held-out style accuracy (model/README.md, "Where the held-out style accuracy goes").
     mirror_share: float = 0.0
+    # Tempo range of the style encoder's inputs (not of D's real windows): each same-style and
+    # style window is read at a rate drawn log-uniformly from it (1.25: 25 % faster), so a
+    # code does not hang on the tempo of the few takes a dataset-1 style has. (1, 1) = off.
+    style_speed_range: tuple[float, float] = (1.0, 1.0)
     # Not in the paper (issue 10), 0 = off: the output's energy above the walk's frequencies
     # (losses.temporal_smoothness of output minus content, FK positions of both decodes),
     # and the output's planted feet at the content's height (losses.planted_foot_height, cm).
@@ -138,6 +146,13 @@ class Config:
             raise ValueError(f"same_window_share must be in [0, 1], got {self.same_window_share}")
         if not 0.0 <= self.mirror_share <= 1.0:
             raise ValueError(f"mirror_share must be in [0, 1], got {self.mirror_share}")
+        lo, hi = self.style_speed_range
+        if not 0.5 <= lo <= 1.0 <= hi <= 2.0:
+            raise ValueError(
+                f"style_speed_range must hold 1 within [0.5, 2], got {self.style_speed_range}"
+            )
+        if self.mirror_share > 0 and (lo, hi) != (1.0, 1.0):
+            raise ValueError("style_speed_range reads unmirrored windows: use mirror_share 0")
         if self.num_projections < 0:
             raise ValueError(f"num_projections must be 0 or more, got {self.num_projections}")
         if self.disc_input not in ("positions", "velocities", "both"):

@@ -386,6 +386,8 @@ def model_card(
                 "triplet_margin",
                 "num_projections",
                 "mirror_share",
+                "other_take",
+                "style_speed_range",
                 "yaw_range_deg",
                 "scale_range",
                 "content_channels",

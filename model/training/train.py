@@ -185,6 +185,9 @@ class Trainer:
             np.flatnonzero(train & (wstyles == s)) for s in range(len(prepared.styles))
         ]
         self.styles_present = np.array([s for s, w in enumerate(self.by_style) if len(w)])
+        self.take_of_window = prepared.windows[:, 0]
+        self.take_end = prepared.clip_starts[1:][self.take_of_window]  # per window
+        self.takes_in_style = [len(np.unique(self.take_of_window[w])) for w in self.by_style]
 
         if cfg.init_from:
             _take_style2d_widths(cfg, Path(cfg.init_from))
@@ -222,6 +225,25 @@ class Trainer:
             f[flip] = self.features_mirrored[frames[flip]]
             p[flip] = self.positions_mirrored[frames[flip]]
         return f, p
+
+    def stretched_positions(self, idx: np.ndarray, rates: np.ndarray) -> torch.Tensor:
+        """3D positions (B, T, J, 3) of windows idx read at `rates` (B,) frames per frame from
+        their first frame, linearly between frames, held at their take's last frame."""
+        t = self.starts[idx][:, None] + np.arange(self.cfg.window) * rates[:, None]
+        t = np.minimum(t, self.take_end[idx][:, None] - 1)
+        lo = np.floor(t).astype(np.int64)
+        hi = np.minimum(lo + 1, self.take_end[idx][:, None] - 1)
+        w = torch.as_tensor(t - lo, dtype=self.positions.dtype, device=self.device)[..., None, None]
+        p_lo, p_hi = self.positions[torch.as_tensor(lo)], self.positions[torch.as_tensor(hi)]
+        return (1 - w) * p_lo + w * p_hi
+
+    def style_rates(self, b: int) -> np.ndarray | None:
+        """Config.style_speed_range: a rate per window, log-uniform; None when off (no random
+        numbers drawn, so runs without it repeat as before)."""
+        lo, hi = self.cfg.style_speed_range
+        if lo == hi == 1.0:
+            return None
+        return np.exp(self.rng.uniform(np.log(lo), np.log(hi), size=b))
 
     def _velocity_scale(self, windows: np.ndarray) -> float:
         """1 / the spread of frame-to-frame differences of normalised positions (of up to
@@ -267,16 +289,27 @@ class Trainer:
 
     def sample(self, b: int):
         """Content m (style s); another clip n of style s (m itself for a share of the batch,
-        Config.same_window_share: the plain reconstruction case of eq. 3); a style input x of
-        style t != s."""
+        Config.same_window_share: the plain reconstruction case of eq. 3; with
+        Config.other_take, the others are of another take than m's); a style input x of style
+        t != s."""
         rng = self.rng
         styles = self.styles_present
         s = rng.choice(styles, size=b)
         t = np.array([rng.choice(styles[styles != si]) for si in s])
         pick = lambda st: np.array([rng.choice(self.by_style[i]) for i in st])  # noqa: E731
         m, n = pick(s), pick(s)
+        if self.cfg.other_take:
+            n = np.array([self.other_take_window(*smn) for smn in zip(s, m, n, strict=True)])
         n = np.where(rng.random(b) < self.cfg.same_window_share, m, n)
         return m, n, pick(t), s, t
+
+    def other_take_window(self, style: int, m: int, n: int) -> int:
+        """n, or where it is of m's take, a window of that style drawn again until it is of
+        another take (kept as it is in a style of one take)."""
+        take = self.take_of_window
+        while take[n] == take[m] and self.takes_in_style[style] > 1:
+            n = self.rng.choice(self.by_style[style])
+        return n
 
     def mirror_flags(self, m: np.ndarray, n: np.ndarray, b: int):
         """Which of the content, same-style and style windows are read mirrored
@@ -300,12 +333,17 @@ class Trainer:
         f_m, p_m = self.window(im, flip_m)
         _, p_n = self.window(in_, flip_n)
         _, p_x = self.window(ix, flip_x)
+        style_n, style_x = p_n, p_x  # E_S's inputs; D reads p_x as it is
+        rates = self.style_rates(2 * b)
+        if rates is not None:
+            style_n = self.stretched_positions(in_, rates[:b])
+            style_x = self.stretched_positions(ix, rates[b:])
         s = torch.as_tensor(s, device=dev)
         t = torch.as_tensor(t, device=dev)
 
         m = self.norm_content(f_m)
         with self.autocast():
-            z, z3, z2 = self.encode_style(torch.cat([p_m, p_n, p_x]))
+            z, z3, z2 = self.encode_style(torch.cat([p_m, style_n, style_x]))
             code = self.gen.content_encoder(m)
             # Decode twice: with the same-style code (eq. 3) and with the target style's.
             out = self.gen.decoder(code.repeat(2, 1, 1), torch.cat([z[b : 2 * b], z[2 * b :]]))

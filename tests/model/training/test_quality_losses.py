@@ -172,3 +172,57 @@ def test_same_window_share_sets_how_often_eq3_reads_the_content_itself(tmp_path)
     for bad in (-0.1, 1.5):
         with pytest.raises(ValueError, match="same_window_share"):
             Config(same_window_share=bad)
+
+
+@pytest.mark.slow
+def test_other_take_draws_the_same_style_window_from_another_take(prepared_data, tmp_path):
+    """Config.other_take: eq. 3's other window of the content's style (n != m) is never of
+    the content's take where the style has another; without it, it sometimes is."""
+    from model.training.config import Config
+    from model.training.train import Trainer
+
+    def same_take_share(tr):
+        m, n, x, s, t = tr.sample(256)
+        take = tr.take_of_window
+        several = np.array([tr.takes_in_style[si] > 1 for si in s])
+        other = (n != m) & several
+        assert other.sum() > 50 and (s == tr.prepared.window_styles()[n]).all()
+        return np.mean(take[n[other]] == take[m[other]])
+
+    cfg = dict(batch_size=256, same_window_share=0.25, run_dir=str(tmp_path))
+    assert same_take_share(Trainer(Config(**cfg), prepared_data)) > 0.05
+    assert same_take_share(Trainer(Config(**cfg, other_take=True), prepared_data)) == 0.0
+
+
+@pytest.mark.slow
+def test_style_speed_range_reads_the_style_inputs_at_other_tempos(prepared_data, tmp_path):
+    """Config.style_speed_range: E_S's windows read at a drawn rate, between frames linearly,
+    held at the take's last frame; off, no numbers are drawn."""
+    from model.training.config import Config
+    from model.training.train import Trainer
+
+    tr = Trainer(Config(style_speed_range=(0.8, 1.25), run_dir=str(tmp_path)), prepared_data)
+    idx = np.arange(len(prepared_data.windows))[:: max(1, len(prepared_data.windows) // 40)]
+    _, plain = tr.window(idx)
+    same = tr.stretched_positions(idx, np.ones(len(idx)))
+    assert torch.equal(same, plain)
+    twice = tr.stretched_positions(idx, np.full(len(idx), 2.0))
+    start, end = tr.starts[idx], tr.take_end[idx]
+    for i in range(len(idx)):
+        frames = np.minimum(start[i] + 2 * np.arange(tr.cfg.window), end[i] - 1)
+        assert torch.equal(twice[i], tr.positions[torch.as_tensor(frames)])
+    half = tr.stretched_positions(idx[:1], np.array([0.5]))
+    f0 = int(start[0])
+    mid = 0.5 * (tr.positions[f0] + tr.positions[f0 + 1])
+    assert torch.allclose(half[0, 1], mid) and torch.equal(half[0, 2], tr.positions[f0 + 1])
+    rates = tr.style_rates(4000)
+    assert 0.8 <= rates.min() < 0.82 and 1.23 < rates.max() <= 1.25
+    assert abs(np.log(rates).mean()) < 0.02  # as often faster as slower
+    values = tr.step()
+    assert all(np.isfinite(v) for v in values.values())
+    assert Trainer(Config(run_dir=str(tmp_path / "off")), prepared_data).style_rates(8) is None
+    for bad in ((1.1, 1.2), (0.3, 1.0), (1.0, 2.5)):
+        with pytest.raises(ValueError, match="style_speed_range"):
+            Config(style_speed_range=bad)
+    with pytest.raises(ValueError, match="mirror_share"):
+        Config(style_speed_range=(0.8, 1.25), mirror_share=0.5)
