@@ -66,7 +66,7 @@ class Config:
     same_window_share: float = 0.25
     # Draw that other window from another take than the content's (in styles with more than
     # one): dataset-1 styles have about 9 training takes, so a plain draw is the content's own
-    # take 13-15 % of the time, where a code of the take (not of the style) reconstructs it.
+    # take 12-15 % of the time, where a code of the take (not of the style) reconstructs it.
     other_take: bool = False
     # 2D projections of every style window for E_S^2D and the joint embedding (eq. 6); 0
     # trains E_S^3D alone, the 2D encoder being fitted to it afterwards (`stylize train-2d`,

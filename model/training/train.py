@@ -234,7 +234,7 @@ class Trainer:
         lo = np.floor(t).astype(np.int64)
         hi = np.minimum(lo + 1, self.take_end[idx][:, None] - 1)
         w = torch.as_tensor(t - lo, dtype=self.positions.dtype, device=self.device)[..., None, None]
-        p_lo, p_hi = self.positions[torch.as_tensor(lo)], self.positions[torch.as_tensor(hi)]
+        p_lo, p_hi = self.positions[torch.as_tensor(np.stack([lo, hi]), device=self.device)]
         return (1 - w) * p_lo + w * p_hi
 
     def style_rates(self, b: int) -> np.ndarray | None:
