@@ -250,6 +250,28 @@ def _evaluate_2d(args) -> int:
     return 0
 
 
+def _report_name(path: Path) -> str:
+    """eval/bundled/report.json -> bundled; long_run/x_report_8k.json -> x_report_8k."""
+    return path.parent.name if path.stem == "report" else path.stem
+
+
+def cmd_compare(args) -> int:
+    from model.training.compare import compare_reports
+
+    named = []
+    for name in args.reports:
+        path = Path(name)
+        try:
+            report = json.loads(path.read_text())
+            report["summary"]["values"]
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            print(f"error: {path} is not a report of stylize evaluate ({err})", file=sys.stderr)
+            return 2
+        named.append((_report_name(path), report))
+    print(compare_reports(named))
+    return 0
+
+
 def register_data_and_train(subparsers) -> None:
     data = subparsers.add_parser("data", help="prepare the training data (Bandai Namco)")
     data_sub = data.add_subparsers(dest="data_command", metavar="ACTION", required=True)
@@ -434,3 +456,11 @@ def register_export_and_evaluate(subparsers) -> None:
         "keypoint noise): retrieval, style accuracy, norms -> detector_format.json",
     )
     ev.set_defaults(func=cmd_evaluate)
+
+    cmp = subparsers.add_parser(
+        "compare",
+        help="print reports of stylize evaluate side by side, with the held-out style "
+        "accuracy's difference to the first report and its spread over held-out takes",
+    )
+    cmp.add_argument("reports", nargs="+", metavar="REPORT", help="report.json files")
+    cmp.set_defaults(func=cmd_compare)

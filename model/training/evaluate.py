@@ -334,6 +334,48 @@ def style_input_takes(w: Windows, style_rows: np.ndarray, styles) -> dict[str, i
     }
 
 
+def hits_per_take(correct, styles, takes, style_names, take_names) -> dict:
+    """{style: {take: [right, pairs]}}: of the pairs whose style input is a window of that
+    held-out take, how many outputs the classifier read as the target style."""
+    out: dict = {}
+    for style, take, right in zip(styles, takes, correct, strict=True):
+        cell = out.setdefault(style_names[style], {}).setdefault(take_names[take], [0, 0])
+        cell[0] += int(right)
+        cell[1] += 1
+    return out
+
+
+def take_spread(per_take: dict, baseline: dict | None = None, rounds=1000, seed=0) -> dict:
+    """How far an accuracy could move with another draw of held-out takes of the same sizes:
+    the takes behind each style (`hits_per_take`) drawn again with replacement, `rounds`
+    times, every pair of a drawn take counted each time it is drawn. A style with two
+    held-out takes moves the whole figure by a take's worth. With `baseline` (another
+    model's `hits_per_take` over the same pairs) it is the spread of the difference, both
+    models drawn with the same takes: whether other held-out takes would rank them alike."""
+    if baseline is not None:
+        shape = lambda d: {s: {t: n for t, (_, n) in takes.items()} for s, takes in d.items()}  # noqa: E731
+        if shape(per_take) != shape(baseline):
+            raise ValueError("the two reports' style pairs differ (another data cache or seed)")
+    cells = [
+        np.array(
+            [
+                [right, pairs, baseline[style][take][0] if baseline else 0]
+                for take, (right, pairs) in sorted(takes.items())
+            ],
+            float,
+        )
+        for style, takes in sorted(per_take.items())
+    ]
+    rng = np.random.default_rng(seed)
+    values = np.empty(rounds)
+    for r in range(rounds):
+        drawn = [c[rng.integers(len(c), size=len(c))].sum(0) for c in cells]
+        right, pairs, base = np.sum(drawn, axis=0)
+        values[r] = (right - base) / pairs
+    low, high = np.percentile(values, [5, 95])
+    return {"sd": float(values.std()), "p05": float(low), "p95": float(high), "rounds": rounds}
+
+
 def training_style_rows(w: Windows, styles: np.ndarray, rng) -> np.ndarray | None:
     """A random training window of each of `styles`; None if one has no training window."""
     train_rows = np.flatnonzero(~w.test)
@@ -437,11 +479,14 @@ def evaluate(
     out3d = transfer_positions(w, c_rows, codes_3d(w, s_rows))
     out2d = transfer_positions(w, c_rows, codes_2d(w, s_rows, rng))
     target = w.style[s_rows]
-    acc3d = _accuracy(style_clf(out3d), target)
+    pred3d = style_clf(out3d)
+    acc3d = _accuracy(pred3d, target)
     acc2d = _accuracy(style_clf(out2d), target)
     # How often the output is still classified as the content's own style (no transfer).
-    kept = float(np.mean(style_clf(out3d) == w.style[c_rows]))
+    kept = float(np.mean(pred3d == w.style[c_rows]))
     other_inputs = other_style_inputs(w, c_rows, s_rows, style_clf, seed)
+    names = [c["name"] for c in prepared.meta["clips"]]
+    per_take = hits_per_take(pred3d == target, target, w.clip[s_rows], styles, names)
     report["style_accuracy"] = {
         "classifier_on_real_test": _named(real, styles),
         "transfer_3d": _named(acc3d, styles),
@@ -451,6 +496,8 @@ def evaluate(
         "pairs": int(n_pairs),
         # A style's figure rests on this many held-out takes (2 for each dataset-1-only style).
         "style_input_takes": style_input_takes(w, s_rows, styles),
+        "transfer_3d_per_take": per_take,
+        "transfer_3d_take_spread": take_spread(per_take, seed=seed),
         "classifier_iterations": iters,
     }
 
@@ -600,6 +647,9 @@ def _summary(r: dict) -> dict:
         .get("transfer_3d_training_takes", {})
         .get("accuracy"),
         "style_accuracy_3d_mirrored": r["style_accuracy"]["transfer_3d_mirrored"]["accuracy"],
+        "style_accuracy_3d_take_sd": r["style_accuracy"]
+        .get("transfer_3d_take_spread", {})
+        .get("sd"),
         "content_mpjpe_cm": r["content_preservation"]["mpjpe_cm_same_style_input"],
         "content_classifier_transfer": r["content_preservation"][
             "content_classifier_on_transfer_3d"

@@ -15,7 +15,9 @@ from model.training.evaluate import (  # noqa: E402
     _accuracy,
     _pairs,
     evaluate,
+    hits_per_take,
     style_input_takes,
+    take_spread,
     training_style_rows,
 )
 from model.training.export import export_untrained  # noqa: E402
@@ -157,6 +159,40 @@ def test_accuracy_helper():
     assert acc["per_class"] == {0: 1.0, 1: 1.0, 2: 0.5}
 
 
+def _per_take(correct):
+    styles = np.array([0] * 6 + [1] * 4)
+    takes = np.array([0, 0, 0, 1, 1, 1, 2, 2, 3, 3])
+    return hits_per_take(np.asarray(correct, bool), styles, takes, ["a", "b"], "wxyz")
+
+
+def test_hits_per_take_counts_right_outputs_per_style_input_take():
+    per_take = _per_take([1, 0, 1, 0, 0, 0, 1, 1, 1, 0])
+    assert per_take == {"a": {"w": [2, 3], "x": [0, 3]}, "b": {"y": [2, 2], "z": [1, 2]}}
+
+
+def test_take_spread_moves_only_with_takes_that_disagree():
+    # Every pair right: drawing the takes again changes nothing.
+    assert take_spread(_per_take(np.ones(10)))["sd"] == 0.0
+    # Style a's two takes disagree (one all right, one all wrong): the figure moves with the
+    # draw, from style b's share alone (the wrong take drawn twice) to all right.
+    correct = [1, 1, 1, 0, 0, 0, 1, 1, 1, 1]
+    spread = take_spread(_per_take(correct), rounds=2000, seed=3)
+    assert 0.1 < spread["sd"] < 0.4
+    assert 0.4 - 1e-9 <= spread["p05"] < np.mean(correct) < spread["p95"] <= 1.0
+    assert take_spread(_per_take(correct), rounds=2000, seed=3) == spread  # seeded
+
+
+def test_take_spread_of_a_difference_draws_both_models_with_the_same_takes():
+    a, b = _per_take([1, 1, 1, 0, 0, 0, 1, 1, 1, 1]), _per_take([1, 1, 1, 0, 0, 0, 1, 1, 0, 1])
+    # The models differ on one pair of take z only: drawn with the same takes, the difference
+    # is 0 or one take's worth, never below 0, whatever takes another draw holds.
+    diff = take_spread(a, baseline=b, rounds=500)
+    assert diff["p05"] >= 0.0 and diff["p95"] <= 2 / 10 + 1e-9 and diff["sd"] > 0
+    assert take_spread(a, baseline=a)["sd"] == 0.0
+    with pytest.raises(ValueError, match="pairs differ"):
+        take_spread(a, baseline={"a": a["a"], "b": {"y": [2, 2], "z": [1, 3]}})
+
+
 def test_evaluate_writes_the_report_and_figures(world, tmp_path):
     model, cache, motions = world
     skate = [(n, motions[n]) for n in sorted(motions)[:1]]
@@ -174,6 +210,12 @@ def test_evaluate_writes_the_report_and_figures(world, tmp_path):
     ):
         assert 0.0 <= values[key] <= 1.0, key
     assert values["content_mpjpe_cm"] > 0 and np.isfinite(values["content_mpjpe_cm"])
+    spread = report["style_accuracy"]["transfer_3d_take_spread"]
+    per_take = report["style_accuracy"]["transfer_3d_per_take"]
+    pairs = sum(n for takes in per_take.values() for _, n in takes.values())
+    assert pairs == report["style_accuracy"]["pairs"]
+    assert 0.0 <= spread["p05"] <= values["style_accuracy_3d"] + 0.05
+    assert values["style_accuracy_3d_take_sd"] == spread["sd"] >= 0.0
     takes = report["style_accuracy"]["style_input_takes"]
     assert set(takes) <= set(STYLES) and all(n >= 1 for n in takes.values())
     fs = report["foot_skating"]
