@@ -458,6 +458,7 @@ def model_card(
 CARD_ROWS = (
     ("style classifier on real test windows (upper bound)", "style_classifier_real_test"),
     ("style accuracy of outputs, 3D style input", "style_accuracy_3d"),
+    ("same, its sd over draws of the held-out takes", "style_accuracy_3d_take_sd"),
     ("same, with the content residual (the service's default)", "residual_style_accuracy_3d"),
     ("same, style inputs from training takes (not held out)", "style_accuracy_3d_training_takes"),
     ("same, the held-out style inputs mirrored", "style_accuracy_3d_mirrored"),
