@@ -11,9 +11,9 @@ from model.training.evaluate import TARGETS, take_spread
 def _cell(value) -> str:
     if isinstance(value, dict):
         return ", ".join(f"{k} {float(v):.1f}" for k, v in value.items())
-    if isinstance(value, bool) or value is None:
-        return "" if value is None else str(value)
-    if isinstance(value, (int, float)):
+    if value is None:
+        return ""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
         return f"{value:.3f}"
     return str(value)
 

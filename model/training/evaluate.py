@@ -345,6 +345,10 @@ def hits_per_take(correct, styles, takes, style_names, take_names) -> dict:
     return out
 
 
+def _pair_counts(per_take: dict) -> dict:
+    return {style: {take: n for take, (_, n) in takes.items()} for style, takes in per_take.items()}
+
+
 def take_spread(per_take: dict, baseline: dict | None = None, rounds=1000, seed=0) -> dict:
     """How far an accuracy could move with another draw of held-out takes of the same sizes:
     the takes behind each style (`hits_per_take`) drawn again with replacement, `rounds`
@@ -352,10 +356,8 @@ def take_spread(per_take: dict, baseline: dict | None = None, rounds=1000, seed=
     held-out takes moves the whole figure by a take's worth. With `baseline` (another
     model's `hits_per_take` over the same pairs) it is the spread of the difference, both
     models drawn with the same takes: whether other held-out takes would rank them alike."""
-    if baseline is not None:
-        shape = lambda d: {s: {t: n for t, (_, n) in takes.items()} for s, takes in d.items()}  # noqa: E731
-        if shape(per_take) != shape(baseline):
-            raise ValueError("the two reports' style pairs differ (another data cache or seed)")
+    if baseline is not None and _pair_counts(per_take) != _pair_counts(baseline):
+        raise ValueError("the two reports' style pairs differ (another data cache or seed)")
     cells = [
         np.array(
             [
