@@ -324,16 +324,6 @@ def _pairs(w: Windows, n: int, rng, same_style: bool):
     return np.array(content), np.array(style)
 
 
-def style_input_takes(w: Windows, style_rows: np.ndarray, styles) -> dict[str, int]:
-    """{style: number of distinct held-out takes} among the style input windows."""
-    clips, style = w.clip[style_rows], w.style[style_rows]
-    return {
-        name: int(len(np.unique(clips[style == i])))
-        for i, name in enumerate(styles)
-        if np.any(style == i)
-    }
-
-
 def hits_per_take(correct, styles, takes, style_names, take_names) -> dict:
     """{style: {take: [right, pairs]}}: of the pairs whose style input is a window of that
     held-out take, how many outputs the classifier read as the target style."""
@@ -343,6 +333,12 @@ def hits_per_take(correct, styles, takes, style_names, take_names) -> dict:
         cell[0] += int(right)
         cell[1] += 1
     return out
+
+
+def takes_per_style(per_take: dict, style_names) -> dict[str, int]:
+    """{style: number of distinct held-out takes} behind its style inputs (`hits_per_take`),
+    in the order of `style_names`."""
+    return {name: len(per_take[name]) for name in style_names if name in per_take}
 
 
 def _pair_counts(per_take: dict) -> dict:
@@ -497,7 +493,7 @@ def evaluate(
         **{f"transfer_3d_{k}": _named(v, styles) for k, v in other_inputs.items()},
         "pairs": int(n_pairs),
         # A style's figure rests on this many held-out takes (2 for each dataset-1-only style).
-        "style_input_takes": style_input_takes(w, s_rows, styles),
+        "style_input_takes": takes_per_style(per_take, styles),
         "transfer_3d_per_take": per_take,
         "transfer_3d_take_spread": take_spread(per_take, seed=seed),
         "classifier_iterations": iters,

@@ -16,8 +16,8 @@ from model.training.evaluate import (  # noqa: E402
     _pairs,
     evaluate,
     hits_per_take,
-    style_input_takes,
     take_spread,
+    takes_per_style,
     training_style_rows,
 )
 from model.training.export import export_untrained  # noqa: E402
@@ -124,12 +124,20 @@ def test_pairs_are_cross_style_or_same_style_as_asked(world):
     assert (w.style[c] == w.style[s]).all()
 
 
-def test_style_input_takes_counts_the_held_out_takes_behind_each_style(world):
+def test_takes_per_style_counts_the_held_out_takes_behind_each_style(world):
     model, cache, _ = world
     prepared = load(cache)
     w = Windows(prepared, Stylizer.load(model))
     _, s = _pairs(w, 200, np.random.default_rng(0), same_style=False)
-    takes = style_input_takes(w, s, list(prepared.styles))
+    styles = list(prepared.styles)
+    names = [c["name"] for c in prepared.meta["clips"]]
+
+    def takes_of(rows):
+        right = np.ones(len(rows), bool)
+        per_take = hits_per_take(right, w.style[rows], w.clip[rows], styles, names)
+        return takes_per_style(per_take, styles)
+
+    takes = takes_of(s)
     # 200 pairs draw from every held-out take of the few in this cache
     held_out: dict[str, int] = {}
     for clip in np.unique(w.clip[w.test]):
@@ -137,7 +145,8 @@ def test_style_input_takes_counts_the_held_out_takes_behind_each_style(world):
         held_out[name] = held_out.get(name, 0) + 1
     assert takes == held_out and sum(takes.values()) >= 2
     # a single style window: one take of its style, no other style listed
-    assert style_input_takes(w, s[:1], list(prepared.styles)) == {prepared.styles[w.style[s[0]]]: 1}
+    assert takes_of(s[:1]) == {styles[w.style[s[0]]]: 1}
+    assert list(takes) == [name for name in styles if name in takes]
 
 
 def test_training_style_rows_are_training_windows_of_the_asked_styles(world):
