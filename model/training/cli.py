@@ -134,9 +134,10 @@ def cmd_train_2d(args) -> int:
 def cmd_export(args) -> int:
     from model.training.export import export_model
 
-    record = export_model(Path(args.checkpoint), Path(args.output))
+    record = export_model(Path(args.checkpoint), Path(args.output), live=args.live_weights)
     print(
-        f"exported iteration {record['iteration']} to {args.output}; max |ONNX - torch| = "
+        f"exported iteration {record['iteration']} ({record['weights']}) to {args.output}; "
+        "max |ONNX - torch| = "
         f"{max(record['max_abs_diff_vs_torch'].values()):.2e}"
     )
     if args.library:
@@ -395,6 +396,12 @@ def register_export_and_evaluate(subparsers) -> None:
         "--library",
         metavar="CACHE",
         help="also build the named style library from this prepared data cache",
+    )
+    ex.add_argument(
+        "--live-weights",
+        action="store_true",
+        help="export the weights as the checkpoint's last step left them, not their moving "
+        "average (runs with ema_decay > 0; other runs have only the live weights)",
     )
     ex.set_defaults(func=cmd_export)
 

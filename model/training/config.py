@@ -134,6 +134,14 @@ class Config:
     # does not come back (model/README.md, "Where the held-out style accuracy goes"). 0: never.
     divergence_factor: float = 100.0
 
+    # Not in the paper (FUNIT's test-time generator): a moving average of the generator's
+    # weights, updated after every generator step with this decay (ramped up from 0 over the
+    # first iterations, so early checkpoints are not held at their random start); checkpoints
+    # keep both, and `stylize export` writes the average unless told `--live-weights`. It
+    # follows the weights over ~1 / (1 - decay) iterations, averaging out the swings a GAN's
+    # updates make between checkpoints. 0 = off.
+    ema_decay: float = 0.0
+
     # Bookkeeping.
     checkpoint_every: int = 250
     keep_every: int = 2000  # also keep a numbered copy of these checkpoints
@@ -153,6 +161,8 @@ class Config:
             )
         if self.mirror_share > 0 and (lo, hi) != (1.0, 1.0):
             raise ValueError("style_speed_range reads unmirrored windows: use mirror_share 0")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if self.num_projections < 0:
             raise ValueError(f"num_projections must be 0 or more, got {self.num_projections}")
         if self.disc_input not in ("positions", "velocities", "both"):

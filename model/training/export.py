@@ -205,9 +205,14 @@ def real_inputs(model_dir: Path, lengths=CHECK_LENGTHS, seed: int = 0) -> dict:
 
 
 def export_model(
-    checkpoint: Path, out_dir: Path, run_dir: Path | None = None, tolerance: float = 1e-4
+    checkpoint: Path,
+    out_dir: Path,
+    run_dir: Path | None = None,
+    tolerance: float = 1e-4,
+    live: bool = False,
 ) -> dict:
-    """Export a training checkpoint (and its run's model.json + stats.npz) to out_dir.
+    """Export a training checkpoint (and its run's model.json + stats.npz) to out_dir: the
+    moving average of the generator's weights where the run kept one, unless `live`.
 
     The files are written to a temporary folder first and moved into place only after the
     ONNX/torch check passes, so a failed export never leaves a half-updated model folder.
@@ -220,7 +225,7 @@ def export_model(
     for needed in ("model.json", "stats.npz"):
         if not (run_dir / needed).exists():
             raise FileNotFoundError(f"{run_dir / needed} (the run folder of the checkpoint)")
-    gen, state = load_generator(checkpoint)
+    gen, state = load_generator(checkpoint, live=live)
     dims = state["dims"]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -240,6 +245,7 @@ def export_model(
             "files": FILES,
             "checkpoint": checkpoint.name,
             "iteration": int(state.get("iteration", 0)),
+            "weights": _weights_exported(state, live),
             "max_abs_diff_vs_torch": worst,
             "max_abs_diff_vs_torch_real_inputs": worst_real,
             "checked_lengths": list(CHECK_LENGTHS),
@@ -250,6 +256,13 @@ def export_model(
         for f in [*FILES.values(), "model.json", "stats.npz"]:
             shutil.move(str(tmp / f), str(out_dir / f))
     return record
+
+
+def _weights_exported(state: dict, live: bool) -> str:
+    if live or "generator_average" not in state:
+        return "as trained (the checkpoint's live weights)"
+    decay = state["config"]["ema_decay"]
+    return f"moving average (ema_decay {decay}, over {state['average_updates']} updates)"
 
 
 def export_untrained(out_dir: Path, clips: list, seed: int = 0) -> dict:

@@ -4,7 +4,8 @@ A run lives in one folder (Config.run_dir, e.g. runs/default/):
     config.json      the Config used
     model.json       what inference needs to interpret inputs (see CONTRACT.md)
     stats.npz        normalisation statistics and the FK skeleton
-    checkpoint.pt    latest state (networks, optimisers, RNGs, iteration); resumable
+    checkpoint.pt    latest state (networks, their moving average when Config.ema_decay > 0,
+                     optimisers, RNGs, iteration); resumable
     checkpoint_<N>.pt  numbered copies every Config.keep_every iterations
     log.csv          every loss, averaged over each Config.log_every iterations
     losses.png       the loss curves
@@ -12,6 +13,7 @@ A run lives in one folder (Config.run_dir, e.g. runs/default/):
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import logging
@@ -113,6 +115,24 @@ def generator_weights_from(model_dir: Path, dims: dict) -> dict:
     return gen.state_dict()
 
 
+def ema_decay_at(decay: float, updates: int) -> float:
+    """The moving average's decay after `updates` generator steps: ramped up as (1 + n) /
+    (10 + n) until it reaches `decay`, so the random start weighs nothing after a few
+    hundred steps."""
+    return min(decay, (1 + updates) / (10 + updates))
+
+
+@torch.no_grad()
+def update_moving_average(average: torch.nn.Module, live: torch.nn.Module, decay: float) -> None:
+    """average <- decay * average + (1 - decay) * live, parameter by parameter; buffers
+    (none in these networks today) are copied as they are."""
+    torch._foreach_lerp_(
+        [p for p in average.parameters()], [p for p in live.parameters()], 1.0 - decay
+    )
+    for a, b in zip(average.buffers(), live.buffers(), strict=True):
+        a.copy_(b)
+
+
 def _mirror_images(prepared: Prepared, chunk: int = 50000) -> tuple[np.ndarray, np.ndarray]:
     """The content features and 3D positions of every frame, mirrored (mirror.py)."""
     from model.training import mirror
@@ -198,6 +218,10 @@ class Trainer:
             self.dis.velocity_scale.fill_(self._velocity_scale(np.flatnonzero(train)))
         self.gen.to(dev)
         self.dis.to(dev)
+        self.gen_average: Generator | None = None
+        if cfg.ema_decay > 0:
+            self.gen_average = copy.deepcopy(self.gen).requires_grad_(False)
+        self.average_updates = 0
         adam = _adam_options(self.device)
         self.opt_gen = torch.optim.Adam(
             self.gen.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay, **adam
@@ -403,6 +427,10 @@ class Trainer:
             self.opt_gen.zero_grad(set_to_none=True)
             total.backward()
             self.opt_gen.step()
+            if self.gen_average is not None:
+                decay = ema_decay_at(cfg.ema_decay, self.average_updates)
+                update_moving_average(self.gen_average, self.gen, decay)
+                self.average_updates += 1
         self.iteration += 1
         values = (
             *(total, loss_con, loss_adv, loss_reg, loss_joint, loss_trip),
@@ -418,6 +446,14 @@ class Trainer:
             "dims": self.dims,
             "styles": self.prepared.styles,
             "generator": self.gen.state_dict(),
+            **(
+                {}
+                if self.gen_average is None
+                else {
+                    "generator_average": self.gen_average.state_dict(),
+                    "average_updates": self.average_updates,
+                }
+            ),
             "discriminator": self.dis.state_dict(),
             "opt_gen": self.opt_gen.state_dict(),
             "opt_dis": self.opt_dis.state_dict(),
@@ -434,6 +470,10 @@ class Trainer:
     def load(self, path: Path) -> None:
         st = torch.load(path, map_location=self.device, weights_only=False)
         self.gen.load_state_dict(st["generator"])
+        if self.gen_average is not None:
+            # a run that turns the average on at a resume starts it from the live weights
+            self.gen_average.load_state_dict(st.get("generator_average", st["generator"]))
+            self.average_updates = int(st.get("average_updates", 0))
         self.dis.load_state_dict(st["discriminator"])
         self.opt_gen.load_state_dict(st["opt_gen"])
         self.opt_dis.load_state_dict(st["opt_dis"])
@@ -443,12 +483,17 @@ class Trainer:
         self.iteration = st["iteration"]
 
 
-def load_generator(checkpoint: str | Path, device: str = "cpu") -> tuple[Generator, dict]:
-    """The trained generator (E_C, E_S^3D, E_S^2D, F) of a checkpoint, in eval mode."""
+def load_generator(
+    checkpoint: str | Path, device: str = "cpu", live: bool = False
+) -> tuple[Generator, dict]:
+    """The trained generator (E_C, E_S^3D, E_S^2D, F) of a checkpoint, in eval mode: the
+    moving average of its weights where the run kept one (Config.ema_decay), unless `live`
+    (the weights as the last step left them)."""
     st = torch.load(checkpoint, map_location=device, weights_only=False)
     cfg = Config.from_dict(st["config"])
     gen, _ = build_networks(cfg, st["dims"])
-    gen.load_state_dict(st["generator"])
+    average = st.get("generator_average")
+    gen.load_state_dict(st["generator"] if live or average is None else average)
     gen.eval()
     return gen, st
 

@@ -126,6 +126,45 @@ def test_export_model_from_a_checkpoint(tmp_path, untrained):
     )
 
 
+def test_export_model_writes_the_moving_average_unless_told_live(tmp_path, untrained):
+    src, gen, dims = untrained
+    from model.training.config import Config
+
+    # stands in for the average: E_S^3D's weights moved, the rest as they are
+    shifted = {
+        k: v + 0.01 if k.startswith("style_encoder_3d.") else v for k, v in gen.state_dict().items()
+    }
+    run = tmp_path / "run"
+    run.mkdir()
+    cfg = Config(ema_decay=0.99).to_dict()
+    torch.save(
+        {
+            "iteration": 7,
+            "config": cfg,
+            "dims": dims,
+            "generator": gen.state_dict(),
+            "generator_average": shifted,
+            "average_updates": 7,
+        },
+        run / "checkpoint.pt",
+    )
+    (run / "model.json").write_text((src / "model.json").read_text())
+    (run / "stats.npz").write_bytes((src / "stats.npz").read_bytes())
+    average = export_model(run / "checkpoint.pt", tmp_path / "average")
+    live = export_model(run / "checkpoint.pt", tmp_path / "live", live=True)
+    assert average["weights"] == "moving average (ema_decay 0.99, over 7 updates)"
+    assert live["weights"].startswith("as trained")
+    p = np.random.default_rng(1).standard_normal((1, dims["pos3d_channels"], 40))
+    codes = {
+        name: Stylizer.load(tmp_path / name).run("style_encoder_3d", positions3d=p)
+        for name in ("average", "live")
+    }
+    np.testing.assert_allclose(
+        codes["live"], Stylizer.load(src).run("style_encoder_3d", positions3d=p), atol=1e-5
+    )
+    assert np.abs(codes["average"] - codes["live"]).max() > 1e-3
+
+
 def test_export_model_refuses_a_checkpoint_without_its_run_files(tmp_path, untrained):
     _, gen, dims = untrained
     torch.save({"config": {}, "dims": dims, "generator": gen.state_dict()}, tmp_path / "c.pt")

@@ -164,6 +164,63 @@ def test_resume_continues_exactly(prepared, tmp_path):
     assert desc["fps"] == 30 and len(desc["styles"]) == state["dims"]["num_styles"]
 
 
+def test_the_moving_average_follows_the_live_weights_at_its_decay():
+    from model.training.train import ema_decay_at, update_moving_average
+
+    live, average = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    before = [p.detach().clone() for p in average.parameters()]
+    update_moving_average(average, live, 0.9)
+    for a, b, p in zip(average.parameters(), before, live.parameters(), strict=True):
+        torch.testing.assert_close(a, 0.9 * b + 0.1 * p)
+    # ramped: the random start is forgotten quickly, then the configured decay holds
+    assert ema_decay_at(0.999, 0) == pytest.approx(0.1)
+    assert ema_decay_at(0.999, 100) == pytest.approx(101 / 110)
+    assert ema_decay_at(0.999, 100000) == 0.999
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match="ema_decay"):
+            Config(ema_decay=bad)
+
+
+def test_a_run_with_a_moving_average_keeps_it_through_a_resume_and_exports_it(prepared, tmp_path):
+    from model.training.train import load_generator, train
+
+    torch.set_num_threads(1)
+    straight = train(
+        _tiny_config(tmp_path, iterations=20, ema_decay=0.9, run_dir=str(tmp_path / "a")),
+        prepared,
+        progress=False,
+    )
+    train(
+        _tiny_config(tmp_path, iterations=10, ema_decay=0.9, run_dir=str(tmp_path / "b")),
+        prepared,
+        progress=False,
+    )
+    resumed = train(
+        _tiny_config(tmp_path, iterations=20, ema_decay=0.9, run_dir=str(tmp_path / "b")),
+        prepared,
+        resume=True,
+        progress=False,
+    )
+    assert straight.gen_average is not None and resumed.gen_average is not None
+    assert resumed.average_updates == straight.average_updates == 20
+    for a, b in zip(
+        straight.gen_average.parameters(), resumed.gen_average.parameters(), strict=True
+    ):
+        assert torch.allclose(a, b, atol=1e-6)
+    # the average lags the live weights, and the checkpoint gives either on request
+    average, _ = load_generator(tmp_path / "b" / "checkpoint.pt")
+    live, _ = load_generator(tmp_path / "b" / "checkpoint.pt", live=True)
+    pairs = list(zip(average.parameters(), resumed.gen_average.parameters(), strict=True))
+    assert all(torch.equal(a, b) for a, b in pairs)
+    pairs = list(zip(live.parameters(), resumed.gen.parameters(), strict=True))
+    assert all(torch.equal(a, b) for a, b in pairs)
+    gap = max(
+        (a - b).abs().max().item()
+        for a, b in zip(average.parameters(), live.parameters(), strict=True)
+    )
+    assert gap > 1e-4
+
+
 def test_static_root_round_trip():
     from motion.kinematics import forward_kinematics
     from motion.rigs import CANONICAL
