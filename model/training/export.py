@@ -382,7 +382,8 @@ def model_card(
         "pair held out, fixed seed); every number below is on the held-out takes.",
         "",
         "## Training",
-        f"- checkpoint: iteration {export.get('iteration')} (`{export.get('checkpoint')}`)",
+        f"- checkpoint: iteration {export.get('iteration')} (`{export.get('checkpoint')}`)"
+        + (f"; weights: {export['weights']}" if export.get("weights") else ""),
         "- config (`model/training/config.py` defaults unless listed in the run's config.json): "
         + ", ".join(
             f"{k}={cfg[k]}"
@@ -401,6 +402,7 @@ def model_card(
                 "mirror_share",
                 "other_take",
                 "style_speed_range",
+                "ema_decay",
                 "yaw_range_deg",
                 "scale_range",
                 "content_channels",

@@ -16,6 +16,7 @@ from model.training.export import (  # noqa: E402
     compare_with_torch,
     export_model,
     export_untrained,
+    model_card,
     real_inputs,
     tile,
 )
@@ -163,6 +164,8 @@ def test_export_model_writes_the_moving_average_unless_told_live(tmp_path, untra
         codes["live"], Stylizer.load(src).run("style_encoder_3d", positions3d=p), atol=1e-5
     )
     assert np.abs(codes["average"] - codes["live"]).max() > 1e-3
+    card = model_card(tmp_path / "average", report=None)
+    assert "weights: moving average (ema_decay 0.99, over 7 updates)" in card
 
 
 def test_export_model_refuses_a_checkpoint_without_its_run_files(tmp_path, untrained):
