@@ -113,6 +113,9 @@ def test_tiny_training_reduces_losses(prepared, tmp_path):
     assert all(np.isfinite(v) for h in history for v in h.values())
 
 
+# torch.compile builds the FK's kernels with the C++ compiler: 300 s on a slow 2-core
+# machine beside one other busy process (2026-12-24), more than 600 s under heavier load
+@pytest.mark.timeout(1500)
 def test_a_compiled_fk_trains_as_the_plain_one(prepared, tmp_path):
     from model.training.train import Trainer
 
