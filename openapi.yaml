@@ -15,6 +15,8 @@ info:
 
     add`), send yours in the `X-API-Key` header; what you store is visible to your key only.
 
+    Revoking every key leaves the server closed: a revoked key, or none, gets 401.
+
     The bundled model was trained on the Bandai Namco Research Motion datasets (CC BY-NC 4.0):
 
     non-commercial use, with attribution.
@@ -2524,6 +2526,7 @@ components:
   securitySchemes:
     APIKeyHeader:
       type: apiKey
-      description: Required when the server has API keys (STYLIZE_API_KEY or `stylize keys`).
+      description: 'Required when the server has API keys (STYLIZE_API_KEY, or `stylize keys`: once a
+        key was made, even if all are revoked since).'
       in: header
       name: X-API-Key

@@ -46,6 +46,7 @@ moving in some style, get the animation back performed in that style.
 Errors are RFC 9457 `application/problem+json` documents; `field` names the form field
 concerned. When the server has API keys (`STYLIZE_API_KEY`, or keys made with `stylize keys
 add`), send yours in the `X-API-Key` header; what you store is visible to your key only.
+Revoking every key leaves the server closed: a revoked key, or none, gets 401.
 The bundled model was trained on the Bandai Namco Research Motion datasets (CC BY-NC 4.0):
 non-commercial use, with attribution.
 """
@@ -95,6 +96,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         started = time.perf_counter()
         store = store_for(settings)  # sweeps tmp/ of leftovers
         keys.open()
+        log.log(*keys.state())  # whether requests need a key, and why
         pool = WorkerPool(settings.workers, settings.queue_length)
         queue = None
         if settings.queue_url is not None:  # jobs go to `stylize worker` processes

@@ -37,6 +37,23 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except ValueError as exc:  # a STYLIZE_* setting pydantic refused (service/settings.py)
+        from pydantic import ValidationError
+
+        if not isinstance(exc, ValidationError):
+            raise
+        print(f"stylize: error: {settings_problem(exc)}", file=sys.stderr)
+        return 2
+
+
+def settings_problem(exc) -> str:
+    """A pydantic ValidationError of the settings as one line per setting, each naming it."""
+    lines = []
+    for error in exc.errors():
+        message = str(error.get("msg", "")).removeprefix("Value error, ")
+        name = "STYLIZE_" + "_".join(str(p) for p in error.get("loc", ())).upper()
+        lines.append(message if name in message else f"{name}: {message}")
+    return "; ".join(lines)
 
 
 if __name__ == "__main__":

@@ -59,7 +59,8 @@ EngineDep = Annotated[Engine, Depends(get_engine)]
 _api_key_scheme = APIKeyHeader(
     name=API_KEY_HEADER,
     auto_error=False,
-    description="Required when the server has API keys (STYLIZE_API_KEY or `stylize keys`).",
+    description="Required when the server has API keys (STYLIZE_API_KEY, or `stylize keys`: "
+    "once a key was made, even if all are revoked since).",
 )
 
 

@@ -8,8 +8,15 @@ a fast, unsalted hash also lets each request find its key by an index lookup in
 microseconds, on the event loop, before any body is read.
 
 `STYLIZE_API_KEY` keeps working: it is the one key of a single-tenant install (tenant "",
-which also owns everything stored before tenants existed). With neither that nor any active
-key here, the server is open and everything belongs to tenant "".
+which also owns everything stored before tenants existed).
+
+Auth fails closed. Requests need a key once the install has keys: STYLIZE_API_KEY is set,
+or the `keys` table holds any key, active *or revoked*. Revoking the last key therefore
+leaves the server closed (every call but the open paths answers 401) rather than open; and
+a process that has seen a key remembers it until it restarts, so no later state of the
+table (emptied by hand, a restore) opens a running server. The server is open only where
+no key was ever made, or after `stylize keys reopen --yes` deliberately deleted the records
+of keys that were all revoked (the API processes then open at their next start).
 
 `stylize keys` opens the database without the data dir's lock, so it works while a server
 runs (and, with STYLIZE_DATABASE_URL, from any machine for all API processes); the server
@@ -21,6 +28,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import hmac
+import logging
 import secrets
 import threading
 import time
@@ -29,9 +37,18 @@ from pathlib import Path
 import sqlalchemy as sa
 
 from service.db import KEYS, connect
-from service.settings import sqlite_url
+from service.settings import EMPTY_KEY, sqlite_url
 
 PREFIX = "sk_"
+NO_ACTIVE_KEY = (
+    "no active API key is left: the server stays closed (every API call answers 401) until "
+    "`stylize keys add NAME` makes one; `stylize keys reopen --yes` opens it to requests "
+    "without a key instead"
+)
+
+
+class EmptyKeyError(ValueError):
+    """STYLIZE_API_KEY set to nothing: a mistake, never a way to turn auth off."""
 
 
 def _hash(key: str) -> str:
@@ -42,10 +59,14 @@ class KeyRing:
     def __init__(
         self, data_dir: Path, single_key: str | None = None, database_url: str | None = None
     ):
+        if single_key is not None and not single_key.strip():
+            raise EmptyKeyError(EMPTY_KEY)
         self.url = database_url or sqlite_url(Path(data_dir))
-        self.single_key = single_key or None
+        self.single_key = single_key
         self._db: sa.Engine | None = None
         self._lock = threading.Lock()
+        # Set once requests were seen to need a key: it stays so for this process's life.
+        self._closed = single_key is not None
 
     def _conn(self) -> sa.Engine:
         with self._lock:
@@ -55,16 +76,42 @@ class KeyRing:
 
     def open(self) -> None:
         """Connect (and create the schema) now: the server does it at start, so the first
-        request's check on the event loop is an index lookup, not a database being set up."""
+        request's check on the event loop is an index lookup, not a database being set up;
+        and a server that starts with keys stays closed until it ends (required)."""
         self._conn()
+        self.required()
 
     def required(self) -> bool:
-        """Whether requests need a key: STYLIZE_API_KEY is set or a key is active."""
-        if self.single_key:
+        """Whether requests need a key: STYLIZE_API_KEY is set, or the table holds a key,
+        active or revoked (see the module). Once True, True until this process ends."""
+        if self._closed:
             return True
         with self._conn().connect() as conn:
-            query = sa.select(KEYS.c.id).where(KEYS.c.revoked.is_(None)).limit(1)
-            return conn.execute(query).first() is not None
+            if conn.execute(sa.select(KEYS.c.id).limit(1)).first() is not None:
+                self._closed = True
+        return self._closed
+
+    def state(self) -> tuple[int, str]:
+        """(a logging level, one line) on what requests need, for the start-up log."""
+        active = self.active()
+        with self._conn().connect() as conn:
+            stored = conn.execute(sa.select(sa.func.count()).select_from(KEYS)).scalar_one()
+        if self.single_key is not None:
+            return logging.INFO, f"API keys required: STYLIZE_API_KEY and {active} tenant key(s)"
+        if active:
+            return logging.INFO, f"API keys required: {active} active tenant key(s)"
+        if stored:
+            return logging.WARNING, "API keys required, and " + NO_ACTIVE_KEY
+        return logging.WARNING, (
+            "no API key configured: the server is open to every request "
+            "(STYLIZE_API_KEY or `stylize keys add NAME` closes it)"
+        )
+
+    def active(self) -> int:
+        """How many keys are not revoked."""
+        with self._conn().connect() as conn:
+            query = sa.select(sa.func.count()).select_from(KEYS).where(KEYS.c.revoked.is_(None))
+            return int(conn.execute(query).scalar_one())
 
     def tenant(self, key: str) -> str | None:
         """The tenant a presented key belongs to, None if it is not a valid key."""
@@ -108,6 +155,20 @@ class KeyRing:
             )
         return result.rowcount > 0
 
+    def reopen(self) -> int:
+        """Delete the records of the keys, which must all be revoked, so that a server
+        without STYLIZE_API_KEY answers requests without a key from its next start. The
+        number of records deleted; ValueError while a key is active."""
+        with self._conn().begin() as conn:
+            active = conn.execute(
+                sa.select(sa.func.count()).select_from(KEYS).where(KEYS.c.revoked.is_(None))
+            ).scalar_one()
+            if active:
+                raise ValueError(
+                    f"{active} key(s) still active: revoke them first (`stylize keys list`)"
+                )
+            return conn.execute(sa.delete(KEYS)).rowcount
+
     def close(self) -> None:
         with self._lock:
             if self._db is not None:
@@ -134,6 +195,14 @@ def register(subparsers) -> None:
     actions.add_parser("list", help="the keys: id, name, created, revoked")
     revoke = actions.add_parser("revoke", help="revoke a key by its id")
     revoke.add_argument("id", help="the key's id (from `list`)")
+    reopen = actions.add_parser(
+        "reopen",
+        help="open the server to requests without a key again (every key must be revoked)",
+        description="Delete the records of every key (all must be revoked). API processes "
+        "without STYLIZE_API_KEY then answer requests without a key from their next start; "
+        "running ones stay closed until restarted.",
+    )
+    reopen.add_argument("--yes", action="store_true", help="really do it")
     parser.set_defaults(func=run)
 
 
@@ -151,11 +220,26 @@ def run(args: argparse.Namespace) -> int:
                 created = time.strftime("%Y-%m-%d %H:%M", time.localtime(k["created"]))
                 state = "revoked" if k["revoked"] else "active"
                 print(f"{k['id']}\t{state}\t{created}\t{k['name']}")
+        elif args.action == "reopen":
+            if not args.yes:
+                print("stylize: error: `reopen` opens the server to anyone; add --yes to do it")
+                return 2
+            try:
+                deleted = ring.reopen()
+            except ValueError as exc:
+                print(f"stylize: error: {exc}")
+                return 2
+            print(
+                f"deleted {deleted} revoked key record(s): API processes without "
+                "STYLIZE_API_KEY answer requests without a key from their next start"
+            )
         elif not ring.revoke(args.id):
             print(f"stylize: error: no active key with id {args.id!r}")
             return 2
         else:
             print(f"revoked {args.id}")
+            if ring.active() == 0:
+                print(f"stylize: {NO_ACTIVE_KEY}")
     finally:
         ring.close()
     return 0

@@ -22,6 +22,12 @@ def _default_keypoint_model() -> str:
     return DEFAULT
 
 
+EMPTY_KEY = (
+    "STYLIZE_API_KEY is set but empty: set it to the key clients must send, or unset it "
+    "(an empty value never turns API keys off)"
+)
+
+
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="STYLIZE_", extra="ignore")
 
@@ -50,7 +56,8 @@ class Settings(BaseSettings):
     # Comma-separated or a JSON list: STYLIZE_CORS_ORIGINS=https://a.example,https://b.example
     cors_origins: Annotated[list[str], NoDecode] = []
     # When set, every API call must send it in the X-API-Key header: the one key of a
-    # single-tenant install (more tenants: `stylize keys add`, service/keys.py).
+    # single-tenant install (more tenants: `stylize keys add`, service/keys.py). Set but
+    # empty (or blank) is refused at start: it must never read as "no keys".
     api_key: str | None = None
     # /metrics answers without a key (for a scraper on a private network).
     metrics_open: bool = False
@@ -95,6 +102,13 @@ class Settings(BaseSettings):
     queue_heartbeat_seconds: float = Field(30.0, gt=0)
     # The broker's queue: API processes and workers of one install share it.
     queue_name: str = Field("stylize-jobs", pattern=r"^[A-Za-z0-9_.-]{1,100}$")
+
+    @field_validator("api_key")
+    @classmethod
+    def _no_empty_key(cls, value: str | None) -> str | None:
+        if value is not None and not value.strip():
+            raise ValueError(EMPTY_KEY)
+        return value
 
     @field_validator("cors_origins", mode="before")
     @classmethod

@@ -586,6 +586,80 @@ def test_keys_command(tmp_path, capsys):
     assert main(["keys", "--data-dir", str(tmp_path), "revoke", key_id]) == 2
 
 
+def test_revoking_the_last_key_leaves_the_server_closed(tmp_path, caplog, capsys):
+    from service.cli import main
+
+    ring = KeyRing(tmp_path)
+    key_id, key = ring.add("only")
+    ring.close()
+    settings = make_settings(tmp_path)  # no STYLIZE_API_KEY: the tenant key alone closes it
+    with TestClient(create_app(settings)) as c:
+        assert c.get("/motions", headers={"X-API-Key": key}).status_code == 200
+        problem(c.get("/motions"), 401)
+        assert main(["keys", "--data-dir", str(tmp_path), "revoke", key_id]) == 0
+        assert "no active API key is left" in capsys.readouterr().out
+        # No active key: still closed, to requests without a key and with the revoked one.
+        problem(c.get("/motions"), 401)
+        problem(c.get("/motions", headers={"X-API-Key": key}), 401)
+        problem(c.post("/motions", files={"bvh": ("a.bvh", XIA)}), 401)
+        assert c.get("/healthz").status_code == 200
+    # A restart keeps it closed, and says why in its log.
+    with caplog.at_level("WARNING", logger="service.app"), TestClient(create_app(settings)) as c:
+        problem(c.get("/motions"), 401)
+        problem(c.get("/motions", headers={"X-API-Key": key}), 401)
+    assert any("no active API key is left" in r.getMessage() for r in caplog.records)
+    # Opening it again is deliberate: an explicit command, which a running server ignores
+    # until it restarts, and which refuses while a key is active.
+    with TestClient(create_app(settings)) as c:
+        assert main(["keys", "--data-dir", str(tmp_path), "reopen"]) == 2
+        assert main(["keys", "--data-dir", str(tmp_path), "reopen", "--yes"]) == 0
+        problem(c.get("/motions"), 401)
+    with TestClient(create_app(settings)) as c:
+        assert c.get("/motions").status_code == 200
+    ring = KeyRing(tmp_path)
+    ring.add("again")
+    ring.close()
+    assert main(["keys", "--data-dir", str(tmp_path), "reopen", "--yes"]) == 2
+    assert "still active" in capsys.readouterr().out
+
+
+def test_keys_emptied_under_a_running_server_do_not_open_it(tmp_path):
+    ring = KeyRing(tmp_path)
+    ring.add("only")
+    with TestClient(create_app(make_settings(tmp_path))) as c:
+        problem(c.get("/motions"), 401)
+        with ring._conn().begin() as conn:  # the table emptied behind the server's back
+            conn.exec_driver_sql("DELETE FROM keys")
+        problem(c.get("/motions"), 401)
+    ring.close()
+
+
+@pytest.mark.parametrize("value", ["", "   "])
+def test_an_empty_api_key_setting_is_refused_at_start(tmp_path, value):
+    with pytest.raises(ValueError, match="STYLIZE_API_KEY is set but empty"):
+        make_settings(tmp_path, api_key=value)
+    with pytest.raises(ValueError, match="STYLIZE_API_KEY"):
+        KeyRing(tmp_path, value)
+    # `stylize serve` with it in the environment stops at once, naming the setting.
+    import subprocess
+    import sys
+
+    env = {**os.environ, "STYLIZE_API_KEY": value, "STYLIZE_DATA_DIR": str(tmp_path)}
+    with socket.socket() as free:
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    run = subprocess.run(
+        [sys.executable, "-m", "service.cli", "serve", "--port", str(port)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 2
+    assert "stylize: error: STYLIZE_API_KEY is set but empty" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
 # ------------------------------------------------------------------ 6. jobs across restarts
 
 
