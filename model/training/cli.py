@@ -67,6 +67,8 @@ def cmd_train(args) -> int:
     from model.training.train import TrainingDiverged, train
 
     _log_to_stderr()
+    if args.lineage:
+        return _train_lineage(args)
     cfg = _config(args)
     existing = Path(cfg.run_dir) / "checkpoint.pt"
     if existing.exists() and not args.resume and not args.restart:
@@ -86,6 +88,149 @@ def cmd_train(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print(f"iteration {trainer.iteration}: checkpoint in {Path(cfg.run_dir) / 'checkpoint.pt'}")
+    return 0
+
+
+def _train_lineage(args) -> int:
+    """`stylize train --lineage DIR ...`: create, continue or start the final decay of a
+    lineage (model/training/lineage.py)."""
+    from model.training import lineage
+    from model.training.config import Config
+    from model.training.data import load, prepare
+    from model.training.train import TrainingDiverged
+
+    folder = Path(args.lineage)
+    created = False
+    given = [f"--{n.replace('_', '-')}" for n in _RUN_ONLY if getattr(args, n, None)]
+    if given:
+        print(f"error: {', '.join(given)}: not for a lineage (it is set by its config.json)",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if not (folder / "config.json").exists():
+        if not args.config:
+            print(f"error: {folder} holds no lineage: pass --config to start one", file=sys.stderr)
+            return 2
+        try:
+            lineage.create(folder, Config.load(args.config))
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"new lineage in {folder}")
+        created = True
+    elif args.config:
+        print(f"error: {folder} holds a lineage: its recipe is its config.json (drop --config)",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if args.start_final_decay:
+        try:
+            at = lineage.start_final_decay(folder, args.decay_iterations)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"final decay starts at iteration {at}")
+    if args.minutes is None or args.minutes <= 0:
+        return 0 if args.start_final_decay or created else _lineage_usage()
+    cfg = Config.load(folder / "config.json")
+    cache = _cache_path(cfg)
+    if not cache.exists():
+        log.info("no prepared data at %s: preparing it first", cache)
+        prepare(cfg, out=cache)
+    try:
+        trainer = lineage.continue_lineage(
+            folder,
+            load(cache),
+            args.minutes,
+            save_every_minutes=args.save_every_minutes,
+            device=args.device,
+            threads=args.threads,
+            snapshot_dir=Path(args.snapshots) if args.snapshots else None,
+        )
+    except (TrainingDiverged, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"lineage {folder}: iteration {trainer.iteration}, {trainer.windows_seen} windows; "
+        f"state in {folder / 'state.npz'}"
+    )
+    return 0
+
+
+def _lineage_usage() -> int:
+    print("error: --lineage needs --minutes M (or --start-final-decay)", file=sys.stderr)
+    return 2
+
+
+# `stylize train` options that belong to a run folder, not to a lineage
+_RUN_ONLY = ("resume", "restart", "run_dir", "iterations", "batch_size", "time_limit_minutes",
+             "init_from", "compile_fk")  # fmt: skip
+
+
+def cmd_lineage_export(args) -> int:
+    """`stylize lineage export DIR -o RUN`: the lineage's state as a run folder."""
+    from model.training import lineage
+    from model.training.config import Config
+    from model.training.data import load
+
+    _log_to_stderr()
+    cfg = Config.load(Path(args.lineage) / "config.json")
+    out = lineage.export_run_folder(Path(args.lineage), load(_cache_path(cfg)), Path(args.output))
+    checkpoint = out / "checkpoint.pt"
+    print(f"wrote {checkpoint} (to ONNX: `stylize export {checkpoint} -o MODEL_DIR`)")
+    return 0
+
+
+def cmd_lineage_evaluate(args) -> int:
+    """`stylize lineage evaluate DIR`: the fixed evaluation of a milestone (or of the current
+    state), its figures appended to DIR/log.csv."""
+    from model.training import lineage
+    from model.training.config import Config
+
+    _log_to_stderr()
+    folder = Path(args.lineage)
+    cache = _cache_path(Config.load(folder / "config.json"))
+    figures = lineage.evaluate_state(
+        folder,
+        cache,
+        Path(args.output),
+        run_folder=Path(args.run) if args.run else None,
+        classifier_cache=Path(args.classifiers) if args.classifiers else None,
+        quick=args.quick,
+    )
+    print(json.dumps(figures, indent=1))
+    return 0
+
+
+def cmd_lineage_status(args) -> int:
+    """`stylize lineage status DIR`: where the lineage stands."""
+    from model.training import lineage
+    from model.training.config import Config
+
+    folder = Path(args.lineage)
+    cfg = Config.load(folder / "config.json")
+    state = folder / "state.npz"
+    record = lineage.read_record(state) if state.exists() else {"iteration": 0, "windows_seen": 0}
+    rows = lineage.read_log(folder)
+    hours = lineage.trained_seconds(folder) / 3600
+    sessions = sum(r["kind"] == "start" for r in rows)
+    decay = (
+        f"final decay from iteration {cfg.lr_decay_from} over {cfg.lr_decay_iterations}"
+        if cfg.lr_decay_from
+        else "constant rate (final decay not started)"
+    )
+    print(f"lineage {folder}")
+    print(f"  iteration {record['iteration']}, windows {record['windows_seen']:,} "
+          f"({record['windows_seen'] / 12.8e6:.1%} of 12.8 M)")  # fmt: skip
+    print(f"  {hours:.2f} h of training in {sessions} sessions; {decay}")
+    print(f"  lr {cfg.lr * cfg.lr_scale(record['iteration']):.3g}, batch {cfg.batch_size}")
+    last = next((r for r in reversed(rows) if r["kind"] == "train"), None)
+    if last:
+        print("  last losses: " + ", ".join(f"{k} {float(last[k]):.3f}" for k in
+                                           ("total", "con", "adv", "dis")))  # fmt: skip
+    evaluated = [r for r in rows if r["kind"] == "evaluation"]
+    if evaluated:
+        e = evaluated[-1]
+        print(f"  last evaluation at {int(e['windows']):,} windows: " +
+              ", ".join(f"{k} {e[k]}" for k in lineage.FIGURES if e.get(k)))  # fmt: skip
     return 0
 
 
@@ -323,7 +468,65 @@ def register_data_and_train(subparsers) -> None:
         "after a compile of about a minute",
     )
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.add_argument(
+        "--lineage",
+        metavar="DIR",
+        help="continue the lineage in DIR (e.g. model/lineage/other-take-tempos) instead of a run folder; "
+        "with --config, start a new one there",
+    )
+    tr.add_argument("--minutes", type=float, help="lineage: wall-clock minutes to train")
+    tr.add_argument(
+        "--save-every-minutes",
+        dest="save_every_minutes",
+        type=float,
+        default=10.0,
+        help="lineage: write its state this often (default 10) and at the end",
+    )
+    tr.add_argument("--threads", type=int, help="lineage: torch threads (default: its config's)")
+    tr.add_argument(
+        "--start-final-decay",
+        dest="start_final_decay",
+        action="store_true",
+        help="lineage: start its final learning-rate decay at its current iteration",
+    )
+    tr.add_argument(
+        "--decay-iterations",
+        dest="decay_iterations",
+        type=int,
+        help="lineage: the final decay's length in iterations (default: its config's)",
+    )
+    tr.add_argument(
+        "--snapshots",
+        metavar="DIR",
+        help="lineage: write a run folder of every milestone's state under DIR",
+    )
     tr.set_defaults(func=cmd_train)
+
+    lin = subparsers.add_parser("lineage", help="inspect or export a training lineage")
+    lin_sub = lin.add_subparsers(dest="lineage_command", required=True)
+    st = lin_sub.add_parser("status", help="iteration, windows, hours, last losses and figures")
+    st.add_argument("lineage", metavar="DIR", help="lineage folder (e.g. model/lineage/other-take-tempos)")
+    st.set_defaults(func=cmd_lineage_status)
+    lex = lin_sub.add_parser(
+        "export", help="write the lineage's state as a run folder (checkpoint.pt, model.json)"
+    )
+    lex.add_argument("lineage", metavar="DIR", help="lineage folder")
+    lex.add_argument("-o", "--output", required=True, help="run folder to write")
+    lex.set_defaults(func=cmd_lineage_export)
+    lev = lin_sub.add_parser(
+        "evaluate",
+        help="the fixed evaluation of a milestone or of the current state, appended to log.csv",
+    )
+    lev.add_argument("lineage", metavar="DIR", help="lineage folder")
+    lev.add_argument(
+        "--run", help="a milestone's run folder (from train --snapshots); default: the state"
+    )
+    lev.add_argument(
+        "-o", "--output", default="eval/lineage", help="work folder (export, report, figures)"
+    )
+    lev.add_argument("--classifiers", help="evaluation classifiers' cache file (trained if absent)")
+    lev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
+    lev.set_defaults(func=cmd_lineage_evaluate)
 
     t2 = subparsers.add_parser(
         "train-2d",

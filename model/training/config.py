@@ -93,10 +93,17 @@ class Config:
     # Optimisation. The paper trains 300k iterations at lr 1e-4; on this 2-core CPU we get
     # about 12-18k in two hours, and at 1e-4 the generator was still no better than the mean
     # pose after 250 iterations (5x the rate learnt visibly faster, see model/README.md).
-    # So: 5x the paper's rate, decayed linearly to lr_final_fraction over the second half.
+    # So: 5x the paper's rate, then a linear decay to lr_final_fraction.
     lr: float = 5e-4
     lr_dis: float = 5e-4
-    lr_decay_start: float = 0.5  # fraction of `iterations` after which the decay starts
+    # "linear": constant, then the decay over the last (1 - lr_decay_start) of `iterations`
+    # (a run of declared length). "constant": constant until the decay is started explicitly
+    # (lr_decay_from > 0), then lr_decay_iterations of linear decay and the floor after it:
+    # a lineage (model/training/lineage.py) that goes on across machines never ends by itself.
+    lr_schedule: str = "linear"
+    lr_decay_start: float = 0.5  # "linear": fraction of `iterations` after which it decays
+    lr_decay_from: int = 0  # "constant": the iteration the final decay starts at; 0 = not yet
+    lr_decay_iterations: int = 40000  # "constant": the final decay's length
     lr_final_fraction: float = 0.1
     weight_decay: float = 1e-4
     batch_size: int = 32
@@ -161,6 +168,15 @@ class Config:
             )
         if self.mirror_share > 0 and (lo, hi) != (1.0, 1.0):
             raise ValueError("style_speed_range reads unmirrored windows: use mirror_share 0")
+        if self.lr_schedule not in ("linear", "constant"):
+            raise ValueError(
+                f"lr_schedule must be 'linear' or 'constant', got {self.lr_schedule!r}"
+            )
+        if self.lr_decay_from < 0 or self.lr_decay_iterations < 1:
+            raise ValueError(
+                "lr_decay_from must be 0 or more and lr_decay_iterations 1 or more, got "
+                f"{self.lr_decay_from} and {self.lr_decay_iterations}"
+            )
         if not 0.0 <= self.ema_decay < 1.0:
             raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")
         if self.num_projections < 0:
@@ -193,11 +209,17 @@ class Config:
             )
 
     def lr_scale(self, iteration: int) -> float:
-        """Multiplier of lr / lr_dis at an iteration (1, then linear decay)."""
-        start = self.lr_decay_start * self.iterations
-        if iteration <= start or self.iterations <= start:
-            return 1.0
-        done = min(1.0, (iteration - start) / (self.iterations - start))
+        """Multiplier of lr / lr_dis at an iteration (1, then linear decay to the floor)."""
+        if self.lr_schedule == "constant":
+            start, length = self.lr_decay_from, self.lr_decay_iterations
+            if start <= 0 or iteration <= start:
+                return 1.0
+        else:
+            start = self.lr_decay_start * self.iterations
+            length = self.iterations - start
+            if iteration <= start or length <= 0:
+                return 1.0
+        done = min(1.0, (iteration - start) / length)
         return 1.0 - done * (1.0 - self.lr_final_fraction)
 
     def to_dict(self) -> dict:

@@ -233,6 +233,7 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed)
         self.torch_rng = torch.Generator(device="cpu").manual_seed(cfg.seed)
         self.iteration = 0
+        self.windows_seen = 0  # content windows trained on (iterations x their batch sizes)
 
     # --- representations ----------------------------------------------------------------
     def window(
@@ -344,10 +345,14 @@ class Trainer:
         flip_m, flip_n, flip_x = self.rng.random((3, b)) < self.cfg.mirror_share
         return flip_m, np.where(n == m, flip_m, flip_n), flip_x
 
-    def step(self) -> dict:
+    def step(self, rewarm: bool = False) -> dict:
+        """One iteration of both updates. `rewarm`: at a learning rate of 0, so only Adam's
+        moment estimates move (a lineage restored without them, lineage.py); the iteration,
+        the windows seen and the moving average stay where they are."""
         cfg, dev = self.cfg, self.device
         b = cfg.batch_size
-        scale = cfg.lr_scale(self.iteration)  # a function of the iteration: resume-safe
+        # a function of the iteration: resume-safe
+        scale = 0.0 if rewarm else cfg.lr_scale(self.iteration)
         for group in self.opt_gen.param_groups:
             group["lr"] = cfg.lr * scale
         for group in self.opt_dis.param_groups:
@@ -427,11 +432,13 @@ class Trainer:
             self.opt_gen.zero_grad(set_to_none=True)
             total.backward()
             self.opt_gen.step()
-            if self.gen_average is not None:
+            if self.gen_average is not None and not rewarm:
                 decay = ema_decay_at(cfg.ema_decay, self.average_updates)
                 update_moving_average(self.gen_average, self.gen, decay)
                 self.average_updates += 1
-        self.iteration += 1
+        if not rewarm:
+            self.iteration += 1
+            self.windows_seen += b
         values = (
             *(total, loss_con, loss_adv, loss_reg, loss_joint, loss_trip),
             *(loss_smooth, loss_foot, loss_dis, loss_r1),
@@ -442,6 +449,7 @@ class Trainer:
     def state(self) -> dict:
         return {
             "iteration": self.iteration,
+            "windows_seen": self.windows_seen,
             "config": self.cfg.to_dict(),
             "dims": self.dims,
             "styles": self.prepared.styles,
@@ -481,6 +489,7 @@ class Trainer:
         self.torch_rng.set_state(st["torch_rng"])
         torch.set_rng_state(st["torch_global_rng"])
         self.iteration = st["iteration"]
+        self.windows_seen = int(st.get("windows_seen", self.iteration * self.cfg.batch_size))
 
 
 def load_generator(
