@@ -471,8 +471,8 @@ def register_data_and_train(subparsers) -> None:
     tr.add_argument(
         "--lineage",
         metavar="DIR",
-        help="continue the lineage in DIR (e.g. model/lineage/other-take-tempos) instead of a run folder; "
-        "with --config, start a new one there",
+        help="continue the lineage in DIR (e.g. model/lineage/other-take-tempos) instead of "
+        "a run folder; with --config, start a new one there",
     )
     tr.add_argument("--minutes", type=float, help="lineage: wall-clock minutes to train")
     tr.add_argument(
@@ -505,7 +505,9 @@ def register_data_and_train(subparsers) -> None:
     lin = subparsers.add_parser("lineage", help="inspect or export a training lineage")
     lin_sub = lin.add_subparsers(dest="lineage_command", required=True)
     st = lin_sub.add_parser("status", help="iteration, windows, hours, last losses and figures")
-    st.add_argument("lineage", metavar="DIR", help="lineage folder (e.g. model/lineage/other-take-tempos)")
+    st.add_argument(
+        "lineage", metavar="DIR", help="lineage folder (e.g. model/lineage/other-take-tempos)"
+    )
     st.set_defaults(func=cmd_lineage_status)
     lex = lin_sub.add_parser(
         "export", help="write the lineage's state as a run folder (checkpoint.pt, model.json)"

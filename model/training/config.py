@@ -210,6 +210,8 @@ class Config:
 
     def lr_scale(self, iteration: int) -> float:
         """Multiplier of lr / lr_dis at an iteration (1, then linear decay to the floor)."""
+        start: float
+        length: float
         if self.lr_schedule == "constant":
             start, length = self.lr_decay_from, self.lr_decay_iterations
             if start <= 0 or iteration <= start:

@@ -33,7 +33,7 @@ import platform
 import signal
 import time
 from contextlib import contextmanager
-from datetime import UTC, datetime
+from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
@@ -158,7 +158,7 @@ def read_record(path: Path) -> dict:
 
 def write_state(trainer: Trainer, folder: Path, split: str) -> None:
     tmp = folder / "state.tmp.npz"
-    np.savez_compressed(tmp, **pack(trainer, split))
+    np.savez_compressed(tmp, **pack(trainer, split))  # type: ignore[arg-type]
     os.replace(tmp, folder / "state.npz")  # atomic: a kill leaves the old state or the new
 
 
@@ -274,7 +274,7 @@ def _stop_on_signals():
 
 
 def _now() -> str:
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def continue_lineage(
