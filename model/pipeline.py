@@ -17,12 +17,13 @@
                                  up axis, the content's own joints, contact heights, in_place)
     variations                   content + Style -> N transfers, each with its own path
                                  of codes sampled within the style's training spread and
-                                 its own timing (model/runtime/variations.py)
+                                 its own timing (model/runtime/variations.py);
+                                 iter_variations makes them one at a time
     bvh_bytes / save_bvh         Motion -> BVH
     output_bytes                 Motion -> BVH, or glTF (.glb / .gltf: motion/gltf.py)
     extended                     a cyclic content prolonged (motion/cycles.py) and
                                  performed with a chain of variations
-    zip_bytes                    several outputs -> one zip (variations), reproducible
+    zip_bytes, ZipOutput         several outputs -> one zip (variations), reproducible
 
 The service (service/engine.py) and the command line (model/cli.py) both run
 these; the networks are in model/runtime, the keypoints come from pose2d.
@@ -30,6 +31,7 @@ these; the networks are in model/runtime, the keypoints come from pose2d.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -465,6 +467,36 @@ def variations(
     content's pace drifts by up to 5 %; and each one moves a little differently from stride
     to stride (`noise`, 0 turns it off: ContentNoise). A variation has as many frames as
     the plain transfer. Same seed, same motions."""
+    return list(
+        iter_variations(
+            stylizer,
+            content,
+            style,
+            options,
+            count=count,
+            seed=seed,
+            amount=amount,
+            timing=timing,
+            noise=noise,
+        )
+    )
+
+
+def iter_variations(
+    stylizer: Stylizer,
+    content: Motion,
+    style: Style,
+    options: TransferOptions | None = None,
+    *,
+    count: int,
+    seed: int = 0,
+    amount: float = 1.0,
+    timing: float = 1.0,
+    noise: float = DEFAULT_NOISE,
+) -> Iterator[tuple[Motion, dict]]:
+    """variations' motions one at a time, each made when it is asked for, so that a caller
+    that writes each one out holds one variation, not `count`. The arguments are checked
+    here, before the first is asked for."""
     options = options or TransferOptions()
     check_count(count)
     check_amount(amount)
@@ -485,35 +517,38 @@ def variations(
     span = (work.num_frames - 1) * work.frame_time
     knots = knot_count(span)
     plain = options.model_copy(update={"start": None, "end": None, "up": axis.axis.lower()})
-    out = []
-    for i in range(count):
-        codes = variation_knots(style.code, directions, scales, seed, i, knots, amount)
-        source = source_frames(work.num_frames, seed, i, timing, stride)
-        performed = work
-        if timing > 0:
-            # (the drift ends at 0 to within rounding: no frame past the end for it)
-            longer = cycles.prolong(work, int(np.ceil(source[-1] - 1e-6)) + 1, name_map)
-            performed = retime(longer, source)
-        performed = up_axis.from_y_up(performed, axis.axis, content.skeleton)
-        own_noise = ContentNoise(noise, (seed, i, 2)) if noise > 0 else None
-        motion, info = _transfer(
-            stylizer, performed, knot_timeline(codes, span), style.velocity, plain, own_noise
-        )
-        info.update(
-            variation=i,
-            seed=int(seed),
-            spread_of=nearest[0][0],
-            knots=knots,
-            noise=float(noise),
-            timing={
-                "phase_frames": round(float(source[0]), 3),
-                "stride_frames": stride,
-                "pace_range": _pace_range(source),
-            },
-            frame_range=[first, stop],
-        )
-        out.append((motion, info))
-    return out
+    spread_of = nearest[0][0]
+
+    def each() -> Iterator[tuple[Motion, dict]]:  # a generator: the checks above run now
+        for i in range(count):
+            codes = variation_knots(style.code, directions, scales, seed, i, knots, amount)
+            source = source_frames(work.num_frames, seed, i, timing, stride)
+            performed = work
+            if timing > 0:
+                # (the drift ends at 0 to within rounding: no frame past the end for it)
+                longer = cycles.prolong(work, int(np.ceil(source[-1] - 1e-6)) + 1, name_map)
+                performed = retime(longer, source)
+            performed = up_axis.from_y_up(performed, axis.axis, content.skeleton)
+            own_noise = ContentNoise(noise, (seed, i, 2)) if noise > 0 else None
+            motion, info = _transfer(
+                stylizer, performed, knot_timeline(codes, span), style.velocity, plain, own_noise
+            )
+            info.update(
+                variation=i,
+                seed=int(seed),
+                spread_of=spread_of,
+                knots=knots,
+                noise=float(noise),
+                timing={
+                    "phase_frames": round(float(source[0]), 3),
+                    "stride_frames": stride,
+                    "pace_range": _pace_range(source),
+                },
+                frame_range=[first, stop],
+            )
+            yield motion, info
+
+    return each()
 
 
 def knot_timeline(codes: np.ndarray, seconds: float) -> np.ndarray | Timeline:
@@ -638,19 +673,36 @@ def variation_name(index: int, fmt: str) -> str:
     return f"variation_{index + 1:02d}.{fmt}"
 
 
-def zip_bytes(files: list[tuple[str, bytes]]) -> bytes:
+def zip_bytes(files: Iterable[tuple[str, bytes]]) -> bytes:
     """A zip of (name, data) files, the same bytes for the same files (fixed timestamps)."""
-    import io
-    import zipfile
+    archive = ZipOutput()
+    for name, data in files:
+        archive.add(name, data)
+    return archive.getvalue()
 
-    buffer = io.BytesIO()
-    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_DEFLATED) as archive:
-        for name, data in files:
-            info = zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            archive.writestr(info, data)
-    return buffer.getvalue()
+
+class ZipOutput:
+    """A zip built in memory one file at a time (zip_bytes' bytes), so that each file's
+    data can go once it is compressed in: variations are written one by one."""
+
+    def __init__(self) -> None:
+        import io
+        import zipfile
+
+        self._zipfile = zipfile
+        self._buffer = io.BytesIO()
+        self._archive = zipfile.ZipFile(self._buffer, "w", zipfile.ZIP_DEFLATED)
+
+    def add(self, name: str, data: bytes) -> None:
+        info = self._zipfile.ZipInfo(name, date_time=(2020, 1, 1, 0, 0, 0))
+        info.compress_type = self._zipfile.ZIP_DEFLATED
+        info.external_attr = 0o644 << 16
+        self._archive.writestr(info, data)
+
+    def getvalue(self) -> bytes:
+        """The zip's bytes (no file can be added after)."""
+        self._archive.close()
+        return self._buffer.getvalue()
 
 
 def save_bvh(motion: Motion, path: Path) -> None:

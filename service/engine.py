@@ -613,9 +613,11 @@ class Engine:
         self, motion, style: Style, target, options, fmt, how, facts, timings, progress
     ) -> TransferResult:
         count, seed, spread, timing, noise = how
+        # One variation at a time, written into the zip before the next is made: the memory
+        # is one variation's, whatever the count (the zip's compressed bytes aside).
         with timings.stage("transfer"), about_field("bvh"):
             progress("transfer", 0.7)
-            outs = pipeline.variations(
+            outs = pipeline.iter_variations(
                 self.stylizer,
                 motion,
                 target,
@@ -626,15 +628,25 @@ class Engine:
                 timing=timing,
                 noise=noise,
             )
+        archive = pipeline.ZipOutput()
+        first: dict = {}
+        for i in range(count):
+            with timings.stage("transfer"), about_field("bvh"):
+                if i:
+                    progress("transfer", 0.7 + 0.25 * i / count)
+                out, info = next(outs)
+            with timings.stage("write"):
+                archive.add(
+                    pipeline.variation_name(i, fmt),
+                    pipeline.output_bytes(out, fmt, info["up_axis"]),
+                )
+            first = first or info
+            del out
         with timings.stage("write"):
             progress("write", 0.95)
-            files = [
-                (pipeline.variation_name(i, fmt), pipeline.output_bytes(m, fmt, info["up_axis"]))
-                for i, (m, info) in enumerate(outs)
-            ]
-            data = pipeline.zip_bytes(files)
+            data = archive.getvalue()
         info = {
-            **outs[0][1],
+            **first,
             "variations": count,
             "seed": seed,
             "variation_spread": spread,

@@ -101,7 +101,8 @@ def decode(
 
     A style timeline: style_code holds its K segments' codes (K, 144) and `weights` (T, K)
     each one's share at each frame (model/runtime/timeline.py); F runs once per code on the
-    whole content (one batch) and its outputs are mixed frame by frame with those weights.
+    whole content, one code after the other, and its outputs are mixed frame by frame with
+    those weights (mixed_output).
     Away from the blends each segment is then exactly the constant-style transfer of its
     code; AdaIN parameters that change over time inside F leak from one segment into the
     others through its instance normalisation over the whole clip (measured in
@@ -151,9 +152,7 @@ def decode(
         if weights is None:
             y = stylizer.run("decoder", content_code=content_code, style_code=z[None])[0][:, :t]
         else:
-            batch = np.repeat(content_code, len(z), axis=0)
-            ys = stylizer.run("decoder", content_code=batch, style_code=z)[:, :, :t]
-            y = np.einsum("tk,kct->ct", weights, ys)
+            y = mixed_output(stylizer, content_code, z, weights, t)
         y = low_pass(y, smoothing)
         return rep.rotations_from_features(
             rep.denormalise(y, stylizer.stats["content_mean"], stylizer.stats["content_std"])
@@ -166,6 +165,37 @@ def decode(
         q = with_residual(q, recon, content.rotations, weight, posture_weight, sigma)
     q[:, 0] = R.multiply(content.yaw, q[:, 0])
     return stylizer.canonical_motion(content.canon, q)
+
+
+def mixed_output(
+    stylizer, content_code: np.ndarray, codes: np.ndarray, weights: np.ndarray, frames: int
+) -> np.ndarray:
+    """(C, frames) float64: sum over k of weights[:, k] F(content_code | codes[k]), the first
+    `frames` frames of F's outputs (content_code (1, C', S), codes (K, 144), weights
+    (frames, K)).
+
+    F runs for one code at a time and each output is added into one buffer where its weight
+    is not zero, so the memory is that of one decoding whatever K: a variation of a long clip
+    has a knot every ~2 s, and a batch of all K held K outputs and K times F's activations
+    (22.7 GB for 4 variations of 20,000 frames). F still sees the whole clip for each code:
+    its instance normalisation is over the whole clip, so decoding only a code's own frames
+    would change them."""
+    out: np.ndarray | None = None
+    for k in range(len(codes)):
+        w = weights[:, k]
+        used = np.flatnonzero(w)
+        if used.size == 0:
+            continue  # no frame has this code
+        y = stylizer.run("decoder", content_code=content_code, style_code=codes[k : k + 1])
+        y = y[0, :, :frames]
+        if out is None:
+            out = np.zeros(y.shape, dtype=np.result_type(y, w))
+        a, b = used[0], used[-1] + 1
+        out[:, a:b] += y[:, a:b] * w[a:b]
+        del y
+    if out is None:
+        raise ModelInputError("the timeline's weights give no frame a code")
+    return out
 
 
 def low_pass(y: np.ndarray, sigma: float) -> np.ndarray:

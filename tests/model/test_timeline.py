@@ -138,3 +138,36 @@ def test_acceleration_of_a_known_motion():
     positions = np.zeros((30, 1, 3))
     positions[:, 0, 1] = 0.5 * 9.0 * t**2  # constant acceleration 9 units/s^2
     np.testing.assert_allclose(acceleration(positions, 30.0), 9.0, rtol=1e-6)
+
+
+def test_a_timeline_decodes_one_code_at_a_time_as_one_batch_did(stylizer):
+    """transfer.mixed_output runs F for one code after the other into one buffer (memory of
+    one decoding, whatever the number of knots); it computes what the batch of every code
+    mixed by einsum computed, on a real walk with 6 knots."""
+    from model.runtime.variations import variation_knots
+    from motion import cycles
+    from motion.paths import samples_dir
+
+    walk = pipeline.load_motion(samples_dir() / "bvh" / "xia_neutral_16_000.bvh")
+    canon = stylizer.canonical(cycles.prolong(walk, 1500))
+    encoded = steps.encode_content(stylizer, canon)
+    t = encoded.x.shape[1]
+    content_code = stylizer.run("content_encoder", content=steps.even_frames(encoded.x)[None])
+    code = stylizer.library_code("elderly")
+    directions, scales = stylizer.library.spread("elderly")
+    codes = variation_knots(code, directions, scales, 5, 0, 6)
+    timeline = pipeline.knot_timeline(codes, (canon.num_frames - 1) / stylizer.fps)
+    weights = timeline.weights(canon.num_frames, stylizer.fps)
+    assert weights.shape == (t, 6) and (weights == 0).any()  # codes that skip frames
+
+    batch = np.repeat(content_code, len(codes), axis=0)  # how it was computed before
+    ys = stylizer.run("decoder", content_code=batch, style_code=codes)[:, :, :t]
+    before = np.einsum("tk,kct->ct", weights, ys)
+    after = steps.mixed_output(stylizer, content_code, codes, weights, t)
+    assert after.shape == before.shape and after.dtype == before.dtype
+    np.testing.assert_allclose(after, before, rtol=0, atol=1e-5)
+    assert np.abs(after - before).max() < 1e-4 * np.abs(before).max()
+    # One code: the constant-style decoding itself.
+    one = steps.mixed_output(stylizer, content_code, codes[:1], np.ones((t, 1)), t)
+    alone = stylizer.run("decoder", content_code=content_code, style_code=codes[:1])[0, :, :t]
+    np.testing.assert_allclose(one, alone, rtol=0, atol=1e-6)
