@@ -345,7 +345,12 @@ def continue_lineage(
             if trainer.iteration % cfg.log_every == 0:
                 now = time.time()
                 means = {k: round(sums[k] / count, 6) for k in LOSS_NAMES}
-                pending.append(row("train", it_per_s=round(count / (now - t_rows), 3), **means))
+                rate = round(count / (now - t_rows), 3)
+                pending.append(row("train", it_per_s=rate, **means))
+                log.info(
+                    "iteration %d, %d windows, %.2f it/s, total loss %.4f",
+                    trainer.iteration, trainer.windows_seen, rate, means["total"],
+                )  # fmt: skip
                 if not np.isfinite(means["total"]) or (
                     len(recent) >= 10 and means["total"] > cfg.divergence_factor * np.median(recent)
                 ):

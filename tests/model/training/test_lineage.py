@@ -183,3 +183,24 @@ def test_start_final_decay_is_explicit_and_once(prepared_data, tmp_path):
     assert cfg.lr_scale(28) == pytest.approx(1 - 0.5 * 0.9)
     with pytest.raises(ValueError, match="started at iteration 3"):
         lineage.start_final_decay(folder)
+
+
+def test_the_gpu_session_continues_a_copy_of_the_lineage(tmp_path):
+    """The borrowed-GPU script, on the CPU with a budget of seconds: it continues a copy of
+    the lineage in --out and leaves the lineage itself as it was."""
+    from model.training.data import prepare
+    from model.training.gpu_session import run_lineage_session
+    from motion.paths import bandai_subset_dir
+
+    torch.set_num_threads(1)
+    cache = tmp_path / "cache.npz"
+    prepare(Config(), shared=bandai_subset_dir(), out=cache, limit=24, progress=False)
+    source = tmp_path / "l"
+    lineage.create(source, _recipe())
+    before = (source / "config.json").read_bytes()
+    out = tmp_path / "out"
+    reached = run_lineage_session(source, out, minutes=0.05, cache=cache, device="cpu")
+    assert reached > 0 and lineage.read_record(out / "state.npz")["iteration"] == reached
+    assert sorted(p.name for p in source.iterdir()) == ["config.json"]  # untouched
+    assert (source / "config.json").read_bytes() == before
+    assert [r["kind"] for r in _rows(out)][0] == "start"
