@@ -35,6 +35,7 @@ _CHANNEL_NAMES = {c.lower(): c for c in POSITION_CHANNELS + ROTATION_CHANNELS}
 _AXIS = {"X": 0, "Y": 1, "Z": 2}
 _MOTION_LINE = re.compile(r"^[ \t]*MOTION[ \t\r]*$", re.M | re.I)
 _FRAMES_LINE = re.compile(r"\s*Frames\s*:\s*(\S*)\s*", re.I)
+_NON_BLANK = re.compile(r"\S")
 _FRAME_TIME_LINE = re.compile(r"\s*Frame\s+Time\s*:\s*(\S*)\s*", re.I)
 
 
@@ -68,7 +69,7 @@ def loads(
     frames, frame_time, data_start, data_line, frames_line = _parse_motion_header(
         text, match.end(), motion_line, max_frames
     )
-    values = _parse_frames(text[data_start:], data_line, frames_line, frames, num_channels)
+    values = _parse_frames(text, data_start, data_line, frames_line, frames, num_channels)
     return _build_motion(hierarchy, values, frame_time)
 
 
@@ -315,8 +316,31 @@ def _parse_motion_header(text: str, pos: int, line: int, max_frames: int):
     return frames, frame_time, min(pos, len(text)), time_line + 1, frames_line
 
 
-def _parse_frames(data: str, first_line: int, frames_line: int, frames: int, width: int):
-    """(frames, width) float array of the MOTION values, or BVHError naming the bad line."""
+def _declared_rows(text: str, start: int, first_line: int, frames: int) -> str:
+    """The data from `start` that holds its first `frames` non-blank lines; BVHError at
+    once if a non-blank line follows them. Only those lines are looked at (and then
+    parsed): a file whose rows go on past its `Frames:` costs what its header says, not its
+    size."""
+    pos, count = start, 0
+    while count < frames and pos < len(text):
+        stop = text.find("\n", pos)
+        stop = len(text) if stop < 0 else stop
+        if stop > pos and not text[pos:stop].isspace():
+            count += 1
+        pos = stop + 1
+    more = _NON_BLANK.search(text, min(pos, len(text)))
+    if count == frames and more is not None:
+        line = first_line + text.count("\n", start, more.start())
+        raise BVHError(f"Frames: says {frames} but more frames of data follow", line)
+    return text[start:pos]
+
+
+def _parse_frames(
+    text: str, start: int, first_line: int, frames_line: int, frames: int, width: int
+):
+    """(frames, width) float array of the MOTION values (the text from `start`), or
+    BVHError naming the bad line."""
+    data = _declared_rows(text, start, first_line, frames)
     if data.isascii() and data.strip():
         try:
             values = np.loadtxt(io.StringIO(data), dtype=np.float64, comments=None, ndmin=2)

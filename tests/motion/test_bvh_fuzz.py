@@ -188,9 +188,42 @@ def test_fast_and_slow_frame_parsers_agree(section):
     except BVHError:
         slow = None
     try:
-        fast = bvh._parse_frames(data, 10, 5, frames, width)
+        fast = bvh._parse_frames(data, 0, 10, 5, frames, width)
     except BVHError:
         fast = None
     assert (fast is None) == (slow is None)
     if fast is not None:
         np.testing.assert_array_equal(fast, slow)
+
+
+def test_rows_past_the_declared_frames_are_refused_without_parsing_them():
+    """A file whose `Frames:` says 10 but holds 20,000 rows is refused after reading its 10
+    rows and finding one more: the memory it costs does not follow the rows it holds."""
+    import tracemalloc
+
+    from motion.paths import samples_dir
+
+    text = (samples_dir() / "bvh" / "xia_neutral_16_000.bvh").read_text()
+    head, rest = text.split("Frames:", 1)
+    rows = [line for line in rest.split("\n")[2:] if line.strip()]
+    body = "\n".join(rows[i % len(rows)] for i in range(20_000))
+    lying = f"{head}Frames: 10\nFrame Time: 0.008333\n{body}\n"
+    data_line = head.count("\n") + 3
+    tracemalloc.start()
+    try:
+        with pytest.raises(BVHError, match="Frames: says 10 but more frames of data follow") as e:
+            bvh.loads(lying)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert e.value.line == data_line + 10  # the first row past the declared ones
+    assert peak < 0.05 * len(lying), (peak, len(lying))  # it parsed everything: ~7x
+    # Blank lines after the declared rows are not rows; fewer rows than declared still say so.
+    assert (
+        bvh.loads(
+            f"{head}Frames: 10\nFrame Time: 0.008333\n" + "\n".join(rows[:10]) + "\n \n\n"
+        ).num_frames
+        == 10
+    )
+    with pytest.raises(BVHError, match="Frames: says 10 but the file has 9"):
+        bvh.loads(f"{head}Frames: 10\nFrame Time: 0.008333\n" + "\n".join(rows[:9]) + "\n")
