@@ -200,6 +200,14 @@ def cmd_lineage_evaluate(args) -> int:
     return 0
 
 
+def cmd_lineage_plot(args) -> int:
+    """`stylize lineage plot DIR -o PNG`: losses and evaluation figures against windows."""
+    from model.training import lineage
+
+    print(f"wrote {lineage.plot(Path(args.lineage), Path(args.output))}")
+    return 0
+
+
 def cmd_lineage_status(args) -> int:
     """`stylize lineage status DIR`: where the lineage stands."""
     from model.training import lineage
@@ -529,6 +537,10 @@ def register_data_and_train(subparsers) -> None:
     lev.add_argument("--classifiers", help="evaluation classifiers' cache file (trained if absent)")
     lev.add_argument("--quick", action="store_true", help="fewer samples, for a smoke test")
     lev.set_defaults(func=cmd_lineage_evaluate)
+    lpl = lin_sub.add_parser("plot", help="losses and evaluation figures against windows seen")
+    lpl.add_argument("lineage", metavar="DIR", help="lineage folder")
+    lpl.add_argument("-o", "--output", required=True, help="PNG to write")
+    lpl.set_defaults(func=cmd_lineage_plot)
 
     t2 = subparsers.add_parser(
         "train-2d",

@@ -459,3 +459,42 @@ def evaluate_state(
     }
     append_log(folder, [row])
     return figures
+
+
+def plot(folder: Path, out: Path) -> Path:
+    """One PNG: every loss of the `train` rows and every figure of the `evaluation` rows
+    against the windows seen (the curve issue 38's target asks for)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = read_log(folder)
+    train = [r for r in rows if r["kind"] == "train"]
+    evaluated = [r for r in rows if r["kind"] == "evaluation"]
+    figures = [k for k in FIGURES if any(r.get(k) for r in evaluated)]
+    panels = [*LOSS_NAMES, *figures]
+    cols = 4
+    fig, axes = plt.subplots(
+        -(-len(panels) // cols), cols, figsize=(16, 3 * -(-len(panels) // cols))
+    )
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    for ax, name in zip(axes.flat, panels, strict=False):
+        source = train if name in LOSS_NAMES else evaluated
+        points = [(int(r["windows"]) / 1e6, float(r[name])) for r in source if r.get(name)]
+        if points:
+            x, y = np.array(points).T
+            ax.plot(
+                x, y, lw=0.6 if source is train else 1.5, marker=None if source is train else "o"
+            )
+            if source is train and len(y) >= 20:  # a running mean to read the trend
+                k = max(5, len(y) // 50)
+                ax.plot(x[k - 1 :], np.convolve(y, np.ones(k) / k, mode="valid"), lw=1.5)
+        ax.set_title(name if name in LOSS_NAMES else f"{name} (evaluation)", fontsize=9)
+        ax.set_xlabel("windows seen (millions)")
+    fig.suptitle(f"lineage {Path(folder).name}")
+    fig.tight_layout()
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out

@@ -204,3 +204,29 @@ def test_the_gpu_session_continues_a_copy_of_the_lineage(tmp_path):
     assert sorted(p.name for p in source.iterdir()) == ["config.json"]  # untouched
     assert (source / "config.json").read_bytes() == before
     assert [r["kind"] for r in _rows(out)][0] == "start"
+
+
+def test_evaluation_figures_are_logged_and_plotted(prepared_data, tmp_path):
+    torch.set_num_threads(1)
+    folder = tmp_path / "l"
+    lineage.create(folder, _recipe())
+    lineage.continue_lineage(folder, prepared_data, minutes=5, max_iterations=10)
+    leans = {"sad": 9.0, "elderly": 4.0, "exhausted": -2.0}
+    values = {
+        "style_accuracy_3d": 0.8,
+        "hf_ratio": 1.1,
+        "style_classifier_real_test": 0.9,  # not a lineage figure
+        "upright_walk_added_lean_deg": leans,
+    }
+    figures = lineage.figures_of(values)
+    assert figures == {
+        "style_accuracy_3d": 0.8,
+        "hf_ratio": 1.1,
+        "added_lean_sad_deg": 9.0,
+        "added_lean_elderly_deg": 4.0,
+        "added_lean_exhausted_deg": -2.0,
+    }
+    lineage.append_log(folder, [{"kind": "evaluation", "iteration": 10, "windows": 60, **figures}])
+    png = lineage.plot(folder, tmp_path / "lineage.png")
+    assert png.stat().st_size > 20_000
+    assert _rows(folder)[-1]["added_lean_sad_deg"] == "9.0"
