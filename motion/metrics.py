@@ -1,7 +1,7 @@
 """The motion figures an animator sees: smoothness, posture and fidelity of a clip.
 
-The same definitions as `../shared/tools/motion_metrics.py` (the figures the issues quote),
-on the project's own data model, so evaluation and tests report numbers that agree with that
+The same definitions as `data/tools/motion_metrics.py` (the figures the issues quote), on
+the project's own data model, so evaluation and tests report numbers that agree with that
 script (tests/motion/test_metrics.py checks it on the samples). All positions are root-relative,
 turned so the character faces +Z (facing from hips and shoulders, smoothed over time), in body
 heights H (median over frames of the vertical extent), resampled to 30 fps:

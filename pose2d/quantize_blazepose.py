@@ -7,7 +7,7 @@ calibration). Needs the `onnx` package (the `train` extra)::
     .venv/bin/python pose2d/quantize_blazepose.py
 
 Calibration inputs: the crops the FP32 model's own tracker cuts from the sample clip
-(`../shared/data/samples/video/27_Tennage_Hooligan.mp4`), every second one, mirrored left
+(`data/samples/video/27_Tennage_Hooligan.mp4`), every second one, mirrored left
 to right, so the frames the accuracy check scores are not themselves the calibration
 images. Kept in FP32 (STEM, STAGE_32, TAIL_CONVS): the full-resolution stem (the first 3
 convolutions, 6 % of the multiply-adds), the 32x32 stage (convolutions 10-15, 10 %) and

@@ -9,8 +9,11 @@ Markers (registered in pyproject.toml):
 everything.
 Both run one test process per core (`-n auto`): session fixtures are built once per process.
 
-A test whose shared input (STYLIZE_SHARED_DIR) or dependency is missing fails; nothing here
-skips.
+The tests read only data in the repository (data/, see data/README.md): the samples and a
+subset of the Bandai Namco clips laid out like the full data (BANDAI, BANDAI_1), so a fresh
+clone needs nothing beside it and every machine reads the same clips. The full training data
+($STYLIZE_SHARED_DIR) is never read here. A test whose input or dependency is missing fails;
+nothing here skips.
 """
 
 from __future__ import annotations
@@ -19,19 +22,21 @@ from pathlib import Path
 
 import pytest
 
-from motion.paths import samples_dir
+from motion.paths import bandai_subset_dir, samples_dir
 
 SAMPLES = samples_dir()
+BANDAI = bandai_subset_dir()  # the Bandai Namco folder the tests read (prepare(shared=BANDAI))
+BANDAI_1 = BANDAI / "dataset-1.tar.xz"
 SAMPLE_VIDEO = SAMPLES / "video" / "27_Tennage_Hooligan.mp4"
 SAMPLE_OPENPOSE = SAMPLES / "openpose" / "27"
 XIA_NEUTRAL = SAMPLES / "bvh" / "xia_neutral_16_000.bvh"
 XIA_ANGRY = SAMPLES / "bvh" / "xia_angry_13_000.bvh"
 
 
-def shared(path: Path) -> Path:
-    """`path` under the shared data, or a failed test that says how to get it."""
+def data_path(path: Path) -> Path:
+    """`path` under the repository's data/, or a failed test that says so."""
     if not path.exists():
-        pytest.fail(f"shared input {path} not found: set STYLIZE_SHARED_DIR")
+        pytest.fail(f"test input {path} not found: it belongs to the repository (data/)")
     return path
 
 
@@ -48,7 +53,7 @@ def sample_tracks():
     """pose2d's tracks of the sample video, tracked once."""
     from pose2d import track_video
 
-    return track_video(shared(SAMPLE_VIDEO))
+    return track_video(data_path(SAMPLE_VIDEO))
 
 
 @pytest.fixture(scope="session")
@@ -56,7 +61,7 @@ def openpose_tracks():
     """The sample clip's OpenPose BODY_25 keypoints, at the video's 23.976 fps."""
     from pose2d import read_openpose
 
-    return read_openpose(shared(SAMPLE_OPENPOSE), fps=24000 / 1001)
+    return read_openpose(data_path(SAMPLE_OPENPOSE), fps=24000 / 1001)
 
 
 TRAINING_TESTS = Path(__file__).resolve().parent / "model" / "training"
@@ -79,22 +84,22 @@ def held_out_walk():
 
     from model.training.data import clip_bytes
     from motion import bvh
-    from motion.paths import REPO_ROOT, bandai_dir
+    from motion.paths import REPO_ROOT
 
     stem = "dataset-1_walk_happy_001"
     test = json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"]
     assert stem in test, "the clip must be held out from training"
-    return bvh.loads(clip_bytes(stem, shared(bandai_dir() / "dataset-1.tar.xz")))
+    return bvh.loads(clip_bytes(stem, data_path(BANDAI_1)))
 
 
 @pytest.fixture(scope="session")
 def prepared_data(tmp_path_factory):
     """A small training-data cache (`stylize data prepare` of the first 30 clips of each
-    Bandai archive), built once: what the training-side tests read (a fresh clone has no
-    cache/bandai.npz)."""
+    Bandai archive, read from the repository's subset), built once: what the training-side
+    tests read (a fresh clone has no cache/bandai.npz)."""
     from model.training.config import Config
     from model.training.data import load, prepare
 
     out = tmp_path_factory.mktemp("cache") / "small.npz"
-    prepare(Config(), out=out, limit=30, progress=False)
+    prepare(Config(), shared=BANDAI, out=out, limit=30, progress=False)
     return load(out)

@@ -283,7 +283,7 @@ def measure_noise(ours, reference) -> dict:
     }
     return {
         "what": "BlazePose (pose2d, bundled) against the authors' OpenPose keypoints of "
-        "../shared/data/samples/video/27_Tennage_Hooligan.mp4: per keypoint std of one "
+        "data/samples/video/27_Tennage_Hooligan.mp4: per keypoint std of one "
         "coordinate of the residual, as a share of the median torso length",
         "frame_offset": fit.offset,
         "median_torso_px": fit.median_torso,

@@ -430,8 +430,12 @@ def evaluate(
     residual: float = CONTENT_RESIDUAL,
     smoothing: float = OUTPUT_SMOOTHING,
     posture: float | None = None,
+    data_dir: Path | None = None,
 ) -> dict:
     """Run items 1-6 and write out_dir/report.json and the figures; returns the report.
+
+    data_dir: the Bandai Namco folder the held-out clips are read from (default the full
+    data, motion.paths.bandai_dir()).
 
     residual, smoothing, posture: the content-residual weight, the output low-pass and the
     residual's posture weight of the "residual" measures and of part 6 (the service's
@@ -584,7 +588,7 @@ def evaluate(
     # 4. Foot skating with and without the cleanup.
     _say(started, "foot skating")
     report["foot_skating"] = foot_skating(
-        stylizer, prepared, rng, skating_clips, 4 if quick else 24
+        stylizer, prepared, rng, skating_clips, 4 if quick else 24, data_dir
     )
 
     # 5. Figures.
@@ -606,8 +610,8 @@ def evaluate(
     from motion.bvh import load as load_bvh
     from motion.paths import samples_dir
 
-    whole = held_out_clips(prepared, 2 if quick else 12)
-    whole += held_out_clips(prepared, 1 if quick else 4, upright_walks=True)
+    whole = held_out_clips(prepared, 2 if quick else 12, data_dir=data_dir)
+    whole += held_out_clips(prepared, 1 if quick else 4, upright_walks=True, data_dir=data_dir)
     xia = [(f.stem, load_bvh(f)) for f in sorted((samples_dir() / "bvh").glob("xia_*.bvh"))]
     report["user_view"] = evaluate_user_view(
         stylizer,
@@ -736,11 +740,18 @@ def _check_same_representation(stylizer: Stylizer, prepared) -> None:
 # --- 4. foot skating --------------------------------------------------------------------------
 
 
-def held_out_clips(prepared, limit: int | None, upright_walks: bool = False, keep=None) -> list:
+def held_out_clips(
+    prepared,
+    limit: int | None,
+    upright_walks: bool = False,
+    keep=None,
+    data_dir: Path | None = None,
+) -> list:
     """Whole held-out clips as (name, Motion), read from the archives (dataset-1 first, then
     dataset-2 until `limit`), alternating datasets so both are represented; limit None:
     every one. upright_walks: only the `walk*` takes of the `normal` style. keep: a further
-    test on a clip's entry of prepared.meta["clips"] (its name, style, content)."""
+    test on a clip's entry of prepared.meta["clips"] (its name, style, content). data_dir:
+    the archives' folder (default the full data, motion.paths.bandai_dir())."""
     from model.training.data import ARCHIVES, iter_archive
     from motion.bvh import loads
     from motion.paths import bandai_dir
@@ -758,7 +769,7 @@ def held_out_clips(prepared, limit: int | None, upright_walks: bool = False, kee
     clips = []
     for archive in ARCHIVES:
         found = 0
-        for stem, data, _ in iter_archive(bandai_dir() / archive):
+        for stem, data, _ in iter_archive((data_dir or bandai_dir()) / archive):
             if data is not None and stem in test:
                 clips.append((stem, loads(data)))
                 found += 1
@@ -773,13 +784,15 @@ def _clip_is_test(prepared) -> np.ndarray:
     return is_test
 
 
-def foot_skating(stylizer: Stylizer, prepared, rng, clips, limit: int) -> dict:
+def foot_skating(
+    stylizer: Stylizer, prepared, rng, clips, limit: int, data_dir: Path | None = None
+) -> dict:
     from motion.contacts import foot_contacts, skating
     from motion.kinematics import forward_kinematics
     from motion.rigs import joint_map
 
     if clips is None:
-        clips = held_out_clips(prepared, limit)
+        clips = held_out_clips(prepared, limit, data_dir=data_dir)
     if not clips or not stylizer.styles:
         return {"skipped": "no test clips or no style library"}
     rows: dict[str, list[float]] = {

@@ -3,13 +3,13 @@
 Part 6 of `stylize evaluate`. Where items 1-5 look at 32-frame windows of the network alone,
 this runs `Stylizer.transfer` (resampling, retargeting, foot cleanup; no velocity warp, so
 durations match) on whole clips and reports, with the figures of motion.metrics (the same
-as ../shared/tools/motion_metrics.py):
+as data/tools/motion_metrics.py):
 
 - smoothness: HF share and mean acceleration of outputs against the real clips they came
   from (ratios: 1 means as smooth as real mocap);
 - posture: spine lean of outputs per target style, the lean a style adds to upright walks
   (held-out `walk*_normal` takes), and what strength 0 keeps (lean change, MPJPE in H);
-- the same on the Xia samples in ../shared (a dataset and rig the model never saw);
+- the same on the Xia samples in data/samples (a dataset and rig the model never saw);
 - filmstrips (content above, output below, side view, 8 frames) of a few pairs.
 """
 

@@ -21,7 +21,7 @@ from model import pipeline
 from model.training.data import iter_archive
 from motion import bvh
 from motion.kinematics import facing_direction, forward_kinematics
-from motion.paths import REPO_ROOT, bandai_dir
+from motion.paths import REPO_ROOT, bandai_subset_dir
 from motion.resample import resample
 from motion.rigs import joint_map
 
@@ -41,7 +41,7 @@ CLIPS = (
 def clips():
     test = set(json.loads((REPO_ROOT / "model" / "training" / "split.json").read_text())["test"])
     assert set(CLIPS) <= test, "the clips must be held out from training"
-    archive = bandai_dir() / "dataset-1.tar.xz"
+    archive = bandai_subset_dir() / "dataset-1.tar.xz"
     found = {
         stem: bvh.loads(data)
         for stem, data, _ in iter_archive(archive)

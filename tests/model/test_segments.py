@@ -11,8 +11,7 @@ import pytest
 from model import pipeline
 from model.runtime import segments
 from model.training.data import iter_archive
-from motion.paths import bandai_dir
-from tests.conftest import shared
+from tests.conftest import BANDAI_1, data_path
 from tests.model.test_inference_video import render_tracks
 
 FIRST, SECOND = "dataset-1_walk_happy_001", "dataset-1_walk_old_001"  # both held out
@@ -30,7 +29,7 @@ def splice(a, b):
 
 @pytest.fixture(scope="module")
 def walks():
-    archive = shared(bandai_dir() / "dataset-1.tar.xz")
+    archive = data_path(BANDAI_1)
     found = {
         stem: pipeline.read_motion(data)
         for stem, data, _ in iter_archive(archive)

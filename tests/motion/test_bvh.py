@@ -8,7 +8,7 @@ import pytest
 from motion import bvh
 from motion import rotations as R
 from motion.kinematics import body_height, end_site_positions, forward_kinematics
-from motion.paths import bandai_dir, samples_dir
+from motion.paths import bandai_subset_dir, samples_dir
 from motion.skeleton import Motion, Skeleton
 
 SAMPLE_BVHS = sorted((samples_dir() / "bvh").glob("*.bvh"))
@@ -96,7 +96,7 @@ def test_round_trip_samples(path):
 
 def bandai_clips(archive: str, count: int):
     """The first `count` BVH members of a Bandai archive (stops reading there: dataset-2 is big)."""
-    with tarfile.open(bandai_dir() / archive, "r:xz") as tar:
+    with tarfile.open(bandai_subset_dir() / archive, "r:xz") as tar:
         clips = []
         for member in tar:
             if member.name.endswith(".bvh"):

@@ -1,4 +1,6 @@
-"""motion.metrics agrees with the shared tools/motion_metrics.py (the figures issues quote)."""
+"""motion.metrics agrees with tools/motion_metrics.py (the figures issues quote): an
+independent implementation (the PyPI `bvh` parser, its own forward kinematics), kept unchanged
+in the repository as data/tools/motion_metrics.py."""
 
 import importlib.util
 
@@ -7,14 +9,22 @@ import pytest
 
 from motion import bvh
 from motion import metrics as M
-from motion.paths import samples_dir, shared_dir
+from motion.paths import DATA_DIR, samples_dir, shared_dir
 
 XIA = sorted((samples_dir() / "bvh").glob("xia_*.bvh"))
+SCRIPT = DATA_DIR / "tools" / "motion_metrics.py"
+
+
+def test_the_repository_copy_is_the_shared_script():
+    """Where the shared folder is present, the copy the tests use is its script unchanged."""
+    assert SCRIPT.exists()
+    shared = shared_dir() / "tools" / "motion_metrics.py"
+    if shared.exists():
+        assert SCRIPT.read_bytes() == shared.read_bytes(), "copy data/tools/ from the shared one"
 
 
 def _shared_script():
-    path = shared_dir() / "tools" / "motion_metrics.py"
-    spec = importlib.util.spec_from_file_location("shared_motion_metrics", path)
+    spec = importlib.util.spec_from_file_location("shared_motion_metrics", SCRIPT)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

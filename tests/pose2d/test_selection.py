@@ -6,7 +6,7 @@ import pytest
 from pose2d import FrameDifferences, Tracks, select_frames, shot_cuts, track_video
 from pose2d.joints import BLAZEPOSE_33
 from pose2d.selection import cuts_from_differences
-from tests.conftest import SAMPLE_VIDEO, shared
+from tests.conftest import SAMPLE_VIDEO, data_path
 
 
 def _tracks(n=60, jump_at=None, lost=()):
@@ -57,13 +57,13 @@ def test_cuts_from_frame_differences():
 @pytest.mark.video
 def test_the_sample_clip_opens_with_another_shot():
     # The sample was cut from a compilation: its first 3 frames are the previous clip's.
-    assert shot_cuts(shared(SAMPLE_VIDEO)) == [3]
+    assert shot_cuts(data_path(SAMPLE_VIDEO)) == [3]
 
 
 @pytest.mark.video
 def test_the_tracker_s_own_decode_gives_the_same_cuts():
     # The service reads the cuts from the frames pose2d decodes anyway: no second decode.
     differences = FrameDifferences()
-    tracks = track_video(shared(SAMPLE_VIDEO), each_frame=differences.add)
+    tracks = track_video(data_path(SAMPLE_VIDEO), each_frame=differences.add)
     assert len(differences.diffs) == len(tracks) == 90
-    assert differences.cuts() == shot_cuts(shared(SAMPLE_VIDEO)) == [3]
+    assert differences.cuts() == shot_cuts(data_path(SAMPLE_VIDEO)) == [3]

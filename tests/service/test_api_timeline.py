@@ -224,13 +224,13 @@ def spliced_tracks():
     """Keypoint tracks (POST /pose2d's JSON) of two held-out walks of different styles,
     spliced: happy for 7.1 s, then old."""
     from model.training.data import iter_archive
-    from motion.paths import bandai_dir
+    from tests.conftest import BANDAI_1
     from tests.model.test_inference_video import render_tracks
     from tests.model.test_segments import FIRST, SECOND, splice
 
     found = {
         stem: bvh.loads(data)
-        for stem, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz")
+        for stem, data, _ in iter_archive(BANDAI_1)
         if data is not None and stem in (FIRST, SECOND)
     }
     return render_tracks(splice(found[FIRST], found[SECOND]), 20.0).to_json().encode()
@@ -288,9 +288,9 @@ def test_segments_of_the_sample_video_and_its_slowed_copy(client, tmp_path):
     without gaps, each with its own stored code."""
     import cv2
 
-    from tests.conftest import SAMPLE_VIDEO, shared
+    from tests.conftest import SAMPLE_VIDEO, data_path
 
-    capture = cv2.VideoCapture(str(shared(SAMPLE_VIDEO)))
+    capture = cv2.VideoCapture(str(data_path(SAMPLE_VIDEO)))
     fps, frames = capture.get(cv2.CAP_PROP_FPS), []
     while True:
         ok, frame = capture.read()

@@ -23,7 +23,7 @@ from model.training.evaluate import (  # noqa: E402
 from model.training.export import export_untrained  # noqa: E402
 from model.training.library import build_library  # noqa: E402
 from motion import bvh  # noqa: E402
-from motion.paths import bandai_dir  # noqa: E402
+from motion.paths import bandai_subset_dir  # noqa: E402
 from motion.rigs import to_canonical  # noqa: E402
 
 pytestmark = [pytest.mark.torch, pytest.mark.slow]
@@ -31,6 +31,7 @@ pytestmark = [pytest.mark.torch, pytest.mark.slow]
 # Three contents x three styles (12 clips: the walks have two takes, one held out).
 WANTED = ("walk_", "bow_", "run_")
 STYLES = ("normal", "angry", "proud")
+DATA = bandai_subset_dir()  # the held-out clips' archives
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +41,7 @@ def world(tmp_path_factory):
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("eval")
     motions = {}
-    for stem, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz"):
+    for stem, data, _ in iter_archive(bandai_subset_dir() / "dataset-1.tar.xz"):
         if data is None:
             continue
         content, style = stem.split("_")[1], stem.split("_")[2]
@@ -205,7 +206,9 @@ def test_take_spread_of_a_difference_draws_both_models_with_the_same_takes():
 def test_evaluate_writes_the_report_and_figures(world, tmp_path):
     model, cache, motions = world
     skate = [(n, motions[n]) for n in sorted(motions)[:1]]
-    report = evaluate(model, cache, tmp_path, quick=True, skating_clips=skate, threads=1)
+    report = evaluate(
+        model, cache, tmp_path, quick=True, skating_clips=skate, threads=1, data_dir=DATA
+    )
     assert json.loads((tmp_path / "report.json").read_text())["summary"] == report["summary"]
     values = report["summary"]["values"]
     for key in (
@@ -253,7 +256,9 @@ def test_evaluate_refuses_a_cache_of_other_statistics(world, tmp_path):
     other = tmp_path / "other.npz"
     np.savez(other, **z)
     with pytest.raises(ValueError, match="content_mean"):
-        evaluate(model, other, tmp_path / "out", quick=True, skating_clips=[], threads=1)
+        evaluate(
+            model, other, tmp_path / "out", quick=True, skating_clips=[], threads=1, data_dir=DATA
+        )
 
 
 def test_classifiers_are_trained_once_and_reused(world, tmp_path):
@@ -267,6 +272,7 @@ def test_classifiers_are_trained_once_and_reused(world, tmp_path):
         skating_clips=[],
         threads=1,
         classifier_cache=store,
+        data_dir=DATA,
     )
     saved = torch.load(store, weights_only=False)
     assert sorted(k.split("-")[0] for k in saved) == ["content", "style"]
@@ -282,6 +288,7 @@ def test_classifiers_are_trained_once_and_reused(world, tmp_path):
         skating_clips=[],
         threads=1,
         classifier_cache=store,
+        data_dir=DATA,
     )
     w = Windows(load(cache), Stylizer.load(model))
     share_of_class_0 = float(np.mean(w.style[w.test] == 0))

@@ -21,7 +21,7 @@ from model.training.export import (  # noqa: E402
     tile,
 )
 from motion import bvh  # noqa: E402
-from motion.paths import bandai_dir, samples_dir  # noqa: E402
+from motion.paths import bandai_subset_dir, samples_dir  # noqa: E402
 from motion.resample import resample  # noqa: E402
 from motion.rigs import to_canonical  # noqa: E402
 
@@ -36,7 +36,7 @@ def _threads():
 
 
 def _bandai_clip(name_part="walk_normal"):
-    for stem, data, _ in iter_archive(bandai_dir() / "dataset-1.tar.xz"):
+    for stem, data, _ in iter_archive(bandai_subset_dir() / "dataset-1.tar.xz"):
         if data is not None and name_part in stem:
             return bvh.loads(data)
     raise AssertionError(f"no {name_part} clip in dataset-1")

@@ -64,12 +64,13 @@ def test_bad_smoothing_widths_are_refused():
 
 
 def _tiny_data(tmp_path):
-    """12 clips of the real data, prepared; one torch thread."""
+    """12 clips of the real data (the repository's subset), prepared; one torch thread."""
     from model.training.config import Config
     from model.training.data import load, prepare
+    from motion.paths import bandai_subset_dir
 
     out = tmp_path / "tiny.npz"
-    prepare(Config(), out=out, limit=12, progress=False)
+    prepare(Config(), shared=bandai_subset_dir(), out=out, limit=12, progress=False)
     torch.set_num_threads(1)
     return load(out)
 

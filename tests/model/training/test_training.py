@@ -11,6 +11,7 @@ from model.runtime import representation as rep  # noqa: E402
 from model.training.config import Config  # noqa: E402
 from model.training.data import load, make_split, merged_style, parse_name, prepare  # noqa: E402
 from motion import rotations as R  # noqa: E402
+from motion.paths import bandai_subset_dir  # noqa: E402
 
 pytestmark = [pytest.mark.torch, pytest.mark.slow]
 
@@ -18,7 +19,7 @@ pytestmark = [pytest.mark.torch, pytest.mark.slow]
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory):
     out = tmp_path_factory.mktemp("cache") / "tiny.npz"
-    prepare(Config(), out=out, limit=24, progress=False)
+    prepare(Config(), shared=bandai_subset_dir(), out=out, limit=24, progress=False)
     return load(out)
 
 
@@ -252,7 +253,7 @@ def test_gpu_session_resumes_a_run_into_its_output_folder(prepared, tmp_path):
     train(_tiny_config(tmp_path, iterations=10, run_dir=str(source)), prepared, progress=False)
     before = (source / "checkpoint.pt").read_bytes()
     cache = tmp_path / "cache.npz"
-    prepare(Config(), out=cache, limit=24, progress=False)
+    prepare(Config(), shared=bandai_subset_dir(), out=cache, limit=24, progress=False)
     out = tmp_path / "out"
     reached = run_session(source, out, minutes=0.02, cache=cache, device="cpu", iterations=10_000)
     assert 10 < reached < 10_000  # went on from 10, stopped by the time budget
