@@ -1,7 +1,8 @@
 """Training data: the Bandai Namco archives -> labelled, split, windowed, normalised arrays.
 
-`prepare()` reads both tarballs in ../shared/data/bandai-namco with tarfile (nothing is
-unpacked), parses each BVH, maps it onto the canonical rig, builds the section 3.1
+`prepare()` reads both tarballs of the full data, $STYLIZE_SHARED_DIR/data/bandai-namco
+(motion.paths.bandai_dir(); the tests pass the repository's subset instead), with tarfile
+(nothing is unpacked), parses each BVH, maps it onto the canonical rig, builds the section 3.1
 representations (model/runtime/representation.py), and caches one npz outside git
 (cache/bandai.npz). The train/test split is written to model/training/split.json and committed so
 everyone evaluates on the same takes.
@@ -17,6 +18,7 @@ giving 16 styles. Each clip keeps its dataset of origin and its original label.
 
 from __future__ import annotations
 
+import errno
 import json
 import re
 import tarfile
@@ -111,6 +113,22 @@ def read_labels(folder: Path, dataset: str) -> tuple[list[str], list[str]]:
     return out[0], out[1]
 
 
+def check_data_dir(folder: Path) -> None:
+    """Refuse a Bandai Namco folder that lacks an archive or a label list, naming what is
+    missing and where the data comes from (FileNotFoundError, with the folder as its file)."""
+    needed = [*ARCHIVES] + [f"cfg-{n}/{k}_label.txt" for n in (1, 2) for k in ("content", "style")]
+    missing = [name for name in needed if not (folder / name).is_file()]
+    if missing:
+        raise FileNotFoundError(
+            errno.ENOENT,
+            f"the Bandai Namco training data is not there (missing {', '.join(missing)}); it "
+            "comes from github.com/BandaiNamcoResearchInc/Bandai-Namco-Research-Motiondataset "
+            "(CC BY-NC 4.0), each dataset's BVH and JSON files packed as dataset-N.tar.xz, "
+            "and is found as $STYLIZE_SHARED_DIR/data/bandai-namco (README.md, 'Data')",
+            str(folder),
+        )
+
+
 # ---------------------------------------------------------------------------------------
 # Split
 
@@ -168,6 +186,7 @@ def prepare(
     from tqdm import tqdm
 
     shared = Path(shared) if shared else bandai_dir()
+    check_data_dir(shared)
     out = Path(out) if out else REPO_ROOT / config.cache_dir / CACHE_NAME
     out.parent.mkdir(parents=True, exist_ok=True)
 
