@@ -1,5 +1,6 @@
-"""sha256 of what the CLI and the service answer on the shared samples, to prove a refactor
-changed no behaviour: run it before and after, then compare the two JSON files.
+"""sha256 of what the CLI and the service answer on the sample inputs (data/samples/), to
+prove a refactor changed no behaviour: run it before and after, then compare the two JSON
+files.
 
     .venv/bin/python scripts/golden_outputs.py OUT.json [--keep DIR]
     .venv/bin/python scripts/golden_outputs.py --compare BEFORE.json AFTER.json
@@ -16,7 +17,6 @@ import argparse
 import hashlib
 import io
 import json
-import os
 import re
 import subprocess
 import sys
@@ -25,8 +25,7 @@ import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-SHARED = Path(os.environ.get("STYLIZE_SHARED_DIR", ROOT.parent / "shared")).resolve()
-SAMPLES = SHARED / "data" / "samples"
+SAMPLES = ROOT / "data" / "samples"  # motion.paths.samples_dir()
 NEUTRAL = SAMPLES / "bvh" / "xia_neutral_16_000.bvh"
 ANGRY = SAMPLES / "bvh" / "xia_angry_13_000.bvh"
 OLD = SAMPLES / "bvh" / "xia_old_13_000.bvh"

@@ -1,5 +1,5 @@
-"""Make real test clips for the 2D style path from the sample video (nothing committed but
-this script): `python scripts/make_style_clips.py OUT_DIR [--video PATH]`.
+"""Make real test clips for the 2D style path from the sample video (data/samples/video/;
+nothing committed but this script): `python scripts/make_style_clips.py OUT_DIR [--video PATH]`.
 
     original.mp4   the sample as it is (23.976 fps; opens with 3 frames of another shot)
     mirrored.mp4   flipped left-right (the same style, the body's sides swapped)
@@ -15,12 +15,13 @@ this script): `python scripts/make_style_clips.py OUT_DIR [--video PATH]`.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-SAMPLE = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "samples" / "video"
+SAMPLE = Path(__file__).resolve().parents[1] / "data" / "samples" / "video"  # samples_dir()
 
 
 def read(path: Path) -> tuple[list[np.ndarray], float]:
@@ -57,27 +58,37 @@ def main() -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--video", type=Path, default=SAMPLE / "27_Tennage_Hooligan.mp4")
     args = parser.parse_args()
-    args.out.mkdir(parents=True, exist_ok=True)
     frames, fps = read(args.video)
     n = len(frames)
+    if n < 8:
+        print(f"error: {args.video}: {n} frames read, need a video of at least 8", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    written = 0
+
+    def write_clip(name: str, clip: list[np.ndarray]) -> None:
+        nonlocal written
+        write(args.out / name, clip, fps)
+        written += 1
+
     body = frames[3:]  # after the opening cut
     half = len(body) // 2
-    write(args.out / "original.mp4", frames, fps)
-    write(args.out / "mirrored.mp4", [cv2.flip(f, 1) for f in frames], fps)
-    write(args.out / "cropped.mp4", [zoom(f, 0.8, (0.58, 0.5)) for f in frames], fps)
-    write(args.out / "slowed.mp4", [f for f in frames for _ in range(2)], fps)
+    write_clip("original.mp4", frames)
+    write_clip("mirrored.mp4", [cv2.flip(f, 1) for f in frames])
+    write_clip("cropped.mp4", [zoom(f, 0.8, (0.58, 0.5)) for f in frames])
+    write_clip("slowed.mp4", [f for f in frames for _ in range(2)])
     other = [zoom(cv2.flip(f, 1), 0.5, (0.5, 0.35)) for f in frames[n // 2 : n // 2 + 24]]
-    write(args.out / "spliced.mp4", frames[: n // 2] + other + frames[n // 2 :], fps)
+    write_clip("spliced.mp4", frames[: n // 2] + other + frames[n // 2 :])
     two = []
     for f in frames:
         small = cv2.resize(cv2.flip(f, 1), (f.shape[1] // 2, f.shape[0] // 2))
         g = f.copy()
         g[f.shape[0] // 2 :, : f.shape[1] // 2] = small
         two.append(g)
-    write(args.out / "two_people.mp4", two, fps)
-    write(args.out / "first_half.mp4", body[:half], fps)
-    write(args.out / "second_half.mp4", body[half:], fps)
-    print(f"wrote 9 clips into {args.out} ({n} frames at {fps:.3f} fps in)")
+    write_clip("two_people.mp4", two)
+    write_clip("first_half.mp4", body[:half])
+    write_clip("second_half.mp4", body[half:])
+    print(f"wrote {written} clips into {args.out} ({n} frames at {fps:.3f} fps in)")
     return 0
 
 
