@@ -1,7 +1,9 @@
 """The `stylize` command. Each package adds its own subcommands through `register(subparsers)`."""
 
 import argparse
+import os
 import sys
+from importlib.metadata import PackageNotFoundError, version
 
 from model import cli as model_cli
 from motion import cli as motion_cli
@@ -19,16 +21,29 @@ def build_parser() -> argparse.ArgumentParser:
         prog="stylize",
         description="Motion style transfer from video to animation (Aberman et al. 2020).",
     )
+    parser.add_argument("--version", action="version", version=f"stylize {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for module in COMMAND_MODULES:
         module.register(subparsers)
     return parser
 
 
+def _version() -> str:
+    try:
+        return version("stylize")
+    except PackageNotFoundError:  # run from a checkout that was never installed
+        return "unknown (not installed)"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
+    except BrokenPipeError:
+        # the reader went away (`stylize bvh info F | head -1`): stop quietly, as a Unix
+        # tool killed by SIGPIPE does; stdout goes to /dev/null so the exit flush cannot fail
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + 13
     except InputError as exc:
         print(f"stylize: error: {exc}", file=sys.stderr)
         return 2

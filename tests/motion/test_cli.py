@@ -137,3 +137,26 @@ def test_bvh_info_reports_the_up_axis_and_converts_before_guessing_units(tmp_pat
     assert "of frames with a foot down" in out
     assert main(["bvh", "info", str(zup), "--up", "y"]) == 0
     assert "up axis:       Y\n" in capsys.readouterr().out
+
+
+def test_version_and_a_reader_that_goes_away():
+    result = subprocess.run(
+        [sys.executable, "-m", "service.cli", "--version"],
+        capture_output=True,
+        text=True,
+        cwd=REPO_ROOT,
+        timeout=120,
+    )
+    assert result.returncode == 0 and result.stdout.startswith("stylize ")
+    # `stylize bvh info F | head -1`: no traceback when the pipe closes early
+    info = subprocess.Popen(
+        [sys.executable, "-m", "service.cli", "bvh", "info", str(XIA)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=REPO_ROOT,
+    )
+    assert info.stdout is not None and info.stderr is not None
+    info.stdout.close()  # the reader goes away before the first line (imports take ~1 s)
+    err = info.stderr.read().decode()
+    assert info.wait(timeout=120) in (0, 141)  # 141: quiet, as a tool killed by SIGPIPE
+    assert "Traceback" not in err and "BrokenPipe" not in err, err

@@ -799,6 +799,11 @@ def test_the_web_page_is_served_at_the_root(client):
     if (STATIC_DIR / "index.html").is_file():
         assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
         assert r.text == (STATIC_DIR / "index.html").read_text()
+        # everything the page asks for exists, its icon included (a browser asks for one)
+        linked = re.findall(r'(?:src|href)="(static/[^"]+)"', r.text)
+        assert "static/favicon.svg" in linked
+        for asset in linked:
+            assert client.get("/" + asset).status_code == 200, asset
     else:
         assert r.json()["docs"] == "/docs"
 
