@@ -128,3 +128,11 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, capsys):
         == 2
     )
     assert not (tmp_path / "x.bvh").exists() and not (tmp_path / "y.bvh").exists()
+    # an output suffix with no writer is refused, not given BVH text under its name
+    capsys.readouterr()
+    fbx = tmp_path / "walk.fbx"
+    argv = ["transfer", "--content", str(CONTENT), "--style-name", "sad", "-o", str(fbx)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "no output format for .fbx files; write .bvh, .glb, .gltf" in err
+    assert err.count("\n") == 1 and not fbx.exists()
