@@ -344,10 +344,7 @@ def _transfer(
     )
     out = keep_own_joints(out, work, name_map)
     if options.foot_fix and out.num_frames == work.num_frames:
-        # Lifted first, then pinned: the planted feet stay at the content's heights (which
-        # are above its floor) while the body is lifted, and a last lift covers what the
-        # legs' IK may lower again.
-        out = keep_contact_heights(keep_above_floor(out, work), work, name_map)
+        out = keep_contact_heights(out, work, name_map)
     out = keep_above_floor(out, work)
     if options.in_place:
         out = remove_travel(out, name_map)

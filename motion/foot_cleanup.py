@@ -27,53 +27,35 @@ from motion.skeleton import Motion
 # share follows the pin's weight, so frames no pin acts on keep the leg's own pose.
 SOFT_REACH = 0.01
 
-# How long (seconds) each pin takes to ease in before a contact and over its first frames,
-# and out over its last frames and after it: the foot reaches and leaves the pin with its
-# own velocity. A pin that took hold in one frame stopped a foot arriving at 2 H/s dead
-# (30-70 H/s^2 at the contacts' edges, against 15-35 in the content; docs/foot-cleanup.md).
-EASE_OUTSIDE_S = 0.25
-EASE_INSIDE_S = 0.07
-
-
-def ease_frames(frame_time: float) -> tuple[int, int]:
-    """(inside, outside): the eases' lengths in frames of a motion (EASE_INSIDE_S,
-    EASE_OUTSIDE_S)."""
-    return (
-        max(1, int(round(EASE_INSIDE_S / frame_time))),
-        max(1, int(round(EASE_OUTSIDE_S / frame_time))),
-    )
-
 
 def fix_foot_contacts(
     motion: Motion,
     contacts: np.ndarray,
     name_map=None,
+    blend: int = 4,
     heights: np.ndarray | None = None,
 ) -> Motion:
     """The output motion with each foot pinned during the content's contacts.
 
     contacts: (T, 4) bool, columns as contacts.foot_contacts (left ankle, left toes, right
     ankle, right toes), from the content input. For each contact the joint is held at one
-    point (where the output has it on average, weighted as below): the ankle while the
-    ankle is down, the toes while they are (heel off). Each pin's weight rises from 0 to 1
-    over the contact's first `ease` seconds and falls back over its last (_pin_weights, a
-    quintic smootherstep), and the joint goes to path + weight (pin - path): position,
-    velocity and acceleration stay continuous, and outside the contacts nothing moves. The
-    toes' pin acts on what the ankle's leaves, goal = ankle pin x w_a + toes pin x (1 - w_a)
-    w_t, so the heel lifting hands over from one pin to the other without a jump. The leg is
-    solved by two-bone IK to put the ankle there (softly near full reach, SOFT_REACH); the
-    knee bends about the axis it bends about elsewhere in the clip (_own_hinge), not about
-    whatever plane a nearly straight leg happens to have. The foot keeps the output's
-    orientation, then turns about the ankle towards the toes' pin by the toes' weight; the
-    root is not moved. heights: (T, 4) the content's heights of the same joints; given,
-    each pin stands at the content's median height over the contact instead of the
-    output's (a stylized foot hovering above the floor would otherwise be pinned in the air).
+    point (its mean position over the contact, as the output has it): the ankle while the
+    ankle is down, else the toes while they are (heel off). The leg is solved by two-bone
+    IK to put the ankle there (softly near full reach, SOFT_REACH), and over `blend` frames
+    either side the pin's offset eases in and out (see _pin_offsets); where the toes' pin
+    takes over from the ankle's, the difference between the two eases in over `blend`
+    frames too. The knee bends about the axis it bends about elsewhere in the clip
+    (_own_hinge), not about whatever plane a nearly straight leg happens to have. The foot
+    keeps the output's orientation, so pinned toes follow from the ankle; the root is not
+    moved. heights: (T, 4) the content's
+    heights of the same joints; given, each pin stands at the content's median height over
+    the contact instead of the output's (a stylized foot hovering above the floor would
+    otherwise be pinned in the air).
     """
     contacts = np.asarray(contacts, dtype=bool)
     n = motion.num_frames
     if contacts.shape != (n, 4):
         raise ValueError(f"contacts must be ({n}, 4), got {contacts.shape}")
-    frames = ease_frames(motion.frame_time)
     skeleton = motion.skeleton
     found = joint_map(skeleton, name_map)
     parents = skeleton.parents
@@ -89,28 +71,30 @@ def fix_foot_contacts(
         positions, glob = forward_kinematics(out, only=leg)  # the leg and what carries it
         path = positions[:, ankle]
         floor = (lambda c: None) if heights is None else (lambda c: heights[:, c])
-        offset, weight = _pin_offsets(path, contacts[:, cols[0]], frames, floor(cols[0]))
+        offset, weight = _pin_offsets(path, contacts[:, cols[0]], blend, floor(cols[0]))
         has_toes = toes is not None and parents[toes] == ankle
         if has_toes:
-            # Heel off, toes down: the toes' pin moves the ankle as it moves the toes (the
-            # foot keeps its orientation until the toe step below), where the ankle's pin
-            # leaves off: both presences are smooth, so the sum is.
+            # Heel off, toes down: pin the toes, i.e. move the ankle as the toes' pin moves
+            # them (the foot keeps the output's orientation until the toe step below).
             toe_offset, toe_weight = _pin_offsets(
-                positions[:, toes], contacts[:, cols[1]], frames, floor(cols[1])
+                positions[:, toes], contacts[:, cols[1]], blend, floor(cols[1])
             )
-            free = (1.0 - weight)[:, None]
-            offset = offset + free * toe_offset
-            weight = weight + free[:, 0] * toe_weight
+            use = toe_weight > weight
+            offset[use], weight[use] = toe_offset[use], toe_weight[use]
+            # Where the ankle's pin hands over to the toes' (heel off) or back, the two
+            # offsets differ: taken as they are, the leg jumps in one frame, which was most
+            # of the cleanup's jitter (model/README.md, "Foot cleanup").
+            offset = _ease_jumps_into_toes(offset, weight, use, blend)
         goal = path + offset
         touched = weight > 0
         hinge = _own_hinge(positions, glob, hip, knee, ankle)
         if hinge is None:
             hinge = _hinge(skeleton, hip, knee, ankle)
         bend = R.rotate(glob[:, hip], np.broadcast_to(hinge, (n, 3)))
-        # The hinge steers the bend wherever a pin acts, and eases in and out over as many
-        # frames on either side, so the leg turns from its own plane into the hinge's
+        # The hinge steers the bend wherever a pin acts, and eases in and out over `blend`
+        # more frames on either side, so the leg turns from its own plane into the hinge's
         # while nothing else changes (a zero hinge gives the leg's own pose back).
-        steer = _widen(touched, frames[1])
+        steer = _widen(touched, blend)
         touched = steer > 0
         thigh, shin = two_bone_ik(
             positions[:, hip], positions[:, knee], path, goal, glob[:, hip], glob[:, knee],
@@ -123,13 +107,14 @@ def fix_foot_contacts(
         for j, q in ((hip, new_hip), (knee, new_knee), (ankle, new_ankle)):
             rot[touched, j] = R.normalize(q[touched])
         if has_toes:
-            # Toes down too: turn the foot about the (now held) ankle towards the toes' pin,
-            # by the toes' weight (all the way during the contact).
+            # Toes down too: turn the foot about the (now held) ankle onto the toes' pin, by
+            # as much of that turn as the toes' weight says (all of it during the contact).
             toe_pin = positions[:, toes] + toe_offset
             positions, glob = forward_kinematics(out, only=leg)
-            now = positions[:, toes]
-            aim = now + toe_weight[:, None] * (toe_pin - now)
-            turn = R.between(now - positions[:, ankle], aim - positions[:, ankle])
+            turn = R.between(
+                positions[:, toes] - positions[:, ankle], toe_pin - positions[:, ankle]
+            )
+            turn = R.slerp(R.identity((n,)), turn, toe_weight[:, None])
             foot = R.multiply(turn, glob[:, ankle])
             down = toe_weight > 0
             rot[down, ankle] = R.normalize(R.multiply(R.inverse(glob[down, knee]), foot[down]))
@@ -137,75 +122,75 @@ def fix_foot_contacts(
     return out
 
 
-def _pin_offsets(path: np.ndarray, planted: np.ndarray, frames: tuple[int, int], height=None):
-    """(offset (T, 3), presence (T,)): where to move a joint on `path` (T, 3) so that it
-    stands still through each planted stretch, and how much each frame is a pin's (1 on
-    the stretches, easing to 0 after and before them).
+def _pin_offsets(path: np.ndarray, planted: np.ndarray, blend: int, height=None):
+    """(offset (T, 3), weight (T,)): where to move a joint on `path` (T, 3) so that it holds
+    one point (its mean position) through each planted stretch, and how much of the pin
+    each frame has. height (T,), given: the pin's height is its median over the stretch.
 
-    Inside a stretch the joint keeps (1 - w) of its own velocity, w rising from 0 to 1 over
-    the stretch's first `inside` frames and falling back over its last (smootherstep,
-    _inner_weights): the foot slows down to the pin and speeds up off it with its own
-    velocity, nothing in one frame. The still part stands at the pin, the path's mean over
-    the stretch weighted by w (height (T,), given: the median height there). What this
-    leaves between the joint and its own path at the stretch's ends (the slide the pin
-    held back, the pin's height) is eased out over the `outside` frames after the stretch
-    and in over those before it (smootherstep, zero slope at the stretch, where the
-    difference stops changing), within the gap to the joint's next stretch if that is
-    shorter: position and velocity stay continuous everywhere (docs/foot-cleanup.md).
+    Inside a contact the offset is pin - path. Over `blend` frames either side it eases
+    (smoothstep) from the offset at the contact's edge to nothing: easing the offset, not
+    the position, keeps the joint's own motion outside the contact, so the only change
+    there is a small, smooth shift (easing the position towards a fixed pin while the foot
+    swings away put a jerk in every step). Where the eases of two contacts meet in a short
+    gap, the gap takes both: their offsets averaged by their weights, the weight
+    1 - (1 - w1)(1 - w2); taking the larger one instead switched between two offsets in one
+    frame (model/README.md, "Foot cleanup").
     """
-    inside, outside = frames
     n = len(path)
     planted = np.asarray(planted, dtype=bool)
     offset = np.zeros_like(path)
-    presence = planted.astype(float)
-    stretches = runs(planted)
-    for i, (start, stop) in enumerate(stretches):
-        w = _inner_weights(stop - start, inside, start > 0, stop < n)
-        step = np.diff(path[start:stop], axis=0) * (1.0 - 0.5 * (w[1:] + w[:-1]))[:, None]
-        held = np.concatenate([path[start : start + 1], path[start] + np.cumsum(step, axis=0)])
-        pin = (w[:, None] * path[start:stop]).sum(axis=0) / max(w.sum(), 1e-12)
+    eased = np.zeros_like(path)  # sum of weight x offset of the eases reaching a frame
+    total = np.zeros(n)  # sum of their weights
+    unpinned = np.ones(n)  # product of (1 - weight)
+    for start, stop in runs(planted):
+        pin = path[start:stop].mean(axis=0)
         if height is not None:
             pin[1] = np.median(height[start:stop])
-        if w.sum() > 0:
-            held += pin - (w[:, None] * held).sum(axis=0) / w.sum()
-        offset[start:stop] = held - path[start:stop]
-        # The eases: after this stretch, up to the next one (or the clip's end); before it,
-        # back to the previous one. Two eases in one gap add (each is 0 at the other's end).
-        after = (stretches[i + 1][0] if i + 1 < len(stretches) else n) - stop
-        before = start - (stretches[i - 1][1] if i > 0 else 0)
-        for k in range(1, min(outside, after) + 1):
-            g = _smootherstep(1.0 - k / (min(outside, after) + 1))
-            offset[stop - 1 + k] += g * offset[stop - 1]
-            presence[stop - 1 + k] = 1.0 - (1.0 - presence[stop - 1 + k]) * (1.0 - g)
-        for k in range(1, min(outside, before) + 1):
-            g = _smootherstep(1.0 - k / (min(outside, before) + 1))
-            offset[start - k] += g * offset[start]
-            presence[start - k] = 1.0 - (1.0 - presence[start - k]) * (1.0 - g)
-    return offset, presence
-
-
-def _inner_weights(length: int, frames: int, ease_in: bool, ease_out: bool) -> np.ndarray:
-    """(length,) how still a planted stretch holds its joint: 1, but rising from 0 over its
-    first `frames` frames (ease_in) and falling to 0 over its last (ease_out), smootherstep;
-    a stretch too short for both takes their product."""
-    i = np.arange(length, dtype=float)
-    w = np.ones(length)
-    if ease_in:
-        w *= _smootherstep(i / (frames + 1))
-    if ease_out:
-        w *= _smootherstep((length - 1 - i) / (frames + 1))
-    return w
-
-
-def _smootherstep(x):
-    """The cleanup's easing curve: 0 -> 1 on [0, 1], zero slope and curvature at both ends."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * x * (x * (6 * x - 15) + 10)
+        offset[start:stop] = pin - path[start:stop]
+        for k in range(1, blend + 1):
+            w = _smoothstep(1.0 - k / (blend + 1))
+            for t, edge in ((start - k, start), (stop - 1 + k, stop - 1)):
+                if 0 <= t < n and not planted[t]:
+                    eased[t] += w * (pin - path[edge])
+                    total[t] += w
+                    unpinned[t] *= 1.0 - w
+    weight = np.where(planted, 1.0, 1.0 - unpinned)
+    near = ~planted & (total > 0)
+    offset[near] = weight[near, None] * eased[near] / total[near, None]
+    return offset, weight
 
 
 def _smoothstep(x):
-    """0 -> 1 on [0, 1] with zero slope at both ends (the hinge's widening)."""
+    """The cleanup's one easing curve: 0 -> 1 on [0, 1] with zero slope at both ends."""
     return x * x * (3 - 2 * x)
+
+
+def _ease_jumps_into_toes(
+    offset: np.ndarray, weight: np.ndarray, toes_pinned: np.ndarray, frames: int
+) -> np.ndarray:
+    """offset (T, 3) without jumps where toes_pinned (T,) bool switches between two pinned
+    frames (weight > 0 on both sides): each jump is eased out over up to `frames` frames on
+    the toes' side (smoothstep), never past the next switch, so the ankle's own pin is not
+    moved. The toes' step still turns the foot onto the toes' pin, so over those frames the
+    toes sit up to the eased part of the jump off it (skating during contacts 0.62 -> 0.93
+    cm/s on the held-out clips, against a jump in one frame)."""
+    offset = offset.copy()
+    n = len(offset)
+    share = 1.0 - _smoothstep(np.arange(frames) / frames)  # all of it next to the jump
+    switches = np.flatnonzero(toes_pinned[1:] != toes_pinned[:-1]) + 1
+    for i, t in enumerate(switches):
+        if weight[t - 1] == 0 or weight[t] == 0:
+            continue  # a blend that ended: nothing jumps
+        jump = offset[t] - offset[t - 1]
+        if toes_pinned[t]:  # heel off: the toes' frames follow, up to the next switch
+            end = switches[i + 1] if i + 1 < len(switches) else n
+            for k, g in enumerate(share[: end - t]):
+                offset[t + k] -= g * jump
+        else:  # toes first, then the heel comes down: the toes' frames come before
+            begin = switches[i - 1] if i > 0 else 0
+            for k, g in enumerate(share[: t - begin]):
+                offset[t - 1 - k] += g * jump
+    return offset
 
 
 def _widen(frames: np.ndarray, blend: int) -> np.ndarray:

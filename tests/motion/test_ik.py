@@ -72,10 +72,7 @@ def test_cleanup_removes_foot_skating(source):
     fixed = foot_cleanup.fix_foot_contacts(output, labels)
     before, after = skating(output, labels), skating(fixed, labels)
     assert before > 0.1  # leg lengths per second: the injected sliding is there
-    # The pins ease in and out over each contact's first and last EASE_INSIDE_S, where the
-    # foot keeps part of its own velocity (no stop in one frame): the short contacts of
-    # these clips keep 20-45 % of the injected slide on average over the contact frames.
-    assert after <= 0.5 * before
+    assert after <= 0.1 * before
     # Only the legs move: the upper body and the root are the output's.
     found = rigs.joint_map(content.skeleton)
     upper = [found[n] for n in ("Head", "Hand_L", "Hand_R", "Chest")]
@@ -214,24 +211,20 @@ def test_soft_reach_is_the_distance_until_the_last_share_then_eases_to_the_reach
 
 
 def test_two_contacts_with_a_short_gap_hand_over_smoothly():
-    """A foot sliding 2 cm a frame, planted twice with five frames between: each pin holds
-    still between its eases, the foot slows into it and speeds out of it with its own
-    velocity, and the two eases share the gap; a pin taking hold in one frame stopped the
-    foot dead (2 cm/frame^2 in one frame) and taking the larger of the two eases in the gap
-    switched offsets in one frame (6.8 cm/frame^2)."""
+    """A foot sliding 2 cm a frame, planted twice with five frames between: the eases of
+    the two pins meet in the gap and share it; taking the larger one switched from one
+    pin's offset to the other's in one frame (6.8 cm/frame^2 here, against 2.9)."""
     n = 40
     path = np.zeros((n, 3))
     path[:, 0] = np.arange(n) * 2.0
     planted = np.zeros(n, bool)
     planted[5:15] = planted[20:30] = True
-    offset, presence = foot_cleanup._pin_offsets(path, planted, (2, 4))
+    offset, weight = foot_cleanup._pin_offsets(path, planted, 4)
     goal = path + offset
-    np.testing.assert_allclose(goal[8:12, 0], goal[8, 0])  # each pin holds between its eases
-    np.testing.assert_allclose(goal[23:27, 0], goal[23, 0])
-    velocity = np.diff(goal[:, 0])
-    assert velocity[-1] == pytest.approx(2.0)  # past the last ease: its own velocity
-    assert np.abs(np.diff(velocity)).max() < 2.0  # less than a stop in one frame
-    assert np.all(presence[15:20] > 0)  # the gap is eased all through
+    np.testing.assert_allclose(goal[5:15, 0], goal[5, 0])  # each pin holds
+    np.testing.assert_allclose(goal[20:30, 0], goal[20, 0])
+    assert np.abs(np.diff(goal[:, 0], 2)).max() < 3.5
+    assert np.all((weight[15:20] > 0) & (weight[15:20] < 1))  # the gap is eased all through
 
 
 @pytest.mark.parametrize("source", ["walk_normal_001", "walk_old_001"])
@@ -277,9 +270,8 @@ def test_the_soft_reach_leaves_frames_without_a_pin_alone():
     before, after = forward_kinematics(content)[0], forward_kinematics(fixed)[0]
     checked = 0
     for side, cols in (("L", [0, 1]), ("R", [2, 3])):
-        outside = foot_cleanup.ease_frames(content.frame_time)[1]
-        free = foot_cleanup._widen(labels[:, cols].any(axis=1), outside) == 0
+        free = foot_cleanup._widen(labels[:, cols].any(axis=1), 4) == 0
         ankle = rigs.CANONICAL.index(f"Foot_{side}")
         np.testing.assert_allclose(after[free, ankle], before[free, ankle], atol=1e-4)
         checked += free.sum()
-    assert checked >= 3
+    assert checked > 10
