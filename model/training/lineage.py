@@ -430,6 +430,7 @@ def evaluate_state(
     from model.training.data import load
     from model.training.evaluate import evaluate
     from model.training.export import export_model
+    from model.training.library import build_library, build_spread
 
     folder, work = Path(folder), Path(work)
     prepared = load(cache)
@@ -437,6 +438,8 @@ def evaluate_state(
         run_folder = export_run_folder(folder, prepared, work / "run")
     checkpoint = torch.load(run_folder / "checkpoint.pt", map_location="cpu", weights_only=False)
     export_model(run_folder / "checkpoint.pt", work / "model")
+    build_library(work / "model", cache)  # the named styles the evaluation transfers to
+    build_spread(work / "model", cache)
     report = evaluate(
         work / "model",
         cache,
