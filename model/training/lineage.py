@@ -208,6 +208,8 @@ def read_log(folder: Path) -> list[dict]:
 def append_log(folder: Path, rows: list[dict]) -> None:
     path = folder / "log.csv"
     new = not path.exists()
+    if not new:
+        _upgrade_header(path)
     with open(path, "a", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         if new:
@@ -215,10 +217,30 @@ def append_log(folder: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
+def _upgrade_header(path: Path) -> None:
+    """A log written with other COLUMNS (an older version of this module) is rewritten once
+    with today's, every value kept under its name; a column that holds values and is gone
+    from COLUMNS is refused rather than lost."""
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        if tuple(reader.fieldnames or ()) == COLUMNS:
+            return
+        rows = list(reader)
+    lost = {k for r in rows for k, v in r.items() if v and k not in COLUMNS}
+    if lost:
+        raise ValueError(f"{path}: columns {sorted(lost)} hold values and are not in COLUMNS")
+    tmp = path.with_suffix(".tmp.csv")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows({k: r.get(k, "") for k in COLUMNS} for r in rows)
+    os.replace(tmp, path)
+
+
 def trained_seconds(folder: Path) -> float:
     """The lineage's training seconds so far: the last row's train_s."""
-    rows = read_log(folder)
-    return float(rows[-1]["train_s"]) if rows else 0.0
+    timed = [r["train_s"] for r in read_log(folder) if r.get("train_s")]
+    return float(timed[-1]) if timed else 0.0
 
 
 # --- the loop ----------------------------------------------------------------------------

@@ -230,3 +230,25 @@ def test_evaluation_figures_are_logged_and_plotted(prepared_data, tmp_path):
     png = lineage.plot(folder, tmp_path / "lineage.png")
     assert png.stat().st_size > 20_000
     assert _rows(folder)[-1]["added_lean_sad_deg"] == "9.0"
+
+
+def test_a_log_of_older_columns_is_rewritten_once_with_every_value_kept(tmp_path):
+    folder = tmp_path / "l"
+    folder.mkdir()
+    (folder / "log.csv").write_text(
+        "kind,iteration,windows,train_s,total,old_figure,note\n"
+        "start,0,0,0.0,,,new\n"
+        "train,100,3200,30.5,2.5,,\n"
+    )
+    lineage.append_log(folder, [{"kind": "end", "iteration": 100, "windows": 3200}])
+    rows = _rows(folder)
+    assert tuple(rows[0]) == lineage.COLUMNS
+    assert [(r["kind"], r["total"], r["note"]) for r in rows] == [
+        ("start", "", "new"),
+        ("train", "2.5", ""),
+        ("end", "", ""),
+    ]
+    assert lineage.trained_seconds(folder) == 30.5  # the last row that names it
+    (folder / "log.csv").write_text("kind,iteration,gone\nstart,0,7\n")
+    with pytest.raises(ValueError, match="gone"):
+        lineage.append_log(folder, [{"kind": "end"}])
