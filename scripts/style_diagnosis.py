@@ -52,7 +52,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from model import pipeline  # noqa: E402
 from model.options import TransferOptions  # noqa: E402
 from model.runtime import representation as rep  # noqa: E402
 from model.runtime import transfer as steps  # noqa: E402
@@ -438,6 +437,8 @@ class Diagnosis:
         return out
 
     def sensitivity(self, groups) -> None:
+        from model import pipeline  # the product's transfer (here, so that --help needs less)
+
         st = self.st
         names = st.library.names
         data = self.data_style_lean()
