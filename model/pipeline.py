@@ -60,7 +60,6 @@ from motion import bvh, cycles, rigs, up_axis
 from motion import rotations as R
 from motion.contacts import foot_contacts
 from motion.errors import InputError, RigError
-from motion.floor import keep_above_floor
 from motion.foot_cleanup import fix_foot_contacts
 from motion.kinematics import forward_kinematics
 from motion.skeleton import Motion
@@ -298,9 +297,8 @@ def transfer(
 
     Around the networks' steps (model/runtime/transfer.py): the content is trimmed to
     start/end and turned Y-up; afterwards the joints the canonical rig lacks get the
-    content's own rotations back, the feet their contact heights, the whole body a smooth
-    lift where a joint would go under the content's floor (motion/floor.py), the root its
-    travel removed (in_place), and the result its own up axis.
+    content's own rotations back, the feet their contact heights, the root its travel
+    removed (in_place), and the result its own up axis.
     """
     options = options or TransferOptions()
     code: np.ndarray | Timeline
@@ -345,7 +343,6 @@ def _transfer(
     out = keep_own_joints(out, work, name_map)
     if options.foot_fix and out.num_frames == work.num_frames:
         out = keep_contact_heights(out, work, name_map)
-    out = keep_above_floor(out, work)
     if options.in_place:
         out = remove_travel(out, name_map)
     out = up_axis.from_y_up(out, axis.axis, content.skeleton)
