@@ -60,3 +60,22 @@ def test_compose_runs_the_single_container_and_the_scale_out_profile():
         for name in service.get("environment", {}):
             if name.startswith("STYLIZE_"):
                 assert name.removeprefix("STYLIZE_").lower() in fields, name
+
+
+def test_the_wheel_and_the_image_ship_no_experiment_records():
+    """experiments/ (runs, reports, figures) lies outside every package; the training lineage
+    under model/ is excluded from the wheel and from the image's build context."""
+    from setuptools import find_namespace_packages
+
+    found = tomllib.loads((REPO_ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    found = found["packages"]["find"]
+    packages = find_namespace_packages(
+        where=str(REPO_ROOT), include=found["include"], exclude=found.get("exclude", ())
+    )
+    assert "model.bundled" in packages
+    assert not [p for p in packages if p.startswith(("experiments", "model.lineage"))]
+    ignore = (REPO_ROOT / "docker" / "Dockerfile.dockerignore").read_text().splitlines()
+    assert "model/lineage/**" in ignore
+    assert not any(line.startswith("!experiments") for line in ignore)
+    # What stays beside the bundled model is its own evaluation, not runs of other models.
+    assert not (REPO_ROOT / "model" / "bundled" / "eval" / "long_run").exists()
