@@ -1,4 +1,4 @@
-"""Where a model's posture comes from: three probes on held-out Bandai walks (issue 10).
+"""Where a model's posture comes from: probes on held-out Bandai walks.
 
 1. Invariance of E_C: lean each upright walk's spine by +-25 degrees (a static turn of the
    Spine joint) and transfer it with one fixed library code, network alone. How much of the
@@ -12,7 +12,7 @@
    the library's mean code, from the mean code of the style's training walk windows only,
    and from single training walk windows' codes (does averaging lose the posture?).
 
-    python scripts/posture_probe.py [--model DIR] [-o probe.json]
+    python scripts/probe_posture_sources.py [--model DIR] [-o probe.json]
 """
 
 from __future__ import annotations

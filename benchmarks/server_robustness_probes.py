@@ -1,6 +1,9 @@
-"""The probes of issue 14, against a real server on loopback (2 workers, queue 8, 100 MiB).
+"""Robustness probes of the service against a real server on loopback (2 workers, queue 8,
+100 MiB): malformed BVH values, a long video, /healthz while large uploads run, half-sent
+request heads, the API key, job results' lifetime, the data folder's file modes, per-key
+isolation.
 
-    python benchmarks/issue14_probes.py [--only 1,2,3,3h,4,5,6,8] [--rounds 3] [--heads 19990]
+    python benchmarks/server_robustness_probes.py [--only 1,2,3,3h,4,5,6,8] [--rounds 3] [--heads 19990]
 
 Prints one JSON line per probe with what it measured. Probe 3 polls /healthz from another
 process while curl processes upload (latencies, and the CPU the server's event-loop thread
