@@ -86,7 +86,7 @@ def batch_ms(path: Path, threads: int, sizes=(1, 2, 4, 8), frames_count: int = 3
     import onnx
     from onnx import numpy_helper
 
-    from model.runtime.onnx import open_session
+    from motion.onnx_session import open_session
 
     graph = onnx.load(str(path))
     del graph.graph.value_info[:]  # inferred shapes: batch 1

@@ -3,7 +3,8 @@
 request heads, the API key, job results' lifetime, the data folder's file modes, per-key
 isolation.
 
-    python benchmarks/server_robustness_probes.py [--only 1,2,3,3h,4,5,6,8] [--rounds 3] [--heads 19990]
+    python benchmarks/server_robustness_probes.py [--only 1,2,3,3h,4,5,6,8] [--rounds 3] \
+        [--heads 19990]
 
 Prints one JSON line per probe with what it measured. Probe 3 polls /healthz from another
 process while curl processes upload (latencies, and the CPU the server's event-loop thread

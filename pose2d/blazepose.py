@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from model.runtime.onnx import open_session
+from motion.onnx_session import open_session
 from pose2d.detector import Prediction
 from pose2d.errors import VideoError
 from pose2d.joints import BLAZEPOSE_33

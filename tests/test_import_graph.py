@@ -49,3 +49,20 @@ def test_runtime_needs_neither_pose2d_nor_the_service(edges):
     assert runtime, "no model.runtime modules found"
     for module, targets in runtime.items():
         assert not [t for t in targets if t.split(".")[0] in ("pose2d", "service")], module
+
+
+LAYERS = ("motion", "pose2d", "model", "service")
+
+
+def test_no_import_goes_up_a_layer(edges):
+    """motion < pose2d < model < service: a module imports its own layer and those below."""
+    rank = {name: i for i, name in enumerate(LAYERS)}
+    layer = lambda module: rank.get(module.split(".")[0])  # noqa: E731
+    up = sorted(
+        (a, t)
+        for a, targets in edges.items()
+        if a not in COMMAND_LINES and layer(a) is not None
+        for t in targets
+        if layer(t) is not None and layer(t) > layer(a)
+    )
+    assert up == []

@@ -28,10 +28,10 @@ from model.runtime.aggregate import Aggregate
 from model.runtime.errors import ModelInputError, UnknownStyleError
 from model.runtime.library import LIBRARY_FILE, StyleLibrary
 from model.runtime.modulation import split_decoder
-from model.runtime.onnx import open_session
 from model.runtime.timeline import Timeline
 from model.runtime.variations import ContentNoise
 from motion import rotations as R
+from motion.onnx_session import open_session
 from motion.resample import resample
 from motion.rigs import CANONICAL, leg_length, to_canonical
 from motion.skeleton import Motion

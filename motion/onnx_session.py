@@ -1,4 +1,6 @@
-"""The one place ONNX sessions are made: the style transfer networks and keypoint models."""
+"""The one place ONNX sessions are made: the style transfer networks (model.runtime) and the
+keypoint models (pose2d). It lives in the lowest layer so that neither imports the other or
+reaches up a layer for it (motion < pose2d < model < service)."""
 
 from __future__ import annotations
 
