@@ -81,6 +81,14 @@ class Config:
     # style window is read at a rate drawn log-uniformly from it (1.25: 25 % faster), so a
     # code does not hang on the tempo of the few takes a dataset-1 style has. (1, 1) = off.
     style_speed_range: tuple[float, float] = (1.0, 1.0)
+    # Trunk pitch offsets (model/training/posture.py; not in the paper): a share of the
+    # content windows, with the other window of their style that eq. 3 codes, have their
+    # trunk turned forward or back by one angle drawn uniformly from this range (degrees;
+    # positive leans forward; the chest turns by it, the neck's lean over the hips by about
+    # half), so a take's own code must decode to its own lean and F must produce postures
+    # beyond the training styles'. (0, 0) = off.
+    posture_pitch_range_deg: tuple[float, float] = (0.0, 0.0)
+    posture_pitch_share: float = 0.5
     # Not in the paper (issue 10), 0 = off: the output's energy above the walk's frequencies
     # (losses.temporal_smoothness of output minus content, FK positions of both decodes),
     # and the output's planted feet at the content's height (losses.planted_foot_height, cm).
@@ -176,6 +184,13 @@ class Config:
             raise ValueError(
                 "lr_decay_from must be 0 or more and lr_decay_iterations 1 or more, got "
                 f"{self.lr_decay_from} and {self.lr_decay_iterations}"
+            )
+        lo, hi = self.posture_pitch_range_deg
+        if not -60.0 <= lo <= hi <= 60.0 or not 0.0 <= self.posture_pitch_share <= 1.0:
+            raise ValueError(
+                "posture_pitch_range_deg must be LO <= HI within [-60, 60] and "
+                f"posture_pitch_share in [0, 1], got {self.posture_pitch_range_deg} and "
+                f"{self.posture_pitch_share}"
             )
         if not 0.0 <= self.ema_decay < 1.0:
             raise ValueError(f"ema_decay must be in [0, 1), got {self.ema_decay}")

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 
 from model.training import losses as L
+from model.training import posture
 from model.training.config import Config
 from model.training.data import Prepared, save_stats
 from model.training.fk import ForwardKinematics
@@ -192,6 +193,9 @@ class Trainer:
             torch.compile(fk, dynamic=False) if cfg.compile_fk else fk
         )
         names = list(prepared.meta["joints"])
+        self.parents = [int(q) for q in prepared.parents]
+        self.trunk = [names.index(n) for n in posture.TRUNK] if self.pitches_posture else []
+        self.c_reference = torch.as_tensor(st["content_reference"], device=dev)
         if cfg.alpha_foot > 0 and not set(FOOT_JOINTS) <= set(names):
             raise ValueError(f"alpha_foot needs the joints {FOOT_JOINTS} in the data's rig")
         self.feet = [names.index(n) for n in FOOT_JOINTS] if cfg.alpha_foot > 0 else []
@@ -269,6 +273,28 @@ class Trainer:
         if lo == hi == 1.0:
             return None
         return np.exp(self.rng.uniform(np.log(lo), np.log(hi), size=b))
+
+    @property
+    def pitches_posture(self) -> bool:
+        return tuple(self.cfg.posture_pitch_range_deg) != (0.0, 0.0)
+
+    def posture_angles(self, b: int) -> torch.Tensor | None:
+        """Config.posture_pitch_range_deg: a trunk pitch per content window in radians (0
+        for the windows outside posture_pitch_share); None when off (no random numbers
+        drawn, so runs without it repeat as before)."""
+        if not self.pitches_posture:
+            return None
+        lo, hi = self.cfg.posture_pitch_range_deg
+        pitched = self.rng.random(b) < self.cfg.posture_pitch_share
+        angles = np.where(pitched, self.rng.uniform(lo, hi, size=b), 0.0)
+        return torch.as_tensor(np.radians(angles), dtype=torch.float32, device=self.device)
+
+    def pitch_features(self, features: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
+        """Content features (B, T, 4J) with the trunk pitched (posture.py), in the features'
+        sign convention."""
+        q = features.reshape(*features.shape[:2], -1, 4)
+        turned = posture.pitch_rotations(q, self.parents, self.trunk, angles)
+        return posture.align_hemisphere(turned, self.c_reference).reshape(features.shape)
 
     def _velocity_scale(self, windows: np.ndarray) -> float:
         """1 / the spread of frame-to-frame differences of normalised positions (of up to
@@ -367,6 +393,11 @@ class Trainer:
         if rates is not None:
             style_n = self.stretched_positions(in_, rates[:b])
             style_x = self.stretched_positions(ix, rates[b:])
+        angles = self.posture_angles(b)
+        if angles is not None:  # the content and eq. 3's same-style input lean alike
+            f_m = self.pitch_features(f_m, angles)
+            p_m = posture.pitch_positions(p_m, self.parents, self.trunk, angles)
+            style_n = posture.pitch_positions(style_n, self.parents, self.trunk, angles)
         s = torch.as_tensor(s, device=dev)
         t = torch.as_tensor(t, device=dev)
 
