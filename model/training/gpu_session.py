@@ -28,6 +28,20 @@ MAX_MINUTES = 9.0
 log = logging.getLogger(__name__)
 
 
+def _copy_into(source: Path, out: Path, minutes: float, device: str, names: tuple) -> None:
+    """Check the session's budget and device, then copy `names` of `source` into `out`."""
+    import torch
+
+    if not 0 < minutes <= MAX_MINUTES:
+        raise ValueError(f"minutes must be in (0, {MAX_MINUTES:g}], got {minutes}")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("no CUDA device here; pass --device cpu to run on the CPU")
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        if (source / name).exists() and source.resolve() != out.resolve():
+            shutil.copy2(source / name, out / name)
+
+
 def run_session(
     source: Path,
     out: Path,
@@ -37,20 +51,11 @@ def run_session(
     iterations: int | None = None,
 ) -> int:
     """Resume `source` in `out` for `minutes`; returns the iteration reached."""
-    import torch
-
     from model.training.config import Config
     from model.training.data import load
     from model.training.train import train
 
-    if not 0 < minutes <= MAX_MINUTES:
-        raise ValueError(f"minutes must be in (0, {MAX_MINUTES:g}], got {minutes}")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError("no CUDA device here; pass --device cpu to run on the CPU")
-    out.mkdir(parents=True, exist_ok=True)
-    for name in ("config.json", "checkpoint.pt", "log.csv"):
-        if (source / name).exists() and source.resolve() != out.resolve():
-            shutil.copy2(source / name, out / name)
+    _copy_into(source, out, minutes, device, ("config.json", "checkpoint.pt", "log.csv"))
     if not (out / "checkpoint.pt").exists():
         log.warning("no checkpoint in %s: the session starts afresh", source)
     cfg = Config.load(out / "config.json") if (out / "config.json").exists() else Config()
@@ -66,19 +71,10 @@ def run_lineage_session(
 ) -> int:
     """Continue the lineage `source` in a copy at `out` for `minutes`; returns the iteration
     reached."""
-    import torch
-
     from model.training.data import load
     from model.training.lineage import continue_lineage
 
-    if not 0 < minutes <= MAX_MINUTES:
-        raise ValueError(f"minutes must be in (0, {MAX_MINUTES:g}], got {minutes}")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise RuntimeError("no CUDA device here; pass --device cpu to run on the CPU")
-    out.mkdir(parents=True, exist_ok=True)
-    for name in ("config.json", "state.npz", "log.csv"):
-        if (source / name).exists() and source.resolve() != out.resolve():
-            shutil.copy2(source / name, out / name)
+    _copy_into(source, out, minutes, device, ("config.json", "state.npz", "log.csv"))
     # leave a minute of the command's limit for the final state and the copy back
     trainer = continue_lineage(out, load(cache), minutes, save_every_minutes=3, device=device)
     return trainer.iteration

@@ -310,9 +310,9 @@ def continue_lineage(
     snapshot_dir: Path | None = None,
     milestone_windows: int = MILESTONE_WINDOWS,
 ) -> Trainer:
-    """Train the lineage in `folder` for `minutes` of wall time (or until SIGTERM/SIGINT, or
-    `max_iterations` more iterations), writing its state every `save_every_minutes` and at
-    the end. At each milestone, a run folder that `stylize export` and `stylize evaluate`
+    """Train the lineage in `folder` for `minutes` of wall time from when its networks are
+    built (the re-warm included), or until SIGTERM/SIGINT, or `max_iterations` more
+    iterations; its state is written every `save_every_minutes` and at the end. At each milestone, a run folder that `stylize export` and `stylize evaluate`
     read is written under `snapshot_dir` (default: none)."""
     folder = Path(folder)
     cfg = Config.load(folder / "config.json")
@@ -321,7 +321,6 @@ def continue_lineage(
     if threads is not None:
         cfg.num_threads = threads
     torch.set_num_threads(cfg.num_threads)
-    deadline = time.time() + 60 * minutes
     with _stop_on_signals() as stop:
         trainer = Trainer(cfg, prepared, pick_device(cfg.device))
         split = split_hash(prepared)
@@ -344,6 +343,7 @@ def continue_lineage(
             }
 
         pending = [row("start", note="continued" if resumed else "new")]
+        deadline = time.time() + 60 * minutes  # from here: building the networks is not training
         if resumed:  # Adam's moments were not kept: estimate them before stepping
             t = time.time()
             for _ in range(REWARM_ITERATIONS):
