@@ -312,8 +312,9 @@ def continue_lineage(
 ) -> Trainer:
     """Train the lineage in `folder` for `minutes` of wall time from when its networks are
     built (the re-warm included), or until SIGTERM/SIGINT, or `max_iterations` more
-    iterations; its state is written every `save_every_minutes` and at the end. At each milestone, a run folder that `stylize export` and `stylize evaluate`
-    read is written under `snapshot_dir` (default: none)."""
+    iterations; its state is written every `save_every_minutes` and at the end. At each
+    milestone, a run folder that `stylize export` and `stylize evaluate` read is written
+    under `snapshot_dir` (default: none)."""
     folder = Path(folder)
     cfg = Config.load(folder / "config.json")
     if device is not None:
