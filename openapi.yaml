@@ -1468,10 +1468,12 @@ components:
           - '{"proud": 0.7, "sad": 0.3}'
         strength:
           type: number
-          maximum: 1.0
+          maximum: 2.0
           minimum: 0.0
           title: Strength
-          description: 0 keeps the content's own style, 1 applies the full target style.
+          description: '0 keeps the content''s own style, 1 applies the full target style; above 1, up
+            to 2, exaggerates it: the style code goes on past the target''s along the same line (2: twice
+            the step from the content''s code), the content''s posture kept as at 1 (`keep_posture`; docs/strength.md).'
           default: 1.0
         keep_posture:
           anyOf:
@@ -1732,10 +1734,12 @@ components:
           - '{"proud": 0.7, "sad": 0.3}'
         strength:
           type: number
-          maximum: 1.0
+          maximum: 2.0
           minimum: 0.0
           title: Strength
-          description: 0 keeps the content's own style, 1 applies the full target style.
+          description: '0 keeps the content''s own style, 1 applies the full target style; above 1, up
+            to 2, exaggerates it: the style code goes on past the target''s along the same line (2: twice
+            the step from the content''s code), the content''s posture kept as at 1 (`keep_posture`; docs/strength.md).'
           default: 1.0
         keep_posture:
           anyOf:

@@ -456,7 +456,9 @@ def register(subparsers) -> None:
         "--strength",
         type=float,
         default=1.0,
-        help="0 keeps the content's own style, 1 the target's (0-1, default 1)",
+        help="0 keeps the content's own style, 1 the target's; above 1 exaggerates it: "
+        "the style code goes on past the target's along the same line, the content's "
+        "posture kept as at 1 (0-2, default 1)",
     )
     tr.add_argument(
         "--keep-posture",

@@ -10,7 +10,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from model.runtime.transfer import CONTENT_POSTURE
+from model.runtime.transfer import CONTENT_POSTURE, MAX_STRENGTH
 from motion.errors import InputError
 from motion.rigs.registry import orient_name_map
 
@@ -23,7 +23,14 @@ class TransferOptions(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     strength: float = Field(
-        1.0, ge=0.0, le=1.0, description="0 keeps the content's own style, 1 the target's."
+        1.0,
+        ge=0.0,
+        le=MAX_STRENGTH,
+        allow_inf_nan=False,
+        description="0 keeps the content's own style, 1 the target's; above 1, up to "
+        f"{MAX_STRENGTH:g}, exaggerates it: the style code goes on past the target's along "
+        "the same line (2: twice the step from the content's code), the content's posture "
+        "kept as at 1 (keep_posture).",
     )
     keep_posture: float = Field(
         CONTENT_POSTURE,

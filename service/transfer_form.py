@@ -11,7 +11,7 @@ from typing import Annotated, Literal
 from fastapi import File, Form, Request, UploadFile
 
 from model.options import build, parse_timeline
-from model.runtime.transfer import CONTENT_POSTURE
+from model.runtime.transfer import CONTENT_POSTURE, MAX_STRENGTH
 from model.runtime.variations import MAX_SEED, MAX_VARIATIONS
 from service.dependencies import AppState
 from service.engine import Engine, StyleSource
@@ -141,8 +141,12 @@ def transfer_form(
         float,
         Form(
             ge=0.0,
-            le=1.0,
-            description="0 keeps the content's own style, 1 applies the full target style.",
+            le=MAX_STRENGTH,
+            allow_inf_nan=False,
+            description="0 keeps the content's own style, 1 applies the full target style; "
+            f"above 1, up to {MAX_STRENGTH:g}, exaggerates it: the style code goes on past "
+            "the target's along the same line (2: twice the step from the content's code), "
+            "the content's posture kept as at 1 (`keep_posture`; docs/strength.md).",
         ),
     ] = 1.0,
     keep_posture: Annotated[

@@ -397,7 +397,9 @@ class Stylizer:
         frame time, and an info dict (timings per stage in ms, velocity factors, ...).
 
         The strength factor: code = c_content + s (c_style - c_content), c_content being
-        E_S^3D of the content itself. velocity_warp needs `style_velocity` (V of the style
+        E_S^3D of the content itself; s in [0, 2], above 1 an exaggeration: the code goes on
+        along the same line, the residual's weights stay at their s = 1 values
+        (steps.decode). velocity_warp needs `style_velocity` (V of the style
         input: style_from_motion, velocity_2d or library_velocity); without it the warp is
         skipped and info says so. residual: the weight of the content residual (0: the
         decoder's output alone, as in the paper; 1: only what the decoder changes, applied to

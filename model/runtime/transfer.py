@@ -62,6 +62,12 @@ POSTURE_SIGMA_S = 1.0
 OUTPUT_SMOOTHING = 1.0
 MAX_SMOOTHING = 4.0
 
+# Strength runs from 0 (the content's own style) through 1 (the target's) to MAX_STRENGTH,
+# an exaggeration: the style code carried on along the same line past the target's, the
+# content residual's weights held at their full-strength values (see decode). Further out
+# the decoder meets codes ever further from any it was trained on (docs/strength.md).
+MAX_STRENGTH = 2.0
+
 # The warp factor is clamped: a near-static style clip (V_sty ~ 0) would otherwise freeze the
 # output, and the paper's heuristic is only meant for moderate tempo changes.
 WARP_RANGE = (0.5, 2.0)
@@ -99,6 +105,17 @@ def decode(
 ) -> Motion:
     """The decoder's motion for code = c_content + strength (c_style - c_content).
 
+    strength in [0, MAX_STRENGTH]: 0 the content, 1 the target style, above 1 an
+    exaggeration. Up to 1 the code and the residual's weights below both move with strength.
+    Above 1 only the code does, along the same line past the style's (2: c_content +
+    2 (c_style - c_content)), and the weights hold their full-strength values (residual
+    and posture as given): the change beyond 1 is what F itself makes of the extrapolated
+    code. Letting the weights fall on instead (1 - strength (1 - weight), 0 at 2 for the
+    default 0.5) would take out the rest of the content's own posture, which is not the
+    style's: on the Xia samples, whose posture F does not reproduce, `sad` at strength 2
+    then took 31 degrees off a 28-degree lean, against 12 at strength 1 (docs/strength.md),
+    and keep_posture would no longer mean what it says above 1.
+
     A style timeline: style_code holds its K segments' codes (K, 144) and `weights` (T, K)
     each one's share at each frame (model/runtime/timeline.py); F runs once per code on the
     whole content, one code after the other, and its outputs are mixed frame by frame with
@@ -110,15 +127,16 @@ def decode(
 
     residual in [0, 1]: how much of the decoder's reconstruction error to take out at full
     strength. The decoder's rotations q_style are turned by (q_own^-1 q_content)^w, q_own
-    being its output for the content's own code, with w = 1 - strength (1 - residual): at
+    being its output for the content's own code, with w = 1 - min(strength, 1) (1 -
+    residual): at
     w = 1 the content receives exactly what F changes from its reconstruction to its
     translation, so what F loses (a lean it cannot reproduce, the jitter of a short training)
     cancels, and strength 0 gives the content back. residual 0 turns it off: F's output
     alone, as in the paper.
 
     posture in [0, 1]: the same for the error's slow part (low-passed over POSTURE_SIGMA_S),
-    the take's own posture against its style's typical one: w_posture = 1 - strength
-    (1 - posture) turns by that part, w by the rest, so strength 0 still gives the content
+    the take's own posture against its style's typical one: w_posture = 1 - min(strength,
+    1) (1 - posture) turns by that part, w by the rest, so strength 0 still gives the content
     back (posture_share). None: the residual's weight (one turn by the whole error), so
     residual 0 alone is still F alone.
 
@@ -256,8 +274,8 @@ def residual_weight(strength: float, residual: float) -> float:
 
 
 def posture_share(strength: float, posture: float, residual: float) -> float:
-    """The weight of the residual's slow part at `strength` (see decode): 1 - strength
-    (1 - posture), so that strength 0 gives the content's posture back whatever `posture`;
+    """The weight of the residual's slow part at `strength` (see decode): 1 - min(strength,
+    1) (1 - posture), so that strength 0 gives the content's posture back whatever `posture`;
     off only where the residual is too (both 0: the paper's decoder alone)."""
     if posture <= 0 and residual <= 0:
         return 0.0
@@ -265,8 +283,9 @@ def posture_share(strength: float, posture: float, residual: float) -> float:
 
 
 def _toward_one(strength: float, weight: float) -> float:
-    """`weight` at full strength, 1 at strength 0, linear between: 1 - strength (1 - weight)."""
-    return float(np.clip(1.0 - float(strength) * (1.0 - weight), 0.0, 1.0))
+    """`weight` at full strength and above (an exaggeration moves the code only), 1 at
+    strength 0, linear between: 1 - min(strength, 1) (1 - weight)."""
+    return float(np.clip(1.0 - min(float(strength), 1.0) * (1.0 - weight), 0.0, 1.0))
 
 
 def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
@@ -286,7 +305,8 @@ def fix_feet(content: EncodedContent, output: Motion) -> tuple[Motion, dict]:
 def warp_factor(
     content_velocity: float, style_velocity: float, strength: float
 ) -> tuple[float, float]:
-    """(clamped, unclamped) time warp factor V_target / V_con, V_target moved by strength."""
+    """(clamped, unclamped) time warp factor V_target / V_con, V_target moved by strength
+    (beyond V_sty above 1; a target at or below 0 is clamped like any slow one)."""
     if not (np.isfinite(style_velocity) and style_velocity > 0):
         raise ModelInputError("style_velocity must be a positive number")
     target = content_velocity + strength * (float(style_velocity) - content_velocity)
@@ -333,8 +353,10 @@ def transfer(
     velocity factors, ...). See Stylizer.transfer. `stages`, when given, receives the motion
     after each step (the per-stage quality table of model/README.md). name_map: the
     content rig's {canonical joint: joint}, used on the way in and out."""
-    if not np.isfinite(strength):
-        raise ModelInputError("strength must be a finite number")
+    if not (np.isfinite(strength) and 0.0 <= strength <= MAX_STRENGTH):
+        error = ModelInputError(f"strength must be between 0 and {MAX_STRENGTH:g}")
+        error.field = "strength"
+        raise error
     timeline = style_code if isinstance(style_code, Timeline) else None
     code = None if isinstance(style_code, Timeline) else stylizer.check_code(style_code)
     timings = Timings()

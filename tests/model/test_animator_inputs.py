@@ -168,7 +168,7 @@ def test_duration_kept_by_default_in_place_and_trimming(stylizer, neutral, proud
 @pytest.mark.parametrize(
     "values, field",
     [
-        ({"strength": 1.5}, "strength"),
+        ({"strength": 2.5}, "strength"),
         ({"keep_posture": 1.01}, "keep_posture"),
         ({"start": -1}, "start"),
         ({"start": 2.0, "end": 1.0}, "end"),

@@ -78,7 +78,7 @@ def test_batch_folder_with_a_summary_and_a_failure(tmp_path, capsys):
 @pytest.mark.parametrize(
     "flags, message",
     [
-        (["--strength", "1.5"], "strength"),
+        (["--strength", "2.5"], "strength"),
         (["--keep-posture", "-1"], "keep_posture"),
         (["--start", "2", "--end", "1"], "end must be after start"),
         (["--up", "w"], "invalid choice"),

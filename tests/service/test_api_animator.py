@@ -122,7 +122,7 @@ def test_keep_posture_keeps_the_takes_lean(client, xia):
 @pytest.mark.parametrize(
     "fields, field",
     [
-        ({"strength": 1.5}, "strength"),
+        ({"strength": 2.5}, "strength"),
         ({"keep_posture": -0.1}, "keep_posture"),
         ({"keep_posture": "much"}, "keep_posture"),
         ({"start": 2.0, "end": 1.0}, "end"),

@@ -334,3 +334,33 @@ def test_web_page_stored_motion_library_style_and_phone_width(service_url, brows
     wait_for_ink(page, "#content-canvas", 300)
     page.screenshot(path=str(tmp_path / "web-phone.png"), full_page=True)
     context.close()
+
+
+def test_web_page_strength_slider_exaggerates_up_to_two(service_url, browser):
+    """The strength slider runs 0-2 (docs/strength.md): set to 2 it labels 2.00, posts
+    strength=2 and the job runs through."""
+    context = browser.new_context()
+    page = context.new_page()
+    # the form the page sends (Chromium hands Playwright no multipart body with files in it)
+    page.add_init_script(
+        """const send = window.fetch;
+        window.fetch = (url, init) => {
+          const form = init && init.body instanceof FormData ? init.body : null;
+          if (form) window.sentStrength = form.get("strength");
+          return send(url, init);
+        };"""
+    )
+    page.goto(service_url)
+    slider = page.locator("#strength")
+    assert slider.get_attribute("min") == "0" and slider.get_attribute("max") == "2"
+    slider.fill("2")
+    expect(page.locator("#strength-value")).to_have_text("2.00")
+    page.set_input_files("#bvh", str(CONTENT_BVH))
+    expect(page.locator("#content-info")).to_contain_text("frames")
+    page.check('input[name="style-kind"][value="library"]')
+    page.select_option("#style", "sad")
+    page.click("#start")
+    expect(page.locator("#status")).to_have_attribute("data-state", "done", timeout=JOB_TIMEOUT_MS)
+    assert not page.locator(".error:not(:empty)").count(), page.locator(".error").all_inner_texts()
+    assert page.evaluate("() => window.sentStrength") == "2"
+    context.close()
