@@ -68,7 +68,7 @@ def test_strengths_up_to_one_give_the_outputs_of_the_code_before_exaggeration(st
     with np.load(ref.REFERENCE) as z:
         stored = {k: z[k] for k in z.files}
     if str(stored.pop("model_sha")) != ref.model_sha(stylizer):
-        pytest.skip(
+        pytest.fail(  # a new bundled model needs a new reference, made on purpose
             "strength_reference.npz was made with another bundled model; "
             "rewrite it: .venv/bin/python -m tests.model.strength_reference"
         )
