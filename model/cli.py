@@ -95,6 +95,19 @@ def _timeline(stylizer, path: str) -> list:
     return out
 
 
+TRANSFER_EXAMPLES = """examples:
+  stylize transfer --content data/samples/bvh/xia_neutral_16_000.bvh --style-name proud -o proud.bvh
+  stylize transfer --content walk.bvh --video data/samples/video/27_Tennage_Hooligan.mp4 -o out.glb
+  stylize transfer --content walk.bvh --style-name elderly --strength 0.8 --end 4 -o old.bvh
+  stylize transfer --content 'takes/*.bvh' --style-name sad -o sad/        # batch: -o is a folder
+  stylize transfer --content - --style-name proud -o - < walk.bvh > proud.bvh
+"""
+
+STYLE_CODE_EXAMPLES = """examples:
+  stylize style-code --video data/samples/video/27_Tennage_Hooligan.mp4 -o code.json
+  stylize style-code --tracks data/samples/openpose/27 --fps 23.976 -o code.json
+  stylize style-code --bvh data/samples/bvh/xia_old_13_000.bvh -o old.json"""
+
 EXIT_CODES = """exit codes:
   0  done (batch: every file)
   1  batch mode: some files failed (the summary table says which and why)
@@ -378,7 +391,7 @@ def register(subparsers) -> None:
         description="Stylize a BVH motion (any up axis; the rigs motion/rigs knows, or any "
         "with --name-map) and write it in its own rig, up axis and frame rate, as BVH or "
         "glTF. --content may be a folder or a glob: batch mode, -o is then a folder.",
-        epilog=EXIT_CODES,
+        epilog=TRANSFER_EXAMPLES + "\n" + EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     tr.add_argument(
@@ -507,7 +520,12 @@ def register(subparsers) -> None:
     tr.add_argument("--model", help="model folder (default: the bundled model)")
     tr.set_defaults(func=cmd_transfer)
 
-    sc = subparsers.add_parser("style-code", help="the style code of a BVH, video or tracks")
+    sc = subparsers.add_parser(
+        "style-code",
+        help="the style code of a BVH, video or tracks",
+        epilog=STYLE_CODE_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     src = sc.add_mutually_exclusive_group(required=True)
     src.add_argument("--bvh", help="3D style example (E_S^3D)")
     src.add_argument("--video", help="video (pose2d, then E_S^2D)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from motion import bvh, contacts, rigs, up_axis
@@ -9,13 +10,23 @@ from motion.errors import InputError
 from motion.resample import resample
 from motion.units import guess_units, standing_height
 
+BVH_EXAMPLES = """examples:
+  stylize bvh info data/samples/bvh/xia_neutral_16_000.bvh
+  stylize bvh convert data/samples/bvh/xia_neutral_16_000.bvh --fps 30 -o walk30.bvh
+  stylize bvh retarget data/samples/bvh/xia_neutral_16_000.bvh --to canonical -o canon.bvh"""
+
 
 def register(subparsers) -> None:
-    parser = subparsers.add_parser("bvh", help="inspect, convert and retarget BVH files")
+    parser = subparsers.add_parser(
+        "bvh",
+        help="inspect, convert and retarget BVH files",
+        epilog=BVH_EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     actions = parser.add_subparsers(dest="bvh_command", metavar="ACTION", required=True)
 
     info = actions.add_parser("info", help="rig, joints, frames, fps, units, foot contacts")
-    info.add_argument("file", type=Path, metavar="FILE")
+    info.add_argument("file", type=Path, metavar="FILE", help="the BVH file to describe")
     info.add_argument(
         "--name-map",
         type=Path,
@@ -31,22 +42,31 @@ def register(subparsers) -> None:
     info.set_defaults(func=_info)
 
     convert = actions.add_parser("convert", help="read and write again, optionally resampled")
-    convert.add_argument("input", type=Path, metavar="IN")
-    convert.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
+    convert.add_argument("input", type=Path, metavar="IN", help="the BVH file to read")
+    convert.add_argument(
+        "-o", "--output", type=Path, required=True, metavar="OUT", help="the BVH file to write"
+    )
     convert.add_argument("--fps", type=float, metavar="F", help="resample to F frames per second")
     convert.set_defaults(func=_convert)
 
     retarget = actions.add_parser(
         "retarget", help="move the motion onto the canonical rig or onto another BVH's rig"
     )
-    retarget.add_argument("input", type=Path, metavar="IN")
+    retarget.add_argument("input", type=Path, metavar="IN", help="the BVH file to retarget")
     retarget.add_argument(
         "--to",
         required=True,
         metavar="canonical|RIG.bvh",
         help="'canonical', or a BVH file whose rig the motion goes onto",
     )
-    retarget.add_argument("-o", "--output", type=Path, required=True, metavar="OUT")
+    retarget.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        required=True,
+        metavar="OUT",
+        help="the BVH file to write, in the target rig",
+    )
     retarget.add_argument(
         "--name-map",
         type=Path,

@@ -18,7 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "one entry per frame as JSON. With --keypoints, VIDEO is an OpenPose BODY_25 folder or "
         "zip, or a COCO-17 keypoint JSON, converted to the same format.",
     )
-    parser.add_argument("video", type=Path, metavar="VIDEO")
+    parser.add_argument(
+        "video", type=Path, metavar="VIDEO", help="the video (or, with --keypoints, the keypoints)"
+    )
     parser.add_argument("-o", "--output", type=Path, required=True, help="tracks JSON to write")
     parser.add_argument("--preview", type=Path, help="also write an mp4 with the skeleton drawn")
     parser.add_argument(
@@ -29,8 +31,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"precision) or lite; default {DEFAULT_VARIANT} (full_int8 where this CPU computes "
         "8-bit products exactly, i.e. has VNNI, else full)",
     )
-    parser.add_argument("--smoothing", choices=["gaussian", "one_euro", "none"], default="gaussian")
-    parser.add_argument("--max-seconds", type=float, default=DEFAULT_MAX_SECONDS)
+    parser.add_argument(
+        "--smoothing",
+        choices=["gaussian", "one_euro", "none"],
+        default="gaussian",
+        help="filter over time on the keypoints: gaussian (default; looks ahead and back), "
+        "one_euro (causal, as a live tracker would) or none",
+    )
+    parser.add_argument(
+        "--max-seconds",
+        type=float,
+        default=DEFAULT_MAX_SECONDS,
+        metavar="S",
+        help=f"refuse a video longer than S seconds (default {DEFAULT_MAX_SECONDS:g})",
+    )
     parser.add_argument(
         "--max-side",
         type=int,

@@ -188,15 +188,21 @@ def register(subparsers) -> None:
         "key's motions, style codes and jobs are its own. Works while the server "
         "runs; a revoked key stops working at once.",
     )
-    parser.add_argument("--data-dir", default=None, help="the server's data dir")
+    data_dir_help = "the server's data dir"
+    parser.add_argument("--data-dir", default=None, help=data_dir_help)
+    # --data-dir after the action too (`keys add NAME --data-dir DIR`); SUPPRESS keeps a
+    # value given before the action when none is given after it
+    after = argparse.ArgumentParser(add_help=False)
+    after.add_argument("--data-dir", default=argparse.SUPPRESS, help=data_dir_help)
     actions = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
-    add = actions.add_parser("add", help="create a key and print it (once)")
+    add = actions.add_parser("add", help="create a key and print it (once)", parents=[after])
     add.add_argument("name", help="who the key is for (shown by `list`)")
-    actions.add_parser("list", help="the keys: id, name, created, revoked")
-    revoke = actions.add_parser("revoke", help="revoke a key by its id")
+    actions.add_parser("list", help="the keys: id, name, created, revoked", parents=[after])
+    revoke = actions.add_parser("revoke", help="revoke a key by its id", parents=[after])
     revoke.add_argument("id", help="the key's id (from `list`)")
     reopen = actions.add_parser(
         "reopen",
+        parents=[after],
         help="open the server to requests without a key again (every key must be revoked)",
         description="Delete the records of every key (all must be revoked). API processes "
         "without STYLIZE_API_KEY then answer requests without a key from their next start; "

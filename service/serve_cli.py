@@ -15,6 +15,11 @@ def register(subparsers) -> None:
         "STYLIZE_CORS_ORIGINS, STYLIZE_WORKERS, ...); options here override them. With "
         "STYLIZE_QUEUE_URL (redis://... or amqp://...) jobs go to `stylize worker` processes; "
         "STYLIZE_DATABASE_URL and STYLIZE_BLOB_URL share the data between machines.",
+        epilog="""examples:
+  stylize serve                                   # http://127.0.0.1:8000/
+  stylize serve --host 0.0.0.0 --port 8080 --data-dir /srv/stylize
+  STYLIZE_API_KEY=secret stylize serve --log-level warning""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument(
         "--host",
@@ -29,7 +34,10 @@ def register(subparsers) -> None:
         "(default $STYLIZE_DATA_DIR or ~/.local/share/stylize)",
     )
     parser.add_argument(
-        "--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"]
+        "--log-level",
+        default="info",
+        choices=["critical", "error", "warning", "info", "debug"],
+        help="the least severe log messages shown (default info)",
     )
     parser.set_defaults(func=serve)
 

@@ -29,7 +29,10 @@ def register(subparsers) -> None:
         "(default $STYLIZE_DATA_DIR or ~/.local/share/stylize)",
     )
     parser.add_argument(
-        "--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"]
+        "--log-level",
+        default="info",
+        choices=["critical", "error", "warning", "info", "debug"],
+        help="the least severe log messages shown (default info)",
     )
     parser.set_defaults(func=work)
 

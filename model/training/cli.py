@@ -53,6 +53,33 @@ def _cache_path(cfg) -> Path:
     return REPO_ROOT / cfg.cache_dir / CACHE_NAME
 
 
+def _require_cache(path: Path, flag: str) -> Path:
+    """The prepared data cache `path`, or exit 2 naming it and the command that makes it."""
+    from motion.errors import InputError
+
+    if not path.is_file():
+        raise InputError(
+            f"{flag}: no prepared data at {path}; `stylize data prepare --output {path}` makes "
+            'it from the full training data (README, "Data")'
+        )
+    return path
+
+
+def _refuse_bundled_output(output: str | None, overwrite: bool) -> None:
+    """train-2d -o into the shipped model folder only with --overwrite-bundled."""
+    from model.runtime.inference import BUNDLED_DIR
+    from motion.errors import InputError
+
+    if output is None or overwrite:
+        return
+    target, bundled = Path(output).resolve(), BUNDLED_DIR.resolve()
+    if target == bundled or bundled in target.parents:
+        raise InputError(
+            f"-o {output} is the bundled model's folder: writing there replaces the shipped "
+            "model; give a new folder (and --model it), or add --overwrite-bundled to mean it"
+        )
+
+
 def cmd_prepare(args) -> int:
     from model.training.data import prepare
 
@@ -243,6 +270,8 @@ def cmd_lineage_status(args) -> int:
 
 
 def cmd_train_2d(args) -> int:
+    _refuse_bundled_output(args.output, args.overwrite_bundled)
+    data = _require_cache(Path(args.data), "--data")
     from model.runtime.inference import BUNDLED_DIR
     from model.training.data import load
     from model.training.train2d import (
@@ -274,7 +303,7 @@ def cmd_train_2d(args) -> int:
             setattr(cfg, name, getattr(args, name))
     model_dir = Path(args.model) if args.model else BUNDLED_DIR
     gen, stats2d, iteration = train_2d(
-        model_dir, load(Path(args.data)), Path(args.run_dir), cfg, resume=not args.restart
+        model_dir, load(data), Path(args.run_dir), cfg, resume=not args.restart
     )
     print(f"iteration {iteration}: checkpoint in {Path(args.run_dir) / 'checkpoint.pt'}")
     if args.output:
@@ -285,6 +314,8 @@ def cmd_train_2d(args) -> int:
 
 
 def cmd_export(args) -> int:
+    if args.library:
+        _require_cache(Path(args.library), "--library")
     from model.training.export import export_model
 
     record = export_model(Path(args.checkpoint), Path(args.output), live=args.live_weights)
@@ -312,11 +343,13 @@ def _spread(model_dir: Path, cache: Path) -> None:
 def cmd_spread(args) -> int:
     from model.runtime.inference import BUNDLED_DIR
 
-    _spread(Path(args.model) if args.model else BUNDLED_DIR, Path(args.cache))
+    cache = _require_cache(Path(args.cache), "--cache")
+    _spread(Path(args.model) if args.model else BUNDLED_DIR, cache)
     return 0
 
 
 def cmd_evaluate(args) -> int:
+    _require_cache(Path(args.data), "--data")
     from model.training.evaluate import evaluate
 
     _log_to_stderr()
@@ -444,7 +477,16 @@ def register_data_and_train(subparsers) -> None:
     spread.add_argument("--model", help="model folder (default: the bundled model)")
     spread.set_defaults(func=cmd_spread)
 
-    tr = subparsers.add_parser("train", help="train the style transfer network (PyTorch)")
+    tr = subparsers.add_parser(
+        "train",
+        help="train the style transfer network (PyTorch)",
+        epilog="""examples:
+  stylize train                                        # prepares cache/bandai.npz if missing
+  stylize train --run-dir runs/mine --iterations 20000 --batch-size 32
+  stylize train --resume --run-dir runs/mine           # continue from its checkpoint.pt
+  stylize train --lineage model/lineage/other-take-tempos --minutes 150""",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     tr.add_argument("--config", help="JSON config file (fields of model.training.config.Config)")
     tr.add_argument("--resume", action="store_true", help="continue from RUN_DIR/checkpoint.pt")
     tr.add_argument(
@@ -454,7 +496,12 @@ def register_data_and_train(subparsers) -> None:
     )
     tr.add_argument("--run-dir", dest="run_dir", help="run folder (default runs/default)")
     tr.add_argument("--iterations", type=int, help="override the config's iteration count")
-    tr.add_argument("--batch-size", dest="batch_size", type=int)
+    tr.add_argument(
+        "--batch-size",
+        dest="batch_size",
+        type=int,
+        help="windows per iteration (overrides the config's; default 32)",
+    )
     tr.add_argument("--device", help="auto, cpu or cuda")
     tr.add_argument(
         "--time-limit-minutes",
@@ -552,7 +599,18 @@ def register_data_and_train(subparsers) -> None:
     t2.add_argument("--model", help="model folder to start from (default: the bundled model)")
     t2.add_argument("--data", default="cache/bandai.npz", help="prepared data cache")
     t2.add_argument("--run-dir", dest="run_dir", default="runs/style2d", help="run folder")
-    t2.add_argument("-o", "--output", help="write the fine-tuned model folder here")
+    t2.add_argument(
+        "-o",
+        "--output",
+        help="write the fine-tuned model folder here (a new folder: the bundled model's is "
+        "refused without --overwrite-bundled)",
+    )
+    t2.add_argument(
+        "--overwrite-bundled",
+        dest="overwrite_bundled",
+        action="store_true",
+        help="let -o replace the shipped model in model/bundled",
+    )
     t2.add_argument("--iterations", type=int, help="total iterations (default 30000)")
     t2.add_argument("--batch-size", dest="batch_size", type=int, help="windows per iteration")
     t2.add_argument("--threads", type=int, help="torch threads (default 2)")
