@@ -263,6 +263,14 @@ paths:
               description: Frames in the answer (the content's count unless velocity_warp).
               schema:
                 type: string
+            X-Trim-Warning:
+              description: 'Present when `end` lies past the content''s end: the content was used up to
+                its end (X-Frame-Range says which frames), and this says so with the content''s length.
+                A `start` past the end is a 422 naming `start`.'
+              schema:
+                type: string
+              example: 'end 10 s is past the content''s end (1.250 s, 150 frames): the content is used
+                up to its end'
             X-Style-Frame-Range:
               description: 'The style video''s (or keypoints'') frames the code was read from, first-stop:
                 within style_start/style_end, one shot, one person, confidently seen; absent for other
@@ -615,6 +623,14 @@ paths:
               description: Frames in the answer (the content's count unless velocity_warp).
               schema:
                 type: string
+            X-Trim-Warning:
+              description: 'Present when `end` lies past the content''s end: the content was used up to
+                its end (X-Frame-Range says which frames), and this says so with the content''s length.
+                A `start` past the end is a 422 naming `start`.'
+              schema:
+                type: string
+              example: 'end 10 s is past the content''s end (1.250 s, 150 frames): the content is used
+                up to its end'
             X-Style-Frame-Range:
               description: 'The style video''s (or keypoints'') frames the code was read from, first-stop:
                 within style_start/style_end, one shot, one person, confidently seen; absent for other

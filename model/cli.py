@@ -170,6 +170,15 @@ def _content_files(pattern: str) -> list[Path] | None:
     return files
 
 
+def _warn_end(content, options, name: str | None = None) -> None:
+    """--end past the content's end: say so on stderr (the transfer goes on to its end)."""
+    from model import pipeline
+
+    note = pipeline.end_note(content, options.end)
+    if note:
+        print(f"stylize: warning: {name + ': ' if name else ''}--{note}", file=sys.stderr)
+
+
 def _format(args, output: str) -> str:
     from model import pipeline
 
@@ -207,6 +216,7 @@ def cmd_transfer(args) -> int:
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
     content = _read_content(args.content)
+    _warn_end(content, options)
     if args.extend is not None:
         if not isinstance(style, pipeline.Style):
             raise InputError("--extend prolongs the content in one style, not a --timeline")
@@ -265,6 +275,7 @@ def _variations(args, options) -> int:
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
     content = _read_content(args.content)
+    _warn_end(content, options)
     outs = pipeline.variations(
         stylizer,
         content,
@@ -305,7 +316,9 @@ def _batch(args, options, files: list[Path]) -> int:
         target = outdir / f"{path.stem}.{fmt}"
         start = time.perf_counter()
         try:
-            out, info = pipeline.transfer(stylizer, pipeline.load_motion(path), style, options)
+            motion = pipeline.load_motion(path)
+            _warn_end(motion, options, path.name)
+            out, info = pipeline.transfer(stylizer, motion, style, options)
             target.write_bytes(pipeline.output_bytes(out, fmt, info["up_axis"]))
             rows.append((path.name, "ok", f"{out.num_frames}", info["up_axis"], str(target)))
         except (InputError, OSError) as exc:

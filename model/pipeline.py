@@ -369,6 +369,17 @@ def frame_range(motion: Motion, start: float | None, end: float | None) -> tuple
     return first, stop
 
 
+def end_note(motion: Motion, end: float | None) -> str | None:
+    """What to tell the user when `end` lies past the content's end: the content is then
+    used up to its end (frame_range), which is not what was asked. None when it is within."""
+    if end is None or end <= motion.duration + 1e-6:
+        return None
+    return (
+        f"end {end:g} s is past the content's end ({motion.duration:.3f} s, "
+        f"{motion.num_frames} frames): the content is used up to its end"
+    )
+
+
 def trim(motion: Motion, first: int, stop: int) -> Motion:
     if (first, stop) == (0, motion.num_frames):
         return motion

@@ -188,6 +188,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 "X-Up-Axis",
                 "X-Frame-Range",
                 "X-Frames",
+                "X-Trim-Warning",
                 "X-Style-Frame-Range",
                 "X-Style-Confidence",
                 "X-Timeline",

@@ -545,6 +545,8 @@ class Engine:
             progress("parse", 0.01)
             motion = self.parse_bvh(content, "bvh")
             facts = self.motion_facts(motion, require_rig=True, name_map=options.name_map)
+            if note := pipeline.end_note(motion, options.end):
+                facts = {**facts, "end_note": note}  # the X-Trim-Warning header
         target: pipeline.Style | list[pipeline.TimedStyle]
         if src.auto_timeline:
             target, style = self._auto_timeline(src, motion, options, timings, progress, checkpoint)

@@ -139,6 +139,8 @@ def result_headers(result: TransferResult, timing_header: str) -> dict[str, str]
     if "frame_range" in facts:
         headers["X-Style-Frame-Range"] = "{}-{}".format(*facts["frame_range"])
         headers["X-Style-Confidence"] = f"{facts['confidence']:.3f}"
+    if result.content_facts.get("end_note"):
+        headers["X-Trim-Warning"] = result.content_facts["end_note"]
     if result.content_facts.get("rig"):
         headers["X-Content-Rig"] = result.content_facts["rig"]
     if "timeline" in facts:
