@@ -51,7 +51,15 @@ class Timeline:
             if segment.blend < 0:
                 raise _error(f"segment {k}: blend must be >= 0, got {segment.blend:g}")
         lengths = self.lengths(duration)
+        latest = max(duration - min_seconds, 0.0)  # the last segment's latest start
         for k, length in enumerate(lengths):
+            if segments[k].start >= duration - 1e-6:  # (its "length" would be negative)
+                raise _error(
+                    f"segment {k} starts at {segments[k].start:g} s, past the clip's end: the "
+                    f"clip is {duration:.3f} s long and a segment must last at least one "
+                    f"network window ({min_seconds:.3f} s), so the last may start at "
+                    f"{latest:.3f} s at most (fit the starts to the clip, or drop segments)"
+                )
             if length < min_seconds - 1e-6:
                 raise _error(
                     f"segment {k} (from {segments[k].start:g} s) lasts {length:.3f} s; a "
