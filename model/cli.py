@@ -15,6 +15,36 @@ from pathlib import Path
 from model.training import cli as training_cli
 
 
+def _stderr_is_tty() -> bool:
+    return sys.stderr.isatty()
+
+
+class Stages:
+    """One line on stderr as each stage of a long command starts, with the seconds since
+    the command began ("stylize: 2.4 s: transferring"): by default only where stderr is a
+    terminal; --progress / --no-progress force it on or off."""
+
+    def __init__(self, args) -> None:
+        wanted = getattr(args, "progress", None)
+        self.enabled = _stderr_is_tty() if wanted is None else wanted
+        self.began = time.perf_counter()
+
+    def __call__(self, what: str) -> None:
+        if self.enabled:
+            elapsed = time.perf_counter() - self.began
+            print(f"stylize: {elapsed:.1f} s: {what}", file=sys.stderr, flush=True)
+
+
+def _style_stage(args) -> str:
+    if getattr(args, "video", None):
+        return "tracking the person in the style video"
+    if getattr(args, "tracks", None):
+        return "reading the style's 2D tracks"
+    if getattr(args, "timeline", None):
+        return "reading the timeline's styles"
+    return "reading the style"
+
+
 def _stylizer(args):
     # Imported here, not at the top: `stylize --help` should not load onnxruntime and OpenCV.
     from model.runtime.inference import Stylizer
@@ -213,10 +243,15 @@ def cmd_transfer(args) -> int:
     if args.variations is not None:
         return _variations(args, options)
     fmt = _format(args, args.output)
+    stage = Stages(args)
+    stage("loading the model")
     stylizer = _stylizer(args)
+    stage(_style_stage(args))
     style, _ = _style(stylizer, args)
+    stage("reading the content")
     content = _read_content(args.content)
     _warn_end(content, options)
+    stage(f"transferring {content.num_frames} frames")
     if args.extend is not None:
         if not isinstance(style, pipeline.Style):
             raise InputError("--extend prolongs the content in one style, not a --timeline")
@@ -234,6 +269,7 @@ def cmd_transfer(args) -> int:
         )
     else:
         out, info = pipeline.transfer(stylizer, content, style, options)
+    stage(f"writing {'stdout' if args.output == '-' else args.output}")
     data = pipeline.output_bytes(out, fmt, info["up_axis"])
     if args.output == "-":
         sys.stdout.buffer.write(data)
@@ -272,10 +308,15 @@ def _variations(args, options) -> int:
     if args.output == "-" or (outdir.exists() and not outdir.is_dir()):
         raise InputError("-o: --variations writes into a folder; give a folder name")
     fmt = args.format or "bvh"
+    stage = Stages(args)
+    stage("loading the model")
     stylizer = _stylizer(args)
+    stage(_style_stage(args))
     style, _ = _style(stylizer, args)
+    stage("reading the content")
     content = _read_content(args.content)
     _warn_end(content, options)
+    stage(f"making {args.variations} variations")
     outs = pipeline.variations(
         stylizer,
         content,
@@ -288,6 +329,7 @@ def _variations(args, options) -> int:
         noise=_noise(args),
     )
     outdir.mkdir(parents=True, exist_ok=True)
+    stage(f"writing into {outdir}")
     for i, (motion, info) in enumerate(outs):
         (outdir / pipeline.variation_name(i, fmt)).write_bytes(
             pipeline.output_bytes(motion, fmt, info["up_axis"])
@@ -312,7 +354,8 @@ def _batch(args, options, files: list[Path]) -> int:
     stylizer = _stylizer(args)
     style, _ = _style(stylizer, args)
     rows: list[tuple[str, ...]] = []
-    for path in tqdm(files, desc="transfer", unit="file", file=sys.stderr):
+    quiet = getattr(args, "progress", None) is False
+    for path in tqdm(files, desc="transfer", unit="file", file=sys.stderr, disable=quiet):
         target = outdir / f"{path.stem}.{fmt}"
         start = time.perf_counter()
         try:
@@ -337,8 +380,11 @@ def _table(header: tuple, rows: list[tuple]) -> None:
 
 
 def cmd_style_code(args) -> int:
+    stage = Stages(args)
+    stage("loading the model")
     stylizer = _stylizer(args)
     args.style_name = None
+    stage(_style_stage(args))
     style, source = _style(stylizer, args)
     nearest = stylizer.nearest_styles(style.code, k=3)
     document = {
@@ -353,6 +399,17 @@ def cmd_style_code(args) -> int:
     near = ", ".join(f"{n} ({d:.2f})" for n, d in nearest)
     print(f"wrote {args.output}; nearest library styles: {near or 'none (no library)'}")
     return 0
+
+
+def _progress_flag(parser) -> None:
+    parser.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a line on stderr as each stage starts (model, style, transfer, writing), and "
+        "batch mode's progress bar; default: stage lines only where stderr is a terminal, "
+        "the batch bar always",
+    )
 
 
 def _video_flags(parser) -> None:
@@ -530,6 +587,7 @@ def register(subparsers) -> None:
         help="output format (default: from -o's suffix; bvh for '-' and batches)",
     )
     tr.add_argument("--info", help="also write the timings and factors as JSON here")
+    _progress_flag(tr)
     tr.add_argument("--model", help="model folder (default: the bundled model)")
     tr.set_defaults(func=cmd_transfer)
 
@@ -547,5 +605,6 @@ def register(subparsers) -> None:
     _rig_flags(sc, "--bvh's")
     sc.add_argument("-o", "--output", required=True, help="code JSON")
     sc.add_argument("--model", help="model folder (default: the bundled model)")
+    _progress_flag(sc)
     sc.set_defaults(func=cmd_style_code)
     training_cli.register_export_and_evaluate(subparsers)
