@@ -4,7 +4,8 @@ Starts `stylize serve` as a process on a free loopback port with a fresh data di
 page, uploads the sample video and a sample BVH, waits for the transfer job, and checks the
 keypoint overlay, the animated previews, the download, error messages and the phone layout.
 Screenshots go to pytest's tmp dir; STYLIZE_WEB_SCREENSHOT=PATH also saves the desktop one
-there (docs/web-screenshot.png was made so).
+there, taken after the transfer of the sample video and before the webcam step
+(docs/web-screenshot.png was made so).
 """
 
 import os
@@ -241,6 +242,15 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
     names, positions = gltf.joint_positions(pygltflib.GLTF2().load(str(glb)))
     assert names == joint_names(CONTENT_BVH.read_text()) and len(positions) == frames
 
+    # The screenshots show this transfer: the sample video with its keypoints beside the
+    # content and its result (before the webcam step puts the fake camera's test pattern
+    # into the video input).
+    shown = page.evaluate("() => document.getElementById('video').files[0].name")
+    assert shown == VIDEO.name, shown
+    if screenshot is not None:
+        page.screenshot(path=str(screenshot), full_page=True)
+    page.screenshot(path=str(out_dir / "web-desktop.png"), full_page=True)
+
     # The webcam (Chromium's fake camera) records a clip into the video input.
     page.click("#record")
     expect(page.locator("#record")).to_have_text("Stop recording")
@@ -253,10 +263,6 @@ def exercise_page(browser, url: str, out_dir: Path, screenshot: Path | None = No
         "document.getElementById('video').files[0].size]"
     )
     assert recorded is not None and chosen[0] == "webcam.webm" and chosen[1] > 1000
-
-    if screenshot is not None:
-        page.screenshot(path=str(screenshot), full_page=True)
-    page.screenshot(path=str(out_dir / "web-desktop.png"), full_page=True)
 
     # API errors appear next to the field they concern: a job that fails (no person in the
     # video) reports its problem at the video field...
