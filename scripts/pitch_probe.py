@@ -1,0 +1,90 @@
+"""Does a model decode a leaning take, coded by its own style code, at its lean?
+
+    python scripts/pitch_probe.py --model EVAL/model [--model OTHER/model] [--degrees 0 15 30]
+
+The direct probe of the trunk pitch offsets (Config.posture_pitch_range_deg): held-out
+normal walks of the Bandai data are turned forward at the spine (about the axis the lean
+changes most on), coded by their own style code, and decoded by the network alone (no
+content residual, no foot cleanup). A model that takes its posture from the style code
+gives back the added lean; one that returns the training styles' postures does not. Prints,
+per model and angle, the content's lean change and the output's (the neck over the hips,
+motion/metrics.py, which agrees with ../shared/tools/motion_metrics.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from model.runtime import transfer as steps  # noqa: E402
+from model.runtime.inference import Stylizer  # noqa: E402
+from model.training.data import load  # noqa: E402
+from model.training.evaluate import held_out_clips  # noqa: E402
+from motion import metrics as M  # noqa: E402
+from motion import rotations as R  # noqa: E402
+from motion.skeleton import Motion  # noqa: E402
+
+
+def spine_turned(motion: Motion, axis: int, degrees: float) -> Motion:
+    """The motion with its spine's local rotation turned by `degrees` about a local axis."""
+    j = motion.skeleton.index("Spine")
+    turn = R.from_axis_angle(np.eye(3)[axis], np.array(np.radians(degrees)))
+    rotations = motion.rotations.copy()
+    rotations[:, j] = R.multiply(turn, rotations[:, j])
+    return motion.copy(rotations=rotations)
+
+
+def forward_turn(motion: Motion) -> tuple[int, float]:
+    """The spine's local axis (and sign) that leans the trunk forward most."""
+    base = M.figures(motion).lean_deg
+    change = [M.figures(spine_turned(motion, a, 10.0)).lean_deg - base for a in range(3)]
+    axis = int(np.argmax(np.abs(change)))
+    return axis, float(np.sign(change[axis]))
+
+
+def probe(model: Path | None, walks: list[Motion], angles: list[float]) -> dict[float, tuple]:
+    """angle -> (mean content lean change, mean output lean change) over the walks."""
+    st = Stylizer.load(model, threads=1)
+    out: dict[float, list] = {a: [] for a in angles}
+    for motion in walks:
+        axis, sign = forward_turn(motion)
+        lean0 = None
+        for a in angles:
+            turned = spine_turned(motion, axis, sign * a)
+            code = steps.encode_content(st, st.canonical(turned)).own_code
+            decoded, _ = st.transfer(turned, code, residual=0.0, foot_fix=False)
+            content, output = M.figures(turned).lean_deg, M.figures(decoded).lean_deg
+            if lean0 is None:
+                lean0 = (content, output)
+            out[a].append((content - lean0[0], output - lean0[1]))
+    return {a: tuple(np.mean(v, axis=0)) for a, v in out.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", action="append", type=Path, help="model folder (repeatable)")
+    ap.add_argument("--data", type=Path, default=Path("cache/bandai.npz"), help="prepared cache")
+    ap.add_argument("--degrees", type=float, nargs="+", default=[0.0, 15.0, 30.0])
+    ap.add_argument("--walks", type=int, default=12, help="held-out normal walks used")
+    args = ap.parse_args(argv)
+    prepared = load(args.data)
+    clips = held_out_clips(prepared, args.walks, upright_walks=True)
+    walks = [m for _, m in clips]
+    print(f"{len(walks)} held-out normal walks; spine turned forward by {args.degrees} deg")
+    for model in args.model or [None]:
+        rows = probe(model, walks, args.degrees)
+        print(f"model {model or 'bundled'}")
+        for a, (content, output) in rows.items():
+            share = output / content if abs(content) > 1e-6 else float("nan")
+            print(f"  turn {a:5.1f}: content lean +{content:5.1f}, output lean {output:+5.1f} "
+                  f"({share:.2f} of it)")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
