@@ -1,6 +1,7 @@
 """Does a model decode a leaning take, coded by its own style code, at its lean?
 
     python scripts/pitch_probe.py --model EVAL/model [--model OTHER/model] [--degrees 0 15 30]
+        [--plot docs/pitch_probe.png]
 
 The direct probe of the trunk pitch offsets (Config.posture_pitch_range_deg): held-out
 normal walks of the Bandai data are turned forward at the spine (about the axis the lean
@@ -65,12 +66,59 @@ def probe(model: Path | None, walks: list[Motion], angles: list[float]) -> dict[
     return {a: tuple(np.mean(v, axis=0)) for a, v in out.items()}
 
 
+def _name(model: Path | None) -> str:
+    """A model folder's name for a legend (its parent's where it is called `model`)."""
+    if model is None:
+        return "bundled"
+    return model.parent.name if model.name == "model" else model.name
+
+
+def lean_curve(motion: Motion) -> np.ndarray:
+    """Per-frame lean (degrees) of the neck over the hips at 30 fps (motion/metrics.py)."""
+    loc = M.motion_local(motion)
+    names = motion.skeleton.names
+    d = loc[:, M.find_joint(names, "neck")] - loc[:, M.find_joint(names, "hips")]
+    return np.degrees(np.arctan2(d[:, 2], d[:, 1]))
+
+
+def plot(models: list[Path | None], walk: Motion, degrees: float, out: Path) -> None:
+    """The lean of one walk over time: as it is, turned, and each model's own-code decoding
+    of the turned walk."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    axis, sign = forward_turn(walk)
+    turned = spine_turned(walk, axis, sign * degrees)
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+
+    def line(motion: Motion, **style) -> None:
+        y = lean_curve(motion)
+        ax.plot(np.arange(len(y)) / M.FPS, y, **style)
+
+    line(walk, color="0.6", lw=1, label="content")
+    line(turned, color="k", lw=1.5, label=f"content, spine +{degrees:g} deg")
+    for model in models:
+        st = Stylizer.load(model, threads=1)
+        code = steps.encode_content(st, st.canonical(turned)).own_code
+        decoded, _ = st.transfer(turned, code, residual=0.0, foot_fix=False)
+        line(decoded, lw=1.2, label=f"{_name(model)}: own code, network alone")
+    ax.set_xlabel("s")
+    ax.set_ylabel("lean of the neck over the hips (deg)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", action="append", type=Path, help="model folder (repeatable)")
     ap.add_argument("--data", type=Path, default=Path("cache/bandai.npz"), help="prepared cache")
     ap.add_argument("--degrees", type=float, nargs="+", default=[0.0, 15.0, 30.0])
-    ap.add_argument("--walks", type=int, default=12, help="held-out normal walks used")
+    ap.add_argument("--walks", type=int, default=12, help="held-out clips read for the walks")
+    ap.add_argument("--plot", type=Path, help="PNG: the first walk's lean over time, turned 30")
     args = ap.parse_args(argv)
     prepared = load(args.data)
     clips = held_out_clips(prepared, args.walks, upright_walks=True)
@@ -83,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
             share = output / content if abs(content) > 1e-6 else float("nan")
             print(f"  turn {a:5.1f}: content lean +{content:5.1f}, output lean {output:+5.1f} "
                   f"({share:.2f} of it)")  # fmt: skip
+    if args.plot:
+        plot(args.model or [None], walks[0], 30.0, args.plot)
+        print(f"wrote {args.plot}")
     return 0
 
 
