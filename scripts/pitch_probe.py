@@ -21,31 +21,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from style_diagnosis import lean_axis, spine_turned  # noqa: E402  (the diagnosis's spine turn)
 
 from model.runtime import transfer as steps  # noqa: E402
 from model.runtime.inference import Stylizer  # noqa: E402
 from model.training.data import load  # noqa: E402
 from model.training.evaluate import held_out_clips  # noqa: E402
 from motion import metrics as M  # noqa: E402
-from motion import rotations as R  # noqa: E402
 from motion.skeleton import Motion  # noqa: E402
-
-
-def spine_turned(motion: Motion, axis: int, degrees: float) -> Motion:
-    """The motion with its spine's local rotation turned by `degrees` about a local axis."""
-    j = motion.skeleton.index("Spine")
-    turn = R.from_axis_angle(np.eye(3)[axis], np.array(np.radians(degrees)))
-    rotations = motion.rotations.copy()
-    rotations[:, j] = R.multiply(turn, rotations[:, j])
-    return motion.copy(rotations=rotations)
-
-
-def forward_turn(motion: Motion) -> tuple[int, float]:
-    """The spine's local axis (and sign) that leans the trunk forward most."""
-    base = M.figures(motion).lean_deg
-    change = [M.figures(spine_turned(motion, a, 10.0)).lean_deg - base for a in range(3)]
-    axis = int(np.argmax(np.abs(change)))
-    return axis, float(np.sign(change[axis]))
 
 
 def probe(model: Path | None, walks: list[Motion], angles: list[float]) -> dict[float, tuple]:
@@ -53,7 +38,7 @@ def probe(model: Path | None, walks: list[Motion], angles: list[float]) -> dict[
     st = Stylizer.load(model, threads=1)
     out: dict[float, list] = {a: [] for a in angles}
     for motion in walks:
-        axis, sign = forward_turn(motion)
+        axis, sign = lean_axis(motion)
         lean0 = None
         for a in angles:
             turned = spine_turned(motion, axis, sign * a)
@@ -89,7 +74,7 @@ def plot(models: list[Path | None], walk: Motion, degrees: float, out: Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    axis, sign = forward_turn(walk)
+    axis, sign = lean_axis(walk)
     turned = spine_turned(walk, axis, sign * degrees)
     fig, ax = plt.subplots(figsize=(9, 3.6))
 
